@@ -1,0 +1,70 @@
+"""Named errors of h5gym, each carrying where (file, field, time, limb) and why.
+
+The command-line interface turns any of them into one line and a non-zero exit code.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+
+class H5GymError(Exception):
+    """Base of every error h5gym raises on purpose (user input, infeasible motion, divergence)."""
+
+
+class RobotDescriptionError(H5GymError):
+    """A robot file or URDF does not describe a robot the core can handle."""
+
+
+class MotionSpecError(H5GymError):
+    """A motion file is malformed: names the file, the line and the field, and what was expected."""
+
+    def __init__(self, message: str, *, file: str | None = None, line: int | None = None,
+                 field: str | None = None) -> None:
+        self.file = file
+        self.line = line
+        self.field = field
+        self.reason = message
+        where = ""
+        if file is not None:
+            where = file if line is None else f"{file}:{line}"
+            where += ": "
+        if field:
+            where += f"{field}: "
+        super().__init__(where + message)
+
+
+class InfeasibleMotionError(H5GymError):
+    """A motion cannot be realised: IK out of reach, joint limits, ZMP outside the support polygon.
+
+    Attributes:
+        time_s: time of the first offending sample, s (None when not tied to a sample).
+        limb: name of the offending limb, or None.
+        reason: what is wrong, in words.
+    """
+
+    def __init__(self, reason: str, *, time_s: float | None = None, limb: str | None = None) -> None:
+        self.time_s = time_s
+        self.limb = limb
+        self.reason = reason
+        where = []
+        if limb is not None:
+            where.append(f"limb {limb}")
+        if time_s is not None:
+            where.append(f"t = {time_s:.3f} s")
+        prefix = (", ".join(where) + ": ") if where else ""
+        super().__init__(prefix + reason)
+
+
+class NotConvergedError(H5GymError):
+    """The equilibration iteration diverged (error growing, NaN) or could not reach its goal.
+
+    Attributes:
+        error_history_mm: mean ZMP error E_j per iteration, mm (E_0 is the input motion's).
+    """
+
+    def __init__(self, reason: str, error_history_mm: Sequence[float]) -> None:
+        self.error_history_mm = list(error_history_mm)
+        self.reason = reason
+        hist = ", ".join(f"{e:.2f}" for e in self.error_history_mm)
+        super().__init__(f"{reason} (mean ZMP error per iteration, mm: [{hist}])")

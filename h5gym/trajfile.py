@@ -1,0 +1,110 @@
+"""The trajectory file (``.npz``): the exchange format between generator, simulator and users.
+
+Keys (METHOD.md): ``t`` (T,), ``q`` (T, 7+n), ``joint_names`` (n,), ``zmp_ref`` (T, 3), ``zmp`` (T, 3),
+``support_normal`` (T, 3), ``contact_names`` (k,), ``contacts`` (T, k) bool, ``robot_urdf`` () str,
+``meta`` () str JSON; plus ``robot_description`` () str JSON, the robot file, so that a file alone
+rebuilds the :class:`~h5gym.dynamics.robot.Robot`. Files load with ``numpy.load(path,
+allow_pickle=False)``. Writing is atomic: a failed write leaves no file behind.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from h5gym.dynamics.robot import Robot, build_robot
+from h5gym.errors import H5GymError
+
+
+@dataclass(frozen=True)
+class TrajectoryFile:
+    """The content of a trajectory file (see the module docstring for units and frames)."""
+
+    t: np.ndarray
+    q: np.ndarray
+    joint_names: tuple[str, ...]
+    zmp_ref: np.ndarray
+    zmp: np.ndarray
+    support_normal: np.ndarray
+    contact_names: tuple[str, ...]
+    contacts: np.ndarray
+    robot_urdf: str
+    robot_description: dict[str, Any]
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def dt(self) -> float:
+        """Sample period Δt, s."""
+        return float(self.t[1] - self.t[0])
+
+    def robot(self) -> Robot:
+        """The robot the trajectory was made for, rebuilt from the file alone."""
+        return build_robot(self.robot_urdf, self.robot_description)
+
+
+def robot_description_of(robot_file: Path) -> dict[str, Any]:
+    """The robot-file mapping to store beside a trajectory."""
+    data: dict[str, Any] = yaml.safe_load(Path(robot_file).read_text())
+    return data
+
+
+def save_trajectory(path: str | Path, traj: TrajectoryFile) -> Path:
+    """Write ``traj`` to ``path`` atomically (temporary file in the same folder, then rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    arrays = {
+        "t": np.asarray(traj.t, dtype=float),
+        "q": np.asarray(traj.q, dtype=float),
+        "joint_names": np.asarray(traj.joint_names, dtype=str),
+        "zmp_ref": np.asarray(traj.zmp_ref, dtype=float),
+        "zmp": np.asarray(traj.zmp, dtype=float),
+        "support_normal": np.asarray(traj.support_normal, dtype=float),
+        "contact_names": np.asarray(traj.contact_names, dtype=str),
+        "contacts": np.asarray(traj.contacts, dtype=bool),
+        "robot_urdf": np.asarray(traj.robot_urdf),
+        "robot_description": np.asarray(json.dumps(traj.robot_description)),
+        "meta": np.asarray(json.dumps(traj.meta)),
+    }
+    fd, tmp = tempfile.mkstemp(suffix=".npz", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez_compressed(fh, **arrays)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def load_trajectory(path: str | Path) -> TrajectoryFile:
+    """Read a trajectory file; raise :class:`H5GymError` naming the missing key or bad shape."""
+    try:
+        data = np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as exc:
+        raise H5GymError(f"{path}: not a trajectory file ({exc})") from exc
+    with data:
+        required = ("t", "q", "joint_names", "zmp_ref", "zmp", "support_normal", "contact_names",
+                    "contacts", "robot_urdf", "robot_description", "meta")
+        missing = [k for k in required if k not in data.files]
+        if missing:
+            raise H5GymError(f"{path}: not a trajectory file, missing {', '.join(missing)}")
+        traj = TrajectoryFile(
+            t=data["t"], q=data["q"], joint_names=tuple(str(s) for s in data["joint_names"]),
+            zmp_ref=data["zmp_ref"], zmp=data["zmp"], support_normal=data["support_normal"],
+            contact_names=tuple(str(s) for s in data["contact_names"]), contacts=data["contacts"],
+            robot_urdf=str(data["robot_urdf"]),
+            robot_description=json.loads(str(data["robot_description"])),
+            meta=json.loads(str(data["meta"])),
+        )
+    n = len(traj.t)
+    if traj.q.shape != (n, 7 + len(traj.joint_names)) or traj.contacts.shape != (n, len(traj.contact_names)):
+        raise H5GymError(f"{path}: inconsistent shapes (t {traj.t.shape}, q {traj.q.shape}, "
+                         f"contacts {traj.contacts.shape})")
+    return traj
