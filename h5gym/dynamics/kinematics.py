@@ -11,6 +11,8 @@ Frames: world; positions in m, rotations as (3, 3) matrices, angles in rad.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import pinocchio as pin
 from scipy.spatial.transform import Rotation
@@ -22,20 +24,82 @@ from h5gym.errors import InfeasibleMotionError
 LIMIT_TOL_RAD = 1e-9
 
 
-def _rot_x(angle: np.ndarray) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    out = np.zeros(angle.shape + (3, 3))
-    out[..., 0, 0] = 1.0
-    out[..., 1, 1], out[..., 1, 2], out[..., 2, 1], out[..., 2, 2] = c, -s, s, c
-    return out
+@dataclass(frozen=True)
+class LimbTargets:
+    """The part of a limb's IK over a trajectory that does not depend on the torso position.
 
+    The generator re-solves the limbs for many torso paths with the same torso orientation and
+    end-effector poses; everything here is computed once, :meth:`solve` does the rest elementwise.
 
-def _rot_y(angle: np.ndarray) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    out = np.zeros(angle.shape + (3, 3))
-    out[..., 1, 1] = 1.0
-    out[..., 0, 0], out[..., 0, 2], out[..., 2, 0], out[..., 2, 2] = c, s, -s, c
-    return out
+    Attributes:
+        limb: the limb.
+        distal_rot_t: transposed distal-link orientation R_dᵀ, (T, 3, 3).
+        anchor: R_dᵀ (R_t o - p_d), m, (T, 3), with o the proximal joint in the torso frame and
+            p_d the distal joint in the world.
+        rel0: R_tᵀ R_d, distal-link orientation in the torso frame, (T, 3, 3).
+    """
+
+    limb: Limb
+    distal_rot_t: np.ndarray
+    anchor: np.ndarray
+    rel0: np.ndarray
+
+    @classmethod
+    def from_poses(cls, limb: Limb, torso_rot: np.ndarray, end_pos: np.ndarray,
+                   end_rot: np.ndarray) -> LimbTargets:
+        """Targets for torso orientations (T, 3, 3) and end-effector poses (T, 3), (T, 3, 3)."""
+        distal_rot = end_rot @ limb.end_rotation.T
+        distal_pos = end_pos - np.einsum("tij,j->ti", distal_rot, limb.end_position)
+        hip_offset = np.einsum("tij,j->ti", torso_rot, limb.root_offset)
+        distal_rot_t = np.ascontiguousarray(np.swapaxes(distal_rot, -1, -2))
+        anchor = np.einsum("tij,tj->ti", distal_rot_t, hip_offset - distal_pos)
+        return cls(limb, distal_rot_t, anchor, np.swapaxes(torso_rot, -1, -2) @ distal_rot)
+
+    def solve(self, torso_pos: np.ndarray, t: np.ndarray | None = None,
+              check_limits: bool = True) -> np.ndarray:
+        """Joint angles (T, 6) for torso positions (T, 3), m; see :func:`limb_ik`."""
+        limb = self.limb
+        a, b = limb.upper_length, limb.lower_length
+        r = np.einsum("tij,tj->ti", self.distal_rot_t, torso_pos) + self.anchor
+        rx, ry, rz = r[:, 0], r[:, 1], r[:, 2]
+        c = np.sqrt(rx * rx + ry * ry + rz * rz)
+        cos_mid = (c * c - a * a - b * b) / (2.0 * a * b)
+        bad = ~(np.abs(cos_mid) <= 1.0)
+        if bad.any():
+            k = int(np.argmax(bad))
+            when = None if t is None else float(t[k])
+            raise InfeasibleMotionError(
+                f"end effector {limb.end_effector} out of reach: {c[k]:.3f} m from the proximal "
+                f"joint, the limb reaches {abs(a - b):.3f} to {a + b:.3f} m",
+                time_s=when, limb=limb.name,
+            )
+        mid = limb.bend * np.arccos(cos_mid)
+        # Distal roll on the branch |roll| <= pi/2; then the distal->proximal vector lies in the
+        # pitch plane, and the distal pitch is its angle minus the angle of the bent segment pair.
+        side = np.where(rz < 0.0, -1.0, 1.0)
+        roll = np.arctan2(side * ry, side * rz)
+        alpha = np.arctan2(a * np.sin(mid), b + a * np.cos(mid))
+        pitch = -np.arctan2(rx, side * np.sqrt(ry * ry + rz * rz)) - alpha
+        # Proximal link orientation in the torso frame: rel0 · Rx(-roll) · Ry(-(mid + pitch)),
+        # of which five entries give yaw, roll and pitch; written out elementwise.
+        cr, sr = np.cos(roll), np.sin(roll)
+        phi = mid + pitch
+        cp, sp = np.cos(phi), np.sin(phi)
+        m = self.rel0
+        b_col0 = (cp, sr * sp, cr * sp)
+        b_col1 = (0.0, cr, -sr)
+        r01 = m[:, 0, 1] * b_col1[1] + m[:, 0, 2] * b_col1[2]
+        r11 = m[:, 1, 1] * b_col1[1] + m[:, 1, 2] * b_col1[2]
+        r21 = m[:, 2, 1] * b_col1[1] + m[:, 2, 2] * b_col1[2]
+        r20 = m[:, 2, 0] * b_col0[0] + m[:, 2, 1] * b_col0[1] + m[:, 2, 2] * b_col0[2]
+        r22 = -m[:, 2, 0] * sp + m[:, 2, 1] * sr * cp + m[:, 2, 2] * cr * cp
+        yaw = np.arctan2(-r01, r11)
+        hip_roll = np.arctan2(r21, -r01 * np.sin(yaw) + r11 * np.cos(yaw))
+        hip_pitch = np.arctan2(-r20, r22)
+        q = np.stack([yaw, hip_roll, hip_pitch, mid, pitch, roll], axis=-1)
+        if check_limits:
+            check_joint_limits(limb, q, t)
+        return q
 
 
 def limb_ik(limb: Limb, torso_pos: np.ndarray, torso_rot: np.ndarray, end_pos: np.ndarray,
@@ -54,39 +118,7 @@ def limb_ik(limb: Limb, torso_pos: np.ndarray, torso_rot: np.ndarray, end_pos: n
     Raises:
         InfeasibleMotionError: a pose is out of reach or needs angles beyond the joint limits.
     """
-    a, b = limb.upper_length, limb.lower_length
-    distal_rot = end_rot @ limb.end_rotation.T
-    distal_pos = end_pos - np.einsum("tij,j->ti", distal_rot, limb.end_position)
-    hip = torso_pos + np.einsum("tij,j->ti", torso_rot, limb.root_offset)
-    r = np.einsum("tji,tj->ti", distal_rot, hip - distal_pos)  # distal joint -> proximal, distal frame
-    c = np.linalg.norm(r, axis=-1)
-    cos_mid = (c * c - a * a - b * b) / (2.0 * a * b)
-    bad = ~(np.abs(cos_mid) <= 1.0)
-    if bad.any():
-        k = int(np.argmax(bad))
-        when = None if t is None else float(t[k])
-        raise InfeasibleMotionError(
-            f"end effector {limb.end_effector} out of reach: {c[k]:.3f} m from the proximal joint, "
-            f"the limb reaches {abs(a - b):.3f} to {a + b:.3f} m",
-            time_s=when, limb=limb.name,
-        )
-    mid = limb.bend * np.arccos(cos_mid)
-    # Distal roll on the branch |roll| <= pi/2; then the distal->proximal vector lies in the
-    # pitch plane, and the distal pitch is its angle minus the angle of the bent segment pair.
-    side = np.where(r[:, 2] < 0.0, -1.0, 1.0)
-    roll = np.arctan2(side * r[:, 1], side * r[:, 2])
-    alpha = np.arctan2(a * np.sin(mid), b + a * np.cos(mid))
-    pitch = -np.arctan2(r[:, 0], side * np.hypot(r[:, 1], r[:, 2])) - alpha
-    # Orientation of the hip-pitch link relative to the torso, then yaw-roll-pitch angles from it.
-    rel = np.einsum("tji,tjk->tik", torso_rot, distal_rot)
-    rel = rel @ np.swapaxes(_rot_x(roll), -1, -2) @ np.swapaxes(_rot_y(mid + pitch), -1, -2)
-    yaw = np.arctan2(-rel[:, 0, 1], rel[:, 1, 1])
-    hip_roll = np.arctan2(rel[:, 2, 1], -rel[:, 0, 1] * np.sin(yaw) + rel[:, 1, 1] * np.cos(yaw))
-    hip_pitch = np.arctan2(-rel[:, 2, 0], rel[:, 2, 2])
-    q = np.stack([yaw, hip_roll, hip_pitch, mid, pitch, roll], axis=-1)
-    if check_limits:
-        check_joint_limits(limb, q, t)
-    return q
+    return LimbTargets.from_poses(limb, torso_rot, end_pos, end_rot).solve(torso_pos, t, check_limits)
 
 
 def check_joint_limits(limb: Limb, q: np.ndarray, t: np.ndarray | None = None) -> None:

@@ -106,7 +106,7 @@ class Robot:
     @property
     def joint_names(self) -> tuple[str, ...]:
         """Names of the actuated joints in ``q[7:]`` order."""
-        return tuple(self.model.names[1:])
+        return tuple(self.model.names[2:])
 
     def q_index(self, joint: str) -> int:
         """Index of joint ``joint`` in ``q`` (free-flyer convention)."""

@@ -11,11 +11,12 @@ Frames: world, z up; positions in m, rotations as (3, 3) matrices, angles in rad
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from typing import Any
 
 import numpy as np
 
-from h5gym.dynamics.kinematics import limb_ik, rotation_to_quaternion
+from h5gym.dynamics.kinematics import LimbTargets, rotation_to_quaternion
 from h5gym.dynamics.robot import Robot
 from h5gym.errors import H5GymError
 
@@ -74,15 +75,27 @@ class WholeBodyTrajectory:
 
     def with_torso(self, torso_pos: np.ndarray) -> WholeBodyTrajectory:
         """A copy with another torso position trajectory (T, 3), m."""
-        return replace(self, torso_pos=torso_pos)
+        out = replace(self, torso_pos=torso_pos)
+        for key in ("_limb_targets", "torso_quat"):  # they do not depend on the torso position
+            if key in self.__dict__:
+                out.__dict__[key] = self.__dict__[key]
+        return out
+
+    @cached_property
+    def _limb_targets(self) -> dict[str, LimbTargets]:
+        return {name: LimbTargets.from_poses(self.robot.limbs[name], self.torso_rot, ee.position,
+                                             ee.rotation)
+                for name, ee in self.end_effectors.items()}
+
+    @cached_property
+    def torso_quat(self) -> np.ndarray:
+        """Torso orientation as unit quaternions (x, y, z, w), (T, 4)."""
+        return rotation_to_quaternion(self.torso_rot)
 
     def limb_angles(self, torso_pos: np.ndarray | None = None) -> dict[str, np.ndarray]:
-        """IK joint angles (T, 6) of every limb in ``end_effectors`` for a torso trajectory."""
+        """IK joint angles (T, 6) of every limb in ``end_effectors`` for a torso path (T, 3), m."""
         pos = self.torso_pos if torso_pos is None else torso_pos
-        return {
-            name: limb_ik(self.robot.limbs[name], pos, self.torso_rot, ee.position, ee.rotation, self.t)
-            for name, ee in self.end_effectors.items()
-        }
+        return {name: targets.solve(pos, self.t) for name, targets in self._limb_targets.items()}
 
     def configurations(self, torso_pos: np.ndarray | None = None) -> np.ndarray:
         """Generalized positions q (T, nq): torso pose, IK of the limbs, the other joints as given.
@@ -93,7 +106,7 @@ class WholeBodyTrajectory:
         pos = self.torso_pos if torso_pos is None else torso_pos
         q = np.empty((len(self.t), self.robot.model.nq))
         q[:, :3] = pos
-        q[:, 3:7] = rotation_to_quaternion(self.torso_rot)
+        q[:, 3:7] = self.torso_quat
         q[:, 7:] = self.joints
         for name, angles in self.limb_angles(pos).items():
             q[:, self.robot.limbs[name].q_index] = angles

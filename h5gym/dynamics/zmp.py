@@ -146,3 +146,102 @@ def multibody_zmp(robot: Robot, q: np.ndarray, dt: float, point: np.ndarray,
     """Multibody ZMP (T, 3) of ``q`` on the planes (point, normal), and the centroidal trajectory."""
     cen = centroidal_trajectory(robot, q, dt)
     return plane_zmp(cen.force, cen.moment(point), point, normal), cen
+
+
+def cog_positions(robot: Robot, q: np.ndarray) -> np.ndarray:
+    """COG of every configuration of ``q`` (T, nq) in the world, m, (T, 3)."""
+    model = robot.model
+    data = model.createData()
+    out = np.empty((len(q), 3))
+    for i in range(len(q)):
+        out[i] = pin.centerOfMass(model, data, q[i], False)
+    return out
+
+
+def acceleration(q: np.ndarray, root_rot: np.ndarray, dt: float) -> np.ndarray:
+    """Generalized acceleration (T, nv) of ``q`` (T, nq) by the 3-point stencil of eq. 13.
+
+    The free-flyer part is the time derivative of Pinocchio's local root velocity (v, ω):
+    d/dt(Rᵀ ṗ) = Rᵀ p̈ - ω × Rᵀ ṗ, and dω/dt from the antisymmetric part of Rᵀ R̈.
+    """
+    a = np.empty((len(q), q.shape[1] - 1))
+    a[:, 6:] = second_difference(q[:, 7:], dt)
+    omega = _skew_vee(np.einsum("tji,tjk->tik", root_rot, central_difference(root_rot, dt)))
+    v_lin = np.einsum("tji,tj->ti", root_rot, central_difference(q[:, :3], dt))
+    a[:, :3] = np.einsum("tji,tj->ti", root_rot, second_difference(q[:, :3], dt)) - np.cross(omega, v_lin)
+    a[:, 3:6] = _skew_vee(np.einsum("tji,tjk->tik", root_rot, second_difference(root_rot, dt)))
+    return a
+
+
+@dataclass(frozen=True)
+class ContactWrench:
+    """Total contact wrench along a trajectory: force f (T, 3), N, and moment about the world origin (T, 3), N·m."""
+
+    force: np.ndarray
+    moment_origin: np.ndarray
+
+    def moment(self, point: np.ndarray) -> np.ndarray:
+        """Moment about ``point`` (T, 3) or (3,), N·m: M_O - p × f."""
+        return self.moment_origin - np.cross(point, self.force)
+
+
+class ZmpEvaluator:
+    """The multibody ZMP of many trajectories of one motion, fast: batched RNEA on a reduced model.
+
+    Joints that keep one angle over the whole motion are locked into a reduced Pinocchio model
+    (``pin.buildReducedModel``: same dynamics, fewer bodies), and the base wrench of every sample is
+    computed in one call of ``pin.rneaInParallel`` on one thread. The first six components of τ are
+    the wrench the environment must supply, in the root frame at the root origin.
+
+    Args:
+        robot: the robot.
+        q_reference: a trajectory (T, nq) of the motion; joints constant in it are locked.
+    """
+
+    def __init__(self, robot: Robot, q_reference: np.ndarray, root_rot: np.ndarray, dt: float) -> None:
+        model = robot.model
+        locked = [j for j in range(2, model.njoints)
+                  if np.ptp(q_reference[:, model.joints[j].idx_q]) == 0.0]
+        self.model = pin.buildReducedModel(model, locked, q_reference[0]) if locked else model
+        self.columns = np.r_[np.arange(7), [model.joints[j].idx_q for j in range(2, model.njoints)
+                                            if j not in locked]].astype(int)
+        self.mass = float(sum(inertia.mass for inertia in self.model.inertias))
+        self.dt = dt
+        self._pool = pin.ModelPool(self.model, 1)
+        self._data = self.model.createData()
+        # The root orientation is the same for every torso path the generator tries: its angular
+        # velocity and acceleration (root frame) are computed once.
+        self._rot = np.ascontiguousarray(root_rot)
+        self._rot_t = np.ascontiguousarray(np.swapaxes(root_rot, -1, -2))
+        self._omega = _skew_vee(self._rot_t @ central_difference(root_rot, dt))
+        self._omega_dot = _skew_vee(self._rot_t @ second_difference(root_rot, dt))
+
+    def wrench(self, q: np.ndarray) -> ContactWrench:
+        """Total contact wrench of ``q`` (T, nq, full model), whose root orientation is the one given."""
+        dt = self.dt
+        qr = q[:, self.columns]
+        n = len(q)
+        v = np.empty((self.model.nv, n))
+        a = np.empty((self.model.nv, n))
+        v_lin = np.einsum("tij,tj->ti", self._rot_t, central_difference(qr[:, :3], dt))
+        v[:3] = v_lin.T
+        v[3:6] = self._omega.T
+        v[6:] = central_difference(qr[:, 7:], dt).T
+        a[:3] = (np.einsum("tij,tj->ti", self._rot_t, second_difference(qr[:, :3], dt))
+                 - np.cross(self._omega, v_lin)).T
+        a[3:6] = self._omega_dot.T
+        a[6:] = second_difference(qr[:, 7:], dt).T
+        tau = np.empty((self.model.nv, n), order="F")
+        pin.rneaInParallel(1, self._pool, np.asfortranarray(qr.T), np.asfortranarray(v),
+                           np.asfortranarray(a), tau)
+        force = np.einsum("tij,jt->ti", self._rot, tau[:3])
+        moment = np.einsum("tij,jt->ti", self._rot, tau[3:6]) + np.cross(qr[:, :3], force)
+        return ContactWrench(force=force, moment_origin=moment)
+
+    def cog(self, q: np.ndarray) -> np.ndarray:
+        """COG (T', 3), m, of configurations ``q`` (T', nq, full model)."""
+        qr = q[:, self.columns]
+        out = np.empty((len(q), 3))
+        for i in range(len(q)):
+            out[i] = pin.centerOfMass(self.model, self._data, qr[i], False)
+        return out

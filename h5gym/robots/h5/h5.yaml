@@ -61,11 +61,11 @@ contacts:
     - 0.08
     - 0.06
 standing:
-  torso_height: 0.753201893
+  torso_height: 0.732636596
   joints:
-    l_hip_pitch: -0.3
-    l_knee_pitch: 0.6
-    l_ankle_pitch: -0.3
-    r_hip_pitch: -0.3
-    r_knee_pitch: 0.6
-    r_ankle_pitch: -0.3
+    l_hip_pitch: -0.4
+    l_knee_pitch: 0.8
+    l_ankle_pitch: -0.4
+    r_hip_pitch: -0.4
+    r_knee_pitch: 0.8
+    r_ankle_pitch: -0.4

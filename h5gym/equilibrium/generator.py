@@ -1,0 +1,233 @@
+"""The offline ZMP equilibration generator of Kagami et al. (sections 3.2-3.3, 4.1-4.2).
+
+Given a whole-body trajectory WBT(t) and its desired ZMP p*(t), iterate (METHOD.md):
+
+1. IK of the limbs with the current torso path (contacts stay where they are);
+2. multibody ZMP p(t) on the support plane by the centroidal dynamics of the model, the error
+   p_err = p* - p (eq. 11) and E_j = mean ‖p_err‖ (eq. 21);
+3. the COG correction r_err from the tridiagonal system of eqs. 14-16 per horizontal axis;
+4. the torso moves horizontally by K · k_cog · r_err (eqs. 19-20), k_cog = Δtorso/Δcog measured on
+   the model by a small torso displacement with the contact limbs fixed.
+
+It stops when E_j falls under the tolerance, when E_j > C · E_{j-1} (less than 5 % progress with
+C = 0.95: the stall rule) or after ``max_iter`` iterations, and says which. A growing error, a NaN
+or an IK failure is an error, never a result.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from h5gym.dynamics.wbt import WholeBodyTrajectory
+from h5gym.dynamics.zmp import GRAVITY, ContactWrench, ZmpEvaluator, plane_zmp
+from h5gym.equilibrium.tridiagonal import cog_correction
+from h5gym.errors import NotConvergedError
+
+StopReason = Literal["tolerance", "stalled", "max_iter"]
+
+#: Torso displacement used to measure k_cog, m.
+K_COG_PROBE_M = 0.01
+#: k_cog is measured every this many seconds and interpolated between.
+K_COG_STRIDE_S = 0.05
+#: An iteration whose error exceeds the previous one by this factor is divergence.
+DIVERGENCE_FACTOR = 1.5
+
+
+@dataclass(frozen=True)
+class ZmpEvaluation:
+    """The multibody ZMP of one torso path.
+
+    Attributes:
+        q: generalized positions, (T, nq).
+        wrench: total contact wrench, world frame.
+        zmp: multibody ZMP on the support planes, m, (T, 3).
+        error: p* - p, m, (T, 3).
+        cog_height: vertical COG height above the support plane, m, (T,).
+        cog_height_acc: its second time derivative, m/s², (T,).
+    """
+
+    q: np.ndarray
+    wrench: ContactWrench
+    zmp: np.ndarray
+    error: np.ndarray
+    cog_height: np.ndarray
+    cog_height_acc: np.ndarray
+
+    @property
+    def mean_error(self) -> float:
+        """E = mean ‖p* - p‖ over the samples, m (eq. 21)."""
+        return float(np.linalg.norm(self.error, axis=1).mean())
+
+
+@dataclass(frozen=True)
+class EquilibrationResult:
+    """What :func:`equilibrate` returns.
+
+    Attributes:
+        wbt: the equilibrated whole-body trajectory (only ``torso_pos`` differs from the input).
+        q: its generalized positions, (T, nq).
+        zmp: its multibody ZMP, world, m, (T, 3).
+        input_zmp: the multibody ZMP of the input motion, m, (T, 3).
+        input_torso: the input torso path, m, (T, 3).
+        error_history_mm: E_j per iteration, mm; E_0 is the input's, the last is the result's.
+        iterations: number of torso corrections applied to reach the result.
+        stop_reason: ``"tolerance"``, ``"stalled"`` or ``"max_iter"``.
+        elapsed_s: wall time of the equilibration, s.
+        k_cog: measured Δtorso/Δcog per sample and horizontal axis, (T, 2).
+        method: ``"kagami"``.
+    """
+
+    wbt: WholeBodyTrajectory
+    q: np.ndarray
+    zmp: np.ndarray
+    input_zmp: np.ndarray
+    input_torso: np.ndarray
+    error_history_mm: list[float]
+    iterations: int
+    stop_reason: StopReason
+    elapsed_s: float
+    k_cog: np.ndarray
+    method: str = field(default="kagami")
+
+    @property
+    def final_error_mm(self) -> float:
+        """Mean multibody ZMP error of the result, mm."""
+        return self.error_history_mm[-1] if self.stop_reason != "stalled" else min(self.error_history_mm)
+
+
+def evaluate_zmp(wbt: WholeBodyTrajectory, evaluator: ZmpEvaluator,
+                 torso_pos: np.ndarray | None = None) -> ZmpEvaluation:
+    """IK, then the multibody ZMP on the support planes of ``wbt`` for a torso path (T, 3).
+
+    The COG height above the plane, which only scales the tridiagonal system, is taken every
+    ``K_COG_STRIDE_S`` and interpolated; its acceleration comes from the vertical force.
+    """
+    q = wbt.configurations(torso_pos)
+    wrench = evaluator.wrench(q)
+    zmp = plane_zmp(wrench.force, wrench.moment(wbt.zmp_ref), wbt.zmp_ref, wbt.support_normal)
+    n = wbt.support_normal
+    idx = _stride_index(wbt)
+    cog = evaluator.cog(q[idx])
+    height_sub = np.einsum("ti,ti->t", n[idx], cog - wbt.zmp_ref[idx]) / n[idx, 2]
+    height = np.interp(np.arange(len(wbt)), idx, height_sub)
+    cog_acc = wrench.force / evaluator.mass + np.array([0.0, 0.0, -GRAVITY])
+    height_acc = np.einsum("ti,ti->t", n, cog_acc) / n[:, 2]
+    return ZmpEvaluation(q=q, wrench=wrench, zmp=zmp, error=wbt.zmp_ref - zmp, cog_height=height,
+                         cog_height_acc=height_acc)
+
+
+def _stride_index(wbt: WholeBodyTrajectory, stride_s: float = K_COG_STRIDE_S) -> np.ndarray:
+    stride = max(1, round(stride_s / wbt.dt))
+    return np.unique(np.r_[np.arange(0, len(wbt), stride), len(wbt) - 1])
+
+
+def measure_k_cog(wbt: WholeBodyTrajectory, evaluator: ZmpEvaluator, probe_m: float = K_COG_PROBE_M,
+                  stride_s: float = K_COG_STRIDE_S) -> np.ndarray:
+    """k_cog = Δtorso / Δcog per sample and horizontal axis (T, 2), measured on the model.
+
+    The torso is displaced by ``probe_m`` along x, then y, with every IK limb's end effector fixed;
+    the ratio is taken every ``stride_s`` seconds and linearly interpolated between.
+    """
+    idx = _stride_index(wbt, stride_s)
+    sub = _subsample(wbt, idx)
+    base = evaluator.cog(sub.configurations())
+    k = np.empty((len(idx), 2))
+    for axis in range(2):
+        torso = sub.torso_pos.copy()
+        torso[:, axis] += probe_m
+        moved = evaluator.cog(sub.configurations(torso))
+        k[:, axis] = probe_m / (moved[:, axis] - base[:, axis])
+    return np.stack([np.interp(np.arange(len(wbt)), idx, k[:, a]) for a in range(2)], axis=1)
+
+
+def _subsample(wbt: WholeBodyTrajectory, idx: np.ndarray) -> WholeBodyTrajectory:
+    from dataclasses import replace
+
+    from h5gym.dynamics.wbt import EndEffectorTrajectory
+
+    return replace(
+        wbt, t=wbt.t[idx], torso_pos=wbt.torso_pos[idx], torso_rot=wbt.torso_rot[idx],
+        joints=wbt.joints[idx],
+        end_effectors={n: EndEffectorTrajectory(e.position[idx], e.rotation[idx])
+                       for n, e in wbt.end_effectors.items()},
+        contacts={n: c[idx] for n, c in wbt.contacts.items()},
+        zmp_ref=wbt.zmp_ref[idx], support_normal=wbt.support_normal[idx],
+    )
+
+
+def equilibrate(wbt: WholeBodyTrajectory, gain: float = 0.5, tol_mm: float = 1.0, max_iter: int = 50,
+                stall_ratio: float = 0.95, progress: bool | None = None) -> EquilibrationResult:
+    """Make ``wbt`` dynamically equilibrated: its multibody ZMP follows ``wbt.zmp_ref``.
+
+    Args:
+        wbt: the input whole-body trajectory (statically stable) with its desired ZMP.
+        gain: the gain K of section 4.2, 0 < K < 1.
+        tol_mm: stop when the mean ZMP error E falls to this, mm (the paper uses 5).
+        max_iter: at most this many torso corrections; 0 returns the input with its ZMP.
+        stall_ratio: C of the stall rule, stop when E_j > C · E_{j-1}.
+        progress: show a progress bar (None: only on a terminal).
+
+    Raises:
+        ValueError: a setting is out of range.
+        InfeasibleMotionError: a limb cannot follow the corrected torso (names limb and time).
+        NotConvergedError: the error grows or becomes NaN (carries the error history).
+    """
+    if not 0.0 < gain < 1.0:
+        raise ValueError(f"gain K must lie in (0, 1), got {gain}")
+    if tol_mm <= 0 or max_iter < 0 or not 0.0 < stall_ratio <= 1.0:
+        raise ValueError("tol_mm must be > 0, max_iter >= 0 and stall_ratio in (0, 1]")
+    start = time.perf_counter()
+    wbt.validate()
+    torso = wbt.torso_pos.copy()
+    evaluator = ZmpEvaluator(wbt.robot, wbt.configurations(torso), wbt.torso_rot, wbt.dt)
+    current = evaluate_zmp(wbt, evaluator, torso)
+    first = current
+    history = [current.mean_error * 1e3]
+    k_cog = measure_k_cog(wbt, evaluator) if max_iter > 0 else np.ones((len(wbt), 2))
+    best_torso, best = torso.copy(), current
+    reason: StopReason = "max_iter"
+    bar = tqdm(total=max_iter, desc=f"equilibrating {wbt.name}", unit="it", leave=False,
+               disable=(None if progress is None else not progress))
+    iterations = 0
+    with bar:
+        for j in range(1, max_iter + 1):
+            if history[-1] <= tol_mm:
+                reason = "tolerance"
+                break
+            r_err = cog_correction(current.error[:, :2], current.cog_height, current.cog_height_acc,
+                                   wbt.dt)
+            torso = torso.copy()
+            torso[:, :2] += gain * k_cog * r_err
+            current = evaluate_zmp(wbt, evaluator, torso)
+            e = current.mean_error * 1e3
+            history.append(e)
+            bar.update(1)
+            bar.set_postfix(E_mm=f"{e:.2f}")
+            if not np.isfinite(e):
+                raise NotConvergedError(f"{wbt.name}: the ZMP error became NaN at iteration {j}", history)
+            if e > DIVERGENCE_FACTOR * history[-2] or e > DIVERGENCE_FACTOR * history[0]:
+                raise NotConvergedError(
+                    f"{wbt.name}: the ZMP error grows at iteration {j} (gain K = {gain} too high?)",
+                    history)
+            if e < best.mean_error * 1e3:
+                best_torso, best, iterations = torso, current, j
+            if e <= tol_mm:
+                reason = "tolerance"
+                break
+            if e > stall_ratio * history[-2]:
+                reason = "stalled"
+                break
+        else:
+            if history[-1] <= tol_mm:
+                reason = "tolerance"
+    out = wbt.with_torso(best_torso)
+    return EquilibrationResult(
+        wbt=out, q=best.q, zmp=best.zmp, input_zmp=first.zmp, input_torso=wbt.torso_pos.copy(),
+        error_history_mm=history, iterations=iterations, stop_reason=reason,
+        elapsed_s=time.perf_counter() - start, k_cog=k_cog,
+    )

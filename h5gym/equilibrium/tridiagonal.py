@@ -1,0 +1,41 @@
+"""The COG correction from a ZMP error: the tridiagonal system of the paper's eqs. 12-16.
+
+Linearised about the current motion (assumptions 1-2: force and moment about the COG unchanged),
+a horizontal COG change r_err produces the ZMP change of eq. 12,
+
+    p_err(t) = r_err(t) - z(t) r̈_err(t) / (z̈(t) + g),
+
+with z the COG height above the support plane. With r̈ by the 3-point stencil of eq. 13 this is, per
+horizontal axis and sample i = 1..n-1, a_i r_{i-1} + b_i r_i + c_i r_{i+1} = d_i with
+a_i = c_i = -z_i / ((z̈_i + g) Δt²), b_i = 1 - 2 a_i, d_i = p_err(i) (eqs. 14-15), and at the ends
+b = 1, a = c = 0 (eq. 16): the end samples get the static correction r_err = p_err.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import solve_banded
+
+from h5gym.dynamics.zmp import GRAVITY
+
+
+def cog_correction(zmp_error: np.ndarray, cog_height: np.ndarray, cog_height_acc: np.ndarray,
+                   dt: float) -> np.ndarray:
+    """COG correction r_err (T, k) that moves the ZMP by ``zmp_error`` (T, k), m.
+
+    Args:
+        zmp_error: p* - p per sample for k horizontal axes, m, (T, k).
+        cog_height: COG height z above the support plane, m, (T,).
+        cog_height_acc: its second time derivative z̈, m/s², (T,).
+        dt: sample period Δt, s.
+    """
+    coeff = -cog_height / ((cog_height_acc + GRAVITY) * dt * dt)
+    n = len(coeff)
+    banded = np.empty((3, n))
+    banded[1] = 1.0 - 2.0 * coeff
+    banded[0, 1:] = coeff[:-1]  # c_i, upper diagonal
+    banded[2, :-1] = coeff[1:]  # a_i, lower diagonal
+    banded[1, 0] = banded[1, -1] = 1.0
+    banded[0, 1] = 0.0  # c_0
+    banded[2, -2] = 0.0  # a_n
+    return np.asarray(solve_banded((1, 1), banded, zmp_error, check_finite=False))
