@@ -17,9 +17,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from h5gym.dynamics.robot import Robot, build_robot
+from h5gym.dynamics.wbt import WholeBodyTrajectory
 from h5gym.errors import H5GymError
 
 
@@ -47,12 +47,6 @@ class TrajectoryFile:
     def robot(self) -> Robot:
         """The robot the trajectory was made for, rebuilt from the file alone."""
         return build_robot(self.robot_urdf, self.robot_description)
-
-
-def robot_description_of(robot_file: Path) -> dict[str, Any]:
-    """The robot-file mapping to store beside a trajectory."""
-    data: dict[str, Any] = yaml.safe_load(Path(robot_file).read_text())
-    return data
 
 
 def save_trajectory(path: str | Path, traj: TrajectoryFile) -> Path:
@@ -108,3 +102,16 @@ def load_trajectory(path: str | Path) -> TrajectoryFile:
         raise H5GymError(f"{path}: inconsistent shapes (t {traj.t.shape}, q {traj.q.shape}, "
                          f"contacts {traj.contacts.shape})")
     return traj
+
+
+def from_wbt(wbt: WholeBodyTrajectory, q: np.ndarray, zmp: np.ndarray,
+             meta: dict[str, Any] | None = None) -> TrajectoryFile:
+    """The trajectory file of a whole-body trajectory, its configurations and multibody ZMP."""
+    names = tuple(wbt.contacts)
+    return TrajectoryFile(
+        t=wbt.t, q=q, joint_names=wbt.robot.joint_names, zmp_ref=wbt.zmp_ref, zmp=zmp,
+        support_normal=wbt.support_normal, contact_names=names,
+        contacts=np.stack([wbt.contacts[n] for n in names], axis=1),
+        robot_urdf=wbt.robot.urdf, robot_description=wbt.robot.description,
+        meta={"motion": wbt.name, **wbt.meta, **(meta or {})},
+    )

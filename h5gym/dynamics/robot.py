@@ -87,6 +87,7 @@ class Robot:
         contacts: contact patches by name (keyed like the end-effector frames).
         standing_torso_height: torso origin height above flat soles in the nominal posture, m.
         standing_joints: joint angles of the nominal posture that are not set by the limbs, rad.
+        description: the robot-file mapping the robot was built from (stored in trajectory files).
     """
 
     name: str
@@ -97,6 +98,7 @@ class Robot:
     contacts: dict[str, Contact]
     standing_torso_height: float
     standing_joints: dict[str, float] = field(default_factory=dict)
+    description: dict[str, Any] = field(default_factory=dict, repr=False)
 
     @property
     def mass(self) -> float:
@@ -197,6 +199,7 @@ def build_robot(urdf: str, description: Mapping[str, Any]) -> Robot:
             name=str(description["name"]), urdf=urdf, model=model, torso=torso, limbs=limbs,
             contacts=contacts, standing_torso_height=float(standing["torso_height"]),
             standing_joints={k: float(v) for k, v in standing.get("joints", {}).items()},
+            description=dict(description),
         )
     except KeyError as exc:
         raise RobotDescriptionError(f"robot file lacks field {exc.args[0]!r}") from exc

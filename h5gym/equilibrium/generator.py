@@ -17,18 +17,20 @@ or an IK failure is an error, never a result.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
 from tqdm.auto import tqdm
 
-from h5gym.dynamics.wbt import WholeBodyTrajectory
+from h5gym.dynamics.wbt import EndEffectorTrajectory, WholeBodyTrajectory
 from h5gym.dynamics.zmp import GRAVITY, ContactWrench, ZmpEvaluator, plane_zmp
+from h5gym.equilibrium.preview_control import preview_control_cog
+from h5gym.equilibrium.static import static_balance
 from h5gym.equilibrium.tridiagonal import cog_correction
 from h5gym.errors import NotConvergedError
 
-StopReason = Literal["tolerance", "stalled", "max_iter"]
+StopReason = Literal["tolerance", "stalled", "max_iter", "single_pass"]
 
 #: Torso displacement used to measure k_cog, m.
 K_COG_PROBE_M = 0.01
@@ -74,12 +76,14 @@ class EquilibrationResult:
         zmp: its multibody ZMP, world, m, (T, 3).
         input_zmp: the multibody ZMP of the input motion, m, (T, 3).
         input_torso: the input torso path, m, (T, 3).
-        error_history_mm: E_j per iteration, mm; E_0 is the input's, the last is the result's.
+        error_history_mm: E_j per iteration, mm; E_0 is the input's. The result is the iterate with
+            the smallest E (the last one, unless the stall rule stopped on a worse one).
         iterations: number of torso corrections applied to reach the result.
-        stop_reason: ``"tolerance"``, ``"stalled"`` or ``"max_iter"``.
+        stop_reason: ``"tolerance"``, ``"stalled"``, ``"max_iter"``, or ``"single_pass"`` for the
+            preview-control baseline.
         elapsed_s: wall time of the equilibration, s.
         k_cog: measured Δtorso/Δcog per sample and horizontal axis, (T, 2).
-        method: ``"kagami"``.
+        method: ``"kagami"`` or ``"preview_control"``.
     """
 
     wbt: WholeBodyTrajectory
@@ -96,8 +100,8 @@ class EquilibrationResult:
 
     @property
     def final_error_mm(self) -> float:
-        """Mean multibody ZMP error of the result, mm."""
-        return self.error_history_mm[-1] if self.stop_reason != "stalled" else min(self.error_history_mm)
+        """Mean multibody ZMP error E of the result, mm (the smallest of the history)."""
+        return min(self.error_history_mm)
 
 
 def evaluate_zmp(wbt: WholeBodyTrajectory, evaluator: ZmpEvaluator,
@@ -146,10 +150,6 @@ def measure_k_cog(wbt: WholeBodyTrajectory, evaluator: ZmpEvaluator, probe_m: fl
 
 
 def _subsample(wbt: WholeBodyTrajectory, idx: np.ndarray) -> WholeBodyTrajectory:
-    from dataclasses import replace
-
-    from h5gym.dynamics.wbt import EndEffectorTrajectory
-
     return replace(
         wbt, t=wbt.t[idx], torso_pos=wbt.torso_pos[idx], torso_rot=wbt.torso_rot[idx],
         joints=wbt.joints[idx],
@@ -230,4 +230,30 @@ def equilibrate(wbt: WholeBodyTrajectory, gain: float = 0.5, tol_mm: float = 1.0
         wbt=out, q=best.q, zmp=best.zmp, input_zmp=first.zmp, input_torso=wbt.torso_pos.copy(),
         error_history_mm=history, iterations=iterations, stop_reason=reason,
         elapsed_s=time.perf_counter() - start, k_cog=k_cog,
+    )
+
+
+def equilibrate_preview_control(wbt: WholeBodyTrajectory, preview_s: float = 1.6) -> EquilibrationResult:
+    """The baseline: the COG path of cart-table preview control (Kajita et al. 2003), same IK.
+
+    The preview controller plans the COG for the desired ZMP with a constant COG height (the input's
+    mean height above the support plane); the torso is then placed, sample by sample, so that the
+    model's COG follows that plan (:func:`~h5gym.equilibrium.static.static_balance` with the plan
+    as target). The multibody ZMP of the result shows the simple model's error that the paper's
+    iteration removes.
+    """
+    start = time.perf_counter()
+    wbt.validate()
+    evaluator = ZmpEvaluator(wbt.robot, wbt.configurations(), wbt.torso_rot, wbt.dt)
+    first = evaluate_zmp(wbt, evaluator)
+    cog0 = evaluator.cog(first.q[:1])[0]
+    plan = preview_control_cog(wbt.zmp_ref[:, :2], float(first.cog_height.mean()), wbt.dt,
+                               cog0_xy=cog0[:2], preview_s=preview_s)
+    out = static_balance(wbt, target_xy=plan.cog)
+    result = evaluate_zmp(wbt, evaluator, out.torso_pos)
+    return EquilibrationResult(
+        wbt=out, q=result.q, zmp=result.zmp, input_zmp=first.zmp, input_torso=wbt.torso_pos.copy(),
+        error_history_mm=[first.mean_error * 1e3, result.mean_error * 1e3], iterations=1,
+        stop_reason="single_pass", elapsed_s=time.perf_counter() - start,
+        k_cog=np.ones((len(wbt), 2)), method="preview_control",
     )

@@ -14,8 +14,11 @@ from h5gym.dynamics.zmp import cog_positions
 from h5gym.errors import NotConvergedError
 
 
-def static_balance(wbt: WholeBodyTrajectory, tol_m: float = 1e-10, max_iter: int = 40) -> WholeBodyTrajectory:
-    """A copy of ``wbt`` whose COG lies horizontally on ``wbt.zmp_ref`` at every sample.
+def static_balance(wbt: WholeBodyTrajectory, target_xy: np.ndarray | None = None, tol_m: float = 1e-10,
+                   max_iter: int = 40) -> WholeBodyTrajectory:
+    """A copy of ``wbt`` whose COG lies horizontally on ``target_xy`` (T, 2), m, at every sample.
+
+    The default target is the desired ZMP ``wbt.zmp_ref``: the result is statically stable.
 
     Fixed-point iteration torso_xy += k (p*_xy - cog_xy) with k = Δtorso/Δcog estimated from the
     first step (the COG moves less than the torso, because the contact limbs stay put). The default
@@ -27,7 +30,7 @@ def static_balance(wbt: WholeBodyTrajectory, tol_m: float = 1e-10, max_iter: int
         NotConvergedError: the COG cannot be brought within ``tol_m`` of the path.
     """
     torso = wbt.torso_pos.copy()
-    target = wbt.zmp_ref[:, :2]
+    target = wbt.zmp_ref[:, :2] if target_xy is None else target_xy
     cog = cog_positions(wbt.robot, wbt.configurations(torso))[:, :2]
     gain = np.ones(2)
     history: list[float] = []
@@ -47,4 +50,4 @@ def static_balance(wbt: WholeBodyTrajectory, tol_m: float = 1e-10, max_iter: int
                     ratio = step[big[:, axis], axis] / moved[big[:, axis], axis]
                     gain[axis] = float(np.clip(np.median(ratio), 0.5, 3.0))
         cog = new
-    raise NotConvergedError("static balance: the COG does not reach the desired ZMP path", history)
+    raise NotConvergedError("static balance: the COG does not reach its target path", history)
