@@ -1,0 +1,27 @@
+"""Motions as users author them: a YAML motion file, turned by a plugin into a whole-body trajectory.
+
+The path of the data: :func:`load_motion` reads and validates the file (:mod:`.spec`,
+:mod:`.loader`), the registry finds the plugin it names (:mod:`.registry`), and
+:func:`build_motion` has the plugin build the statically stable
+:class:`~h5gym.dynamics.wbt.WholeBodyTrajectory` with its desired ZMP (:mod:`.plugin`).
+"""
+
+from h5gym.motion.exceptions import PluginError
+from h5gym.motion.loader import LoadedMotion, load_motion, parse_overrides
+from h5gym.motion.plugin import MotionParams, MotionPlugin
+from h5gym.motion.registry import available_plugins, build_motion, get_plugin
+from h5gym.motion.spec import GeneratorSettings, MotionFile
+
+__all__ = [
+    "GeneratorSettings",
+    "LoadedMotion",
+    "MotionFile",
+    "MotionParams",
+    "MotionPlugin",
+    "PluginError",
+    "available_plugins",
+    "build_motion",
+    "get_plugin",
+    "load_motion",
+    "parse_overrides",
+]
