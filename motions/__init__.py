@@ -1,0 +1,1 @@
+"""The built-in motion files (YAML), installed as the data package ``h5gym_motions``."""
