@@ -80,6 +80,7 @@ class LimbTargets:
         roll = np.arctan2(side * ry, side * rz)
         alpha = np.arctan2(a * np.sin(mid), b + a * np.cos(mid))
         pitch = -np.arctan2(rx, side * np.sqrt(ry * ry + rz * rz)) - alpha
+        pitch = _wrap(pitch)  # deep flexion with a > b leaves [-pi, pi)
         # Proximal link orientation in the torso frame: rel0 · Rx(-roll) · Ry(-(mid + pitch)),
         # of which five entries give yaw, roll and pitch; written out elementwise.
         cr, sr = np.cos(roll), np.sin(roll)
@@ -97,9 +98,25 @@ class LimbTargets:
         hip_roll = np.arctan2(r21, -r01 * np.sin(yaw) + r11 * np.cos(yaw))
         hip_pitch = np.arctan2(-r20, r22)
         q = np.stack([yaw, hip_roll, hip_pitch, mid, pitch, roll], axis=-1)
+        # The proximal triple has a second solution of the same rotation, (yaw + π, π - roll,
+        # pitch + π); take it where the first leaves the joint limits and the second does not.
+        other = np.stack([_wrap(yaw + np.pi), _wrap(np.pi - hip_roll), _wrap(hip_pitch + np.pi)], axis=-1)
+        first_ok = _within(q[:, :3], limb.lower[:3], limb.upper[:3])
+        other_ok = _within(other, limb.lower[:3], limb.upper[:3])
+        flip = ~first_ok & other_ok
+        if flip.any():
+            q[flip, :3] = other[flip]
         if check_limits:
             check_joint_limits(limb, q, t)
         return q
+
+
+def _wrap(angle: np.ndarray) -> np.ndarray:
+    return np.mod(angle + np.pi, 2.0 * np.pi) - np.pi
+
+
+def _within(q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    return np.all((q >= lower - LIMIT_TOL_RAD) & (q <= upper + LIMIT_TOL_RAD), axis=-1)
 
 
 def limb_ik(limb: Limb, torso_pos: np.ndarray, torso_rot: np.ndarray, end_pos: np.ndarray,

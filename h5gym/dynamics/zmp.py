@@ -19,6 +19,7 @@ Frames and units: world frame, z up; m, s, kg, N, N·m.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -196,12 +197,18 @@ class ZmpEvaluator:
     Args:
         robot: the robot.
         q_reference: a trajectory (T, nq) of the motion; joints constant in it are locked.
+        root_rot: root orientation of every sample, (T, 3, 3): the same for every ``q`` evaluated.
+        dt: sample period Δt, s.
+        movable: indices in ``q`` of joints never to lock (those IK may move later).
     """
 
-    def __init__(self, robot: Robot, q_reference: np.ndarray, root_rot: np.ndarray, dt: float) -> None:
+    def __init__(self, robot: Robot, q_reference: np.ndarray, root_rot: np.ndarray, dt: float,
+                 movable: Iterable[int] = ()) -> None:
         model = robot.model
+        keep = {int(i) for i in movable}
         locked = [j for j in range(2, model.njoints)
-                  if np.ptp(q_reference[:, model.joints[j].idx_q]) == 0.0]
+                  if model.joints[j].idx_q not in keep
+                  and np.ptp(q_reference[:, model.joints[j].idx_q]) == 0.0]
         self.model = pin.buildReducedModel(model, locked, q_reference[0]) if locked else model
         self.columns = np.r_[np.arange(7), [model.joints[j].idx_q for j in range(2, model.njoints)
                                             if j not in locked]].astype(int)

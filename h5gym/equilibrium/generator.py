@@ -125,6 +125,12 @@ def evaluate_zmp(wbt: WholeBodyTrajectory, evaluator: ZmpEvaluator,
                          cog_height_acc=height_acc)
 
 
+def _evaluator(wbt: WholeBodyTrajectory) -> ZmpEvaluator:
+    """The fast ZMP of ``wbt``'s torso paths: joints the IK never moves are locked."""
+    movable = [int(i) for name in wbt.end_effectors for i in wbt.robot.limbs[name].q_index]
+    return ZmpEvaluator(wbt.robot, wbt.configurations(), wbt.torso_rot, wbt.dt, movable=movable)
+
+
 def _stride_index(wbt: WholeBodyTrajectory, stride_s: float = K_COG_STRIDE_S) -> np.ndarray:
     stride = max(1, round(stride_s / wbt.dt))
     return np.unique(np.r_[np.arange(0, len(wbt), stride), len(wbt) - 1])
@@ -184,7 +190,7 @@ def equilibrate(wbt: WholeBodyTrajectory, gain: float = 0.5, tol_mm: float = 1.0
     start = time.perf_counter()
     wbt.validate()
     torso = wbt.torso_pos.copy()
-    evaluator = ZmpEvaluator(wbt.robot, wbt.configurations(torso), wbt.torso_rot, wbt.dt)
+    evaluator = _evaluator(wbt)
     current = evaluate_zmp(wbt, evaluator, torso)
     first = current
     history = [current.mean_error * 1e3]
@@ -244,7 +250,7 @@ def equilibrate_preview_control(wbt: WholeBodyTrajectory, preview_s: float = 1.6
     """
     start = time.perf_counter()
     wbt.validate()
-    evaluator = ZmpEvaluator(wbt.robot, wbt.configurations(), wbt.torso_rot, wbt.dt)
+    evaluator = _evaluator(wbt)
     first = evaluate_zmp(wbt, evaluator)
     cog0 = evaluator.cog(first.q[:1])[0]
     plan = preview_control_cog(wbt.zmp_ref[:, :2], float(first.cog_height.mean()), wbt.dt,

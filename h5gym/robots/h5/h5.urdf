@@ -232,7 +232,7 @@
     <parent link="l_arm5_link"/><child link="l_arm6_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-1.6" upper="1.6" velocity="6" effort="15"/>
+    <limit lower="-1.2" upper="1.2" velocity="6" effort="15"/>
     <dynamics damping="0.0" friction="0.0"/>
   </joint>
   <link name="l_palm">
@@ -323,7 +323,7 @@
     <parent link="r_arm5_link"/><child link="r_arm6_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-1.6" upper="1.6" velocity="6" effort="15"/>
+    <limit lower="-1.2" upper="1.2" velocity="6" effort="15"/>
     <dynamics damping="0.0" friction="0.0"/>
   </joint>
   <link name="r_palm">

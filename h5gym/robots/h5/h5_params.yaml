@@ -45,7 +45,7 @@ arm:
     - {lower: -3.0, upper: 1.5, velocity: 6.0, effort: 30.0}
     - {lower: -2.5, upper: 0.0, velocity: 6.0, effort: 30.0}
     - {lower: -1.6, upper: 1.6, velocity: 6.0, effort: 15.0}
-    - {lower: -1.6, upper: 1.6, velocity: 6.0, effort: 15.0}
+    - {lower: -1.2, upper: 1.2, velocity: 6.0, effort: 15.0}
 hand: {kind: box, mass: 0.05, size: [0.02, 0.02, 0.06], center: [0.0, 0.0, -0.03]}
 hand_joint_offset: [0.05, 0.0, -0.01]   # finger at the front of the hand, clear of the palm
 hand_joint: {lower: 0.0, upper: 0.8, velocity: 4.0, effort: 5.0}

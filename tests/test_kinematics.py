@@ -1,0 +1,186 @@
+"""Analytic limb IK against Pinocchio's forward kinematics, on H5 and on the second humanoid.
+
+Reachable targets are the FK (``pin.framesForwardKinematics``) of random in-limit joint angles with a
+random torso pose, so they are reachable by construction.
+"""
+
+from __future__ import annotations
+
+import zlib
+from dataclasses import replace
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from scipy.spatial.transform import Rotation
+
+from h5gym.dynamics.kinematics import limb_ik
+from h5gym.dynamics.robot import Limb, Robot
+from h5gym.errors import InfeasibleMotionError
+
+LIMBS = ("left_leg", "right_leg", "left_arm", "right_arm")
+N_SAMPLES = 150
+#: Keep sampled roll joints and the middle joint this far from their branch boundaries, rad.
+BRANCH_CLEARANCE = 0.1
+
+
+def _seed(*parts: str) -> int:
+    """A seed fixed by the test's parameters (``hash`` of a str changes from run to run)."""
+    return zlib.crc32("/".join(parts).encode())
+
+
+def _torso(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
+    pos = rng.uniform(-1.0, 1.0, (n, 3))
+    rot = Rotation.random(n, random_state=int(rng.integers(2**31))).as_matrix()
+    return pos, rot
+
+
+def _fk(
+    robot: Robot, limb: Limb, torso_pos: np.ndarray, torso_rot: np.ndarray, angles: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """End-effector poses (T, 3), (T, 3, 3) of the limb angles (T, 6), by Pinocchio."""
+    model = robot.model
+    data = model.createData()
+    fid = model.getFrameId(limb.end_effector)
+    pos = np.empty((len(angles), 3))
+    rot = np.empty((len(angles), 3, 3))
+    for i in range(len(angles)):
+        q = robot.neutral()
+        q[:3] = torso_pos[i]
+        q[3:7] = Rotation.from_matrix(torso_rot[i]).as_quat()
+        q[limb.q_index] = angles[i]
+        pin.framesForwardKinematics(model, data, q)
+        pos[i] = data.oMf[fid].translation
+        rot[i] = data.oMf[fid].rotation
+    return pos, rot
+
+
+def _unique_branch_angles(limb: Limb, rng: np.random.Generator, n: int) -> np.ndarray:
+    """In-limit angles on the IK's branch: |rolls| < π/2, middle joint flexed by ``limb.bend``."""
+    low, high = limb.lower.copy(), limb.upper.copy()
+    roll_max = np.pi / 2 - BRANCH_CLEARANCE
+    for k in (1, 5):
+        low[k], high[k] = max(low[k], -roll_max), min(high[k], roll_max)
+    if limb.bend > 0:
+        low[3] = max(low[3], BRANCH_CLEARANCE)
+    else:
+        high[3] = min(high[3], -BRANCH_CLEARANCE)
+    return rng.uniform(low, high, (n, 6))
+
+
+@pytest.mark.parametrize("limb_name", LIMBS)
+def test_fk_of_ik_is_the_target(robot: Robot, limb_name: str) -> None:
+    limb = robot.limbs[limb_name]
+    rng = np.random.default_rng(_seed(robot.name, limb_name))
+    angles = rng.uniform(limb.lower, limb.upper, (N_SAMPLES, 6))
+    torso_pos, torso_rot = _torso(rng, N_SAMPLES)
+    end_pos, end_rot = _fk(robot, limb, torso_pos, torso_rot, angles)
+    solved = limb_ik(limb, torso_pos, torso_rot, end_pos, end_rot, check_limits=False)
+    pos, rot = _fk(robot, limb, torso_pos, torso_rot, solved)
+    np.testing.assert_allclose(pos, end_pos, rtol=0.0, atol=1e-9)
+    np.testing.assert_allclose(rot, end_rot, rtol=0.0, atol=1e-9)
+
+
+@pytest.mark.parametrize("limb_name", LIMBS)
+def test_ik_reproduces_unique_joint_angles(robot: Robot, limb_name: str) -> None:
+    limb = robot.limbs[limb_name]
+    rng = np.random.default_rng(_seed(robot.name, limb_name, "unique"))
+    angles = _unique_branch_angles(limb, rng, N_SAMPLES)
+    torso_pos, torso_rot = _torso(rng, N_SAMPLES)
+    end_pos, end_rot = _fk(robot, limb, torso_pos, torso_rot, angles)
+    solved = limb_ik(limb, torso_pos, torso_rot, end_pos, end_rot)  # limits checked: must not raise
+    np.testing.assert_allclose(solved, angles, rtol=0.0, atol=1e-7)
+
+
+def test_ik_solves_reachable_arm_pose_with_shoulder_roll_past_90_degrees(h5: Robot) -> None:
+    limb = h5.limbs["left_arm"]
+    angles = np.array([[0.2, 1.7, -0.5, -1.0, 0.3, 0.2]])  # every angle inside the limits
+    assert np.all((angles >= limb.lower) & (angles <= limb.upper))
+    torso_pos, torso_rot = np.zeros((1, 3)), np.eye(3)[None]
+    end_pos, end_rot = _fk(h5, limb, torso_pos, torso_rot, angles)
+    solved = limb_ik(limb, torso_pos, torso_rot, end_pos, end_rot)
+    np.testing.assert_allclose(solved, angles, atol=1e-7)
+
+
+def test_distal_pitch_is_wrapped_into_minus_pi_pi(second_humanoid: Robot) -> None:
+    """Deep elbow flexion with upper arm longer than forearm: the wrist pitch must not come out 2π off.
+
+    With a > b and the elbow past arccos(-b/a), the angle of the bent segment pair exceeds π/2 and
+    ``-atan2(...) - alpha`` leaves (-π, π]; the IK then returned 4.78 rad for a -1.50 rad wrist
+    pitch and raised "joint LeftWristPitch needs 4.780 rad, outside its limits" for a reachable pose.
+    """
+    arm = second_humanoid.limbs["left_arm"]
+    assert arm.upper_length > arm.lower_length
+    lower = arm.lower.copy()
+    lower[3] = -3.0  # an elbow that folds further, as a robot may have
+    limb = replace(arm, lower=lower)
+    angles = np.array([[-0.2, 0.7, 0.3, -2.7, -1.5, 0.4]])
+    torso_pos, torso_rot = np.zeros((1, 3)), np.eye(3)[None]
+    end_pos, end_rot = _fk(second_humanoid, limb, torso_pos, torso_rot, angles)
+    np.testing.assert_allclose(limb_ik(limb, torso_pos, torso_rot, end_pos, end_rot), angles, atol=1e-7)
+
+
+def _valid_targets(robot: Robot, limb: Limb, n: int, seed: int):
+    rng = np.random.default_rng(seed)
+    angles = _unique_branch_angles(limb, rng, n)
+    torso_pos = np.tile([0.1, -0.2, 0.8], (n, 1))
+    torso_rot = np.tile(Rotation.from_euler("xyz", [0.1, 0.2, -0.3]).as_matrix(), (n, 1, 1))
+    end_pos, end_rot = _fk(robot, limb, torso_pos, torso_rot, angles)
+    return angles, torso_pos, torso_rot, end_pos, end_rot
+
+
+@pytest.mark.parametrize("limb_name", LIMBS)
+def test_unreachable_pose_names_limb_and_first_time(robot: Robot, limb_name: str) -> None:
+    limb = robot.limbs[limb_name]
+    _, torso_pos, torso_rot, end_pos, end_rot = _valid_targets(robot, limb, 8, 1)
+    t = 0.25 + 0.01 * np.arange(8)
+    proximal = torso_pos + np.einsum("tij,j->ti", torso_rot, limb.root_offset)
+    for k in (3, 5):  # 2 m below the hip or shoulder
+        end_pos[k] = proximal[k] - [0.0, 0.0, 2.0]
+    with pytest.raises(InfeasibleMotionError) as info:
+        limb_ik(limb, torso_pos, torso_rot, end_pos, end_rot, t)
+    assert info.value.limb == limb.name
+    assert info.value.time_s == pytest.approx(t[3])
+    assert "out of reach" in info.value.reason
+
+
+def test_too_close_pose_is_unreachable(second_humanoid: Robot) -> None:
+    limb = second_humanoid.limbs["left_leg"]
+    assert limb.upper_length != limb.lower_length
+    _, torso_pos, torso_rot, end_pos, end_rot = _valid_targets(second_humanoid, limb, 4, 2)
+    t = np.arange(4) * 0.1
+    proximal = torso_pos + np.einsum("tij,j->ti", torso_rot, limb.root_offset)
+    distal = end_pos - np.einsum("tij,jk,k->ti", end_rot, limb.end_rotation.T, limb.end_position)
+    end_pos[2] += proximal[2] - distal[2]  # the ankle at the hip: closer than |a - b|
+    with pytest.raises(InfeasibleMotionError) as info:
+        limb_ik(limb, torso_pos, torso_rot, end_pos, end_rot, t)
+    assert info.value.limb == "left_leg" and info.value.time_s == pytest.approx(0.2)
+
+
+def _beyond_limit(limb: Limb, k: int) -> float:
+    """An angle 0.2 rad past one of joint k's limits that the IK's branch can still return."""
+    for value in (limb.upper[k] + 0.2, limb.lower[k] - 0.2):
+        if k in (1, 5) and abs(value) >= np.pi / 2 - BRANCH_CLEARANCE:
+            continue
+        if k == 3 and limb.bend * value <= BRANCH_CLEARANCE:
+            continue
+        return float(value)
+    pytest.skip(f"{limb.joints[k]}: its limits reach past the IK branch boundary")
+
+
+@pytest.mark.parametrize("limb_name", LIMBS)
+@pytest.mark.parametrize("joint", range(6))
+def test_joint_limit_violation_names_the_joint(robot: Robot, limb_name: str, joint: int) -> None:
+    limb = robot.limbs[limb_name]
+    angles, torso_pos, torso_rot, _, _ = _valid_targets(robot, limb, 6, 3)
+    t = 1.0 + 0.005 * np.arange(6)
+    angles[[2, 4], joint] = _beyond_limit(limb, joint)
+    end_pos, end_rot = _fk(robot, limb, torso_pos, torso_rot, angles)
+    np.testing.assert_allclose(
+        limb_ik(limb, torso_pos, torso_rot, end_pos, end_rot, check_limits=False), angles, atol=1e-7
+    )
+    with pytest.raises(InfeasibleMotionError) as info:
+        limb_ik(limb, torso_pos, torso_rot, end_pos, end_rot, t)
+    assert info.value.limb == limb.name
+    assert info.value.time_s == pytest.approx(t[2])
+    assert f"joint {limb.joints[joint]} " in info.value.reason
