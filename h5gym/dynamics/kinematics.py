@@ -100,12 +100,13 @@ class LimbTargets:
         q = np.stack([yaw, hip_roll, hip_pitch, mid, pitch, roll], axis=-1)
         # The proximal triple has a second solution of the same rotation, (yaw + π, π - roll,
         # pitch + π); take it where the first leaves the joint limits and the second does not.
-        other = np.stack([_wrap(yaw + np.pi), _wrap(np.pi - hip_roll), _wrap(hip_pitch + np.pi)], axis=-1)
-        first_ok = _within(q[:, :3], limb.lower[:3], limb.upper[:3])
-        other_ok = _within(other, limb.lower[:3], limb.upper[:3])
-        flip = ~first_ok & other_ok
-        if flip.any():
-            q[flip, :3] = other[flip]
+        out = ~_within(q[:, :3], limb.lower[:3], limb.upper[:3])
+        if out.any():
+            other = np.stack([_wrap(yaw[out] + np.pi), _wrap(np.pi - hip_roll[out]),
+                              _wrap(hip_pitch[out] + np.pi)], axis=-1)
+            ok = _within(other, limb.lower[:3], limb.upper[:3])
+            rows = np.flatnonzero(out)[ok]
+            q[rows, :3] = other[ok]
         if check_limits:
             check_joint_limits(limb, q, t)
         return q

@@ -111,12 +111,13 @@ def centroidal_trajectory(robot: Robot, q: np.ndarray, dt: float,
     if root_rot is None:
         root_rot = quaternion_to_rotation(q[:, 3:7])
     v = velocity(q, root_rot, dt)
+    momentum = np.empty((len(q), 6))  # (linear, angular) about the COG
     cog = np.empty((len(q), 3))
-    ang = np.empty((len(q), 3))
+    com = data.com  # bound once: the binding hands out views of the same vectors
     for i in range(len(q)):
-        h = pin.computeCentroidalMomentum(model, data, q[i], v[i])
-        ang[i] = h.angular
-        cog[i] = data.com[0]
+        momentum[i] = pin.computeCentroidalMomentum(model, data, q[i], v[i]).vector
+        cog[i] = com[0]
+    ang = momentum[:, 3:]
     mass = float(data.mass[0])
     return CentroidalTrajectory(
         mass=mass, cog=cog, cog_acc=second_difference(cog, dt), angular_momentum=ang,
@@ -228,19 +229,19 @@ class ZmpEvaluator:
         dt = self.dt
         qr = q[:, self.columns]
         n = len(q)
-        v = np.empty((self.model.nv, n))
-        a = np.empty((self.model.nv, n))
+        v = np.empty((n, self.model.nv))
+        a = np.empty((n, self.model.nv))
         v_lin = np.einsum("tij,tj->ti", self._rot_t, central_difference(qr[:, :3], dt))
-        v[:3] = v_lin.T
-        v[3:6] = self._omega.T
-        v[6:] = central_difference(qr[:, 7:], dt).T
-        a[:3] = (np.einsum("tij,tj->ti", self._rot_t, second_difference(qr[:, :3], dt))
-                 - np.cross(self._omega, v_lin)).T
-        a[3:6] = self._omega_dot.T
-        a[6:] = second_difference(qr[:, 7:], dt).T
+        v[:, :3] = v_lin
+        v[:, 3:6] = self._omega
+        v[:, 6:] = central_difference(qr[:, 7:], dt)
+        a[:, :3] = (np.einsum("tij,tj->ti", self._rot_t, second_difference(qr[:, :3], dt))
+                    - np.cross(self._omega, v_lin))
+        a[:, 3:6] = self._omega_dot
+        a[:, 6:] = second_difference(qr[:, 7:], dt)
+        # Samples as columns: the transposes of these C-ordered arrays are Fortran-ordered views.
         tau = np.empty((self.model.nv, n), order="F")
-        pin.rneaInParallel(1, self._pool, np.asfortranarray(qr.T), np.asfortranarray(v),
-                           np.asfortranarray(a), tau)
+        pin.rneaInParallel(1, self._pool, qr.T, v.T, a.T, tau)
         force = np.einsum("tij,jt->ti", self._rot, tau[:3])
         moment = np.einsum("tij,jt->ti", self._rot, tau[3:6]) + np.cross(qr[:, :3], force)
         return ContactWrench(force=force, moment_origin=moment)

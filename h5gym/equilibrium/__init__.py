@@ -1,0 +1,1 @@
+"""Equilibration: turning a whole-body trajectory and a desired ZMP into a dynamically balanced motion."""
