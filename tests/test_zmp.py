@@ -9,8 +9,8 @@ finite differences, without Pinocchio's dynamics or centroidal functions.
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 import pytest
+from reference import link_states, link_sum_wrench
 from scipy.spatial.transform import Rotation
 
 from h5gym.dynamics.robot import Robot
@@ -35,48 +35,8 @@ def _random_posture(robot: Robot, rng: np.random.Generator) -> np.ndarray:
     return q
 
 
-def _link_states(robot: Robot, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Per sample and body: COG (T, B, 3), rotation (T, B, 3, 3); masses (B,), local inertias (B, 3, 3)."""
-    model = robot.model
-    data = model.createData()
-    bodies = range(1, model.njoints)
-    com = np.empty((len(q), len(bodies), 3))
-    rot = np.empty((len(q), len(bodies), 3, 3))
-    for i, qi in enumerate(q):
-        pin.forwardKinematics(model, data, qi)
-        for k, j in enumerate(bodies):
-            placement = data.oMi[j]
-            com[i, k] = placement.translation + placement.rotation @ model.inertias[j].lever
-            rot[i, k] = placement.rotation
-    mass = np.array([model.inertias[j].mass for j in bodies])
-    inertia = np.array([model.inertias[j].inertia for j in bodies])
-    return com, rot, mass, inertia
-
-
-def _link_sum_wrench(robot: Robot, q: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Contact force f (T, 3) and moment about the world origin (T, 3), summed over the links.
-
-    f = Σ m_i (c̈_i + g ẑ), M_O = Σ [c_i × m_i (c̈_i + g ẑ) + d/dt(R_i I_i R_iᵀ ω_i)], with c̈_i, ω_i
-    (from Ṙ_i R_iᵀ) and the spin rate by central differences; valid on samples 2 .. T-3.
-    """
-    com, rot, mass, inertia = _link_states(robot, q)
-    acc = np.zeros_like(com)
-    acc[1:-1] = (com[2:] - 2.0 * com[1:-1] + com[:-2]) / dt**2
-    rot_rate = np.zeros_like(rot)
-    rot_rate[1:-1] = (rot[2:] - rot[:-2]) / (2.0 * dt)
-    w = np.einsum("tbij,tbkj->tbik", rot_rate, rot)
-    omega = 0.5 * np.stack(
-        [w[..., 2, 1] - w[..., 1, 2], w[..., 0, 2] - w[..., 2, 0], w[..., 1, 0] - w[..., 0, 1]], axis=-1
-    )
-    spin = np.einsum("tbij,bjk,tblk,tbl->tbi", rot, inertia, rot, omega)
-    spin_rate = np.zeros_like(spin)
-    spin_rate[1:-1] = (spin[2:] - spin[:-2]) / (2.0 * dt)
-    force_i = mass[None, :, None] * (acc + np.array([0.0, 0.0, GRAVITY]))
-    return force_i.sum(axis=1), (np.cross(com, force_i) + spin_rate).sum(axis=1)
-
-
 def _cog(robot: Robot, q: np.ndarray) -> np.ndarray:
-    com, _, mass, _ = _link_states(robot, q)
+    com, _, mass, _ = link_states(robot, q)
     return np.einsum("b,tbi->ti", mass, com) / mass.sum()
 
 
@@ -161,7 +121,7 @@ def test_whole_body_motion_zmp_matches_link_sum(robot: Robot) -> None:
     dt = 2e-3
     t = np.arange(300) * dt
     q = _smooth_motion(robot, rng, t)
-    force, moment_o = _link_sum_wrench(robot, q, dt)
+    force, moment_o = link_sum_wrench(robot, q, dt)
     inner = slice(3, -3)
     slanted = _slanted_plane(rng)
     for point, normal in (FLOOR, slanted):
@@ -185,7 +145,7 @@ def test_evaluator_locks_only_constant_joints(robot: Robot) -> None:
     evaluator = ZmpEvaluator(robot, q, rot, dt)
     assert evaluator.model.nq == robot.model.nq - len(still)
     assert evaluator.mass == pytest.approx(robot.mass)
-    force, moment_o = _link_sum_wrench(robot, q, dt)
+    force, moment_o = link_sum_wrench(robot, q, dt)
     wrench = evaluator.wrench(q)
     inner = slice(3, -3)
     np.testing.assert_allclose(wrench.force[inner], force[inner], atol=0.05)  # N, of ~300 N

@@ -10,8 +10,9 @@ Given a whole-body trajectory WBT(t) and its desired ZMP p*(t), iterate (METHOD.
    the model by a small torso displacement with the contact limbs fixed.
 
 It stops when E_j falls under the tolerance, when E_j > C · E_{j-1} (less than 5 % progress with
-C = 0.95: the stall rule) or after ``max_iter`` iterations, and says which. A growing error, a NaN
-or an IK failure is an error, never a result.
+C = 0.95: the stall rule) or after ``max_iter`` iterations, and says which; a stall returns the
+best iterate. An error that grows by half in one iteration, a first iteration that does not improve
+on the input, a NaN or an IK failure is an error, never a result.
 """
 
 from __future__ import annotations
@@ -226,6 +227,10 @@ def equilibrate(wbt: WholeBodyTrajectory, gain: float = 0.5, tol_mm: float = 1.0
                 reason = "tolerance"
                 break
             if e > stall_ratio * history[-2]:
+                if iterations == 0:
+                    raise NotConvergedError(
+                        f"{wbt.name}: the first iteration does not reduce the ZMP error "
+                        f"(gain K = {gain} too high for this motion?)", history)
                 reason = "stalled"
                 break
         else:
