@@ -19,8 +19,9 @@ class RobotDescriptionError(H5GymError):
 class MotionSpecError(H5GymError):
     """A motion file is malformed: names the file, the line and the field, and what was expected."""
 
-    def __init__(self, message: str, *, file: str | None = None, line: int | None = None,
-                 field: str | None = None) -> None:
+    def __init__(
+        self, message: str, *, file: str | None = None, line: int | None = None, field: str | None = None
+    ) -> None:
         self.file = file
         self.line = line
         self.field = field

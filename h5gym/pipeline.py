@@ -26,9 +26,16 @@ class Generated:
     trajectory: TrajectoryFile
 
 
-def generate(path: str | Path, overrides: dict[str, Any] | None = None, *, gain: float | None = None,
-             tol_mm: float | None = None, max_iter: int | None = None, method: str | None = None,
-             progress: bool | None = None) -> Generated:
+def generate(
+    path: str | Path,
+    overrides: dict[str, Any] | None = None,
+    *,
+    gain: float | None = None,
+    tol_mm: float | None = None,
+    max_iter: int | None = None,
+    method: str | None = None,
+    progress: bool | None = None,
+) -> Generated:
     """Load, build and equilibrate a motion file; settings given here override the file's.
 
     Raises:
@@ -37,16 +44,20 @@ def generate(path: str | Path, overrides: dict[str, Any] | None = None, *, gain:
         NotConvergedError: the equilibration diverges (error history).
     """
     motion = load_motion(path, overrides)
-    settings = motion.generator.model_copy(update={
-        k: v for k, v in {"gain": gain, "tol_mm": tol_mm, "max_iter": max_iter, "method": method}.items()
-        if v is not None
-    })
+    settings = motion.generator.model_copy(
+        update={
+            k: v
+            for k, v in {"gain": gain, "tol_mm": tol_mm, "max_iter": max_iter, "method": method}.items()
+            if v is not None
+        }
+    )
     wbt = build_motion(motion, settings.dt)
     if settings.method == "preview_control":
         result = equilibrate_preview_control(wbt)
     else:
-        result = equilibrate(wbt, gain=settings.gain, tol_mm=settings.tol_mm, max_iter=settings.max_iter,
-                             progress=progress)
+        result = equilibrate(
+            wbt, gain=settings.gain, tol_mm=settings.tol_mm, max_iter=settings.max_iter, progress=progress
+        )
     meta = {
         "plugin": motion.file.plugin,
         "params": motion.params.model_dump(),

@@ -17,16 +17,21 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.patches import Polygon  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.patches import Polygon
 
-from h5gym.dynamics.kinematics import frame_poses  # noqa: E402
-from h5gym.dynamics.wbt import WholeBodyTrajectory  # noqa: E402
+from h5gym.dynamics.kinematics import frame_poses
+from h5gym.dynamics.wbt import WholeBodyTrajectory
 
 
-def plot_zmp_torso(t: np.ndarray, zmp_ref: np.ndarray, series: Mapping[str, tuple[np.ndarray, np.ndarray]],
-                   path: str | Path, title: str = "") -> Path:
+def plot_zmp_torso(
+    t: np.ndarray,
+    zmp_ref: np.ndarray,
+    series: Mapping[str, tuple[np.ndarray, np.ndarray]],
+    path: str | Path,
+    title: str = "",
+) -> Path:
     """ZMP and torso against time, one panel per horizontal axis.
 
     Args:
@@ -52,8 +57,12 @@ def plot_zmp_torso(t: np.ndarray, zmp_ref: np.ndarray, series: Mapping[str, tupl
     return _save(fig, path)
 
 
-def plot_convergence(histories: Mapping[str, Sequence[float]], path: str | Path,
-                     tolerances_mm: Sequence[float] = (5.0, 1.0), title: str = "") -> Path:
+def plot_convergence(
+    histories: Mapping[str, Sequence[float]],
+    path: str | Path,
+    tolerances_mm: Sequence[float] = (5.0, 1.0),
+    title: str = "",
+) -> Path:
     """Mean ZMP error E (mm, log scale) against iteration, one curve per label (e.g. per gain K)."""
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for label, hist in histories.items():
@@ -69,8 +78,14 @@ def plot_convergence(histories: Mapping[str, Sequence[float]], path: str | Path,
     return _save(fig, path)
 
 
-def plot_footprints(wbt: WholeBodyTrajectory, q: np.ndarray, zmp: np.ndarray | None, path: str | Path,
-                    cog: np.ndarray | None = None, title: str = "") -> Path:
+def plot_footprints(
+    wbt: WholeBodyTrajectory,
+    q: np.ndarray,
+    zmp: np.ndarray | None,
+    path: str | Path,
+    cog: np.ndarray | None = None,
+    title: str = "",
+) -> Path:
     """Top view: contact patches where they support the body, desired/output ZMP and COG paths."""
     fig, ax = plt.subplots(figsize=(9, 5))
     names = [n for n in wbt.contacts if wbt.contacts[n].any()]
@@ -82,8 +97,11 @@ def plot_footprints(wbt: WholeBodyTrajectory, q: np.ndarray, zmp: np.ndarray | N
         for start, stop in zip(edges[::2], edges[1::2], strict=True):
             i = (start + stop - 1) // 2
             corners = wbt.robot.contacts[name].corners(pos[i, k], rot[i, k])
-            ax.add_patch(Polygon(corners[:, :2], closed=True, fill=True, alpha=0.15,
-                                 ec="tab:green", fc="tab:green", lw=1.0))
+            ax.add_patch(
+                Polygon(
+                    corners[:, :2], closed=True, fill=True, alpha=0.15, ec="tab:green", fc="tab:green", lw=1.0
+                )
+            )
     ax.plot(wbt.zmp_ref[:, 0], wbt.zmp_ref[:, 1], "k-", lw=1.2, label="desired ZMP")
     if zmp is not None:
         ax.plot(zmp[:, 0], zmp[:, 1], "-", color="tab:red", lw=0.9, label="multibody ZMP")

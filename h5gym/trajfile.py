@@ -69,7 +69,7 @@ def save_trajectory(path: str | Path, traj: TrajectoryFile) -> Path:
     fd, tmp = tempfile.mkstemp(suffix=".npz", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as fh:
-            np.savez_compressed(fh, **arrays)
+            np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -84,34 +84,59 @@ def load_trajectory(path: str | Path) -> TrajectoryFile:
     except (OSError, ValueError) as exc:
         raise H5GymError(f"{path}: not a trajectory file ({exc})") from exc
     with data:
-        required = ("t", "q", "joint_names", "zmp_ref", "zmp", "support_normal", "contact_names",
-                    "contacts", "robot_urdf", "robot_description", "meta")
+        required = (
+            "t",
+            "q",
+            "joint_names",
+            "zmp_ref",
+            "zmp",
+            "support_normal",
+            "contact_names",
+            "contacts",
+            "robot_urdf",
+            "robot_description",
+            "meta",
+        )
         missing = [k for k in required if k not in data.files]
         if missing:
             raise H5GymError(f"{path}: not a trajectory file, missing {', '.join(missing)}")
         traj = TrajectoryFile(
-            t=data["t"], q=data["q"], joint_names=tuple(str(s) for s in data["joint_names"]),
-            zmp_ref=data["zmp_ref"], zmp=data["zmp"], support_normal=data["support_normal"],
-            contact_names=tuple(str(s) for s in data["contact_names"]), contacts=data["contacts"],
+            t=data["t"],
+            q=data["q"],
+            joint_names=tuple(str(s) for s in data["joint_names"]),
+            zmp_ref=data["zmp_ref"],
+            zmp=data["zmp"],
+            support_normal=data["support_normal"],
+            contact_names=tuple(str(s) for s in data["contact_names"]),
+            contacts=data["contacts"],
             robot_urdf=str(data["robot_urdf"]),
             robot_description=json.loads(str(data["robot_description"])),
             meta=json.loads(str(data["meta"])),
         )
     n = len(traj.t)
     if traj.q.shape != (n, 7 + len(traj.joint_names)) or traj.contacts.shape != (n, len(traj.contact_names)):
-        raise H5GymError(f"{path}: inconsistent shapes (t {traj.t.shape}, q {traj.q.shape}, "
-                         f"contacts {traj.contacts.shape})")
+        raise H5GymError(
+            f"{path}: inconsistent shapes (t {traj.t.shape}, q {traj.q.shape}, "
+            f"contacts {traj.contacts.shape})"
+        )
     return traj
 
 
-def from_wbt(wbt: WholeBodyTrajectory, q: np.ndarray, zmp: np.ndarray,
-             meta: dict[str, Any] | None = None) -> TrajectoryFile:
+def from_wbt(
+    wbt: WholeBodyTrajectory, q: np.ndarray, zmp: np.ndarray, meta: dict[str, Any] | None = None
+) -> TrajectoryFile:
     """The trajectory file of a whole-body trajectory, its configurations and multibody ZMP."""
     names = tuple(wbt.contacts)
     return TrajectoryFile(
-        t=wbt.t, q=q, joint_names=wbt.robot.joint_names, zmp_ref=wbt.zmp_ref, zmp=zmp,
-        support_normal=wbt.support_normal, contact_names=names,
+        t=wbt.t,
+        q=q,
+        joint_names=wbt.robot.joint_names,
+        zmp_ref=wbt.zmp_ref,
+        zmp=zmp,
+        support_normal=wbt.support_normal,
+        contact_names=names,
         contacts=np.stack([wbt.contacts[n] for n in names], axis=1),
-        robot_urdf=wbt.robot.urdf, robot_description=wbt.robot.description,
+        robot_urdf=wbt.robot.urdf,
+        robot_description=wbt.robot.description,
         meta={"motion": wbt.name, **wbt.meta, **(meta or {})},
     )

@@ -26,16 +26,19 @@ class WalkParams(MotionParams):
     """Parameters of a straight walk."""
 
     steps: int = Field(6, ge=1, le=100, description="number of forward steps (a closing step follows)")
-    step_length: float = Field(0.15, ge=0.0, le=5.0,
-                               description="how far each step puts the swing foot ahead of the other, m")
+    step_length: float = Field(
+        0.15, ge=0.0, le=5.0, description="how far each step puts the swing foot ahead of the other, m"
+    )
     step_width: float = Field(0.18, gt=0.0, le=1.0, description="lateral distance between the soles, m")
     step_time: float = Field(1.0, ge=0.2, le=10.0, description="duration of one step, s")
     step_height: float = Field(0.04, ge=0.0, le=0.5, description="swing foot clearance, m")
-    double_support_ratio: float = Field(0.2, gt=0.0, lt=1.0,
-                                        description="fraction of each step with both feet on the floor")
+    double_support_ratio: float = Field(
+        0.2, gt=0.0, lt=1.0, description="fraction of each step with both feet on the floor"
+    )
     settle_time: float = Field(1.0, ge=0.1, le=10.0, description="standing still at start and end, s")
-    torso_height: float | None = Field(None, gt=0.0,
-                                       description="torso height above the floor, m (default: robot's)")
+    torso_height: float | None = Field(
+        None, gt=0.0, description="torso height above the floor, m (default: robot's)"
+    )
 
 
 class Walk(MotionPlugin):
@@ -92,10 +95,14 @@ class Walk(MotionPlugin):
         torso[:, 2] = robot.standing_torso_height if p.torso_height is None else p.torso_height
         arms = _arms_down(robot)
         wbt = assemble(
-            robot, t, torso_pos=torso,
+            robot,
+            t,
+            torso_pos=torso,
             end_effectors={name: flat(pos[name]) for name in feet},
             contacts={robot.limbs[name].end_effector: contact[name] for name in feet},
-            zmp_ref=zmp, joints=arms, name="walk",
+            zmp_ref=zmp,
+            joints=arms,
+            name="walk",
             meta={"distance_m": p.steps * p.step_length},
         )
         return static_balance(wbt)

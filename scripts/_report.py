@@ -27,7 +27,9 @@ def update_section(doc: Path, name: str, body: str) -> None:
     block = f"{start}\n{body.rstrip()}\n{end}"
     text = doc.read_text() if doc.exists() else ""
     pattern = re.compile(re.escape(start) + r".*?" + re.escape(end), re.S)
-    text = pattern.sub(lambda _: block, text) if pattern.search(text) else text.rstrip() + "\n\n" + block + "\n"
+    text = (
+        pattern.sub(lambda _: block, text) if pattern.search(text) else text.rstrip() + "\n\n" + block + "\n"
+    )
     doc.parent.mkdir(parents=True, exist_ok=True)
     doc.write_text(text.lstrip())
 

@@ -22,15 +22,15 @@ from pathlib import Path
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import numpy as np  # noqa: E402
+import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _report import machine, table, update_section  # noqa: E402
+from _report import machine, table, update_section
+from h5gym_plugins.walk import Walk
 
-from h5gym.dynamics.zmp import multibody_zmp  # noqa: E402
-from h5gym.equilibrium.generator import equilibrate, equilibrate_preview_control  # noqa: E402
-from h5gym.robots import load_robot  # noqa: E402
-from h5gym_plugins.walk import Walk  # noqa: E402
+from h5gym.dynamics.zmp import multibody_zmp
+from h5gym.equilibrium.generator import equilibrate, equilibrate_preview_control
+from h5gym.robots import load_robot
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "benchmarks.md"
 
@@ -55,47 +55,87 @@ def main() -> int:
     rows = []
     for steps in args.steps:
         wbt = plugin.build(plugin.Params(steps=steps), robot, [], args.dt)
-        for method, run in (("kagami", lambda w=wbt: equilibrate(w, progress=False)),
-                            ("preview_control", lambda w=wbt: equilibrate_preview_control(w))):
+        for method, run in (
+            ("kagami", lambda w=wbt: equilibrate(w, progress=False)),
+            ("preview_control", lambda w=wbt: equilibrate_preview_control(w)),
+        ):
             results = [run() for _ in range(args.repeat)]
             elapsed = statistics.median(r.elapsed_s for r in results)
             r = results[0]
-            rows.append({
-                "method": method, "steps": steps, "duration_s": round(wbt.duration, 3),
-                "samples": len(wbt), "elapsed_s": round(elapsed, 5),
-                "realtime_factor": round(wbt.duration / elapsed, 1), "iterations": r.iterations,
-                "stop_reason": r.stop_reason, "input_error_mm": round(r.error_history_mm[0], 3),
-                "final_error_mm": round(r.final_error_mm, 4),
-                "independent_error_mm": round(independent_error_mm(r), 4),
-            })
-            print(f"{method:16s} {steps:3d} steps {wbt.duration:6.1f} s: {elapsed * 1e3:8.1f} ms "
-                  f"({wbt.duration / elapsed:7.1f}x real time), E {r.final_error_mm:.3f} mm", flush=True)
+            rows.append(
+                {
+                    "method": method,
+                    "steps": steps,
+                    "duration_s": round(wbt.duration, 3),
+                    "samples": len(wbt),
+                    "elapsed_s": round(elapsed, 5),
+                    "realtime_factor": round(wbt.duration / elapsed, 1),
+                    "iterations": r.iterations,
+                    "stop_reason": r.stop_reason,
+                    "input_error_mm": round(r.error_history_mm[0], 3),
+                    "final_error_mm": round(r.final_error_mm, 4),
+                    "independent_error_mm": round(independent_error_mm(r), 4),
+                }
+            )
+            print(
+                f"{method:16s} {steps:3d} steps {wbt.duration:6.1f} s: {elapsed * 1e3:8.1f} ms "
+                f"({wbt.duration / elapsed:7.1f}x real time), E {r.final_error_mm:.3f} mm",
+                flush=True,
+            )
     by = {(row["method"], row["steps"]): row for row in rows}
-    header = ["walk (s)", "samples", "kagami ms", "kagami x real time", "iterations", "kagami E (mm)",
-              "independent E (mm)", "preview ms", "preview E (mm)", "E ratio preview/kagami"]
+    header = [
+        "walk (s)",
+        "samples",
+        "kagami ms",
+        "kagami x real time",
+        "iterations",
+        "kagami E (mm)",
+        "independent E (mm)",
+        "preview ms",
+        "preview E (mm)",
+        "E ratio preview/kagami",
+    ]
     body = []
     for steps in args.steps:
         k, p = by[("kagami", steps)], by[("preview_control", steps)]
-        body.append([k["duration_s"], k["samples"], round(k["elapsed_s"] * 1e3, 1), k["realtime_factor"],
-                     k["iterations"], k["final_error_mm"], k["independent_error_mm"],
-                     round(p["elapsed_s"] * 1e3, 1), p["final_error_mm"],
-                     round(p["final_error_mm"] / k["final_error_mm"], 1)])
+        body.append(
+            [
+                k["duration_s"],
+                k["samples"],
+                round(k["elapsed_s"] * 1e3, 1),
+                k["realtime_factor"],
+                k["iterations"],
+                k["final_error_mm"],
+                k["independent_error_mm"],
+                round(p["elapsed_s"] * 1e3, 1),
+                p["final_error_mm"],
+                round(p["final_error_mm"] / k["final_error_mm"], 1),
+            ]
+        )
     text = table(header, body)
     print(text)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps({"machine": machine(), "dt_s": args.dt, "rows": rows}, indent=1))
     if not args.no_doc:
-        update_section(DOC, "bench_generator", "\n".join([
-            "## Generator: Kagami et al. against LIPM preview control",
-            "",
-            f"`python scripts/bench_generator.py --steps {' '.join(map(str, args.steps))}` on {machine()}, "
-            f"one thread, Δt = {args.dt * 1e3:g} ms, gain K = 0.5, tolerance 1 mm, median of {args.repeat}.",
-            "E is the mean multibody ZMP error of the result; 'independent' recomputes it through "
-            "Pinocchio's centroidal momentum with finite differences instead of the generator's RNEA.",
-            "",
-            text,
-        ]))
+        update_section(
+            DOC,
+            "bench_generator",
+            "\n".join(
+                [
+                    "## Generator: Kagami et al. against LIPM preview control",
+                    "",
+                    f"`python scripts/bench_generator.py --steps {' '.join(map(str, args.steps))}` "
+                    f"on {machine()}, one thread, Δt = {args.dt * 1e3:g} ms, gain K = 0.5, "
+                    f"tolerance 1 mm, median of {args.repeat}.",
+                    "E is the mean multibody ZMP error of the result; 'independent' recomputes it "
+                    "through Pinocchio's centroidal momentum with finite differences instead of the "
+                    "generator's RNEA.",
+                    "",
+                    text,
+                ]
+            ),
+        )
     return 0
 
 

@@ -20,16 +20,16 @@ from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-import numpy as np  # noqa: E402
+import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _report import machine, table, update_section  # noqa: E402
+from _report import machine, table, update_section
 
-from h5gym.equilibrium.generator import equilibrate  # noqa: E402
-from h5gym.errors import H5GymError  # noqa: E402
-from h5gym.motion.registry import get_plugin  # noqa: E402
-from h5gym.plots import plot_convergence  # noqa: E402
-from h5gym.robots import load_robot  # noqa: E402
+from h5gym.equilibrium.generator import equilibrate
+from h5gym.errors import H5GymError
+from h5gym.motion.registry import get_plugin
+from h5gym.plots import plot_convergence
+from h5gym.robots import load_robot
 
 GAINS = (0.1, 0.3, 0.5, 0.7)
 PAPER = {"walk": (27, 9, 5, 26), "squat": (18, 6, 4, None), "stand_up_arms": (29, 9, 5, None)}
@@ -62,12 +62,23 @@ def main() -> int:
             print(motion, gain, counts[-1], flush=True)
         table1[motion] = {"E0_mm": round(float(r.error_history_mm[0]), 1), "iterations": counts}
     data["table1"] = table1
-    rows = [[m, table1[m]["E0_mm"], *[f"{c} ({p if p is not None else '—'})" for c, p in
-                                      zip(table1[m]["iterations"], PAPER[m], strict=True)]]
-            for m in PAPER]
+    rows = [
+        [
+            m,
+            table1[m]["E0_mm"],
+            *[
+                f"{c} ({p if p is not None else '—'})"
+                for c, p in zip(table1[m]["iterations"], PAPER[m], strict=True)
+            ],
+        ]
+        for m in PAPER
+    ]
     t1 = table(["motion", "E_0 (mm)", *[f"K = {g}" for g in GAINS]], rows)
-    plot_convergence(curves, out / "img" / "fig13_convergence_walk.png",
-                     title="Walk: mean ZMP error against iteration (fig. 13)")
+    plot_convergence(
+        curves,
+        out / "img" / "fig13_convergence_walk.png",
+        title="Walk: mean ZMP error against iteration (fig. 13)",
+    )
     # Fig. 14: time against length.
     plugin = get_plugin("walk")()
     lengths = []
@@ -79,8 +90,13 @@ def main() -> int:
     dur, sec = np.array(lengths).T
     slope, intercept = np.polyfit(dur, sec, 1)
     resid = float(np.max(np.abs(sec - (slope * dur + intercept)) / sec))
-    data["fig14"] = {"duration_s": dur.tolist(), "elapsed_s": sec.tolist(), "slope_s_per_s": slope,
-                     "intercept_s": intercept, "max_relative_residual": resid}
+    data["fig14"] = {
+        "duration_s": dur.tolist(),
+        "elapsed_s": sec.tolist(),
+        "slope_s_per_s": slope,
+        "intercept_s": intercept,
+        "max_relative_residual": resid,
+    }
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6.5, 4))
@@ -95,27 +111,41 @@ def main() -> int:
     (out / "img").mkdir(parents=True, exist_ok=True)
     fig.savefig(out / "img" / "fig14_time_vs_length.png", dpi=110)
     (out / "paper.json").write_text(json.dumps(data, indent=1))
-    update_section(out / "paper.md", "table1", "\n".join([
-        "## Table 1: iterations until E < 5 mm (ours, paper in parentheses)",
-        "",
-        f"`python scripts/reproduce_paper.py` on {machine()}; Δt = 5 ms, built-in motions with default "
-        "parameters, stall rule C = 0.95.",
-        "",
-        t1,
-        "",
-        "![convergence](img/fig13_convergence_walk.png)",
-    ]))
-    update_section(out / "paper.md", "fig14", "\n".join([
-        "## Fig. 14: computation time against trajectory length",
-        "",
-        table(["walk (s)", "equilibration (ms)", "x real time"],
-              [[round(d, 1), round(s * 1e3, 1), round(d / s)] for d, s in lengths]),
-        "",
-        f"Linear fit: {slope * 1e3:.2f} ms per second of motion + {intercept * 1e3:.1f} ms; largest "
-        f"relative residual {resid:.1%}.",
-        "",
-        "![time vs length](img/fig14_time_vs_length.png)",
-    ]))
+    update_section(
+        out / "paper.md",
+        "table1",
+        "\n".join(
+            [
+                "## Table 1: iterations until E < 5 mm (ours, paper in parentheses)",
+                "",
+                f"`python scripts/reproduce_paper.py` on {machine()}; Δt = 5 ms, built-in motions "
+                "with default parameters, stall rule C = 0.95.",
+                "",
+                t1,
+                "",
+                "![convergence](img/fig13_convergence_walk.png)",
+            ]
+        ),
+    )
+    update_section(
+        out / "paper.md",
+        "fig14",
+        "\n".join(
+            [
+                "## Fig. 14: computation time against trajectory length",
+                "",
+                table(
+                    ["walk (s)", "equilibration (ms)", "x real time"],
+                    [[round(d, 1), round(s * 1e3, 1), round(d / s)] for d, s in lengths],
+                ),
+                "",
+                f"Linear fit: {slope * 1e3:.2f} ms per second of motion + {intercept * 1e3:.1f} ms; largest "
+                f"relative residual {resid:.1%}.",
+                "",
+                "![time vs length](img/fig14_time_vs_length.png)",
+            ]
+        ),
+    )
     print(t1)
     return 0
 

@@ -13,8 +13,18 @@ from h5gym.dynamics.zmp import multibody_zmp
 from h5gym.trajfile import load_trajectory
 
 WALK = "plugin: walk\nrobot: h5\nparams: {steps: 2, step_length: 0.15}\ngenerator: {gain: 0.5, tol_mm: 1.0}\n"
-KEYS = {"t", "q", "joint_names", "zmp_ref", "zmp", "support_normal", "contact_names", "contacts",
-        "robot_urdf", "meta"}
+KEYS = {
+    "t",
+    "q",
+    "joint_names",
+    "zmp_ref",
+    "zmp",
+    "support_normal",
+    "contact_names",
+    "contacts",
+    "robot_urdf",
+    "meta",
+}
 
 
 @pytest.fixture()
@@ -30,8 +40,9 @@ def _run(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]
     return code, out, err
 
 
-def test_generate_writes_the_trajectory_file(motion: Path, tmp_path: Path,
-                                              capsys: pytest.CaptureFixture[str]) -> None:
+def test_generate_writes_the_trajectory_file(
+    motion: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     out = tmp_path / "walk.npz"
     code, stdout, _ = _run(capsys, "generate", str(motion), "-o", str(out), "--json")
     assert code == 0
@@ -40,7 +51,7 @@ def test_generate_writes_the_trajectory_file(motion: Path, tmp_path: Path,
         assert key in line
     assert line["stop_reason"] == "tolerance" and line["final_error_mm"] <= 1.0
     with np.load(out, allow_pickle=False) as data:
-        assert KEYS <= set(data.files)
+        assert set(data.files) >= KEYS
     traj = load_trajectory(out)
     assert traj.meta["error_history_mm"] == pytest.approx(line["error_history_mm"], abs=1e-3)
     # the stored ZMP is the multibody ZMP of the stored motion (recomputed on the file's own robot)
@@ -49,7 +60,9 @@ def test_generate_writes_the_trajectory_file(motion: Path, tmp_path: Path,
     assert np.linalg.norm(traj.zmp_ref - zmp, axis=1)[1:-1].mean() < 1.1e-3
 
 
-def test_max_iter_zero_writes_the_input(motion: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_max_iter_zero_writes_the_input(
+    motion: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     raw, done = tmp_path / "raw.npz", tmp_path / "done.npz"
     assert _run(capsys, "generate", str(motion), "-o", str(raw), "--max-iter", "0")[0] == 0
     assert _run(capsys, "generate", str(motion), "-o", str(done))[0] == 0
@@ -61,8 +74,9 @@ def test_max_iter_zero_writes_the_input(motion: Path, tmp_path: Path, capsys: py
 
 
 def test_set_overrides_a_parameter(motion: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    code, stdout, _ = _run(capsys, "generate", str(motion), "-o", str(tmp_path / "w.npz"), "--set", "steps=4",
-                           "--json")
+    code, stdout, _ = _run(
+        capsys, "generate", str(motion), "-o", str(tmp_path / "w.npz"), "--set", "steps=4", "--json"
+    )
     assert code == 0
     assert json.loads(stdout.strip().splitlines()[-1])["duration_s"] == pytest.approx(2 + 5 + 0.2)
 
@@ -79,8 +93,18 @@ def test_unreachable_step_is_reported_and_nothing_is_written(
 
 
 def test_plots_and_baseline(motion: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    code, stdout, _ = _run(capsys, "generate", str(motion), "-o", str(tmp_path / "pc.npz"),
-                           "--method", "preview_control", "--plots", str(tmp_path / "plots"), "--json")
+    code, stdout, _ = _run(
+        capsys,
+        "generate",
+        str(motion),
+        "-o",
+        str(tmp_path / "pc.npz"),
+        "--method",
+        "preview_control",
+        "--plots",
+        str(tmp_path / "plots"),
+        "--json",
+    )
     assert code == 0
     line = json.loads(stdout.strip().splitlines()[-1])
     assert line["stop_reason"] == "single_pass"

@@ -10,6 +10,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from h5gym_plugins.walk import Walk
 from reference import link_sum_zmp
 
 from h5gym.dynamics.robot import Robot
@@ -17,9 +18,8 @@ from h5gym.dynamics.zmp import GRAVITY
 from h5gym.equilibrium import generator
 from h5gym.equilibrium.generator import equilibrate, equilibrate_preview_control
 from h5gym.equilibrium.tridiagonal import cog_correction
-from h5gym.errors import InfeasibleMotionError, NotConvergedError
+from h5gym.errors import H5GymError, InfeasibleMotionError, NotConvergedError
 from h5gym.motion.authoring import assemble, flat, time_grid
-from h5gym_plugins.walk import Walk
 
 DT = 0.005
 
@@ -43,9 +43,7 @@ def test_tridiagonal_inverts_the_discrete_cart_table_relation() -> None:
     z = 0.7 + 0.02 * np.sin(t)
     zdd = rng.normal(0.0, 0.5, n)
     d = r.copy()
-    d[1:-1] = r[1:-1] - (z[1:-1] / (zdd[1:-1] + GRAVITY))[:, None] * (
-        (r[2:] - 2 * r[1:-1] + r[:-2]) / DT**2
-    )
+    d[1:-1] = r[1:-1] - (z[1:-1] / (zdd[1:-1] + GRAVITY))[:, None] * ((r[2:] - 2 * r[1:-1] + r[:-2]) / DT**2)
     np.testing.assert_allclose(cog_correction(d, z, zdd, DT), r, atol=1e-12)
 
 
@@ -121,7 +119,7 @@ def test_divergence_raises_with_the_history(walk, monkeypatch: pytest.MonkeyPatc
 
 def test_nan_raises(walk) -> None:  # type: ignore[no-untyped-def]
     bad = replace(walk, zmp_ref=np.where(np.arange(len(walk))[:, None] == 100, np.nan, walk.zmp_ref))
-    with pytest.raises(Exception, match="non-finite|NaN"):
+    with pytest.raises(H5GymError, match=r"non-finite|NaN"):
         equilibrate(bad)
 
 
@@ -137,8 +135,14 @@ def test_ik_failure_during_iteration_names_limb_and_time(h5: Robot) -> None:
     torso = np.tile([0.0, 0.0, h5.standing_torso_height], (n, 1))
     zmp = np.zeros((n, 3))
     zmp[:, 0] = 0.3
-    wbt = assemble(h5, t, torso_pos=torso, end_effectors=soles,
-                   contacts={"l_sole": np.ones(n, bool), "r_sole": np.ones(n, bool)}, zmp_ref=zmp)
+    wbt = assemble(
+        h5,
+        t,
+        torso_pos=torso,
+        end_effectors=soles,
+        contacts={"l_sole": np.ones(n, bool), "r_sole": np.ones(n, bool)},
+        zmp_ref=zmp,
+    )
     with pytest.raises(InfeasibleMotionError) as info:
         equilibrate(wbt)
     assert info.value.limb in ("left_leg", "right_leg")
@@ -152,8 +156,13 @@ def test_settings_out_of_range_raise(walk) -> None:  # type: ignore[no-untyped-d
 
 
 def test_generator_is_robot_agnostic(second_humanoid: Robot) -> None:
-    wbt = _walk(second_humanoid, steps=2, step_length=0.12, step_width=0.2,
-                torso_height=second_humanoid.standing_torso_height - 0.04)
+    wbt = _walk(
+        second_humanoid,
+        steps=2,
+        step_length=0.12,
+        step_width=0.2,
+        torso_height=second_humanoid.standing_torso_height - 0.04,
+    )
     result = equilibrate(wbt)
     assert result.stop_reason == "tolerance" and result.final_error_mm <= 1.0
     zmp = link_sum_zmp(second_humanoid, result.q, wbt.dt, wbt.zmp_ref, wbt.support_normal)
@@ -163,7 +172,7 @@ def test_generator_is_robot_agnostic(second_humanoid: Robot) -> None:
 def test_k_cog_is_measured_not_guessed(walk) -> None:  # type: ignore[no-untyped-def]
     """Heavy legs stay with the feet: the COG moves less than the torso, k_cog well above 1."""
     result = equilibrate(walk, max_iter=1)
-    assert 1.1 < result.k_cog.min() and result.k_cog.max() < 2.5
+    assert result.k_cog.min() > 1.1 and result.k_cog.max() < 2.5
 
 
 def test_preview_control_leaves_the_simple_model_error(walk) -> None:  # type: ignore[no-untyped-def]

@@ -19,8 +19,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--tol-mm", type=float, help="stop when the mean ZMP error is below this, mm")
     p.add_argument("--max-iter", type=int, help="at most this many iterations; 0 writes the input")
     p.add_argument("--method", choices=["kagami", "preview_control"], help="generator (default kagami)")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a motion parameter, e.g. --set steps=10 (repeatable)")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a motion parameter, e.g. --set steps=10 (repeatable)",
+    )
     p.add_argument("--plots", metavar="DIR", help="write ZMP/torso and convergence plots to DIR")
     p.add_argument("--json", action="store_true", help="print one JSON line with the figures")
     p.set_defaults(func=run)
@@ -50,27 +55,42 @@ def write_plots(gen: Generated, folder: Path) -> list[Path]:
 
     r, name = gen.result, gen.input.name
     return [
-        plot_zmp_torso(gen.input.t, gen.input.zmp_ref,
-                       {"input": (r.input_zmp, r.input_torso), "output": (r.zmp, r.wbt.torso_pos)},
-                       folder / f"{name}_zmp_torso.png", title=f"{name}: input and output ZMP and torso"),
-        plot_convergence({f"K = {gen.trajectory.meta['generator']['gain']}": r.error_history_mm},
-                         folder / f"{name}_convergence.png", title=f"{name}: convergence ({r.method})"),
+        plot_zmp_torso(
+            gen.input.t,
+            gen.input.zmp_ref,
+            {"input": (r.input_zmp, r.input_torso), "output": (r.zmp, r.wbt.torso_pos)},
+            folder / f"{name}_zmp_torso.png",
+            title=f"{name}: input and output ZMP and torso",
+        ),
+        plot_convergence(
+            {f"K = {gen.trajectory.meta['generator']['gain']}": r.error_history_mm},
+            folder / f"{name}_convergence.png",
+            title=f"{name}: convergence ({r.method})",
+        ),
         plot_footprints(r.wbt, r.q, r.zmp, folder / f"{name}_footprints.png"),
     ]
 
 
 def run(args: argparse.Namespace) -> int:
-    gen = generate(args.motion, parse_overrides(args.set), gain=args.gain, tol_mm=args.tol_mm,
-                   max_iter=args.max_iter, method=args.method)
+    gen = generate(
+        args.motion,
+        parse_overrides(args.set),
+        gain=args.gain,
+        tol_mm=args.tol_mm,
+        max_iter=args.max_iter,
+        method=args.method,
+    )
     out = save_trajectory(args.output, gen.trajectory)
     plots = write_plots(gen, Path(args.plots)) if args.plots else []
     if args.json:
         print(json.dumps({**summary(gen), "output": str(out), "plots": [str(p) for p in plots]}))
     else:
         s = summary(gen)
-        print(f"{out}: {s['motion']} ({s['duration_s']} s, {s['samples']} samples), {s['method']}: "
-              f"E {s['input_error_mm']} -> {s['final_error_mm']} mm in {s['iterations']} iterations "
-              f"({s['stop_reason']}), {s['elapsed_s']} s")
+        print(
+            f"{out}: {s['motion']} ({s['duration_s']} s, {s['samples']} samples), {s['method']}: "
+            f"E {s['input_error_mm']} -> {s['final_error_mm']} mm in {s['iterations']} iterations "
+            f"({s['stop_reason']}), {s['elapsed_s']} s"
+        )
         for p in plots:
             print(f"wrote {p}")
     return 0

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -30,7 +31,9 @@ def robot_facts(name: str) -> dict[str, object]:
     top = _highest_point(robot, q0)
     leg_mass = sum(
         model.inertias[model.getJointId(j)].mass
-        for limb in robot.limbs.values() if limb.name.endswith("leg") for j in limb.joints
+        for limb in robot.limbs.values()
+        if limb.name.endswith("leg")
+        for j in limb.joints
     )
     return {
         "name": robot.name,
@@ -60,7 +63,8 @@ def _highest_point(robot: Robot, q: np.ndarray) -> float:
     return top
 
 
-def _half_extents(shape: object) -> np.ndarray:
+def _half_extents(shape: Any) -> np.ndarray:
+    """Half extents (x, y, z) of a box or z-cylinder collision shape (hpp-fcl), m."""
     if hasattr(shape, "halfSide"):
         return np.asarray(shape.halfSide)
     return np.array([shape.radius, shape.radius, shape.halfLength])

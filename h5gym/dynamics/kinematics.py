@@ -45,8 +45,9 @@ class LimbTargets:
     rel0: np.ndarray
 
     @classmethod
-    def from_poses(cls, limb: Limb, torso_rot: np.ndarray, end_pos: np.ndarray,
-                   end_rot: np.ndarray) -> LimbTargets:
+    def from_poses(
+        cls, limb: Limb, torso_rot: np.ndarray, end_pos: np.ndarray, end_rot: np.ndarray
+    ) -> LimbTargets:
         """Targets for torso orientations (T, 3, 3) and end-effector poses (T, 3), (T, 3, 3)."""
         distal_rot = end_rot @ limb.end_rotation.T
         distal_pos = end_pos - np.einsum("tij,j->ti", distal_rot, limb.end_position)
@@ -55,8 +56,9 @@ class LimbTargets:
         anchor = np.einsum("tij,tj->ti", distal_rot_t, hip_offset - distal_pos)
         return cls(limb, distal_rot_t, anchor, np.swapaxes(torso_rot, -1, -2) @ distal_rot)
 
-    def solve(self, torso_pos: np.ndarray, t: np.ndarray | None = None,
-              check_limits: bool = True) -> np.ndarray:
+    def solve(
+        self, torso_pos: np.ndarray, t: np.ndarray | None = None, check_limits: bool = True
+    ) -> np.ndarray:
         """Joint angles (T, 6) for torso positions (T, 3), m; see :func:`limb_ik`."""
         limb = self.limb
         a, b = limb.upper_length, limb.lower_length
@@ -71,7 +73,8 @@ class LimbTargets:
             raise InfeasibleMotionError(
                 f"end effector {limb.end_effector} out of reach: {c[k]:.3f} m from the proximal "
                 f"joint, the limb reaches {abs(a - b):.3f} to {a + b:.3f} m",
-                time_s=when, limb=limb.name,
+                time_s=when,
+                limb=limb.name,
             )
         mid = limb.bend * np.arccos(cos_mid)
         # Distal roll on the branch |roll| <= pi/2; then the distal->proximal vector lies in the
@@ -102,8 +105,10 @@ class LimbTargets:
         # pitch + π); take it where the first leaves the joint limits and the second does not.
         out = ~_within(q[:, :3], limb.lower[:3], limb.upper[:3])
         if out.any():
-            other = np.stack([_wrap(yaw[out] + np.pi), _wrap(np.pi - hip_roll[out]),
-                              _wrap(hip_pitch[out] + np.pi)], axis=-1)
+            other = np.stack(
+                [_wrap(yaw[out] + np.pi), _wrap(np.pi - hip_roll[out]), _wrap(hip_pitch[out] + np.pi)],
+                axis=-1,
+            )
             ok = _within(other, limb.lower[:3], limb.upper[:3])
             rows = np.flatnonzero(out)[ok]
             q[rows, :3] = other[ok]
@@ -120,8 +125,15 @@ def _within(q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
     return np.all((q >= lower - LIMIT_TOL_RAD) & (q <= upper + LIMIT_TOL_RAD), axis=-1)
 
 
-def limb_ik(limb: Limb, torso_pos: np.ndarray, torso_rot: np.ndarray, end_pos: np.ndarray,
-            end_rot: np.ndarray, t: np.ndarray | None = None, check_limits: bool = True) -> np.ndarray:
+def limb_ik(
+    limb: Limb,
+    torso_pos: np.ndarray,
+    torso_rot: np.ndarray,
+    end_pos: np.ndarray,
+    end_rot: np.ndarray,
+    t: np.ndarray | None = None,
+    check_limits: bool = True,
+) -> np.ndarray:
     """Joint angles (T, 6) that put ``limb``'s end effector at (end_pos, end_rot).
 
     Args:
@@ -151,7 +163,8 @@ def check_joint_limits(limb: Limb, q: np.ndarray, t: np.ndarray | None = None) -
         raise InfeasibleMotionError(
             f"joint {limb.joints[j]} needs {q[k, j]:.3f} rad, outside its limits "
             f"[{limb.lower[j]:.3f}, {limb.upper[j]:.3f}]",
-            time_s=when, limb=limb.name,
+            time_s=when,
+            limb=limb.name,
         )
 
 

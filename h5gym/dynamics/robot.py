@@ -165,10 +165,18 @@ def _limb(model: pin.Model, name: str, spec: Mapping[str, Any]) -> Limb:
         raise RobotDescriptionError(f"limb {name}: frame {end} is not carried by {joints[5]}")
     q_index = np.array([model.joints[j].idx_q for j in ids])
     return Limb(
-        name=name, joints=joints, q_index=q_index, end_effector=end, bend=int(spec["bend"]),
-        root_offset=t[0].copy(), upper_length=float(-t[3][2]), lower_length=float(-t[4][2]),
-        end_rotation=np.array(frame.placement.rotation), end_position=np.array(frame.placement.translation),
-        lower=np.array(model.lowerPositionLimit[q_index]), upper=np.array(model.upperPositionLimit[q_index]),
+        name=name,
+        joints=joints,
+        q_index=q_index,
+        end_effector=end,
+        bend=int(spec["bend"]),
+        root_offset=t[0].copy(),
+        upper_length=float(-t[3][2]),
+        lower_length=float(-t[4][2]),
+        end_rotation=np.array(frame.placement.rotation),
+        end_position=np.array(frame.placement.translation),
+        lower=np.array(model.lowerPositionLimit[q_index]),
+        upper=np.array(model.upperPositionLimit[q_index]),
     )
 
 
@@ -196,8 +204,13 @@ def build_robot(urdf: str, description: Mapping[str, Any]) -> Robot:
             contacts[cname] = Contact(cname, cname, np.asarray(spec["size"], dtype=float), by_end[cname])
         standing = description["standing"]
         return Robot(
-            name=str(description["name"]), urdf=urdf, model=model, torso=torso, limbs=limbs,
-            contacts=contacts, standing_torso_height=float(standing["torso_height"]),
+            name=str(description["name"]),
+            urdf=urdf,
+            model=model,
+            torso=torso,
+            limbs=limbs,
+            contacts=contacts,
+            standing_torso_height=float(standing["torso_height"]),
             standing_joints={k: float(v) for k, v in standing.get("joints", {}).items()},
             description=dict(description),
         )

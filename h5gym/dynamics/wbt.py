@@ -83,9 +83,10 @@ class WholeBodyTrajectory:
 
     @cached_property
     def _limb_targets(self) -> dict[str, LimbTargets]:
-        return {name: LimbTargets.from_poses(self.robot.limbs[name], self.torso_rot, ee.position,
-                                             ee.rotation)
-                for name, ee in self.end_effectors.items()}
+        return {
+            name: LimbTargets.from_poses(self.robot.limbs[name], self.torso_rot, ee.position, ee.rotation)
+            for name, ee in self.end_effectors.items()
+        }
 
     @cached_property
     def torso_quat(self) -> np.ndarray:
@@ -123,8 +124,11 @@ class WholeBodyTrajectory:
         if steps[0] <= 0:
             raise H5GymError("t must increase")
         expect = {
-            "torso_pos": (n, 3), "torso_rot": (n, 3, 3), "joints": (n, len(self.robot.joint_names)),
-            "zmp_ref": (n, 3), "support_normal": (n, 3),
+            "torso_pos": (n, 3),
+            "torso_rot": (n, 3, 3),
+            "joints": (n, len(self.robot.joint_names)),
+            "zmp_ref": (n, 3),
+            "support_normal": (n, 3),
         }
         for key, shape in expect.items():
             value = getattr(self, key)
@@ -134,14 +138,16 @@ class WholeBodyTrajectory:
                 raise H5GymError(f"{key} has non-finite values")
         for name, ee in self.end_effectors.items():
             if name not in self.robot.limbs:
-                raise H5GymError(f"end_effectors: unknown limb {name!r} "
-                                 f"(limbs: {', '.join(self.robot.limbs)})")
+                raise H5GymError(
+                    f"end_effectors: unknown limb {name!r} (limbs: {', '.join(self.robot.limbs)})"
+                )
             if ee.position.shape != (n, 3) or ee.rotation.shape != (n, 3, 3):
                 raise H5GymError(f"end_effectors[{name}] must have shapes ({n}, 3) and ({n}, 3, 3)")
         for name, mask in self.contacts.items():
             if name not in self.robot.contacts:
-                raise H5GymError(f"contacts: unknown contact {name!r} "
-                                 f"(contacts: {', '.join(self.robot.contacts)})")
+                raise H5GymError(
+                    f"contacts: unknown contact {name!r} (contacts: {', '.join(self.robot.contacts)})"
+                )
             if np.shape(mask) != (n,):
                 raise H5GymError(f"contacts[{name}] must have shape ({n},)")
             if self.robot.contacts[name].limb not in self.end_effectors and np.any(mask):

@@ -79,8 +79,9 @@ def central_difference(x: np.ndarray, dt: float) -> np.ndarray:
 
 
 def _skew_vee(m: np.ndarray) -> np.ndarray:
-    return 0.5 * np.stack([m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0],
-                           m[..., 1, 0] - m[..., 0, 1]], axis=-1)
+    return 0.5 * np.stack(
+        [m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]], axis=-1
+    )
 
 
 def velocity(q: np.ndarray, root_rot: np.ndarray, dt: float) -> np.ndarray:
@@ -100,8 +101,9 @@ def velocity(q: np.ndarray, root_rot: np.ndarray, dt: float) -> np.ndarray:
     return v
 
 
-def centroidal_trajectory(robot: Robot, q: np.ndarray, dt: float,
-                          root_rot: np.ndarray | None = None) -> CentroidalTrajectory:
+def centroidal_trajectory(
+    robot: Robot, q: np.ndarray, dt: float, root_rot: np.ndarray | None = None
+) -> CentroidalTrajectory:
     """COG and centroidal angular momentum of ``q`` (T, nq) sampled every ``dt`` s.
 
     ``root_rot`` (T, 3, 3), the root orientations, may be passed when known to save the conversion.
@@ -120,13 +122,15 @@ def centroidal_trajectory(robot: Robot, q: np.ndarray, dt: float,
     ang = momentum[:, 3:]
     mass = float(data.mass[0])
     return CentroidalTrajectory(
-        mass=mass, cog=cog, cog_acc=second_difference(cog, dt), angular_momentum=ang,
+        mass=mass,
+        cog=cog,
+        cog_acc=second_difference(cog, dt),
+        angular_momentum=ang,
         angular_momentum_rate=central_difference(ang, dt),
     )
 
 
-def plane_zmp(force: np.ndarray, moment: np.ndarray, point: np.ndarray,
-              normal: np.ndarray) -> np.ndarray:
+def plane_zmp(force: np.ndarray, moment: np.ndarray, point: np.ndarray, normal: np.ndarray) -> np.ndarray:
     """ZMP on the plane through ``point`` with unit ``normal``: p0 + (n × M_p0) / (n · f).
 
     Args:
@@ -143,8 +147,9 @@ def plane_zmp(force: np.ndarray, moment: np.ndarray, point: np.ndarray,
     return point + np.cross(normal, moment) / fn[:, None]
 
 
-def multibody_zmp(robot: Robot, q: np.ndarray, dt: float, point: np.ndarray,
-                  normal: np.ndarray) -> tuple[np.ndarray, CentroidalTrajectory]:
+def multibody_zmp(
+    robot: Robot, q: np.ndarray, dt: float, point: np.ndarray, normal: np.ndarray
+) -> tuple[np.ndarray, CentroidalTrajectory]:
     """Multibody ZMP (T, 3) of ``q`` on the planes (point, normal), and the centroidal trajectory."""
     cen = centroidal_trajectory(robot, q, dt)
     return plane_zmp(cen.force, cen.moment(point), point, normal), cen
@@ -177,7 +182,12 @@ def acceleration(q: np.ndarray, root_rot: np.ndarray, dt: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class ContactWrench:
-    """Total contact wrench along a trajectory: force f (T, 3), N, and moment about the world origin (T, 3), N·m."""
+    """Total contact wrench along a trajectory, world frame.
+
+    Attributes:
+        force: contact force f, N, (T, 3).
+        moment_origin: contact moment about the world origin, N·m, (T, 3).
+    """
 
     force: np.ndarray
     moment_origin: np.ndarray
@@ -203,16 +213,25 @@ class ZmpEvaluator:
         movable: indices in ``q`` of joints never to lock (those IK may move later).
     """
 
-    def __init__(self, robot: Robot, q_reference: np.ndarray, root_rot: np.ndarray, dt: float,
-                 movable: Iterable[int] = ()) -> None:
+    def __init__(
+        self,
+        robot: Robot,
+        q_reference: np.ndarray,
+        root_rot: np.ndarray,
+        dt: float,
+        movable: Iterable[int] = (),
+    ) -> None:
         model = robot.model
         keep = {int(i) for i in movable}
-        locked = [j for j in range(2, model.njoints)
-                  if model.joints[j].idx_q not in keep
-                  and np.ptp(q_reference[:, model.joints[j].idx_q]) == 0.0]
+        locked = [
+            j
+            for j in range(2, model.njoints)
+            if model.joints[j].idx_q not in keep and np.ptp(q_reference[:, model.joints[j].idx_q]) == 0.0
+        ]
         self.model = pin.buildReducedModel(model, locked, q_reference[0]) if locked else model
-        self.columns = np.r_[np.arange(7), [model.joints[j].idx_q for j in range(2, model.njoints)
-                                            if j not in locked]].astype(int)
+        self.columns = np.r_[
+            np.arange(7), [model.joints[j].idx_q for j in range(2, model.njoints) if j not in locked]
+        ].astype(int)
         self.mass = float(sum(inertia.mass for inertia in self.model.inertias))
         self.dt = dt
         self._pool = pin.ModelPool(self.model, 1)
@@ -235,8 +254,9 @@ class ZmpEvaluator:
         v[:, :3] = v_lin
         v[:, 3:6] = self._omega
         v[:, 6:] = central_difference(qr[:, 7:], dt)
-        a[:, :3] = (np.einsum("tij,tj->ti", self._rot_t, second_difference(qr[:, :3], dt))
-                    - np.cross(self._omega, v_lin))
+        a[:, :3] = np.einsum("tij,tj->ti", self._rot_t, second_difference(qr[:, :3], dt)) - np.cross(
+            self._omega, v_lin
+        )
         a[:, 3:6] = self._omega_dot
         a[:, 6:] = second_difference(qr[:, 7:], dt)
         # Samples as columns: the transposes of these C-ordered arrays are Fortran-ordered views.

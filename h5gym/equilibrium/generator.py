@@ -105,8 +105,9 @@ class EquilibrationResult:
         return min(self.error_history_mm)
 
 
-def evaluate_zmp(wbt: WholeBodyTrajectory, evaluator: ZmpEvaluator,
-                 torso_pos: np.ndarray | None = None) -> ZmpEvaluation:
+def evaluate_zmp(
+    wbt: WholeBodyTrajectory, evaluator: ZmpEvaluator, torso_pos: np.ndarray | None = None
+) -> ZmpEvaluation:
     """IK, then the multibody ZMP on the support planes of ``wbt`` for a torso path (T, 3).
 
     The COG height above the plane, which only scales the tridiagonal system, is taken every
@@ -122,8 +123,9 @@ def evaluate_zmp(wbt: WholeBodyTrajectory, evaluator: ZmpEvaluator,
     height = np.interp(np.arange(len(wbt)), idx, height_sub)
     cog_acc = wrench.force / evaluator.mass + np.array([0.0, 0.0, -GRAVITY])
     height_acc = np.einsum("ti,ti->t", n, cog_acc) / n[:, 2]
-    return ZmpEvaluation(q=q, wrench=wrench, zmp=zmp, error=wbt.zmp_ref - zmp, cog_height=height,
-                         cog_height_acc=height_acc)
+    return ZmpEvaluation(
+        q=q, wrench=wrench, zmp=zmp, error=wbt.zmp_ref - zmp, cog_height=height, cog_height_acc=height_acc
+    )
 
 
 def _evaluator(wbt: WholeBodyTrajectory) -> ZmpEvaluator:
@@ -137,8 +139,12 @@ def _stride_index(wbt: WholeBodyTrajectory, stride_s: float = K_COG_STRIDE_S) ->
     return np.unique(np.r_[np.arange(0, len(wbt), stride), len(wbt) - 1])
 
 
-def measure_k_cog(wbt: WholeBodyTrajectory, evaluator: ZmpEvaluator, probe_m: float = K_COG_PROBE_M,
-                  stride_s: float = K_COG_STRIDE_S) -> np.ndarray:
+def measure_k_cog(
+    wbt: WholeBodyTrajectory,
+    evaluator: ZmpEvaluator,
+    probe_m: float = K_COG_PROBE_M,
+    stride_s: float = K_COG_STRIDE_S,
+) -> np.ndarray:
     """k_cog = Δtorso / Δcog per sample and horizontal axis (T, 2), measured on the model.
 
     The torso is displaced by ``probe_m`` along x, then y, with every IK limb's end effector fixed;
@@ -158,17 +164,28 @@ def measure_k_cog(wbt: WholeBodyTrajectory, evaluator: ZmpEvaluator, probe_m: fl
 
 def _subsample(wbt: WholeBodyTrajectory, idx: np.ndarray) -> WholeBodyTrajectory:
     return replace(
-        wbt, t=wbt.t[idx], torso_pos=wbt.torso_pos[idx], torso_rot=wbt.torso_rot[idx],
+        wbt,
+        t=wbt.t[idx],
+        torso_pos=wbt.torso_pos[idx],
+        torso_rot=wbt.torso_rot[idx],
         joints=wbt.joints[idx],
-        end_effectors={n: EndEffectorTrajectory(e.position[idx], e.rotation[idx])
-                       for n, e in wbt.end_effectors.items()},
+        end_effectors={
+            n: EndEffectorTrajectory(e.position[idx], e.rotation[idx]) for n, e in wbt.end_effectors.items()
+        },
         contacts={n: c[idx] for n, c in wbt.contacts.items()},
-        zmp_ref=wbt.zmp_ref[idx], support_normal=wbt.support_normal[idx],
+        zmp_ref=wbt.zmp_ref[idx],
+        support_normal=wbt.support_normal[idx],
     )
 
 
-def equilibrate(wbt: WholeBodyTrajectory, gain: float = 0.5, tol_mm: float = 1.0, max_iter: int = 50,
-                stall_ratio: float = 0.95, progress: bool | None = None) -> EquilibrationResult:
+def equilibrate(
+    wbt: WholeBodyTrajectory,
+    gain: float = 0.5,
+    tol_mm: float = 1.0,
+    max_iter: int = 50,
+    stall_ratio: float = 0.95,
+    progress: bool | None = None,
+) -> EquilibrationResult:
     """Make ``wbt`` dynamically equilibrated: its multibody ZMP follows ``wbt.zmp_ref``.
 
     Args:
@@ -198,16 +215,20 @@ def equilibrate(wbt: WholeBodyTrajectory, gain: float = 0.5, tol_mm: float = 1.0
     k_cog = measure_k_cog(wbt, evaluator) if max_iter > 0 else np.ones((len(wbt), 2))
     best_torso, best = torso.copy(), current
     reason: StopReason = "max_iter"
-    bar = tqdm(total=max_iter, desc=f"equilibrating {wbt.name}", unit="it", leave=False,
-               disable=(None if progress is None else not progress))
+    bar = tqdm(
+        total=max_iter,
+        desc=f"equilibrating {wbt.name}",
+        unit="it",
+        leave=False,
+        disable=(None if progress is None else not progress),
+    )
     iterations = 0
     with bar:
         for j in range(1, max_iter + 1):
             if history[-1] <= tol_mm:
                 reason = "tolerance"
                 break
-            r_err = cog_correction(current.error[:, :2], current.cog_height, current.cog_height_acc,
-                                   wbt.dt)
+            r_err = cog_correction(current.error[:, :2], current.cog_height, current.cog_height_acc, wbt.dt)
             torso = torso.copy()
             torso[:, :2] += gain * k_cog * r_err
             current = evaluate_zmp(wbt, evaluator, torso)
@@ -219,8 +240,8 @@ def equilibrate(wbt: WholeBodyTrajectory, gain: float = 0.5, tol_mm: float = 1.0
                 raise NotConvergedError(f"{wbt.name}: the ZMP error became NaN at iteration {j}", history)
             if e > DIVERGENCE_FACTOR * history[-2] or e > DIVERGENCE_FACTOR * history[0]:
                 raise NotConvergedError(
-                    f"{wbt.name}: the ZMP error grows at iteration {j} (gain K = {gain} too high?)",
-                    history)
+                    f"{wbt.name}: the ZMP error grows at iteration {j} (gain K = {gain} too high?)", history
+                )
             if e < best.mean_error * 1e3:
                 best_torso, best, iterations = torso, current, j
             if e <= tol_mm:
@@ -230,7 +251,9 @@ def equilibrate(wbt: WholeBodyTrajectory, gain: float = 0.5, tol_mm: float = 1.0
                 if iterations == 0:
                     raise NotConvergedError(
                         f"{wbt.name}: the first iteration does not reduce the ZMP error "
-                        f"(gain K = {gain} too high for this motion?)", history)
+                        f"(gain K = {gain} too high for this motion?)",
+                        history,
+                    )
                 reason = "stalled"
                 break
         else:
@@ -238,9 +261,16 @@ def equilibrate(wbt: WholeBodyTrajectory, gain: float = 0.5, tol_mm: float = 1.0
                 reason = "tolerance"
     out = wbt.with_torso(best_torso)
     return EquilibrationResult(
-        wbt=out, q=best.q, zmp=best.zmp, input_zmp=first.zmp, input_torso=wbt.torso_pos.copy(),
-        error_history_mm=history, iterations=iterations, stop_reason=reason,
-        elapsed_s=time.perf_counter() - start, k_cog=k_cog,
+        wbt=out,
+        q=best.q,
+        zmp=best.zmp,
+        input_zmp=first.zmp,
+        input_torso=wbt.torso_pos.copy(),
+        error_history_mm=history,
+        iterations=iterations,
+        stop_reason=reason,
+        elapsed_s=time.perf_counter() - start,
+        k_cog=k_cog,
     )
 
 
@@ -258,13 +288,21 @@ def equilibrate_preview_control(wbt: WholeBodyTrajectory, preview_s: float = 1.6
     evaluator = _evaluator(wbt)
     first = evaluate_zmp(wbt, evaluator)
     cog0 = evaluator.cog(first.q[:1])[0]
-    plan = preview_control_cog(wbt.zmp_ref[:, :2], float(first.cog_height.mean()), wbt.dt,
-                               cog0_xy=cog0[:2], preview_s=preview_s)
+    plan = preview_control_cog(
+        wbt.zmp_ref[:, :2], float(first.cog_height.mean()), wbt.dt, cog0_xy=cog0[:2], preview_s=preview_s
+    )
     out = static_balance(wbt, target_xy=plan.cog)
     result = evaluate_zmp(wbt, evaluator, out.torso_pos)
     return EquilibrationResult(
-        wbt=out, q=result.q, zmp=result.zmp, input_zmp=first.zmp, input_torso=wbt.torso_pos.copy(),
-        error_history_mm=[first.mean_error * 1e3, result.mean_error * 1e3], iterations=1,
-        stop_reason="single_pass", elapsed_s=time.perf_counter() - start,
-        k_cog=np.ones((len(wbt), 2)), method="preview_control",
+        wbt=out,
+        q=result.q,
+        zmp=result.zmp,
+        input_zmp=first.zmp,
+        input_torso=wbt.torso_pos.copy(),
+        error_history_mm=[first.mean_error * 1e3, result.mean_error * 1e3],
+        iterations=1,
+        stop_reason="single_pass",
+        elapsed_s=time.perf_counter() - start,
+        k_cog=np.ones((len(wbt), 2)),
+        method="preview_control",
     )

@@ -14,8 +14,9 @@ from h5gym.dynamics.zmp import cog_positions
 from h5gym.errors import NotConvergedError
 
 
-def static_balance(wbt: WholeBodyTrajectory, target_xy: np.ndarray | None = None, tol_m: float = 1e-10,
-                   max_iter: int = 40) -> WholeBodyTrajectory:
+def static_balance(
+    wbt: WholeBodyTrajectory, target_xy: np.ndarray | None = None, tol_m: float = 1e-10, max_iter: int = 40
+) -> WholeBodyTrajectory:
     """A copy of ``wbt`` whose COG lies horizontally on ``target_xy`` (T, 2), m, at every sample.
 
     The default target is the desired ZMP ``wbt.zmp_ref``: the result is statically stable.

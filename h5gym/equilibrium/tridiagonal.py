@@ -19,8 +19,9 @@ from scipy.linalg import solve_banded
 from h5gym.dynamics.zmp import GRAVITY
 
 
-def cog_correction(zmp_error: np.ndarray, cog_height: np.ndarray, cog_height_acc: np.ndarray,
-                   dt: float) -> np.ndarray:
+def cog_correction(
+    zmp_error: np.ndarray, cog_height: np.ndarray, cog_height_acc: np.ndarray, dt: float
+) -> np.ndarray:
     """COG correction r_err (T, k) that moves the ZMP by ``zmp_error`` (T, k), m.
 
     Args:

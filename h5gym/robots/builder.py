@@ -58,8 +58,9 @@ class LimbParams(BaseModel):
     end_offset: Vec3
     bend: Literal[-1, 1]
     contact_size: tuple[float, float] = Field(description="contact rectangle x, y extents, m")
-    links: list[Shape] = Field(min_length=6, max_length=6,
-                               description="shapes of the six links from proximal to distal")
+    links: list[Shape] = Field(
+        min_length=6, max_length=6, description="shapes of the six links from proximal to distal"
+    )
     limits: list[JointLimit] = Field(min_length=6, max_length=6)
 
 
@@ -90,8 +91,7 @@ class HumanoidParams(BaseModel):
 
 
 LEG_JOINTS = ("hip_yaw", "hip_roll", "hip_pitch", "knee_pitch", "ankle_pitch", "ankle_roll")
-ARM_JOINTS = ("shoulder_yaw", "shoulder_roll", "shoulder_pitch", "elbow_pitch", "wrist_pitch",
-              "wrist_roll")
+ARM_JOINTS = ("shoulder_yaw", "shoulder_roll", "shoulder_pitch", "elbow_pitch", "wrist_pitch", "wrist_roll")
 LIMB_AXES = ((0, 0, 1), (1, 0, 0), (0, 1, 0), (0, 1, 0), (0, 1, 0), (1, 0, 0))
 SIDES = (("l", 1.0), ("r", -1.0))
 
@@ -149,17 +149,28 @@ class _Writer:
             "  </link>"
         )
 
-    def joint(self, name: str, parent: str, child: str, xyz: Vec3 | np.ndarray,
-              axis: Vec3 | None = None, limit: JointLimit | None = None,
-              kind: str = "revolute") -> None:
-        body = (f"  <joint name={quoteattr(self.n(name))} type={quoteattr(kind)}>\n"
-                f"    <parent link={quoteattr(self.n(parent))}/><child link={quoteattr(self.n(child))}/>\n"
-                f'    <origin xyz="{_xyz(xyz)}" rpy="0 0 0"/>\n')
+    def joint(
+        self,
+        name: str,
+        parent: str,
+        child: str,
+        xyz: Vec3 | np.ndarray,
+        axis: Vec3 | None = None,
+        limit: JointLimit | None = None,
+        kind: str = "revolute",
+    ) -> None:
+        body = (
+            f"  <joint name={quoteattr(self.n(name))} type={quoteattr(kind)}>\n"
+            f"    <parent link={quoteattr(self.n(parent))}/><child link={quoteattr(self.n(child))}/>\n"
+            f'    <origin xyz="{_xyz(xyz)}" rpy="0 0 0"/>\n'
+        )
         if axis is not None and limit is not None:
-            body += (f'    <axis xyz="{_xyz(axis)}"/>\n'
-                     f'    <limit lower="{_f(limit.lower)}" upper="{_f(limit.upper)}" '
-                     f'velocity="{_f(limit.velocity)}" effort="{_f(limit.effort)}"/>\n'
-                     '    <dynamics damping="0.0" friction="0.0"/>\n')
+            body += (
+                f'    <axis xyz="{_xyz(axis)}"/>\n'
+                f'    <limit lower="{_f(limit.lower)}" upper="{_f(limit.upper)}" '
+                f'velocity="{_f(limit.velocity)}" effort="{_f(limit.effort)}"/>\n'
+                '    <dynamics damping="0.0" friction="0.0"/>\n'
+            )
         self.parts.append(body + "  </joint>")
 
 
@@ -170,20 +181,24 @@ def _mirror_limit(lim: JointLimit, axis: Vec3, mirror: float) -> JointLimit:
     return lim.model_copy(update={"lower": -lim.upper, "upper": -lim.lower})
 
 
-def _limb(w: _Writer, p: LimbParams, prefix: str, joints: tuple[str, ...], end: str,
-          side: str, mirror: float) -> None:
+def _limb(
+    w: _Writer, p: LimbParams, prefix: str, joints: tuple[str, ...], end: str, side: str, mirror: float
+) -> None:
     s = side + "_"
     ro = p.root_offset
     placements: list[Vec3] = [
-        (ro[0], mirror * ro[1], ro[2]), (0, 0, 0), (0, 0, 0),
-        (0, 0, -p.upper_length), (0, 0, -p.lower_length), (0, 0, 0),
+        (ro[0], mirror * ro[1], ro[2]),
+        (0, 0, 0),
+        (0, 0, 0),
+        (0, 0, -p.upper_length),
+        (0, 0, -p.lower_length),
+        (0, 0, 0),
     ]
     parent = "torso"
     for k, (jname, axis) in enumerate(zip(joints, LIMB_AXES, strict=True)):
         child = f"{s}{prefix}{k + 1}_link"
         w.link(child, p.links[k], mirror)
-        w.joint(f"{s}{jname}", parent, child, placements[k], axis,
-                _mirror_limit(p.limits[k], axis, mirror))
+        w.joint(f"{s}{jname}", parent, child, placements[k], axis, _mirror_limit(p.limits[k], axis, mirror))
         parent = child
     eo = p.end_offset
     w.link(f"{s}{end}", None)
@@ -200,19 +215,32 @@ def build_urdf(params: HumanoidParams) -> str:
     for side, mirror in SIDES:
         _limb(w, params.arm, "arm", ARM_JOINTS, "palm", side, mirror)
         w.link(f"{side}_finger_link", params.hand, mirror)
-        w.joint(f"{side}_gripper", f"{side}_arm6_link", f"{side}_finger_link",
-                params.hand_joint_offset, (0, 1, 0), params.hand_joint)
+        w.joint(
+            f"{side}_gripper",
+            f"{side}_arm6_link",
+            f"{side}_finger_link",
+            params.hand_joint_offset,
+            (0, 1, 0),
+            params.hand_joint,
+        )
     w.link("neck_link", params.neck_link)
     w.joint("neck_yaw", "torso", "neck_link", params.neck_offset, (0, 0, 1), params.neck_limits[0])
     w.link("head_link", params.head)
-    w.joint("neck_pitch", "neck_link", "head_link", params.neck_pitch_offset, (0, 1, 0),
-            params.neck_limits[1])
+    w.joint(
+        "neck_pitch", "neck_link", "head_link", params.neck_pitch_offset, (0, 1, 0), params.neck_limits[1]
+    )
     if params.eye is not None and params.eye_limit is not None:
         for side, mirror in SIDES:
             eo = params.eye_offset
             w.link(f"{side}_eye_link", params.eye)
-            w.joint(f"{side}_eye_yaw", "head_link", f"{side}_eye_link",
-                    (eo[0], mirror * eo[1], eo[2]), (0, 0, 1), params.eye_limit)
+            w.joint(
+                f"{side}_eye_yaw",
+                "head_link",
+                f"{side}_eye_link",
+                (eo[0], mirror * eo[1], eo[2]),
+                (0, 0, 1),
+                params.eye_limit,
+            )
     w.parts.append("</robot>\n")
     return "\n".join(w.parts)
 
@@ -239,16 +267,19 @@ def build_robot_file(params: HumanoidParams, urdf_file: str) -> dict[str, object
     limbs: dict[str, object] = {}
     posture: dict[str, float] = {}
     for side, word in (("l", "left"), ("r", "right")):
-        for kind, joints, end, p in (("leg", LEG_JOINTS, "sole", params.leg),
-                                     ("arm", ARM_JOINTS, "palm", params.arm)):
+        for kind, joints, end, p in (
+            ("leg", LEG_JOINTS, "sole", params.leg),
+            ("arm", ARM_JOINTS, "palm", params.arm),
+        ):
             names = [n(f"{side}_{j}", f"{side}_{j}") for j in joints]
             limbs[f"{word}_{kind}"] = {
                 "joints": names,
                 "end_effector": n(f"{side}_{end}", f"{side}_{end}"),
                 "bend": p.bend,
             }
-        hip_pitch, knee_j, ankle_pitch = (n(f"{side}_{j}", f"{side}_{j}")
-                                          for j in ("hip_pitch", "knee_pitch", "ankle_pitch"))
+        hip_pitch, knee_j, ankle_pitch = (
+            n(f"{side}_{j}", f"{side}_{j}") for j in ("hip_pitch", "knee_pitch", "ankle_pitch")
+        )
         posture[hip_pitch] = -(knee - alpha)
         posture[knee_j] = knee
         posture[ankle_pitch] = -alpha
@@ -262,6 +293,8 @@ def build_robot_file(params: HumanoidParams, urdf_file: str) -> dict[str, object
         "torso": n("torso", "torso"),
         "limbs": limbs,
         "contacts": contacts,
-        "standing": {"torso_height": round(torso_z, 9),
-                     "joints": {k: round(float(v), 9) for k, v in posture.items()}},
+        "standing": {
+            "torso_height": round(torso_z, 9),
+            "joints": {k: round(float(v), 9) for k, v in posture.items()},
+        },
     }
