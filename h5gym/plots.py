@@ -4,7 +4,8 @@
   paper's figs. 3/4, 8/9, 12);
 - :func:`plot_convergence`: mean ZMP error E against iteration (fig. 13);
 - :func:`plot_footprints`: top view of the soles and palms in contact, the desired and output ZMP
-  and the COG (the ZMP path over the support polygons).
+  and the COG (the ZMP path over the support polygons);
+- :func:`plot_key_postures`: stick figures of key postures, side view, over the ZMP path.
 
 World frame, m, s.
 """
@@ -114,6 +115,43 @@ def plot_footprints(
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best")
     ax.set_title(title or f"{wbt.name}: support polygons and ZMP (top view)")
+    return _save(fig, path)
+
+
+def plot_key_postures(
+    wbt: WholeBodyTrajectory,
+    q: np.ndarray,
+    zmp: np.ndarray,
+    path: str | Path,
+    count: int = 7,
+    title: str = "",
+) -> Path:
+    """Side view (x-z) of ``count`` postures evenly spaced in time, with desired and multibody ZMP."""
+    import pinocchio as pin
+
+    model = wbt.robot.model
+    data = model.createData()
+    fig, ax = plt.subplots(figsize=(10, 4.5))
+    idx = np.linspace(0, len(q) - 1, count).round().astype(int)
+    colors = plt.cm.viridis(np.linspace(0.0, 0.9, count))
+    for i, color in zip(idx, colors, strict=True):
+        pin.framesForwardKinematics(model, data, q[i])
+        joints = np.array([data.oMi[j].translation for j in range(model.njoints)])
+        for j in range(2, model.njoints):
+            parent = model.parents[j]
+            ax.plot(*joints[[parent, j]][:, [0, 2]].T, "-", color=color, lw=1.5)
+        for contact in wbt.robot.contacts.values():
+            placement = data.oMf[model.getFrameId(contact.frame)]
+            ax.plot(*placement.translation[[0, 2]], "s", color=color, ms=3)
+        ax.text(joints[1, 0], joints[1, 2] + 0.62, f"{wbt.t[i]:.1f} s", color=color, fontsize=8, ha="center")
+    ax.plot(wbt.zmp_ref[:, 0], wbt.zmp_ref[:, 2], "k-", lw=1.2, label="desired ZMP")
+    ax.plot(zmp[:, 0], zmp[:, 2], "-", color="tab:red", lw=0.8, label="multibody ZMP")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("z (m)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    ax.set_title(title or f"{wbt.name}: key postures (side view)")
     return _save(fig, path)
 
 
