@@ -1,0 +1,652 @@
+"""A simulated humanoid in PyBullet: joint PD servo loop, contact sensing, pushes, rendering.
+
+One :class:`H5World` owns one PyBullet physics client, so several worlds live side by side in one
+process. The robot is the same URDF the core's Pinocchio model is built from, loaded with its own
+inertias (``URDF_USE_INERTIA_FROM_FILE``). Every actuated joint is driven at each physics step (H5's
+1 ms servo loop) by a PD law on torque, τ = k_p (q* − q) + k_d (q̇* − q̇), within the URDF effort
+limit τ_max:
+
+- the spring term, clip(k_p (q* − q), ±τ_max), is applied as a joint torque (``TORQUE_CONTROL``);
+- the damping term is PyBullet's joint velocity motor with target q̇* and a force bounded by
+  k_d |q̇* − q̇| (and by what the spring leaves of τ_max). The constraint solver resolves it
+  implicitly, together with the contacts: on a loaded leg it is the viscous torque k_d (q̇* − q̇);
+  on a light link (a swinging foot, a hand) it stops at q̇* instead of overshooting, where an
+  explicit damper of the same gain would diverge at Δt = 1 ms.
+
+Conventions (METHOD.md): world frame z up, x forward, y left; SI units. Configurations follow
+Pinocchio's free-flyer convention ``q = [root xyz, root quaternion (x, y, z, w), joints]`` with the
+root the URDF root link's frame (not PyBullet's base inertial frame) and the joints in
+:attr:`H5World.joint_names` order; velocities ``v = [root linear, root angular, joint rates]`` with
+the root terms in the root frame, as in Pinocchio.
+
+Contacts: the floor is the plane z = ``floor_height`` and every contact patch of the robot file
+(soles and palms) is a force-sensing surface divided into a grid of cells, like H5's twelve sole
+force sensors. :meth:`H5World.sensing` reports the cell forces, each patch's centre of pressure and
+the measured ZMP.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import tempfile
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from h5gym.dynamics.robot import Robot
+from h5gym.dynamics.zmp import GRAVITY
+from h5gym.robots import load_robot
+from h5gym.scene import Box
+from h5gym.sim._stdout import stdout_to_stderr
+from h5gym.sim.exceptions import DisplayUnavailableError, SimulationError
+
+with stdout_to_stderr():  # the import prints a build banner
+    import pybullet as p
+    from pybullet_utils.bullet_client import BulletClient
+
+#: Default stiffness per unit of effort limit, (N·m/rad) / (N·m) = 1/rad: a stiff position servo
+#: like H5's, at its torque limit 1/200 rad = 0.29° from its target. (At 20/rad, the legs' sag in
+#: single support drifts an open-loop walk by 5-9 cm from its plan; at 200/rad, by under 1 cm.)
+KP_PER_EFFORT = 200.0
+#: Default damping per unit of effort limit, (N·m·s/rad) / (N·m) = s/rad (k_d / k_p = 10 ms).
+KD_PER_EFFORT = 2.0
+#: Bound on k_p Δt² / I for the default stiffness (I from :func:`effective_inertia`): the explicit
+#: spring diverges beyond 4; only the lightest joints (eyes, grippers, wrists) reach the bound.
+KP_STABILITY = 0.5
+#: Error reduction parameter of rigid contacts: the share of a penetration removed per step.
+CONTACT_ERP = 0.2
+#: Normal force below which a contact patch counts as unloaded, N.
+CONTACT_FORCE_THRESHOLD_N = 1.0
+
+
+@dataclass(frozen=True)
+class ContactSensing:
+    """What the simulated force sensors measure after a physics step.
+
+    Attributes:
+        time_s: simulation time, s.
+        contact_names: the contact patches (robot-file contacts), in the order of the arrays.
+        cell_forces: normal force on each sensing cell, N, (k, nx, ny); cell (i, j) covers
+            x ∈ [-sx/2 + i sx/nx, -sx/2 + (i+1) sx/nx] (and likewise y) in the patch frame, where
+            (sx, sy) is the patch size; contact points outside the patch go to the nearest cell.
+        normal_force: total normal force on each patch (along its frame's z axis), N, (k,).
+        cop: centre of pressure of each patch, world frame, m, (k, 3); NaN when the patch carries
+            less than ``CONTACT_FORCE_THRESHOLD_N``.
+        total_force: total contact force f the environment exerts on the robot, world frame, N, (3,).
+        total_moment: moment of the contact forces about the world origin, N·m, (3,).
+        zmp: measured ZMP on the floor plane, world frame, m, (3,): :meth:`zmp_on` the floor. On
+            flat ground it is the combined centre of pressure of the contacts.
+    """
+
+    time_s: float
+    contact_names: tuple[str, ...]
+    cell_forces: np.ndarray
+    normal_force: np.ndarray
+    cop: np.ndarray
+    total_force: np.ndarray
+    total_moment: np.ndarray
+    zmp: np.ndarray
+
+    def zmp_on(self, point: np.ndarray, normal: np.ndarray) -> np.ndarray:
+        """ZMP on the plane through ``point`` (world frame, m, (3,)) with unit ``normal`` (3,).
+
+        ``p = p0 + (n × M_p0) / (n · f)`` from all contact forces on the robot (floor and scene
+        boxes), M_p0 their moment about p0 (METHOD.md); world frame, m, (3,). NaN when n · f is
+        below ``CONTACT_FORCE_THRESHOLD_N`` (the robot does not press on that plane).
+        """
+        return _plane_zmp(self.total_force, self.total_moment, point, normal)
+
+    @property
+    def in_contact(self) -> np.ndarray:
+        """Whether each patch carries at least ``CONTACT_FORCE_THRESHOLD_N``, (k,) bool."""
+        return np.asarray(self.normal_force >= CONTACT_FORCE_THRESHOLD_N)
+
+
+def _per_joint(
+    value: float | Mapping[str, float] | np.ndarray | None,
+    default: np.ndarray,
+    names: Sequence[str],
+    what: str,
+) -> np.ndarray:
+    """Expand a gain given as None (default), a scalar, a name -> value mapping or an (n,) array."""
+    if value is None:
+        return default.copy()
+    if isinstance(value, Mapping):
+        unknown = sorted(set(value) - set(names))
+        if unknown:
+            raise SimulationError(f"{what}: no joint named {', '.join(unknown)}")
+        arr = np.array([float(value.get(name, d)) for name, d in zip(names, default, strict=True)])
+    else:
+        arr = np.broadcast_to(np.asarray(value, dtype=float), default.shape).copy()
+    if (arr < 0).any():
+        raise SimulationError(f"{what}: gains must be non-negative")
+    return arr
+
+
+class H5World:
+    """A humanoid standing on a floor, in its own PyBullet physics client.
+
+    Args:
+        robot: the robot (default: H5, ``h5gym.load_robot("h5")``).
+        physics_hz: physics and servo rate, Hz (H5: 1 kHz, a 1 ms servo loop).
+        scene: static boxes (mass 0) resting in the world, each with its friction coefficient.
+        floor_friction: Coulomb friction coefficient of the floor. PyBullet multiplies the two
+            bodies' coefficients; the robot's links have 1, so this is the contact's coefficient.
+        floor_height: height of the floor plane, m; non-zero to model a floor-height error
+            (motions are planned on z = 0).
+        kp: joint stiffness, N·m/rad: None for the default (``KP_PER_EFFORT`` × effort limit,
+            bounded for stability by the joint's inertia), a scalar, a joint-name mapping that
+            overrides the defaults, or an array in :attr:`joint_names` order.
+        kd: joint damping, N·m·s/rad, given like ``kp`` (default ``KD_PER_EFFORT`` × effort limit).
+        mass_scale: model error: factor on the mass (and inertia) of every link (a float) or of
+            the named URDF links (a mapping; others keep 1).
+        contact_stiffness: stiffness of each contact point of the robot, N/m, for a compliant
+            contact (with ``contact_damping``, N·s/m); None for rigid contacts (penetration removed
+            at the rate ``CONTACT_ERP`` per step).
+        contact_damping: damping of each contact point, N·s/m (needs ``contact_stiffness``).
+        sensor_grid: number of force-sensing cells (nx, ny) along the x and y axes of each contact
+            patch (default 4 × 3 = 12, as H5's sole sensors).
+        solver_iterations: iterations of PyBullet's contact solver per step.
+        gui: open a PyBullet GUI window (needs a display; the camera of :meth:`render` is
+            independent of it).
+
+    Raises:
+        DisplayUnavailableError: ``gui=True`` on Linux with ``DISPLAY`` unset.
+        SimulationError: a gain or mass scale names an unknown joint or link or is negative, or
+            PyBullet cannot load the robot.
+    """
+
+    def __init__(
+        self,
+        robot: Robot | None = None,
+        *,
+        physics_hz: float = 1000.0,
+        scene: Sequence[Box] = (),
+        floor_friction: float = 1.0,
+        floor_height: float = 0.0,
+        kp: float | Mapping[str, float] | np.ndarray | None = None,
+        kd: float | Mapping[str, float] | np.ndarray | None = None,
+        mass_scale: float | Mapping[str, float] = 1.0,
+        contact_stiffness: float | None = None,
+        contact_damping: float | None = None,
+        sensor_grid: tuple[int, int] = (4, 3),
+        solver_iterations: int = 50,
+        gui: bool = False,
+    ) -> None:
+        if physics_hz <= 0:
+            raise SimulationError(f"physics_hz must be positive, got {physics_hz}")
+        self.robot = robot if robot is not None else load_robot("h5")
+        self.physics_hz = float(physics_hz)
+        self.floor_height = float(floor_height)
+        self.sensor_grid = (int(sensor_grid[0]), int(sensor_grid[1]))
+        self.time_s = 0.0
+        #: Actuated joints in ``q[7:]`` order (the robot's).
+        self.joint_names: tuple[str, ...] = self.robot.joint_names
+        if gui and sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
+            # PyBullet's X11 window would end the process rather than raise.
+            raise DisplayUnavailableError("gui=True needs a display, but DISPLAY is unset")
+        with stdout_to_stderr():
+            self._client = BulletClient(connection_mode=p.GUI if gui else p.DIRECT)
+            self._closed = False
+            self._body = self._load_robot()
+        c = self._client
+        c.setGravity(0.0, 0.0, -GRAVITY)
+        c.setPhysicsEngineParameter(
+            fixedTimeStep=self.dt,
+            numSubSteps=0,
+            numSolverIterations=int(solver_iterations),
+            deterministicOverlappingPairs=1,
+            enableConeFriction=1,
+            erp=CONTACT_ERP,
+            contactERP=CONTACT_ERP,
+            frictionERP=CONTACT_ERP,
+            restitutionVelocityThreshold=0.0,
+        )
+        self._index_links()
+        self._add_floor(floor_friction)
+        for box in scene:
+            self._add_box(box)
+        self._set_dynamics(mass_scale)
+        if (contact_stiffness is None) != (contact_damping is None):
+            raise SimulationError("contact_stiffness and contact_damping go together: give both or neither")
+        if contact_stiffness is not None and contact_damping is not None:
+            for link in self._links:
+                c.changeDynamics(
+                    self._body,
+                    link,
+                    contactStiffness=float(contact_stiffness),
+                    contactDamping=float(contact_damping),
+                )
+        self._set_gains(kp, kd)
+        self._push_force = np.zeros(3)
+        self._push_steps = 0
+        self._spring_torque = np.zeros(len(self._joints))
+        c.setJointMotorControlArray(
+            self._body, self._joints, p.VELOCITY_CONTROL, forces=np.zeros(len(self._joints))
+        )
+
+    # ----------------------------------------------------------------------------------------------
+    # construction
+
+    def _load_robot(self) -> int:
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / f"{self.robot.name}.urdf"
+            path.write_text(self.robot.urdf)
+            body = self._client.loadURDF(str(path), flags=p.URDF_USE_INERTIA_FROM_FILE)
+        if body < 0:
+            raise SimulationError(f"PyBullet could not load the URDF of robot {self.robot.name!r}")
+        return int(body)
+
+    def _index_links(self) -> None:
+        c, body = self._client, self._body
+        info = [c.getJointInfo(body, j) for j in range(c.getNumJoints(body))]
+        joint_index = {i[1].decode(): i[0] for i in info}
+        missing = [n for n in self.joint_names if n not in joint_index]
+        if missing:
+            raise SimulationError(f"PyBullet model lacks joints {', '.join(missing)}")
+        self._joints = [joint_index[n] for n in self.joint_names]
+        self._effort = np.array([info[j][10] for j in self._joints])
+        #: PyBullet link index by URDF link name (the base link is -1).
+        self._link_index = {i[12].decode(): i[0] for i in info}
+        self._link_index[c.getBodyInfo(body)[0].decode()] = -1
+        self._links = [-1, *range(len(info))]
+        self._parent = {i[0]: i[16] for i in info}
+        self._fixed = {i[0] for i in info if i[2] == p.JOINT_FIXED}
+        base = c.getDynamicsInfo(body, -1)
+        # Pose of the base inertial frame in the URDF root frame: PyBullet's base pose is that
+        # frame's. Composed in numpy, as PyBullet's multiplyTransforms works in single precision.
+        self._inertial_pos = np.asarray(base[3], dtype=float)
+        self._inertial_quat = np.asarray(base[4], dtype=float)
+        self._inertial_quat_inv = self._inertial_quat * np.array([-1.0, -1.0, -1.0, 1.0])
+        self._contact_names = tuple(self.robot.contacts)
+        self._contact_frames = [self._link_index[self.robot.contacts[n].frame] for n in self._contact_names]
+        # Patch index of each PyBullet link (-1: not a contact patch), indexed by link + 1.
+        self._patch_of = np.full(len(info) + 1, -1)
+        for i, frame in enumerate(self._contact_frames):
+            self._patch_of[self._collision_link(frame) + 1] = i
+        self._patch_size = np.array([self.robot.contacts[n].size for n in self._contact_names]).reshape(-1, 2)
+
+    def _collision_link(self, link: int) -> int:
+        """The link carrying the collision shapes of frame link ``link`` (up its fixed joints)."""
+        c = self._client
+        while link in self._fixed and not c.getCollisionShapeData(self._body, link):
+            link = self._parent[link]
+        return link
+
+    def _add_floor(self, friction: float) -> None:
+        c = self._client
+        shape = c.createCollisionShape(p.GEOM_PLANE)
+        visual = c.createVisualShape(
+            p.GEOM_BOX,
+            halfExtents=[20.0, 20.0, 0.005],
+            visualFramePosition=[0.0, 0.0, -0.005],
+            rgbaColor=[0.8, 0.8, 0.75, 1],
+        )
+        floor = c.createMultiBody(0.0, shape, visual, basePosition=[0.0, 0.0, self.floor_height])
+        c.changeDynamics(
+            floor,
+            -1,
+            lateralFriction=float(friction),
+            restitution=0.0,
+            spinningFriction=0.0,
+            rollingFriction=0.0,
+        )
+
+    def _add_box(self, box: Box) -> None:
+        c = self._client
+        half = [0.5 * s for s in box.size]
+        shape = c.createCollisionShape(p.GEOM_BOX, halfExtents=half)
+        visual = c.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=[0.55, 0.45, 0.35, 1])
+        body = c.createMultiBody(0.0, shape, visual, basePosition=list(box.position))
+        c.changeDynamics(
+            body,
+            -1,
+            lateralFriction=float(box.friction),
+            restitution=0.0,
+            spinningFriction=0.0,
+            rollingFriction=0.0,
+        )
+
+    def _set_dynamics(self, mass_scale: float | Mapping[str, float]) -> None:
+        c, body = self._client, self._body
+        if isinstance(mass_scale, Mapping):
+            unknown = sorted(set(mass_scale) - set(self._link_index))
+            if unknown:
+                raise SimulationError(
+                    f"mass_scale: robot {self.robot.name!r} has no link {', '.join(unknown)}"
+                )
+            scale = {self._link_index[name]: float(s) for name, s in mass_scale.items()}
+        else:
+            scale = dict.fromkeys(self._links, float(mass_scale))
+        if any(s <= 0 for s in scale.values()):
+            raise SimulationError("mass_scale: factors must be positive")
+        masses = []
+        for link in self._links:
+            mass, _, inertia = c.getDynamicsInfo(body, link)[:3]
+            s = scale.get(link, 1.0)
+            c.changeDynamics(
+                body,
+                link,
+                mass=mass * s,
+                localInertiaDiagonal=[s * i for i in inertia],
+                lateralFriction=1.0,
+                spinningFriction=0.0,
+                rollingFriction=0.0,
+                restitution=0.0,
+                linearDamping=0.0,
+                angularDamping=0.0,
+                jointDamping=0.0,
+            )
+            masses.append(mass * s)
+        #: Link masses, kg, in ``self._links`` order (base first).
+        self._masses = np.array(masses)
+
+    def _set_gains(
+        self,
+        kp: float | Mapping[str, float] | np.ndarray | None,
+        kd: float | Mapping[str, float] | np.ndarray | None,
+    ) -> None:
+        inertia = effective_inertia(self.robot)
+        dt = self.dt
+        kp_default = np.minimum(KP_PER_EFFORT * self._effort, KP_STABILITY * inertia / dt**2)
+        kd_default = KD_PER_EFFORT * self._effort
+        #: Joint stiffness k_p, N·m/rad, in :attr:`joint_names` order.
+        self.kp = _per_joint(kp, kp_default, self.joint_names, "kp")
+        #: Joint damping k_d, N·m·s/rad, in :attr:`joint_names` order.
+        self.kd = _per_joint(kd, kd_default, self.joint_names, "kd")
+
+    # ----------------------------------------------------------------------------------------------
+    # state
+
+    @property
+    def dt(self) -> float:
+        """Physics step Δt, s."""
+        return 1.0 / self.physics_hz
+
+    @property
+    def effort_limit(self) -> np.ndarray:
+        """Joint torque limits from the URDF, N·m, (n,)."""
+        return self._effort.copy()
+
+    @property
+    def contact_names(self) -> tuple[str, ...]:
+        """The contact patches :meth:`sensing` reports on, in its order (robot-file contacts)."""
+        return self._contact_names
+
+    @property
+    def body_id(self) -> int:
+        """PyBullet id of the robot body in :attr:`client`."""
+        return self._body
+
+    @property
+    def client(self) -> BulletClient:
+        """The PyBullet client of this world (for queries this class does not wrap)."""
+        return self._client
+
+    def reset(self, q: np.ndarray, v: np.ndarray | None = None) -> None:
+        """Put the robot at configuration ``q`` (7+n,) with velocity ``v`` (6+n,) (default zero).
+
+        Clears the simulation time and any push in progress. The floor is not checked: a ``q``
+        whose soles are below the floor starts in penetration.
+        """
+        c, body = self._client, self._body
+        q = np.asarray(q, dtype=float)
+        v = np.zeros(6 + len(self._joints)) if v is None else np.asarray(v, dtype=float)
+        if q.shape != (7 + len(self._joints),) or v.shape != (6 + len(self._joints),):
+            raise SimulationError(
+                f"reset: q must be ({7 + len(self._joints)},) and v "
+                f"({6 + len(self._joints)},), got {q.shape} and {v.shape}"
+            )
+        quat = q[3:7] / np.linalg.norm(q[3:7])
+        rot = _rotation(quat)
+        lever = rot @ self._inertial_pos
+        c.resetBasePositionAndOrientation(body, q[:3] + lever, _quat_mul(quat, self._inertial_quat))
+        omega = rot @ v[3:6]
+        c.resetBaseVelocity(body, rot @ v[:3] + np.cross(omega, lever), omega)
+        c.resetJointStatesMultiDof(body, self._joints, [[x] for x in q[7:]], [[x] for x in v[6:]])
+        self.time_s = 0.0
+        self._push_steps = 0
+        self._spring_torque = np.zeros(len(self._joints))
+
+    def configuration(self) -> np.ndarray:
+        """Generalized position q (7+n,): root pose of the URDF root frame, joint angles, rad."""
+        c = self._client
+        root_pos, root_quat, _ = self._root_pose()
+        q_joints = np.array([s[0] for s in c.getJointStates(self._body, self._joints)])
+        return np.concatenate([root_pos, root_quat, q_joints])
+
+    def _root_pose(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Root frame position (3,), quaternion (4,) and base inertial-frame origin (3,), world."""
+        pos, orn = self._client.getBasePositionAndOrientation(self._body)
+        quat = _quat_mul(np.asarray(orn), self._inertial_quat_inv)
+        com = np.asarray(pos)
+        return com - _rotation(quat) @ self._inertial_pos, quat, com
+
+    def velocity(self) -> np.ndarray:
+        """Generalized velocity v (6+n,): root linear and angular velocity in the root frame, m/s
+        and rad/s (Pinocchio's free-flyer convention), then joint rates, rad/s."""
+        c = self._client
+        root_pos, root_quat, com = self._root_pose()
+        lin, ang = c.getBaseVelocity(self._body)
+        rot = _rotation(root_quat)
+        omega = np.asarray(ang)
+        v_root = np.asarray(lin) - np.cross(omega, com - root_pos)
+        rates = np.array([s[1] for s in c.getJointStates(self._body, self._joints)])
+        return np.concatenate([rot.T @ v_root, rot.T @ omega, rates])
+
+    def cog(self) -> np.ndarray:
+        """Centre of gravity of the robot, world frame, m, (3,), from PyBullet's link states."""
+        c = self._client
+        states = c.getLinkStates(self._body, self._links[1:], computeForwardKinematics=1)
+        base = c.getBasePositionAndOrientation(self._body)[0]
+        com = np.array([base, *(s[0] for s in states)])
+        return np.asarray(self._masses @ com / self._masses.sum())
+
+    @property
+    def mass(self) -> float:
+        """Total mass of the simulated robot (with the mass scale applied), kg."""
+        return float(self._masses.sum())
+
+    # ----------------------------------------------------------------------------------------------
+    # stepping
+
+    def step(self, q_target: np.ndarray, v_target: np.ndarray | None = None) -> None:
+        """Advance one physics step Δt with the joint PD servo tracking the targets.
+
+        Args:
+            q_target: joint angle targets, rad, (n,) in :attr:`joint_names` order (the root is not
+                actuated, so it is not part of the target).
+            v_target: joint rate targets, rad/s, (n,) (default zero).
+        """
+        c, body = self._client, self._body
+        states = c.getJointStates(body, self._joints)
+        q = np.array([s[0] for s in states])
+        qd = np.array([s[1] for s in states])
+        v_target = np.zeros_like(qd) if v_target is None else np.asarray(v_target, dtype=float)
+        spring = np.clip(self.kp * (np.asarray(q_target, dtype=float) - q), -self._effort, self._effort)
+        damper = np.minimum(self.kd * np.abs(v_target - qd), self._effort - np.abs(spring))
+        c.setJointMotorControlArray(
+            body, self._joints, p.VELOCITY_CONTROL, targetVelocities=v_target, forces=damper
+        )
+        c.setJointMotorControlArray(body, self._joints, p.TORQUE_CONTROL, forces=spring)
+        self._spring_torque = spring
+        if self._push_steps > 0:
+            com = c.getBasePositionAndOrientation(body)[0]
+            c.applyExternalForce(body, -1, self._push_force, com, p.WORLD_FRAME)
+            self._push_steps -= 1
+        c.stepSimulation()
+        self.time_s += self.dt
+
+    def joint_torque(self) -> np.ndarray:
+        """Joint torques of the last physics step, N·m, (n,): the spring term plus the damper's."""
+        damper = np.array([s[3] for s in self._client.getJointStates(self._body, self._joints)])
+        return np.asarray(self._spring_torque + damper)
+
+    def apply_push(self, force_N: np.ndarray, duration_s: float) -> None:
+        """Push the torso with a constant force (world frame, N, (3,)) at its centre of mass for
+        the next ``duration_s`` seconds of :meth:`step` calls (rounded to whole steps)."""
+        self._push_force = np.asarray(force_N, dtype=float).reshape(3)
+        self._push_steps = max(0, round(duration_s * self.physics_hz))
+
+    # ----------------------------------------------------------------------------------------------
+    # sensing
+
+    def sensing(self) -> ContactSensing:
+        """Contact forces of the last physics step: sensor cells, centres of pressure, ZMP.
+
+        PyBullet computes contacts during a step, so right after :meth:`reset` the robot carries no
+        load until the next :meth:`step`.
+        """
+        c, body = self._client, self._body
+        nx, ny = self.sensor_grid
+        k = len(self._contact_names)
+        # Columns: link on the robot, point on the environment (3), normal on it (3), normal force,
+        # two friction forces with their directions (3 each); self-contacts are internal forces.
+        rows = [
+            (pt[3], *pt[6], *pt[7], pt[9], pt[10], *pt[11], pt[12], *pt[13])
+            for pt in c.getContactPoints(bodyA=body)
+            if pt[2] != body
+        ]
+        data = np.array(rows, dtype=float).reshape(len(rows), 16)
+        where = data[:, 1:4]
+        force = data[:, 7:8] * data[:, 4:7] + data[:, 8:9] * data[:, 9:12] + data[:, 12:13] * data[:, 13:16]
+        total = force.sum(axis=0)
+        moment = _cross(where, force).sum(axis=0)
+
+        patch = self._patch_of[data[:, 0].astype(int) + 1]
+        on_patch = patch >= 0
+        patch, where, force = patch[on_patch], where[on_patch], force[on_patch]
+        frames = c.getLinkStates(body, self._contact_frames, computeForwardKinematics=1)
+        origin = np.array([f[4] for f in frames]).reshape(k, 3)
+        rot = _rotation(np.array([f[5] for f in frames]).reshape(k, 4))
+        local = np.einsum("mji,mj->mi", rot[patch], where - origin[patch])
+        fn = np.einsum("mi,mi->m", rot[patch][:, :, 2], force)
+        cell = np.floor((local[:, :2] / self._patch_size[patch] + 0.5) * (nx, ny)).astype(int)
+        ix = np.clip(cell[:, 0], 0, nx - 1)
+        iy = np.clip(cell[:, 1], 0, ny - 1)
+        cells = np.zeros((k, nx, ny))
+        np.add.at(cells, (patch, ix, iy), fn)
+        normal = np.bincount(patch, fn, minlength=k)
+        weighted = np.stack([np.bincount(patch, fn * where[:, i], minlength=k) for i in range(3)], axis=-1)
+        loaded = normal >= CONTACT_FORCE_THRESHOLD_N
+        cop = np.full((k, 3), np.nan)
+        cop[loaded] = weighted[loaded] / normal[loaded, None]
+        zmp = _plane_zmp(total, moment, np.array([0.0, 0.0, self.floor_height]), np.array([0.0, 0.0, 1.0]))
+        return ContactSensing(
+            time_s=self.time_s,
+            contact_names=self._contact_names,
+            cell_forces=cells,
+            normal_force=normal,
+            cop=cop,
+            total_force=total,
+            total_moment=moment,
+            zmp=zmp,
+        )
+
+    # ----------------------------------------------------------------------------------------------
+    # rendering and lifetime
+
+    def render(
+        self,
+        width: int = 320,
+        height: int = 240,
+        *,
+        distance_m: float = 2.2,
+        yaw_deg: float = 50.0,
+        pitch_deg: float = -15.0,
+        fov_deg: float = 50.0,
+    ) -> np.ndarray:
+        """RGB image (height, width, 3) uint8 from a camera that follows the torso.
+
+        The camera looks at the root link from ``distance_m`` away, at ``yaw_deg`` about world z
+        (0: looking along +y) and ``pitch_deg`` (negative: from above); CPU renderer, no display.
+        """
+        c = self._client
+        target = self.configuration()[:3]
+        view = c.computeViewMatrixFromYawPitchRoll(list(target), distance_m, yaw_deg, pitch_deg, 0.0, 2)
+        proj = c.computeProjectionMatrixFOV(fov_deg, width / height, 0.05, 50.0)
+        image = c.getCameraImage(width, height, view, proj, renderer=p.ER_TINY_RENDERER)
+        rgba = np.asarray(image[2], dtype=np.uint8).reshape(height, width, 4)
+        return np.ascontiguousarray(rgba[:, :, :3])
+
+    def close(self) -> None:
+        """Disconnect the physics client; the world is unusable afterwards."""
+        if not self._closed:
+            self._closed = True
+            self._client.disconnect()
+
+    def __enter__(self) -> H5World:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def effective_inertia(robot: Robot) -> np.ndarray:
+    """Inertia each joint's torque drives, kg·m², (n,): 1 / (M⁻¹)ᵢᵢ at the neutral posture.
+
+    M is the joint-space mass matrix of the free-floating robot, so the value accounts for the
+    reaction on everything the joint connects (an elbow between a light forearm and a light upper
+    arm drives far less than the forearm's inertia). An explicit spring on that joint is stable
+    only for k_p Δt² / I < 4, whence the bound on the default stiffness.
+    """
+    model = robot.model
+    mass_matrix = pin.crba(model, model.createData(), pin.neutral(model))
+    mass_matrix = np.triu(mass_matrix) + np.triu(mass_matrix, 1).T
+    return np.asarray(1.0 / np.diag(np.linalg.inv(mass_matrix))[6:])
+
+
+def _plane_zmp(force: np.ndarray, moment: np.ndarray, point: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """ZMP p0 + (n × M_p0) / (n · f) of a wrench (f, moment M about the origin) on a plane (p0, n)."""
+    p0 = np.asarray(point, dtype=float)
+    n = np.asarray(normal, dtype=float)
+    pressing = float(n @ force)
+    if pressing < CONTACT_FORCE_THRESHOLD_N:
+        return np.full(3, np.nan)
+    moment_p0 = moment - _cross(p0, force)
+    return np.asarray(p0 + _cross(n, moment_p0) / pressing)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross products of (..., 3) arrays (``np.cross`` costs more than the sum for 3-vectors)."""
+    a0, a1, a2 = np.moveaxis(np.asarray(a, dtype=float), -1, 0)
+    b0, b1, b2 = np.moveaxis(np.asarray(b, dtype=float), -1, 0)
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product a ⊗ b of quaternions (x, y, z, w)."""
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return np.array(
+        [
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        ]
+    )
+
+
+def _rotation(quat: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) of unit quaternions (..., 4) (x, y, z, w)."""
+    x, y, z, w = np.moveaxis(np.asarray(quat, dtype=float), -1, 0)
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], axis=-1),
+            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], axis=-1),
+            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], axis=-1),
+        ],
+        axis=-2,
+    )
+
+
+def torso_tilt(quaternion: np.ndarray) -> float:
+    """Angle between the torso's z axis and the world's z axis, rad, for a quaternion (x, y, z, w)."""
+    x, y = np.asarray(quaternion, dtype=float)[:2] / np.linalg.norm(quaternion)
+    return float(math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (x * x + y * y)))))
