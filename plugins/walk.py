@@ -17,7 +17,7 @@ from pydantic import Field
 from h5gym.dynamics.robot import Robot
 from h5gym.dynamics.wbt import WholeBodyTrajectory
 from h5gym.equilibrium.static import static_balance
-from h5gym.motion.authoring import assemble, bump, flat, keyframes, smoothstep, time_grid
+from h5gym.motion.authoring import arms_down, assemble, bump, flat, keyframes, smoothstep, time_grid
 from h5gym.motion.plugin import MotionParams, MotionPlugin
 from h5gym.scene import Scene
 
@@ -93,7 +93,7 @@ class Walk(MotionPlugin):
         torso = np.zeros((len(t), 3))
         torso[:, :2] = zmp[:, :2]
         torso[:, 2] = robot.standing_torso_height if p.torso_height is None else p.torso_height
-        arms = _arms_down(robot)
+        arms = arms_down(robot)
         wbt = assemble(
             robot,
             t,
@@ -106,14 +106,3 @@ class Walk(MotionPlugin):
             meta={"distance_m": p.steps * p.step_length},
         )
         return static_balance(wbt)
-
-
-def _arms_down(robot: Robot) -> dict[str, float]:
-    """Arms hanging slightly away from the body, elbows a little bent (joint angles, rad)."""
-    out: dict[str, float] = {}
-    for side, sign in (("left_arm", 1.0), ("right_arm", -1.0)):
-        if side in robot.limbs:
-            joints = robot.limbs[side].joints
-            out[joints[1]] = sign * 0.12
-            out[joints[3]] = robot.limbs[side].bend * 0.3
-    return out

@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from h5gym.dynamics.robot import Robot
+from h5gym.dynamics.support import candidate_planes
 from h5gym.dynamics.wbt import EndEffectorTrajectory, WholeBodyTrajectory
 
 
@@ -85,22 +86,91 @@ def joint_array(robot: Robot, t: np.ndarray, angles: Mapping[str, float | np.nda
     return out
 
 
-def assemble(robot: Robot, t: np.ndarray, *, torso_pos: np.ndarray, torso_rot: np.ndarray | None = None,
-             end_effectors: Mapping[str, EndEffectorTrajectory], contacts: Mapping[str, np.ndarray],
-             zmp_ref: np.ndarray, support_normal: np.ndarray | None = None,
-             joints: Mapping[str, float | np.ndarray] | None = None, name: str = "motion",
-             meta: Mapping[str, object] | None = None) -> WholeBodyTrajectory:
+def assemble(
+    robot: Robot,
+    t: np.ndarray,
+    *,
+    torso_pos: np.ndarray,
+    torso_rot: np.ndarray | None = None,
+    end_effectors: Mapping[str, EndEffectorTrajectory],
+    contacts: Mapping[str, np.ndarray],
+    zmp_ref: np.ndarray,
+    support_normal: np.ndarray | None = None,
+    joints: Mapping[str, float | np.ndarray] | None = None,
+    name: str = "motion",
+    meta: Mapping[str, object] | None = None,
+) -> WholeBodyTrajectory:
     """A validated :class:`WholeBodyTrajectory` from its parts (orientation and normal default upright)."""
     n = len(t)
     wbt = WholeBodyTrajectory(
-        robot=robot, t=t, torso_pos=np.asarray(torso_pos, dtype=float),
+        robot=robot,
+        t=t,
+        torso_pos=np.asarray(torso_pos, dtype=float),
         torso_rot=np.broadcast_to(np.eye(3), (n, 3, 3)).copy() if torso_rot is None else torso_rot,
-        joints=joint_array(robot, t, joints or {}), end_effectors=dict(end_effectors),
+        joints=joint_array(robot, t, joints or {}),
+        end_effectors=dict(end_effectors),
         contacts={k: np.asarray(v, dtype=bool) for k, v in contacts.items()},
         zmp_ref=np.asarray(zmp_ref, dtype=float),
-        support_normal=(np.tile([0.0, 0.0, 1.0], (n, 1)) if support_normal is None
-                        else np.asarray(support_normal, dtype=float)),
-        name=name, meta=dict(meta or {}),
+        support_normal=(
+            np.tile([0.0, 0.0, 1.0], (n, 1))
+            if support_normal is None
+            else np.asarray(support_normal, dtype=float)
+        ),
+        name=name,
+        meta=dict(meta or {}),
     )
     wbt.validate()
     return wbt
+
+
+def arms_down(robot: Robot) -> dict[str, float]:
+    """Joint angles, rad, by joint name, of arms hanging slightly away from the body, elbows a little bent.
+
+    For the limbs ``left_arm`` and ``right_arm`` when the robot has them: shoulder roll ±0.12 rad
+    (outwards), middle (elbow) joint 0.3 rad in its flexing direction.
+    """
+    out: dict[str, float] = {}
+    for side, sign in (("left_arm", 1.0), ("right_arm", -1.0)):
+        if side in robot.limbs:
+            joints = robot.limbs[side].joints
+            out[joints[1]] = sign * 0.12
+            out[joints[3]] = robot.limbs[side].bend * 0.3
+    return out
+
+
+def contact_plane(
+    robot: Robot, poses: Mapping[str, tuple[np.ndarray, np.ndarray]]
+) -> tuple[np.ndarray, np.ndarray]:
+    """The support plane spanned by contact patches: a point on it (m, (3,)) and its unit normal (3,).
+
+    ``poses`` gives each contact's frame position (3,), m, and rotation (3, 3), world frame. The plane
+    is the one :func:`h5gym.dynamics.support.candidate_planes` spans with all of them: the patches'
+    own plane when they are coplanar (two feet on the floor), else the plane through the patch
+    centres (for two centres, the plane through their line closest to horizontal): the slanted
+    plane of the enhanced ZMP (paper, section 3.4). The normal points up.
+
+    Raises:
+        ValueError: the contacts span no plane that can carry the weight (a vertical plane).
+    """
+    corners = {
+        name: robot.contacts[name].corners(np.asarray(pos), np.asarray(rot))
+        for name, (pos, rot) in poses.items()
+    }
+    planes = [plane for plane in candidate_planes(corners) if set(plane.contacts) == set(corners)]
+    if not planes:
+        raise ValueError(f"contacts {', '.join(corners)} span no plane that can carry the weight")
+    return planes[0].origin, planes[0].normal
+
+
+def plane_height(xy: np.ndarray, origin: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """Height z, m, (T,), above points xy (T, 2) of the plane through ``origin`` (3,) with ``normal`` (3,)."""
+    return origin[2] - ((xy - origin[:2]) @ normal[:2]) / normal[2]
+
+
+def blend_normals(start: np.ndarray, end: np.ndarray, weight: np.ndarray) -> np.ndarray:
+    """Unit vectors (T, 3) turning from ``start`` (3,) to ``end`` (3,) as ``weight`` (T,) goes from 0 to 1.
+
+    The normalised linear blend; with a C2 weight (:func:`keyframes`, :func:`smoothstep`) the normal is C2.
+    """
+    n = (1.0 - weight)[:, None] * start + weight[:, None] * end
+    return n / np.linalg.norm(n, axis=1, keepdims=True)
