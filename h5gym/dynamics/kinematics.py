@@ -103,26 +103,29 @@ class LimbTargets:
         q = np.stack([yaw, hip_roll, hip_pitch, mid, pitch, roll], axis=-1)
         # The proximal triple has a second solution of the same rotation, (yaw + π, π - roll,
         # pitch + π); take it where the first leaves the joint limits and the second does not.
-        out = ~_within(q[:, :3], limb.lower[:3], limb.upper[:3])
+        out = _outside(q, limb)
         if out.any():
+            rows = np.flatnonzero(out)
             other = np.stack(
-                [_wrap(yaw[out] + np.pi), _wrap(np.pi - hip_roll[out]), _wrap(hip_pitch[out] + np.pi)],
+                [_wrap(yaw[rows] + np.pi), _wrap(np.pi - hip_roll[rows]), _wrap(hip_pitch[rows] + np.pi)],
                 axis=-1,
             )
-            ok = _within(other, limb.lower[:3], limb.upper[:3])
-            rows = np.flatnonzero(out)[ok]
-            q[rows, :3] = other[ok]
-        if check_limits:
-            check_joint_limits(limb, q, t)
+            ok = np.all(
+                (other >= limb.lower[:3] - LIMIT_TOL_RAD) & (other <= limb.upper[:3] + LIMIT_TOL_RAD), axis=-1
+            )
+            q[rows[ok], :3] = other[ok]
+            if check_limits:
+                check_joint_limits(limb, q, t)
         return q
+
+
+def _outside(q: np.ndarray, limb: Limb) -> np.ndarray:
+    """Rows (T,) of ``q`` (T, 6) with an angle outside the limb's joint limits."""
+    return ((q < limb.lower - LIMIT_TOL_RAD) | (q > limb.upper + LIMIT_TOL_RAD)).any(axis=-1)
 
 
 def _wrap(angle: np.ndarray) -> np.ndarray:
     return np.mod(angle + np.pi, 2.0 * np.pi) - np.pi
-
-
-def _within(q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
-    return np.all((q >= lower - LIMIT_TOL_RAD) & (q <= upper + LIMIT_TOL_RAD), axis=-1)
 
 
 def limb_ik(

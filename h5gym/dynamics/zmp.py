@@ -248,17 +248,16 @@ class ZmpEvaluator:
         dt = self.dt
         qr = q[:, self.columns]
         n = len(q)
+        rate, curvature = central_difference(qr, dt), second_difference(qr, dt)
         v = np.empty((n, self.model.nv))
         a = np.empty((n, self.model.nv))
-        v_lin = np.einsum("tij,tj->ti", self._rot_t, central_difference(qr[:, :3], dt))
+        v_lin = np.einsum("tij,tj->ti", self._rot_t, rate[:, :3])
         v[:, :3] = v_lin
         v[:, 3:6] = self._omega
-        v[:, 6:] = central_difference(qr[:, 7:], dt)
-        a[:, :3] = np.einsum("tij,tj->ti", self._rot_t, second_difference(qr[:, :3], dt)) - np.cross(
-            self._omega, v_lin
-        )
+        v[:, 6:] = rate[:, 7:]
+        a[:, :3] = np.einsum("tij,tj->ti", self._rot_t, curvature[:, :3]) - np.cross(self._omega, v_lin)
         a[:, 3:6] = self._omega_dot
-        a[:, 6:] = second_difference(qr[:, 7:], dt)
+        a[:, 6:] = curvature[:, 7:]
         # Samples as columns: the transposes of these C-ordered arrays are Fortran-ordered views.
         tau = np.empty((self.model.nv, n), order="F")
         pin.rneaInParallel(1, self._pool, qr.T, v.T, a.T, tau)

@@ -106,25 +106,35 @@ class EquilibrationResult:
 
 
 def evaluate_zmp(
-    wbt: WholeBodyTrajectory, evaluator: ZmpEvaluator, torso_pos: np.ndarray | None = None
+    wbt: WholeBodyTrajectory,
+    evaluator: ZmpEvaluator,
+    torso_pos: np.ndarray | None = None,
+    cog_height: np.ndarray | None = None,
 ) -> ZmpEvaluation:
     """IK, then the multibody ZMP on the support planes of ``wbt`` for a torso path (T, 3).
 
-    The COG height above the plane, which only scales the tridiagonal system, is taken every
-    ``K_COG_STRIDE_S`` and interpolated; its acceleration comes from the vertical force.
+    The COG height above the plane only scales the tridiagonal system: it is the input motion's
+    (eq. 15's r^o_cog,z), measured every ``K_COG_STRIDE_S`` and interpolated, unless given. Its
+    acceleration comes from the vertical contact force of this path, f_z = m (z̈ + g).
     """
     q = wbt.configurations(torso_pos)
     wrench = evaluator.wrench(q)
     zmp = plane_zmp(wrench.force, wrench.moment(wbt.zmp_ref), wbt.zmp_ref, wbt.support_normal)
     n = wbt.support_normal
-    idx = _stride_index(wbt)
-    cog = evaluator.cog(q[idx])
-    height_sub = np.einsum("ti,ti->t", n[idx], cog - wbt.zmp_ref[idx]) / n[idx, 2]
-    height = np.interp(np.arange(len(wbt)), idx, height_sub)
+    if cog_height is None:
+        idx = _stride_index(wbt)
+        cog = evaluator.cog(q[idx])
+        height_sub = np.einsum("ti,ti->t", n[idx], cog - wbt.zmp_ref[idx]) / n[idx, 2]
+        cog_height = np.interp(np.arange(len(wbt)), idx, height_sub)
     cog_acc = wrench.force / evaluator.mass + np.array([0.0, 0.0, -GRAVITY])
     height_acc = np.einsum("ti,ti->t", n, cog_acc) / n[:, 2]
     return ZmpEvaluation(
-        q=q, wrench=wrench, zmp=zmp, error=wbt.zmp_ref - zmp, cog_height=height, cog_height_acc=height_acc
+        q=q,
+        wrench=wrench,
+        zmp=zmp,
+        error=wbt.zmp_ref - zmp,
+        cog_height=cog_height,
+        cog_height_acc=height_acc,
     )
 
 
@@ -231,7 +241,7 @@ def equilibrate(
             r_err = cog_correction(current.error[:, :2], current.cog_height, current.cog_height_acc, wbt.dt)
             torso = torso.copy()
             torso[:, :2] += gain * k_cog * r_err
-            current = evaluate_zmp(wbt, evaluator, torso)
+            current = evaluate_zmp(wbt, evaluator, torso, first.cog_height)
             e = current.mean_error * 1e3
             history.append(e)
             bar.update(1)
