@@ -143,14 +143,23 @@ def plot_key_postures(
         for contact in wbt.robot.contacts.values():
             placement = data.oMf[model.getFrameId(contact.frame)]
             ax.plot(*placement.translation[[0, 2]], "s", color=color, ms=3)
-        ax.text(joints[1, 0], joints[1, 2] + 0.62, f"{wbt.t[i]:.1f} s", color=color, fontsize=8, ha="center")
+    for k, (i, color) in enumerate(zip(idx, colors, strict=True)):
+        ax.annotate(
+            f"{wbt.t[i]:.1f} s",
+            (q[i, 0], -0.06 - 0.05 * (k % 2)),
+            color=color,
+            fontsize=8,
+            ha="center",
+            annotation_clip=False,
+        )
     ax.plot(wbt.zmp_ref[:, 0], wbt.zmp_ref[:, 2], "k-", lw=1.2, label="desired ZMP")
     ax.plot(zmp[:, 0], zmp[:, 2], "-", color="tab:red", lw=0.8, label="multibody ZMP")
     ax.set_aspect("equal")
+    ax.set_ylim(-0.15, None)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("z (m)")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right")
+    ax.legend(fontsize=8, loc="upper right")
     ax.set_title(title or f"{wbt.name}: key postures (side view)")
     return _save(fig, path)
 
