@@ -3,20 +3,31 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+RL_STAMP := $(VENV)/.installed-rl
+# The CPU build of PyTorch; installed before stable-baselines3, which would otherwise pull a CUDA build.
+TORCH ?= torch==2.13.0
 
-.PHONY: setup test lint demo clean
+.PHONY: setup setup-rl lint test demo clean
 
 setup: $(STAMP)
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml setup.py
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
+# The optional reinforcement-learning extra (stable-baselines3 on a CPU PyTorch).
+setup-rl: $(RL_STAMP)
+
+$(RL_STAMP): $(STAMP)
+	$(BIN)/python -m pip install --quiet '$(TORCH)'
+	$(BIN)/python -m pip install --quiet -e '.[test,rl]'
+	touch $(RL_STAMP)
+
 lint: setup
-	$(BIN)/ruff check h5gym scripts tests
-	$(BIN)/ruff format --check h5gym scripts tests
+	$(BIN)/ruff check h5gym plugins scripts tests
+	$(BIN)/ruff format --check h5gym plugins scripts tests
 	$(BIN)/mypy h5gym
 
 test: lint

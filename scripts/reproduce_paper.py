@@ -82,10 +82,12 @@ def main() -> int:
     # Fig. 14: time against length.
     plugin = get_plugin("walk")()
     lengths = []
+    iterations: list[int] = []
     for steps in np.unique(np.geomspace(1, args.max_length_steps, 8).astype(int)):
         wbt = plugin.build(plugin.Params(steps=int(steps), settle_time=0.5), robot, [], 0.005)
-        times = [equilibrate(wbt, progress=False).elapsed_s for _ in range(3)]
-        lengths.append((wbt.duration, float(np.median(times))))
+        runs = [equilibrate(wbt, progress=False) for _ in range(5)]
+        lengths.append((wbt.duration, float(np.median([r.elapsed_s for r in runs]))))
+        iterations.append(runs[0].iterations)
         print("length", wbt.duration, lengths[-1][1], flush=True)
     dur, sec = np.array(lengths).T
     slope, intercept = np.polyfit(dur, sec, 1)
@@ -100,7 +102,7 @@ def main() -> int:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6.5, 4))
-    ax.plot(dur, sec * 1e3, "o", label="measured (median of 3)")
+    ax.plot(dur, sec * 1e3, "o", label="measured (median of 5)")
     ax.plot(dur, (slope * dur + intercept) * 1e3, "-", label=f"linear fit: {slope * 1e3:.2f} ms per s")
     ax.set_xlabel("trajectory length (s)")
     ax.set_ylabel("equilibration time (ms)")
