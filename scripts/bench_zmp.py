@@ -29,6 +29,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import argparse  # noqa: E402
 import json  # noqa: E402
 import platform  # noqa: E402
+import sys  # noqa: E402
 import time  # noqa: E402
 from collections.abc import Callable  # noqa: E402
 from dataclasses import replace  # noqa: E402
@@ -40,12 +41,17 @@ import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _report import machine, update_section  # noqa: E402
+from _report import table as md_table  # noqa: E402
+
 from h5gym.dynamics import zmp  # noqa: E402
 from h5gym.dynamics.kinematics import quaternion_to_rotation  # noqa: E402
 from h5gym.dynamics.robot import Robot  # noqa: E402
 from h5gym.robots import load_robot  # noqa: E402
 
 #: Per-sample cost to report against, µs (H5, one core).
+DOC = Path(__file__).resolve().parents[1] / "docs" / "benchmarks.md"
 TARGET_US = 5.0
 _POINT = np.zeros(3)
 _NORMAL = np.array([0.0, 0.0, 1.0])
@@ -272,6 +278,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--dt", type=float, default=0.005, help="sample period, s")
     parser.add_argument("--repeats", type=int, default=21, help="timed runs per method (median)")
     parser.add_argument("--out", type=Path, default=Path("out/bench_zmp.json"), help="JSON report")
+    parser.add_argument("--no-doc", action="store_true", help="do not update docs/benchmarks.md")
     args = parser.parse_args(argv)
 
     robot = load_robot(args.robot)
@@ -378,7 +385,58 @@ def main(argv: list[str] | None = None) -> int:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(report, indent=2) + "\n")
     print(f"wrote {args.out}")
+    if not args.no_doc:
+        _write_doc(report, robot.name, n, dt, args.repeats)
     return 0
+
+
+def _write_doc(report: dict[str, Any], robot: str, n: int, dt: float, repeats: int) -> None:
+    """The ZMP section of docs/benchmarks.md."""
+    rows = [
+        [name, f"{t['median_us']:.2f}", f"{t['min_us']:.2f}", f"{t['ratio_to_ours']:.2f}"]
+        for name, t in report["methods"].items()
+    ]
+    reduced = [
+        [
+            name,
+            r["nv"],
+            *(
+                f"{r[c]['median_us']:.2f}"
+                for c in ("ours", "centroidal loop, fewer conversions", "rneaInParallel call only")
+            ),
+        ]
+        for name, r in report["reduced_models"].items()
+    ]
+    agree = report["agreement"]
+    update_section(
+        DOC,
+        "bench_zmp",
+        "\n".join(
+            [
+                "## Multibody ZMP: cost per sample",
+                "",
+                f"`python scripts/bench_zmp.py --repeats {repeats}` on {machine()}: {robot}, "
+                f"{n} samples at {dt * 1e3:g} ms, every joint moving, one thread, median of "
+                f"{repeats} (target <= {TARGET_US:g} µs).",
+                "",
+                md_table(["method (q -> ZMP)", "µs/sample", "min", "ratio to ours"], rows),
+                "",
+                "Joints a motion keeps still locked into a reduced model (`pin.buildReducedModel`, "
+                "the same dynamics): the generator's `ZmpEvaluator` does this and runs the batched "
+                "RNEA; on the walk only the legs move.",
+                "",
+                md_table(
+                    ["case", "nv", "centroidal loop", "loop, fewer conversions", "rneaInParallel call"],
+                    reduced,
+                ),
+                "",
+                f"Agreement: batched vs looped RNEA {agree['dt']['batched_vs_loop_m']:.1e} m; "
+                f"centroidal vs RNEA {agree['dt']['ours_vs_batched_m']:.1e} m at Δt and "
+                f"{agree['dt/2']['ours_vs_batched_m']:.1e} m at Δt/2 (ratio "
+                f"{agree['ratio_dt_over_dt2']:.2f}: both are O(Δt²) finite-difference schemes).",
+            ]
+        ),
+    )
 
 
 if __name__ == "__main__":
