@@ -111,3 +111,25 @@ def test_plots_and_baseline(motion: Path, tmp_path: Path, capsys: pytest.Capture
     assert line["final_error_mm"] > 1.0
     for path in line["plots"]:
         assert Path(path).stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("name", ["walk", "step_down", "squat", "stand_up_arms"])
+def test_every_builtin_motion_generates_with_plots(
+    name: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from h5gym.motions import motion_path
+
+    code, stdout, _ = _run(
+        capsys,
+        "generate",
+        str(motion_path(name)),
+        "-o",
+        str(tmp_path / f"{name}.npz"),
+        "--plots",
+        str(tmp_path),
+        "--json",
+    )
+    assert code == 0
+    line = json.loads(stdout.strip().splitlines()[-1])
+    assert line["stop_reason"] == "tolerance" and line["final_error_mm"] <= 1.0
+    assert len(line["plots"]) == 3 and all(Path(p).exists() for p in line["plots"])
