@@ -121,7 +121,7 @@ class LimbTargets:
 
 def _outside(q: np.ndarray, limb: Limb) -> np.ndarray:
     """Rows (T,) of ``q`` (T, 6) with an angle outside the limb's joint limits."""
-    return ((q < limb.lower - LIMIT_TOL_RAD) | (q > limb.upper + LIMIT_TOL_RAD)).any(axis=-1)
+    return np.asarray(((q < limb.lower - LIMIT_TOL_RAD) | (q > limb.upper + LIMIT_TOL_RAD)).any(axis=-1))
 
 
 def _wrap(angle: np.ndarray) -> np.ndarray:
