@@ -32,8 +32,9 @@ def run(args: argparse.Namespace) -> int:
     )
     for path in write_plots(gen, out / "plots"):
         print(f"wrote {path}")
-    if not args.no_video:
-        from h5gym.cli.play import play_trajectory
+    if args.no_video:
+        return 0
+    from h5gym.cli import main
 
-        play_trajectory(traj, video=out / f"{name}.mp4", plots=out / "plots")
-    return 0
+    # Playback in the simulated world with the torso compliance, a video and the fig. 6 plot.
+    return main(["play", str(traj), "--video", str(out / f"{name}.mp4"), "--plots", str(out / "plots")])
