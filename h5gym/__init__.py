@@ -12,3 +12,7 @@ __all__ = [
     "load_robot",
 ]
 __version__ = "0.1.0"
+
+from h5gym.envs import register_envs  # Gymnasium ids: H5Walk-v0 ...
+
+register_envs()

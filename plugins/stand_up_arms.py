@@ -70,9 +70,9 @@ from h5gym.motion.authoring import (
 from h5gym.motion.plugin import MotionParams, MotionPlugin
 from h5gym.scene import Box, Scene
 
-#: Seat extent behind its front edge, m; beyond the palm centres on each side, m.
+#: Seat extent behind its front edge, m; width of each of its two blocks (one under each palm), m.
 SEAT_DEPTH_M = 0.45
-SEAT_SIDE_M = 0.1
+SEAT_BLOCK_M = 0.12
 #: Seat front edge ahead of the palm centres, m.
 SEAT_LIP_M = 0.07
 #: How far the palms rise above their blended path while leaving the seat, m.
@@ -134,15 +134,21 @@ class StandUpArms(MotionPlugin):
     Params = StandUpArmsParams
 
     def default_scene(self, params: MotionParams) -> Scene:
-        """The seat: top at ``seat_height``, its front edge ``SEAT_LIP_M`` ahead of the palm centres."""
+        """The seat under the hands: two blocks, top at ``seat_height``, one under each palm.
+
+        Their front edges lie ``SEAT_LIP_M`` ahead of the palm centres; the gap between them leaves
+        the thighs free (the motion starts with the pelvis off the seat and the thighs sloping
+        down over it, so a full-width seat would hold the thighs inside its volume).
+        """
         p = cast(StandUpArmsParams, params)
         front = _palm_x(p) + SEAT_LIP_M
         return [
             Box(
                 name="seat",
-                size=(SEAT_DEPTH_M, p.palm_width + 2 * SEAT_SIDE_M, p.seat_height),
-                position=(front - 0.5 * SEAT_DEPTH_M, 0.0, 0.5 * p.seat_height),
+                size=(SEAT_DEPTH_M, SEAT_BLOCK_M, p.seat_height),
+                position=(front - 0.5 * SEAT_DEPTH_M, side * 0.5 * p.palm_width, 0.5 * p.seat_height),
             )
+            for side in (1.0, -1.0)
         ]
 
     def build(self, params: MotionParams, robot: Robot, scene: Scene, dt: float) -> WholeBodyTrajectory:
@@ -288,14 +294,18 @@ def _check_seat(robot: Robot, p: StandUpArmsParams, palm_pos: dict[str, np.ndarr
         raise MotionSpecError(
             "the motion needs a box named 'seat' (leave the scene out to use the default)", field="scene"
         )
-    seat = seats[0]
-    lo = np.array(seat.position[:2]) - 0.5 * np.array(seat.size[:2])
-    hi = np.array(seat.position[:2]) + 0.5 * np.array(seat.size[:2])
     for name, pos in palm_pos.items():
         corners = robot.contacts[robot.limbs[name].end_effector].corners(pos, np.eye(3))[:, :2]
-        if abs(seat.top - p.seat_height) > 1e-3 or np.any(corners < lo) or np.any(corners > hi):
+        if not any(_holds(seat, corners, p.seat_height) for seat in seats):
             raise MotionSpecError(
-                f"the palm of {name} at ({pos[0]:.3f}, {pos[1]:.3f}, {pos[2]:.3f}) m is not on the seat "
-                f"(top at {seat.top:.3f} m, x {lo[0]:.3f} to {hi[0]:.3f} m, y {lo[1]:.3f} to {hi[1]:.3f} m)",
+                f"the palm of {name} at ({pos[0]:.3f}, {pos[1]:.3f}, {pos[2]:.3f}) m is on no box named "
+                f"'seat' with its top at {p.seat_height:.3f} m",
                 field="scene",
             )
+
+
+def _holds(seat: Box, corners: np.ndarray, height: float) -> bool:
+    """Whether the top of ``seat`` is at ``height`` (m) and under every corner (4, 2) of a palm."""
+    lo = np.array(seat.position[:2]) - 0.5 * np.array(seat.size[:2])
+    hi = np.array(seat.position[:2]) + 0.5 * np.array(seat.size[:2])
+    return abs(seat.top - height) <= 1e-3 and bool(np.all(corners >= lo) and np.all(corners <= hi))

@@ -95,10 +95,28 @@ class FallCriterion:
         """Fallen below ``height_fraction`` of the robot's standing torso height, or tilted > 45°."""
         return cls(min_torso_height_m=height_fraction * robot.standing_torso_height)
 
-    def fallen(self, q: np.ndarray, floor_height: float = 0.0) -> bool:
-        """Whether configuration ``q`` (7+n,) on a floor at ``floor_height`` (m) is a fall."""
+    def fallen(
+        self, q: np.ndarray, floor_height: float = 0.0, planned_quaternion: np.ndarray | None = None
+    ) -> bool:
+        """Whether configuration ``q`` (7+n,) on a floor at ``floor_height`` (m) is a fall.
+
+        The tilt is measured from the vertical, or from the torso's z axis in the plan when
+        ``planned_quaternion`` (x, y, z, w) is given: a motion that pitches the torso on purpose
+        (standing up from a seat) is not a fall.
+        """
         low = q[2] - floor_height < self.min_torso_height_m
-        return bool(low or torso_tilt(q[3:7]) > self.max_tilt_rad)
+        if planned_quaternion is None:
+            tilt = torso_tilt(q[3:7])
+        else:
+            cos = float(np.dot(_z_axis(q[3:7]), _z_axis(planned_quaternion)))
+            tilt = math.acos(max(-1.0, min(1.0, cos)))
+        return bool(low or tilt > self.max_tilt_rad)
+
+
+def _z_axis(quaternion: np.ndarray) -> np.ndarray:
+    """The z axis (3,) of the rotation of a quaternion (x, y, z, w)."""
+    x, y, z, w = np.asarray(quaternion, dtype=float) / np.linalg.norm(quaternion)
+    return np.array([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
 
 
 @dataclass(frozen=True)

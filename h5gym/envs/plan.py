@@ -1,0 +1,341 @@
+"""A trajectory prepared for playback in an environment: cached, with everything per-sample precomputed.
+
+The environments play a trajectory file (``h5gym.trajfile``) on a simulated robot and move its torso
+online. What does not depend on the simulation is computed here once per trajectory and shared
+(read-only) by every environment of the process:
+
+- the trajectory itself: a built-in motion or motion file equilibrated by
+  :func:`h5gym.pipeline.generate`, cached in memory and on disk (:func:`load_plan`);
+- the inverse kinematics of the limbs that touch the environment (:class:`IkLimb`), so that a torso
+  offset re-solves one sample's legs (and arms, for palm contacts) in a few tens of microseconds;
+- the planned COG and its velocity (Pinocchio), and ``k_cog`` = Δtorso/Δcog per sample;
+- feed-forward joint torques by inverse dynamics of the plan (:func:`feedforward_torques`).
+
+The on-disk cache (``$H5GYM_CACHE``, default ``~/.cache/h5gym``) is described in
+:mod:`h5gym.envs.cache`.
+
+Frames and units: world frame, z up; m, s, rad, N, N·m.
+"""
+
+from __future__ import annotations
+
+import threading
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from h5gym.dynamics.kinematics import LimbTargets, frame_poses, quaternion_to_rotation
+from h5gym.dynamics.robot import Limb, Robot
+from h5gym.dynamics.zmp import acceleration, central_difference, velocity
+from h5gym.envs.cache import cache_dir, motion_key, sha256
+from h5gym.errors import H5GymError
+from h5gym.motion.loader import load_motion
+from h5gym.motions import motion_path
+from h5gym.pipeline import generate
+from h5gym.scene import Box
+from h5gym.sim.playback import joints_of
+from h5gym.trajfile import TrajectoryFile, load_trajectory, save_trajectory
+
+#: Torso displacement used to measure k_cog, m.
+K_COG_PROBE_M = 0.01
+#: k_cog is measured every this many seconds and interpolated between.
+K_COG_STRIDE_S = 0.05
+#: Distance regularising the split of the contact wrench between patches, m (see
+#: :func:`feedforward_torques`).
+SPLIT_EPS_M = 1e-4
+
+_MEMO: dict[str, MotionPlan] = {}
+_MEMO_LOCK = threading.Lock()
+
+
+@dataclass(frozen=True)
+class IkLimb:
+    """A limb re-solved by IK when the torso moves: its end effector stays at the planned pose.
+
+    Attributes:
+        limb: the limb.
+        targets: the torso-independent part of its IK at every sample.
+        columns: indices of its six joints in the joint arrays (``q[7:]`` order), (6,).
+        planned: its joint angles on the planned torso path, rad, (T, 6), as :meth:`solve` gives them.
+    """
+
+    limb: Limb
+    targets: LimbTargets
+    columns: np.ndarray
+    planned: np.ndarray
+
+    def solve(self, index: np.ndarray, torso_pos: np.ndarray) -> np.ndarray:
+        """Joint angles (len(index), 6) at samples ``index`` for torso positions (len(index), 3), m.
+
+        Raises:
+            InfeasibleMotionError: an end effector is out of reach from that torso position.
+        """
+        t = self.targets
+        sub = LimbTargets(t.limb, t.distal_rot_t[index], t.anchor[index], t.rel0[index])
+        return sub.solve(torso_pos, check_limits=False)
+
+
+@dataclass(frozen=True)
+class MotionPlan:
+    """A trajectory and what playing it needs, per sample of its grid (T samples, Δt).
+
+    Attributes:
+        name: motion name.
+        traj: the trajectory file.
+        robot: the robot it was made for.
+        scene: static boxes of the motion (platform, seat).
+        joints: planned joint angles in ``robot.joint_names`` order, rad, (T, n).
+        ik_limbs: the limbs whose end effector touches the environment at some sample.
+        cog: planned COG, world, m, (T, 3).
+        cog_velocity: its time derivative (central differences), m/s, (T, 3).
+        k_cog: Δtorso/Δcog per horizontal axis (x, y), dimensionless, (T, 2), measured on the model
+            with the IK limbs' end effectors fixed.
+        torque_ff: feed-forward joint torques of the plan, N·m, (T, n) (:func:`feedforward_torques`).
+        equilibrated: whether the trajectory went through the equilibration.
+    """
+
+    name: str
+    traj: TrajectoryFile
+    robot: Robot
+    scene: tuple[Box, ...]
+    joints: np.ndarray
+    ik_limbs: tuple[IkLimb, ...]
+    cog: np.ndarray
+    cog_velocity: np.ndarray
+    k_cog: np.ndarray
+    torque_ff: np.ndarray
+    equilibrated: bool
+
+    @property
+    def t(self) -> np.ndarray:
+        """Sample times, s, (T,)."""
+        return self.traj.t
+
+    @property
+    def duration_s(self) -> float:
+        """Duration of the motion, s."""
+        return float(self.traj.t[-1] - self.traj.t[0])
+
+    @property
+    def torso(self) -> np.ndarray:
+        """Planned torso (root) position, world, m, (T, 3)."""
+        return self.traj.q[:, :3]
+
+    @property
+    def distance_m(self) -> float:
+        """Planned horizontal travel of the torso from the first to the last sample, m."""
+        return float(np.linalg.norm(self.traj.q[-1, :2] - self.traj.q[0, :2]))
+
+    @property
+    def cog_height(self) -> np.ndarray:
+        """Planned COG height above the desired ZMP's plane (along z), m, (T,)."""
+        return np.asarray(self.cog[:, 2] - self.traj.zmp_ref[:, 2])
+
+    @classmethod
+    def from_trajectory(
+        cls, traj: TrajectoryFile, scene: Sequence[Box] = (), *, equilibrated: bool = True
+    ) -> MotionPlan:
+        """Precompute everything per sample for ``traj`` (takes a fraction of a second)."""
+        robot = traj.robot()
+        joints = joints_of(traj, robot.joint_names)
+        q = np.concatenate([traj.q[:, :7], joints], axis=1)
+        rot = quaternion_to_rotation(q[:, 3:7])
+        ik_limbs = _ik_limbs(robot, traj, q, rot)
+        model = robot.model
+        data = model.createData()
+        cog = np.array([pin.centerOfMass(model, data, qi, False) for qi in q])
+        plan = cls(
+            name=str(traj.meta.get("motion", "motion")),
+            traj=traj,
+            robot=robot,
+            scene=tuple(scene),
+            joints=joints,
+            ik_limbs=ik_limbs,
+            cog=cog,
+            cog_velocity=central_difference(cog, traj.dt),
+            k_cog=_k_cog(robot, q, ik_limbs, traj.dt),
+            torque_ff=feedforward_torques(robot, traj),
+            equilibrated=equilibrated,
+        )
+        for value in plan.__dict__.values():
+            if isinstance(value, np.ndarray):
+                value.flags.writeable = False
+        return plan
+
+
+def _ik_limbs(robot: Robot, traj: TrajectoryFile, q: np.ndarray, rot: np.ndarray) -> tuple[IkLimb, ...]:
+    """IK of every limb whose end effector is in contact at some sample, end effectors as planned."""
+    touching = [name for k, name in enumerate(traj.contact_names) if traj.contacts[:, k].any()]
+    limbs = [robot.limb_of(name) for name in touching]
+    pos, frot = frame_poses(robot, q, [limb.end_effector for limb in limbs])
+    out = []
+    for k, limb in enumerate(limbs):
+        targets = LimbTargets.from_poses(limb, rot, pos[:, k], frot[:, k])
+        planned = targets.solve(q[:, :3], check_limits=False)
+        out.append(IkLimb(limb, targets, np.asarray(limb.q_index) - 7, planned))
+    return tuple(out)
+
+
+def _k_cog(robot: Robot, q: np.ndarray, limbs: tuple[IkLimb, ...], dt: float) -> np.ndarray:
+    """Δtorso/Δcog (T, 2) for a torso probe of ``K_COG_PROBE_M``, IK limbs fixed, strided in time."""
+    stride = max(1, round(K_COG_STRIDE_S / dt))
+    idx = np.unique(np.r_[np.arange(0, len(q), stride), len(q) - 1])
+    model = robot.model
+    data = model.createData()
+    base = np.array([pin.centerOfMass(model, data, q[i], False) for i in idx])
+    k = np.empty((len(idx), 2))
+    for axis in range(2):
+        moved = q[idx].copy()
+        moved[:, axis] += K_COG_PROBE_M
+        for ik in limbs:
+            moved[:, 7 + ik.columns] = ik.solve(idx, moved[:, :3])
+        cog = np.array([pin.centerOfMass(model, data, qi, False) for qi in moved])
+        k[:, axis] = K_COG_PROBE_M / (cog[:, axis] - base[:, axis])
+    return np.stack([np.interp(np.arange(len(q)), idx, k[:, a]) for a in range(2)], axis=1)
+
+
+def _nearest_on_patch(
+    point: np.ndarray, position: np.ndarray, rotation: np.ndarray, size: np.ndarray
+) -> np.ndarray:
+    """The point of a contact rectangle (frame pose, extents ``size``) nearest to ``point``, m, (3,)."""
+    local = rotation.T @ (point - position)
+    local = np.array(
+        [
+            np.clip(local[0], -0.5 * size[0], 0.5 * size[0]),
+            np.clip(local[1], -0.5 * size[1], 0.5 * size[1]),
+            0.0,
+        ]
+    )
+    return np.asarray(position + rotation @ local)
+
+
+def feedforward_torques(robot: Robot, traj: TrajectoryFile) -> np.ndarray:
+    """Joint torques that realise the plan on the rigid model, N·m, (T, n) in ``robot.joint_names`` order.
+
+    Inverse dynamics with the contact wrenches as external forces, τ = RNEA(q, q̇, q̈, f_ext)[6:]
+    (q̇, q̈ by the 3-point differences of eq. 13). The total contact wrench the motion needs is the
+    base wrench of RNEA without contacts; it is split between the contacts active at the sample by
+    their distance d_k to the plan's multibody ZMP p (``traj.zmp``): contact k carries the share
+    w_k ∝ 1 / (d_k + ε) of the force (ε = ``SPLIT_EPS_M``), applied at its point nearest to p, and
+    the same share of the remaining moment as a couple. On a single sole that is the whole wrench
+    at the ZMP; in double support the share moves from sole to sole with the ZMP. The split sums to
+    the total wrench, so the base rows of τ vanish (to rounding).
+
+    Played by a PD servo, these torques remove the static sag k_p (q* − q) = τ that a pure PD needs
+    to carry the body, which otherwise tilts the robot by tenths of a degree in single support.
+    """
+    model = robot.model
+    data = model.createData()
+    q = np.concatenate([traj.q[:, :7], joints_of(traj, robot.joint_names)], axis=1)
+    rot = quaternion_to_rotation(q[:, 3:7])
+    v = velocity(q, rot, traj.dt)
+    a = acceleration(q, rot, traj.dt)
+    names = traj.contact_names
+    contacts = [robot.contacts[n] for n in names]
+    pos, frot = frame_poses(robot, q, [c.frame for c in contacts])
+    joint_of = [model.frames[robot.frame_id(c.frame)].parentJoint for c in contacts]
+    out = np.empty((len(q), model.nv - 6))
+    for i in range(len(q)):
+        pin.forwardKinematics(model, data, q[i])
+        total = data.oMi[1].act(pin.Force(pin.rnea(model, data, q[i], v[i], a[i])[:6]))
+        pin.forwardKinematics(model, data, q[i])  # rnea may leave data.oMi stale (METHOD.md)
+        active = np.flatnonzero(traj.contacts[i])
+        point = [_nearest_on_patch(traj.zmp[i], pos[i, k], frot[i, k], contacts[k].size) for k in active]
+        share = 1.0 / (np.array([np.linalg.norm(c - traj.zmp[i]) for c in point]) + SPLIT_EPS_M)
+        share /= share.sum()
+        force = total.linear
+        couple = total.angular - sum(np.cross(c, s * force) for c, s in zip(point, share, strict=True))
+        fext = pin.StdVec_Force()
+        fext.extend([pin.Force.Zero() for _ in range(model.njoints)])
+        for k, c, s in zip(active, point, share, strict=True):
+            world = pin.Force(s * force, np.cross(c, s * force) + s * couple)
+            fext[joint_of[k]] = fext[joint_of[k]] + data.oMi[joint_of[k]].actInv(world)
+        out[i] = pin.rnea(model, data, q[i], v[i], a[i], fext)[6:]
+    return out
+
+
+# --------------------------------------------------------------------------------------------------
+# loading and caching
+
+
+def _scene_of(meta: dict[str, Any]) -> tuple[Box, ...]:
+    return tuple(Box.model_validate(obj) for obj in meta.get("scene", []))
+
+
+def load_plan(
+    motion: str | Path,
+    *,
+    equilibrate: bool = True,
+    gain: float | None = None,
+    tol_mm: float | None = None,
+    use_cache: bool = True,
+) -> MotionPlan:
+    """The plan of a built-in motion name, a motion file (YAML) or a trajectory file (``.npz``).
+
+    A motion file is equilibrated by :func:`h5gym.pipeline.generate` (with ``max_iter=0`` when
+    ``equilibrate`` is False: the statically stable input as it is); ``gain`` and ``tol_mm``
+    override the file's generator settings. Plans are memoised in the process and, with
+    ``use_cache``, their trajectories cached on disk (see the module docstring). A trajectory file
+    is played as it is (``equilibrate``, ``gain`` and ``tol_mm`` do not apply).
+
+    Raises:
+        MotionSpecError: no such motion or a malformed motion file.
+        InfeasibleMotionError, NotConvergedError: the motion cannot be generated.
+        H5GymError: a trajectory file that does not load.
+    """
+    if str(motion).endswith(".npz"):
+        path = Path(motion)
+        if not path.is_file():
+            raise H5GymError(f"no trajectory file {str(motion)!r}")
+        key = "npz:" + sha256(path.read_bytes())
+        with _MEMO_LOCK:
+            if key in _MEMO:
+                return _MEMO[key]
+        given = load_trajectory(path)
+        iterations = given.meta.get("iterations")
+        plan = MotionPlan.from_trajectory(
+            given, _scene_of(given.meta), equilibrated=iterations is None or iterations > 0
+        )
+        with _MEMO_LOCK:
+            return _MEMO.setdefault(key, plan)
+    path = motion_path(motion)
+    loaded = load_motion(path)
+    settings = loaded.generator.model_copy(
+        update={
+            k: v
+            for k, v in {"gain": gain, "tol_mm": tol_mm, "max_iter": None if equilibrate else 0}.items()
+            if v is not None
+        }
+    )
+    key = motion_key(loaded, settings.model_dump(mode="json"))
+    with _MEMO_LOCK:
+        if key in _MEMO:
+            return _MEMO[key]
+    file = cache_dir() / f"{loaded.path.stem}-{key[:32]}.npz"
+    traj: TrajectoryFile | None = None
+    if use_cache and file.is_file():
+        try:
+            traj = load_trajectory(file)
+        except H5GymError:
+            traj = None  # a damaged cache entry is regenerated
+    if traj is None:
+        traj = generate(
+            path,
+            gain=settings.gain,
+            tol_mm=settings.tol_mm,
+            max_iter=settings.max_iter,
+            method=settings.method,
+        ).trajectory
+        if use_cache:
+            try:
+                save_trajectory(file, traj)
+            except OSError as exc:
+                warnings.warn(f"h5gym: cannot write the motion cache {file}: {exc}", stacklevel=2)
+    plan = MotionPlan.from_trajectory(traj, tuple(loaded.scene), equilibrated=settings.max_iter > 0)
+    with _MEMO_LOCK:
+        return _MEMO.setdefault(key, plan)
