@@ -1,0 +1,655 @@
+"""Benchmark: the controllers of the H5 environments on the same seeds and perturbations.
+
+Controllers (each a way of playing a built-in motion in its registered environment):
+
+- ``input``: the statically stable input motion played at speed (``equilibrate=False``), no compensator;
+- ``open_loop``: the equilibrated motion, no compensator (``compensator=False``);
+- ``compensator``: the equilibrated motion with the paper's torso compliance (the default);
+- ``residual``: the compensator plus the committed RL residual (``--policy``, deterministic, with its
+  ``VecNormalize`` statistics and its training's compensator gains).
+
+Scenarios: nominal; lateral and sagittal pushes on the torso of increasing impulse (time and sign
+from the seed); an early touchdown (a box of ``--floor-error-mm`` under one landing); link-mass error
+(every link's mass × U(1 ± e)); sensor noise. Every controller plays the same seeds, so the same
+pushes, landings and mass draws. A nominal episode has no randomness and is played once.
+
+Per row: episodes, falls (Wilson 95 % interval), and over episodes (t 95 % intervals) the RMS of
+the horizontal distance between the measured and the desired ZMP (mm), the minimum support margin
+of the measured ZMP (mm; 0 is on the edge of the support polygon) and the distance walked (m,
+torso displacement along the planned one). ``--max-push`` adds the largest push each controller
+survives, by bisection over the impulse (direction and time from the seed).
+
+    python scripts/benchmark.py                      # full set: OUT and docs/benchmarks.md, docs/img
+    python scripts/benchmark.py --quick --out DIR    # a few minutes: OUT only
+    python scripts/benchmark.py --max-push           # also the maximum survived push
+
+Writes ``OUT/controllers.json`` (``{"rows": [...], "max_push": [...], "settings": {...}}``),
+``OUT/controllers.md`` and ``OUT/falls_vs_push.png``; the full run also updates the ``controllers``
+section of docs/benchmarks.md and ``docs/img/benchmark_falls_vs_push.png``. Episodes run in
+``--jobs`` processes (default: the CPU count).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import multiprocessing
+import os
+import sys
+import time
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import gymnasium as gym
+import numpy as np
+from scipy import stats
+from tqdm import tqdm
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _report import machine, table, update_section
+
+from h5gym.envs import BUILTIN_ENVS
+
+ROOT = Path(__file__).resolve().parents[1]
+DOC = ROOT / "docs" / "benchmarks.md"
+DOC_IMG = ROOT / "docs" / "img" / "benchmark_falls_vs_push.png"
+DEFAULT_POLICY = ROOT / "policies" / "walk_residual"
+CONTROLLERS = ("input", "open_loop", "compensator", "residual")
+MOTIONS = {motion: env_id for env_id, motion in BUILTIN_ENVS.items()}
+#: Push impulses of the full set, N·s (a 33 kg robot: 10 N·s is a 0.3 m/s change of velocity).
+PUSH_LEVELS_NS = (5.0, 10.0, 15.0, 20.0, 30.0)
+#: Sensor noise of the noise scenario (standard deviations; see H5MotionEnv's ``sensor_noise``).
+SENSOR_NOISE = {"zmp_m": 0.005, "imu_rad": 0.005, "gyro_rad_s": 0.02}
+#: Largest impulse the bisection of ``--max-push`` tries, N·s, and its resolution.
+MAX_PUSH_NS, MAX_PUSH_TOL_NS = 40.0, 1.0
+#: Two-sided confidence level of the intervals.
+CONFIDENCE = 0.95
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A perturbation: environment kwargs, and whether an episode depends on its seed."""
+
+    name: str
+    kwargs: dict[str, Any] = field(default_factory=dict)
+    seeded: bool = True
+    push_impulse_Ns: float = 0.0
+    push_direction: str | None = None
+
+
+def scenarios(push_levels: Iterable[float], floor_error_mm: float, mass_error: float) -> list[Scenario]:
+    """The benchmark's scenarios, nominal first."""
+    out = [Scenario("nominal", seeded=False)]
+    for direction in ("lateral", "sagittal"):
+        out += [
+            Scenario(
+                f"push_{direction}_{j:g}Ns",
+                {"push_impulse_Ns": j, "push_direction": direction},
+                push_impulse_Ns=j,
+                push_direction=direction,
+            )
+            for j in push_levels
+        ]
+    out += [
+        Scenario(f"floor_{floor_error_mm:g}mm", {"floor_height_error_m": floor_error_mm / 1000.0}),
+        Scenario(f"mass_{100 * mass_error:g}pct", {"link_mass_error": mass_error}),
+        Scenario("sensor_noise", {"sensor_noise": SENSOR_NOISE}),
+    ]
+    return out
+
+
+# --------------------------------------------------------------------------------------------------
+# episodes (in worker processes)
+
+_POLICIES: dict[str, Any] = {}
+
+
+def _policy(directory: str) -> Any:
+    """The residual policy of ``directory``, loaded once per process."""
+    if directory not in _POLICIES:
+        import torch
+
+        from h5gym.rl import load_policy
+
+        torch.set_num_threads(1)
+        _POLICIES[directory] = load_policy(directory)
+    return _POLICIES[directory]
+
+
+def make_env(controller: str, motion: str, kwargs: dict[str, Any], policy_dir: str) -> gym.Env:
+    """The environment of ``controller`` playing ``motion`` with the scenario's ``kwargs``."""
+    env_id = MOTIONS[motion]
+    if controller == "input":
+        return gym.make(env_id, equilibrate=False, compensator=False, **kwargs)
+    if controller == "open_loop":
+        return gym.make(env_id, compensator=False, **kwargs)
+    if controller == "compensator":
+        return gym.make(env_id, **kwargs)
+    if controller == "residual":
+        from h5gym.rl import make_residual_env
+
+        settings = _policy(policy_dir).settings
+        gains = settings["env_kwargs"].get("compensator_gains")
+        return make_residual_env(
+            env_id,
+            None,
+            omega_rad_s=settings["residual_omega_rad_s"],
+            **({"compensator_gains": gains} if gains else {}),
+            **kwargs,
+        )
+    raise ValueError(f"unknown controller {controller!r} (known: {', '.join(CONTROLLERS)})")
+
+
+def run_episode(task: tuple[str, str, dict[str, Any], int, str]) -> dict[str, Any]:
+    """Play one episode; its fall, ZMP RMS error (mm), minimum support margin (mm) and distance (m)."""
+    controller, motion, kwargs, seed, policy_dir = task
+    env = make_env(controller, motion, kwargs, policy_dir)
+    act = _policy(policy_dir) if controller == "residual" else None
+    zero = np.zeros(env.action_space.shape, dtype=np.float32)
+    obs, info = env.reset(seed=seed)
+    start = np.asarray(info["torso_position"][:2], dtype=float)
+    plan = env.unwrapped.plan  # type: ignore[attr-defined]
+    planned = np.asarray(plan.torso[-1, :2] - plan.torso[0, :2], dtype=float)
+    err2, margins, fell = [], [], False
+    while True:
+        obs, _, terminated, truncated, info = env.step(act(obs) if act is not None else zero)
+        zmp, ref = np.asarray(info["zmp_measured"][:2]), np.asarray(info["zmp_desired"][:2])
+        if np.isfinite(zmp).all():
+            err2.append(float(np.sum((zmp - ref) ** 2)))
+        if math.isfinite(info["zmp_margin_m"]):
+            margins.append(float(info["zmp_margin_m"]))
+        if terminated or truncated:
+            fell = bool(terminated)
+            break
+    env.close()
+    moved = np.asarray(info["torso_position"][:2], dtype=float) - start
+    norm = float(np.linalg.norm(planned))
+    distance = float(moved @ planned / norm) if norm > 0.01 else float(np.linalg.norm(moved))
+    return {
+        "fell": fell,
+        "time_s": float(info["time_s"]),
+        "zmp_rms_mm": 1000.0 * math.sqrt(np.mean(err2)) if err2 else math.nan,
+        "support_margin_min_mm": 1000.0 * min(margins) if margins else math.nan,
+        "distance_m": distance,
+    }
+
+
+def max_push(task: tuple[str, str, int, str]) -> dict[str, Any]:
+    """Largest impulse (N·s, direction ``any``) the controller survives on one seed, by bisection.
+
+    Assumes that survival is monotone in the impulse for a fixed push time and direction; 0 when
+    the controller falls without a push, ``MAX_PUSH_NS`` when it survives that.
+    """
+    controller, motion, seed, policy_dir = task
+
+    def survives(impulse: float) -> bool:
+        kwargs = {"push_impulse_Ns": impulse, "push_direction": "any"} if impulse > 0 else {}
+        return not run_episode((controller, motion, kwargs, seed, policy_dir))["fell"]
+
+    lo, hi = 0.0, MAX_PUSH_NS
+    if not survives(lo):
+        return {"controller": controller, "motion": motion, "seed": seed, "max_push_Ns": 0.0}
+    if survives(hi):
+        return {"controller": controller, "motion": motion, "seed": seed, "max_push_Ns": hi}
+    while hi - lo > MAX_PUSH_TOL_NS:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if survives(mid) else (lo, mid)
+    return {"controller": controller, "motion": motion, "seed": seed, "max_push_Ns": lo}
+
+
+def run_logged(
+    pool: Any, fn: Any, tasks: list[tuple[Any, ...]], log: Path, desc: str
+) -> list[dict[str, Any]]:
+    """``fn`` over ``tasks`` in ``pool``, results in task order.
+
+    Each result is appended to ``log`` (JSON lines) as it arrives; tasks whose result is already
+    there (an interrupted run, ``--resume``) are not run again. The policy directory (the last
+    element of a task) is not part of a task's key.
+    """
+    done: dict[str, dict[str, Any]] = {}
+    if log.exists():
+        for line in log.read_text().splitlines():
+            record = json.loads(line)
+            done[record["key"]] = record["result"]
+    keys = [json.dumps([fn.__name__, *task[:-1]], sort_keys=True) for task in tasks]
+    todo = [(k, t) for k, t in zip(keys, tasks, strict=True) if k not in done]
+    with log.open("a") as f:
+        results = pool.imap(fn, [t for _, t in todo])
+        for (key, _), result in tqdm(
+            zip(todo, results, strict=True), total=len(todo), desc=desc, mininterval=10
+        ):
+            done[key] = result
+            f.write(json.dumps({"key": key, "result": result}) + "\n")
+            f.flush()
+    return [done[k] for k in keys]
+
+
+# --------------------------------------------------------------------------------------------------
+# statistics
+
+
+def wilson(k: int, n: int, confidence: float = CONFIDENCE) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion k / n."""
+    if n == 0:
+        return (0.0, 1.0)
+    z = float(stats.norm.ppf(0.5 + confidence / 2))
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def mean_ci(
+    values: Sequence[float], confidence: float = CONFIDENCE
+) -> tuple[float, float | None, float | None]:
+    """Mean of the finite values and its t interval (None for fewer than two values)."""
+    x = np.asarray([v for v in values if math.isfinite(v)], dtype=float)
+    if len(x) == 0:
+        return (math.nan, None, None)
+    m = float(x.mean())
+    if len(x) < 2:
+        return (m, None, None)
+    half = float(stats.t.ppf(0.5 + confidence / 2, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x)))
+    return (m, m - half, m + half)
+
+
+def summarise(
+    controller: str, motion: str, scenario: Scenario, seeds: list[int], episodes: list[dict[str, Any]]
+) -> dict[str, Any]:
+    """One row of the results."""
+    n = len(episodes)
+    falls = sum(e["fell"] for e in episodes)
+    row: dict[str, Any] = {
+        "controller": controller,
+        "motion": motion,
+        "scenario": scenario.name,
+        "push_impulse_Ns": scenario.push_impulse_Ns,
+        "push_direction": scenario.push_direction,
+        "seeds": seeds,
+        "episodes": n,
+        "falls": falls,
+        "fall_rate": falls / n if n else math.nan,
+        "fall_rate_ci": list(wilson(falls, n)),
+    }
+    for key in ("zmp_rms_mm", "support_margin_min_mm", "distance_m", "time_s"):
+        m, lo, hi = mean_ci([e[key] for e in episodes])
+        row[key] = None if math.isnan(m) else m
+        row[f"{key}_ci"] = None if lo is None else [lo, hi]
+    return row
+
+
+# --------------------------------------------------------------------------------------------------
+# report
+
+
+def _fmt(value: float | None, ci: list[float] | None, digits: int) -> str:
+    if value is None:
+        return "–"
+    if ci is None:
+        return f"{value:.{digits}f}"
+    return f"{value:.{digits}f} [{ci[0]:.{digits}f}, {ci[1]:.{digits}f}]"
+
+
+def markdown_table(rows: list[dict[str, Any]]) -> str:
+    """The rows as a Markdown table."""
+    header = [
+        "motion",
+        "scenario",
+        "controller",
+        "episodes",
+        "falls",
+        "fall rate [95 % CI]",
+        "ZMP RMS error, mm",
+        "min support margin, mm",
+        "distance, m",
+    ]
+    body = [
+        [
+            r["motion"],
+            r["scenario"],
+            r["controller"],
+            r["episodes"],
+            r["falls"],
+            f"{r['fall_rate']:.2f} [{r['fall_rate_ci'][0]:.2f}, {r['fall_rate_ci'][1]:.2f}]",
+            _fmt(r["zmp_rms_mm"], r["zmp_rms_mm_ci"], 1),
+            _fmt(r["support_margin_min_mm"], r["support_margin_min_mm_ci"], 1),
+            _fmt(r["distance_m"], r["distance_m_ci"], 2),
+        ]
+        for r in rows
+    ]
+    return table(header, body)
+
+
+def max_push_table(
+    results: list[dict[str, Any]], motions: list[str]
+) -> tuple[str, dict[str, dict[str, float]]]:
+    """Mean (over seeds) maximum survived push per controller and motion, N·s, as Markdown."""
+    means: dict[str, dict[str, float]] = {}
+    for c in CONTROLLERS:
+        for m in motions:
+            values = [r["max_push_Ns"] for r in results if r["controller"] == c and r["motion"] == m]
+            if values:
+                means.setdefault(c, {})[m] = float(np.mean(values))
+    header = ["controller", *motions, "mean over motions"]
+    body = [
+        [c, *(f"{means[c][m]:.1f}" for m in motions), f"{np.mean(list(means[c].values())):.1f}"]
+        for c in CONTROLLERS
+        if c in means
+    ]
+    return table(header, body), means
+
+
+def _compare(res: dict[str, Any], comp: dict[str, Any]) -> str:
+    """One row's residual against compensator: falls (and whether the intervals are disjoint)."""
+    disjoint = (
+        res["fall_rate_ci"][1] < comp["fall_rate_ci"][0] or comp["fall_rate_ci"][1] < res["fall_rate_ci"][0]
+    )
+    return (
+        f"{res['motion']}/{res['scenario']} ({comp['falls']}/{comp['episodes']} → "
+        f"{res['falls']}/{res['episodes']}{', intervals disjoint' if disjoint else ''})"
+    )
+
+
+def verdict(rows: list[dict[str, Any]], trained_motion: str | None) -> str:
+    """Sentences comparing the residual with the compensator, generated from the rows.
+
+    Motions on which every controller falls at the start of the nominal episode are left out
+    (their rows say nothing about the controllers); the motion the residual was trained on and
+    the others (a transfer it was not trained for) are counted apart.
+    """
+    key = {(r["controller"], r["motion"], r["scenario"]): r for r in rows}
+    motions = list(dict.fromkeys(r["motion"] for r in rows))
+    broken = [
+        m
+        for m in motions
+        if all(
+            (key[(c, m, "nominal")]["time_s"] or 0.0) < 0.1 for c in CONTROLLERS if (c, m, "nominal") in key
+        )
+    ]
+    lines = []
+    if broken:
+        lines.append(
+            f"Every controller falls within 0.1 s of the start of the nominal {', '.join(broken)}: the robot "
+            "does not settle in the first posture, so those rows say nothing about the controllers and are "
+            "left out below."
+        )
+    groups = [
+        ("the motion it was trained on", [m for m in motions if m == trained_motion]),
+        ("the other motions (not trained on)", [m for m in motions if m != trained_motion]),
+    ]
+    for title, group in groups:
+        pairs = [
+            (key[("residual", m, sc)], key[("compensator", m, sc)])
+            for (c, m, sc) in key
+            if c == "residual" and m in group and m not in broken and ("compensator", m, sc) in key
+        ]
+        if not pairs:
+            continue
+        better = sorted(
+            (r["fall_rate"] - c["fall_rate"], _compare(r, c))
+            for r, c in pairs
+            if r["falls"] * c["episodes"] < c["falls"] * r["episodes"]
+        )
+        worse = sorted(
+            (
+                (r["fall_rate"] - c["fall_rate"], _compare(r, c))
+                for r, c in pairs
+                if r["falls"] * c["episodes"] > c["falls"] * r["episodes"]
+            ),
+            reverse=True,
+        )
+        falls_r, falls_c = sum(r["falls"] for r, _ in pairs), sum(c["falls"] for _, c in pairs)
+        episodes = sum(r["episodes"] for r, _ in pairs)
+        standing = [
+            (r["zmp_rms_mm"] - c["zmp_rms_mm"], r, c)
+            for r, c in pairs
+            if not (r["falls"] or c["falls"]) and r["zmp_rms_mm"] is not None and c["zmp_rms_mm"] is not None
+        ]
+        lines += [
+            "",
+            f"Residual against the compensator on {title} ({', '.join(group)}), {len(pairs)} scenarios, "
+            f"{episodes} episodes per controller: {falls_r} falls against {falls_c}.",
+            f"- Fewer falls in {len(better)}: " + ("; ".join(t for _, t in better) or "none") + ".",
+            f"- More falls in {len(worse)}: " + ("; ".join(t for _, t in worse) or "none") + ".",
+            f"- As many in {len(pairs) - len(better) - len(worse)}.",
+        ]
+        if standing:
+            lower = sum(x[0] < 0 for x in standing)
+            _, r, c = max(standing, key=lambda x: abs(x[0]))
+            mean_change = float(np.mean([x[0] for x in standing]))
+            lines.append(
+                f"- Where neither fell ({len(standing)} scenarios) the ZMP RMS error is lower with the "
+                f"residual in {lower} and higher in {len(standing) - lower}, by {mean_change:+.1f} mm on "
+                f"average (largest change: {r['motion']}/{r['scenario']}, {c['zmp_rms_mm']:.1f} → "
+                f"{r['zmp_rms_mm']:.1f} mm)."
+            )
+    return "\n".join(lines).strip() or "No residual rows."
+
+
+def gains_note(residual_gains: dict[str, float] | None, policy_settings: dict[str, Any]) -> str:
+    """Which policy the residual rows play, and whether its compensator is the default one."""
+    from h5gym.wrappers import DEFAULT_GAINS
+
+    same = residual_gains is None or residual_gains == DEFAULT_GAINS
+    return (
+        f"Residual: `{policy_settings.get('command')}` ({policy_settings.get('timesteps')} steps), "
+        "deterministic, on the compensator gains it was trained with"
+        + (
+            ", which are the defaults of the `compensator` rows."
+            if same
+            else f" ({residual_gains}); the `compensator` rows use the current defaults ({DEFAULT_GAINS})."
+        )
+    )
+
+
+def plot(rows: list[dict[str, Any]], motions: list[str], paths: list[Path]) -> None:
+    """Fall rate against push impulse, per motion (rows) and direction (columns), one line per controller."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    directions = ["lateral", "sagittal"]
+    fig, axes = plt.subplots(
+        len(motions), 2, figsize=(9, 2.6 * len(motions)), squeeze=False, sharex=True, sharey=True
+    )
+    for i, motion in enumerate(motions):
+        for j, direction in enumerate(directions):
+            ax = axes[i][j]
+            for c in CONTROLLERS:
+                pts = sorted(
+                    (r["push_impulse_Ns"], r["fall_rate"], r["fall_rate_ci"])
+                    for r in rows
+                    if r["controller"] == c
+                    and r["motion"] == motion
+                    and (r["push_direction"] == direction or r["scenario"] == "nominal")
+                )
+                if not pts:
+                    continue
+                x = np.array([p[0] for p in pts])
+                y = np.array([p[1] for p in pts])
+                err = np.array([[p[1] - p[2][0], p[2][1] - p[1]] for p in pts]).T
+                ax.errorbar(x, y, yerr=err, marker="o", capsize=3, label=c)
+            ax.set_title(f"{motion}, {direction} push", fontsize=9)
+            ax.set_ylim(-0.05, 1.05)
+            ax.grid(alpha=0.3)
+            if i == len(motions) - 1:
+                ax.set_xlabel("push impulse, N·s")
+            if j == 0:
+                ax.set_ylabel("fall rate")
+    axes[0][0].legend(fontsize=8)
+    fig.tight_layout()
+    for path in paths:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+# --------------------------------------------------------------------------------------------------
+# main
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """The command line."""
+    p = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
+    )
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="walk only, nominal and one push level, a few episodes; writes OUT only",
+    )
+    p.add_argument("--out", type=Path, default=Path("out/benchmark"))
+    p.add_argument("--policy", type=Path, default=DEFAULT_POLICY, help="the residual policy's directory")
+    p.add_argument(
+        "--motions",
+        nargs="+",
+        choices=sorted(MOTIONS),
+        default=None,
+        help="motions (default: all; quick: walk)",
+    )
+    p.add_argument("--episodes", type=int, default=None, help="seeds per scenario (default 6; quick: 3)")
+    p.add_argument("--seed", type=int, default=0, help="first seed")
+    p.add_argument(
+        "--push-levels",
+        type=float,
+        nargs="+",
+        default=None,
+        help=f"push impulses, N·s (default {list(PUSH_LEVELS_NS)}; quick: 10 sagittal)",
+    )
+    p.add_argument("--floor-error-mm", type=float, default=10.0, help="height of the early-touchdown box, mm")
+    p.add_argument("--mass-error", type=float, default=0.1, help="link-mass error e (masses × U(1 ± e))")
+    p.add_argument("--max-push", action="store_true", help="also the maximum survived push, by bisection")
+    p.add_argument("--max-push-seeds", type=int, default=3, help="seeds per motion of --max-push")
+    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes")
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="keep the episodes of OUT/episodes.jsonl from an interrupted run",
+    )
+    p.add_argument("--no-doc", action="store_true", help="do not update docs/ (full run)")
+    return p.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark and write its files; return the exit status."""
+    args = parse_args(argv)
+    if not (args.policy / "model.zip").is_file():
+        print(
+            f"benchmark: no residual policy in {args.policy} (train one with scripts/train_residual.py)",
+            file=sys.stderr,
+        )
+        return 2
+    motions = args.motions or (["walk"] if args.quick else list(MOTIONS))
+    n_seeds = args.episodes or (3 if args.quick else 6)
+    seeds = list(range(args.seed, args.seed + n_seeds))
+    if args.quick:
+        levels = args.push_levels or [10.0]
+        chosen = [Scenario("nominal", seeded=False)] + [
+            Scenario(
+                f"push_sagittal_{j:g}Ns",
+                {"push_impulse_Ns": j, "push_direction": "sagittal"},
+                push_impulse_Ns=j,
+                push_direction="sagittal",
+            )
+            for j in levels
+        ]
+    else:
+        chosen = scenarios(args.push_levels or PUSH_LEVELS_NS, args.floor_error_mm, args.mass_error)
+    policy = str(args.policy)
+    tasks, index = [], []
+    for motion in motions:
+        for scenario in chosen:
+            for controller in CONTROLLERS:
+                for seed in seeds if scenario.seeded else seeds[:1]:
+                    tasks.append((controller, motion, scenario.kwargs, seed, policy))
+                    index.append((controller, motion, scenario.name))
+    started = time.perf_counter()
+    print(f"benchmark: {len(tasks)} episodes on {args.jobs} processes", flush=True)
+    push_tasks = [
+        (c, m, s, policy) for m in motions for c in CONTROLLERS for s in seeds[: args.max_push_seeds]
+    ]
+    args.out.mkdir(parents=True, exist_ok=True)
+    log = args.out / "episodes.jsonl"
+    if not args.resume:
+        log.unlink(missing_ok=True)
+    with multiprocessing.Pool(args.jobs) as pool:
+        results = run_logged(pool, run_episode, tasks, log, "episodes")
+        push_results = run_logged(pool, max_push, push_tasks, log, "max push") if args.max_push else []
+    wall_s = time.perf_counter() - started
+
+    rows = []
+    for motion in motions:
+        for scenario in chosen:
+            for controller in CONTROLLERS:
+                eps = [
+                    r for r, k in zip(results, index, strict=True) if k == (controller, motion, scenario.name)
+                ]
+                rows.append(
+                    summarise(controller, motion, scenario, seeds if scenario.seeded else seeds[:1], eps)
+                )
+    policy_settings = json.loads((args.policy / "settings.json").read_text())
+    trained_motion = BUILTIN_ENVS.get(policy_settings.get("env_id", ""))
+    settings = {
+        "quick": args.quick,
+        "motions": motions,
+        "seeds": seeds,
+        "scenarios": {s.name: s.kwargs for s in chosen},
+        "policy": policy_settings.get("command"),
+        "policy_timesteps": policy_settings.get("timesteps"),
+        "residual_compensator_gains": policy_settings["env_kwargs"].get("compensator_gains"),
+        "confidence": CONFIDENCE,
+        "episodes_total": len(tasks),
+        "wall_time_s": round(wall_s, 1),
+        "jobs": args.jobs,
+        "machine": machine(),
+        "command": " ".join(["python", "scripts/benchmark.py", *(sys.argv[1:] if argv is None else argv)]),
+    }
+    doc = {"rows": rows, "max_push": push_results, "settings": settings}
+    (args.out / "controllers.json").write_text(json.dumps(doc, indent=1) + "\n")
+
+    text = [
+        f"`{settings['command']}` on {settings['machine']}: {len(tasks)} episodes in {wall_s / 60:.1f} min; "
+        f"seeds {seeds[0]}–{seeds[-1]} (nominal: one episode, it has no randomness); intervals "
+        f"{100 * CONFIDENCE:g} % (Wilson for the fall rate, t for the means over episodes).",
+        "",
+        gains_note(settings["residual_compensator_gains"], policy_settings),
+        "",
+        markdown_table(rows),
+        "",
+        verdict(rows, trained_motion),
+    ]
+    if push_results:
+        push_md, _ = max_push_table(push_results, motions)
+        text += [
+            "",
+            f"Largest push survived (N·s, direction and time from the seed, bisection to "
+            f"{MAX_PUSH_TOL_NS:g} N·s in [0, {MAX_PUSH_NS:g}], mean over {args.max_push_seeds} seeds):",
+            "",
+            push_md,
+        ]
+    body = "\n".join(text)
+    (args.out / "controllers.md").write_text(body + "\n")
+    images = [args.out / "falls_vs_push.png"]
+    if not args.quick and not args.no_doc:
+        images.append(DOC_IMG)
+        update_section(
+            DOC,
+            "controllers",
+            "## Controllers: input, open loop, compensator, RL residual\n\n"
+            + body
+            + f"\n\n![falls against push impulse](img/{DOC_IMG.name})",
+        )
+    plot(rows, motions, images)
+    print(body)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
