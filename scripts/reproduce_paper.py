@@ -137,9 +137,15 @@ def main() -> int:
                 "## Fig. 14: computation time against trajectory length",
                 "",
                 table(
-                    ["walk (s)", "equilibration (ms)", "x real time"],
-                    [[round(d, 1), round(s * 1e3, 1), round(d / s)] for d, s in lengths],
+                    ["walk (s)", "equilibration (ms)", "x real time", "iterations", "ms per evaluation"],
+                    [
+                        [round(d, 1), round(s * 1e3, 1), round(d / s), it, round(s * 1e3 / (it + 1), 2)]
+                        for (d, s), it in zip(lengths, iterations, strict=True)
+                    ],
                 ),
+                "",
+                "Time per ZMP evaluation (the input's and one per iteration) is what grows linearly; "
+                "the total also steps with the iteration count.",
                 "",
                 f"Linear fit: {slope * 1e3:.2f} ms per second of motion + {intercept * 1e3:.1f} ms; largest "
                 f"relative residual {resid:.1%}.",
