@@ -8,13 +8,16 @@ link and joint renamed (``l_hip_yaw`` -> ``LeftHipYaw``, ``torso`` -> ``Pelvis``
 
 from __future__ import annotations
 
+import os
 import xml.etree.ElementTree as ET
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 import yaml
 
 from h5gym.dynamics.robot import Robot, build_robot
+from h5gym.envs.cache import CACHE_ENV
 from h5gym.robots import load_robot
 from h5gym.robots.builder import HumanoidParams, build_robot_file, build_urdf
 
@@ -89,3 +92,15 @@ def robot(request: pytest.FixtureRequest) -> Robot:
     """Each robot in turn: H5, then the second humanoid."""
     value: Robot = request.getfixturevalue(request.param)
     return value
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _motion_cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
+    """Keep the on-disk cache of equilibrated motions out of the user's home during the tests."""
+    old = os.environ.get(CACHE_ENV)
+    os.environ[CACHE_ENV] = str(tmp_path_factory.mktemp("h5gym_cache"))
+    yield
+    if old is None:
+        del os.environ[CACHE_ENV]
+    else:
+        os.environ[CACHE_ENV] = old

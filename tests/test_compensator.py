@@ -7,8 +7,6 @@ seeds (the same perturbation draws) and prints the fall counts and ZMP errors.
 from __future__ import annotations
 
 import math
-import os
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -17,7 +15,6 @@ import numpy as np
 import pytest
 import yaml
 
-from h5gym.envs import cache as cache_module
 from h5gym.envs import make_env
 from h5gym.envs.h5_motion import H5MotionEnv
 from h5gym.errors import H5GymError
@@ -27,17 +24,6 @@ from h5gym.wrappers import DEFAULT_GAINS, TorsoCompliance
 WALK4: dict[str, Any] = {"plugin": "walk", "params": {"steps": 4}}
 #: Standing still for 1.4 s, then a one-step walk.
 STAND: dict[str, Any] = {"plugin": "walk", "params": {"steps": 1, "settle_time": 1.4, "step_time": 0.6}}
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
-    old = os.environ.get(cache_module.CACHE_ENV)
-    os.environ[cache_module.CACHE_ENV] = str(tmp_path_factory.mktemp("h5gym_cache"))
-    yield
-    if old is None:
-        del os.environ[cache_module.CACHE_ENV]
-    else:
-        os.environ[cache_module.CACHE_ENV] = old
 
 
 def _motion(tmp_path_factory: pytest.TempPathFactory, name: str, content: dict) -> Path:

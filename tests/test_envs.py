@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -32,18 +31,6 @@ from h5gym.wrappers import TorsoCompliance
 
 #: A one-step walk (3 s, standing still for the first 0.6 s) for the API tests.
 SHORT_WALK: dict[str, Any] = {"plugin": "walk", "params": {"steps": 1, "step_time": 0.8, "settle_time": 0.6}}
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
-    """Keep the on-disk motion cache of these tests out of the user's home."""
-    old = os.environ.get(cache_module.CACHE_ENV)
-    os.environ[cache_module.CACHE_ENV] = str(tmp_path_factory.mktemp("h5gym_cache"))
-    yield
-    if old is None:
-        del os.environ[cache_module.CACHE_ENV]
-    else:
-        os.environ[cache_module.CACHE_ENV] = old
 
 
 @pytest.fixture(scope="module")

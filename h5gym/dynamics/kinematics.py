@@ -176,6 +176,24 @@ def rotation_to_quaternion(rot: np.ndarray) -> np.ndarray:
     return np.asarray(Rotation.from_matrix(rot).as_quat())
 
 
+def quaternion_product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product a ⊗ b of two quaternions (x, y, z, w), (4,): the rotation b, then a.
+
+    Written out rather than through SciPy because the simulator calls it every physics step on
+    single quaternions, where building ``Rotation`` objects would cost more than the product.
+    """
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return np.array(
+        [
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        ]
+    )
+
+
 def quaternion_to_rotation(quat: np.ndarray) -> np.ndarray:
     """Rotation matrices (T, 3, 3) of unit quaternions (x, y, z, w), shape (T, 4)."""
     return np.asarray(Rotation.from_quat(quat).as_matrix())

@@ -16,6 +16,7 @@ import numpy as np
 import pinocchio as pin
 from gymnasium import spaces
 
+from h5gym.dynamics.kinematics import quaternion_product
 from h5gym.dynamics.support import zmp_margin_on_floor
 from h5gym.dynamics.zmp import GRAVITY
 from h5gym.envs.plan import MotionPlan, load_plan
@@ -89,16 +90,7 @@ def _small_rotation(quat: np.ndarray, rotvec: np.ndarray) -> np.ndarray:
         return quat
     axis = rotvec / angle
     dq = np.append(axis * math.sin(0.5 * angle), math.cos(0.5 * angle))
-    x1, y1, z1, w1 = dq
-    x2, y2, z2, w2 = quat
-    return np.array(
-        [
-            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-        ]
-    )
+    return quaternion_product(dq, quat)
 
 
 class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):

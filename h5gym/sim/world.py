@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from h5gym.dynamics.kinematics import quaternion_product
 from h5gym.dynamics.robot import Robot
 from h5gym.dynamics.zmp import GRAVITY
 from h5gym.robots import load_robot
@@ -405,7 +406,7 @@ class H5World:
         quat = q[3:7] / np.linalg.norm(q[3:7])
         rot = _rotation(quat)
         lever = rot @ self._inertial_pos
-        c.resetBasePositionAndOrientation(body, q[:3] + lever, _quat_mul(quat, self._inertial_quat))
+        c.resetBasePositionAndOrientation(body, q[:3] + lever, quaternion_product(quat, self._inertial_quat))
         omega = rot @ v[3:6]
         c.resetBaseVelocity(body, rot @ v[:3] + np.cross(omega, lever), omega)
         c.resetJointStatesMultiDof(body, self._joints, [[x] for x in q[7:]], [[x] for x in v[6:]])
@@ -423,7 +424,7 @@ class H5World:
     def _root_pose(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Root frame position (3,), quaternion (4,) and base inertial-frame origin (3,), world."""
         pos, orn = self._client.getBasePositionAndOrientation(self._body)
-        quat = _quat_mul(np.asarray(orn), self._inertial_quat_inv)
+        quat = quaternion_product(np.asarray(orn), self._inertial_quat_inv)
         com = np.asarray(pos)
         return com - _rotation(quat) @ self._inertial_pos, quat, com
 
@@ -617,20 +618,6 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     a0, a1, a2 = np.moveaxis(np.asarray(a, dtype=float), -1, 0)
     b0, b1, b2 = np.moveaxis(np.asarray(b, dtype=float), -1, 0)
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
-
-
-def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product a ⊗ b of quaternions (x, y, z, w)."""
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    return np.array(
-        [
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-            aw * bw - ax * bx - ay * by - az * bz,
-        ]
-    )
 
 
 def _rotation(quat: np.ndarray) -> np.ndarray:
