@@ -59,6 +59,8 @@ DEFAULT_ENV_KWARGS: dict[str, Any] = {
     "link_mass_error": 0.1,
     "sensor_noise": {"zmp_m": 0.002, "imu_rad": 0.002, "gyro_rad_s": 0.01},
 }
+#: The algorithms of ``--algo``.
+ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC}
 #: Seed offset of the evaluation environment (its episodes never coincide with training's).
 EVAL_SEED_OFFSET = 10_000
 
@@ -129,6 +131,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     p.add_argument("--tensorboard", type=Path, default=None, help="TensorBoard log directory")
     p.add_argument("--progress-bar", action=argparse.BooleanOptionalAction, default=True)
+    p.add_argument(
+        "--resume",
+        type=Path,
+        default=None,
+        help="continue an interrupted run from a checkpoint (WORK/checkpoints/<algo>_<n>_steps.zip); "
+        "give the interrupted run's other arguments",
+    )
     return p.parse_args(argv)
 
 
@@ -271,20 +280,31 @@ def versions() -> dict[str, str]:
     }
 
 
-def evaluations(path: Path) -> list[dict[str, float]]:
-    """The evaluation curve written by ``EvalCallback`` (``evaluations.npz``): one row per evaluation."""
-    if not path.is_file():
-        return []
-    data = np.load(path)
-    return [
-        {
-            "timesteps": int(t),
-            "mean_reward": float(np.mean(r)),
-            "std_reward": float(np.std(r)),
-            "mean_length": float(np.mean(n)),
-        }
-        for t, r, n in zip(data["timesteps"], data["results"], data["ep_lengths"], strict=True)
-    ]
+def evaluations(work: Path) -> list[dict[str, float]]:
+    """The evaluation curve written by ``EvalCallback`` (``evaluations*.npz`` of ``work``, one file per
+    segment of a resumed run): one row per evaluation, in order of timesteps."""
+    rows = []
+    for path in work.glob("evaluations*.npz"):
+        data = np.load(path)
+        rows += [
+            {
+                "timesteps": int(t),
+                "mean_reward": float(np.mean(r)),
+                "std_reward": float(np.std(r)),
+                "mean_length": float(np.mean(n)),
+            }
+            for t, r, n in zip(data["timesteps"], data["results"], data["ep_lengths"], strict=True)
+        ]
+    return sorted(rows, key=lambda row: row["timesteps"])
+
+
+def checkpoint_statistics(checkpoint: Path) -> Path:
+    """The ``VecNormalize`` file that ``CheckpointCallback`` saves beside a checkpoint.
+
+    ``<prefix>_<n>_steps.zip`` -> ``<prefix>_vecnormalize_<n>_steps.pkl``.
+    """
+    prefix, steps = checkpoint.stem.rsplit("_", 2)[0], checkpoint.stem.rsplit("_", 2)[1]
+    return checkpoint.with_name(f"{prefix}_vecnormalize_{steps}_steps.pkl")
 
 
 def evaluate(model: Any, eval_env: VecNormalize, seed: int, episodes: int) -> dict[str, float]:
@@ -318,15 +338,23 @@ def main(argv: list[str] | None = None) -> int:
             "compensator_gains": {**DEFAULT_GAINS, **args.env_kwargs.get("compensator_gains", {})},
         }
 
-    venv = VecNormalize(
-        make_vec_env(args, args.n_envs, args.seed, randomization),
-        norm_obs=True,
-        norm_reward=args.norm_reward,
-        gamma=args.gamma,
-    )
-    model = build_model(args, venv, str(args.tensorboard) if args.tensorboard else None)
-    initial = initial_actions(model, venv)
-    print(f"initial policy: {initial}", flush=True)
+    raw_venv = make_vec_env(args, args.n_envs, args.seed, randomization)
+    tensorboard = str(args.tensorboard) if args.tensorboard else None
+    run_file = work / "run.json"  # what a resumed run takes over from the interrupted one
+    if args.resume is None:
+        venv = VecNormalize(raw_venv, norm_obs=True, norm_reward=args.norm_reward, gamma=args.gamma)
+        model = build_model(args, venv, tensorboard)
+        run: dict[str, Any] = {"initial_policy": initial_actions(model, venv), "segments": []}
+        print(f"initial policy: {run['initial_policy']}", flush=True)
+        for old in work.glob("evaluations*.npz"):
+            old.unlink()
+    else:
+        venv = VecNormalize.load(str(checkpoint_statistics(args.resume)), raw_venv)
+        model = ALGORITHMS[args.algo].load(args.resume, env=venv, device="cpu", tensorboard_log=tensorboard)
+        run = json.loads(run_file.read_text())
+        if (work / "evaluations.npz").is_file():
+            (work / "evaluations.npz").rename(work / f"evaluations_until_{model.num_timesteps}.npz")
+        print(f"resumed from {args.resume} at {model.num_timesteps} steps", flush=True)
     per_env = max(1, args.n_envs)
     callbacks: list[BaseCallback] = [
         CheckpointCallback(
@@ -346,9 +374,11 @@ def main(argv: list[str] | None = None) -> int:
             norm_reward=False,
             training=False,
         )
-        results["eval_compensator"] = evaluate(
-            _ZeroResidual(venv.action_space.shape[0]), eval_env, eval_seed, args.eval_episodes
-        )
+        if "eval_compensator" not in run:
+            run["eval_compensator"] = evaluate(
+                _ZeroResidual(venv.action_space.shape[0]), eval_env, eval_seed, args.eval_episodes
+            )
+        results["eval_compensator"] = run["eval_compensator"]
         print(
             f"compensator alone (zero residual) on the evaluation seeds: {results['eval_compensator']}",
             flush=True,
@@ -366,20 +396,30 @@ def main(argv: list[str] | None = None) -> int:
             )
         )
 
-    start = time.perf_counter()
+    run_file.write_text(json.dumps(run, indent=1))
+    start, first_step = time.perf_counter(), model.num_timesteps
     model.learn(
-        total_timesteps=args.timesteps,
+        total_timesteps=args.timesteps - model.num_timesteps,
         callback=callbacks,
         progress_bar=args.progress_bar,
         tb_log_name=f"{args.algo}_{args.env}_seed{args.seed}",
+        reset_num_timesteps=args.resume is None,
     )
-    wall_s = time.perf_counter() - start
+    run["segments"].append(
+        {
+            "from_timesteps": first_step,
+            "to_timesteps": model.num_timesteps,
+            "wall_time_s": time.perf_counter() - start,
+        }
+    )
+    run_file.write_text(json.dumps(run, indent=1))
+    wall_s = sum(segment["wall_time_s"] for segment in run["segments"])
     model.save(out / "model.zip")
     venv.save(str(out / "vecnormalize.pkl"))
     if eval_env is not None:
         sync_envs_normalization(venv, eval_env)
         results["eval_final"] = evaluate(model, eval_env, eval_seed, args.eval_episodes)
-        results["eval_curve"] = evaluations(work / "evaluations.npz")
+        results["eval_curve"] = evaluations(work)
         print(f"final policy on the evaluation seeds: {results['eval_final']}", flush=True)
 
     hyper = {
@@ -399,6 +439,7 @@ def main(argv: list[str] | None = None) -> int:
             "work",
             "tensorboard",
             "progress_bar",
+            "resume",
         )
     }
     settings = {
@@ -418,7 +459,8 @@ def main(argv: list[str] | None = None) -> int:
         "timesteps": int(model.num_timesteps),
         "wall_time_s": round(wall_s, 1),
         "steps_per_s": round(model.num_timesteps / wall_s, 1),
-        "initial_policy": initial,
+        "initial_policy": run["initial_policy"],
+        "segments": run["segments"],
         **results,
         "command": shlex.join(
             ["python", "scripts/train_residual.py", *(sys.argv[1:] if argv is None else argv)]

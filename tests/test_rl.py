@@ -185,6 +185,41 @@ def test_train_script_writes_a_policy(sb3, tmp_path: Path) -> None:  # type: ign
     assert load_policy(out).model.num_timesteps == settings["timesteps"]
 
 
+def test_train_script_resumes_from_a_checkpoint(sb3, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    """``--resume``: the run continues from the checkpoint's step count to ``--timesteps``, not from 0,
+    with the checkpoint's normalisation statistics, and keeps the interrupted run's records."""
+    sys.path.insert(0, str(ROOT / "scripts"))
+    import train_residual
+
+    common = ["--n-envs", "1", "--n-steps", "64", "--batch-size", "32", "--n-epochs", "1"]
+    common += ["--eval-episodes", "0", "--checkpoint-freq", "64", "--no-progress-bar"]
+    common += ["--work", str(tmp_path / "work")]
+    assert train_residual.main([*common, "--timesteps", "128", "--out", str(tmp_path / "first")]) == 0
+    first = json.loads((tmp_path / "first" / "settings.json").read_text())
+    checkpoint = tmp_path / "work" / "checkpoints" / "ppo_64_steps.zip"
+    statistics = train_residual.checkpoint_statistics(checkpoint)
+    assert statistics.is_file()
+    out = tmp_path / "resumed"
+    assert (
+        train_residual.main([*common, "--timesteps", "256", "--out", str(out), "--resume", str(checkpoint)])
+        == 0
+    )
+    settings = json.loads((out / "settings.json").read_text())
+    assert settings["timesteps"] == 256
+    assert [s["from_timesteps"] for s in settings["segments"]] == [0, 64]
+    assert settings["initial_policy"] == first["initial_policy"]
+    assert load_policy(out).model.num_timesteps == 256
+
+
+def test_committed_policy_was_trained_with_the_default_compensator() -> None:
+    """The residual in policies/ learnt on top of the compensator the environments apply by default:
+    a policy trained against other gains would be benchmarked against the wrong base controller."""
+    from h5gym.wrappers import DEFAULT_GAINS
+
+    settings = json.loads((COMMITTED / "settings.json").read_text())
+    assert settings["env_kwargs"]["compensator_gains"] == DEFAULT_GAINS
+
+
 def test_committed_policy_acts_within_bounds(sb3) -> None:  # type: ignore[no-untyped-def]
     """policies/walk_residual loads and its actions on its own environment are finite and in [-1, 1]."""
     policy = load_policy(COMMITTED)
