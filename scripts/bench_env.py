@@ -1,12 +1,16 @@
-"""Benchmark: environment steps per second against bare ``stepSimulation`` of the same model.
+"""Benchmark: environment steps per second against the ``stepSimulation`` calls inside them.
 
 In one process, for the walk at the default rates (1 kHz physics, 200 Hz control, 5 physics steps
-per environment step): (1) ``H5Walk-v0`` with ``compensator=False``; (2) ``H5Walk-v0`` with the
-torso compliance; (3) the baseline, ``stepSimulation`` alone (5 calls per control step) on the very
-world the environment built, continuing from where its episode stopped. Reports control steps per
-second, real-time factor and the time ratios to the baseline.
+per environment step), ``H5Walk-v0`` with ``compensator=False`` (bare playback) and with the torso
+compliance, zero action. The baseline is PyBullet itself on the very same states: every
+``stepSimulation`` call of the episode is timed, so "bare" is what the same steps cost without the
+environment around them. (Stepping the world alone after an episode is no baseline: without the
+servo the robot collapses, and a robot lying on the floor has more contacts and costs more per step.)
 
-    python scripts/bench_env.py [--steps 1000] [--out out/bench_env.json]
+Reports control steps per second, real-time factor and the ratio of the environment's time to its
+``stepSimulation`` time; the overhead is that ratio minus 1.
+
+    python scripts/bench_env.py [--steps 1000] [--repeat 3] [--out out/bench_env.json]
 """
 
 from __future__ import annotations
@@ -28,27 +32,31 @@ import h5gym  # noqa: F401  (registers the environments)
 DOC = Path(__file__).resolve().parents[1] / "docs" / "benchmarks.md"
 
 
-def env_rate(compensator: bool, steps: int) -> tuple[float, object]:
-    """Environment steps per second over ``steps`` zero-action steps (after reset), and the env."""
+def env_run(compensator: bool, steps: int) -> tuple[float, float]:
+    """Wall time of ``steps`` zero-action environment steps after reset, s, and the time spent in
+    their ``stepSimulation`` calls, s."""
     env = gym.make("H5Walk-v0", compensator=compensator)
     env.reset(seed=0)
+    client = env.unwrapped._world.client  # type: ignore[attr-defined]
+    step_simulation = client.stepSimulation
+    inside = [0.0]
+
+    def timed() -> None:
+        t0 = time.perf_counter()
+        step_simulation()
+        inside[0] += time.perf_counter() - t0
+
+    # An instance attribute wins over BulletClient.__getattr__: the world now calls the timer.
+    client.stepSimulation = timed
     action = np.zeros(env.action_space.shape, dtype=np.float32)
     start = time.perf_counter()
     for _ in range(steps):
-        env.step(action)
-    return steps / (time.perf_counter() - start), env
-
-
-def bare_rate(env: object, steps: int) -> float:
-    """Control steps per second of ``stepSimulation`` alone (5 physics steps each) on the env's world."""
-    base = env.unwrapped  # type: ignore[attr-defined]
-    world = base._world
-    client, substeps = world.client, base.substeps
-    start = time.perf_counter()
-    for _ in range(steps):
-        for _ in range(substeps):
-            client.stepSimulation()
-    return steps / (time.perf_counter() - start)
+        _, _, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            raise RuntimeError("the walk ended during the benchmark: use fewer --steps")
+    total = time.perf_counter() - start
+    env.close()
+    return total, inside[0]
 
 
 def main() -> int:
@@ -58,26 +66,41 @@ def main() -> int:
     ap.add_argument("--out", default="out/bench_env.json")
     ap.add_argument("--no-doc", action="store_true")
     args = ap.parse_args()
-    rates: dict[str, list[float]] = {
-        "bare stepSimulation": [],
-        "env, bare playback": [],
-        "env + compensator": [],
-    }
+    runs: dict[str, list[tuple[float, float]]] = {"env, bare playback": [], "env + compensator": []}
     for _ in range(args.repeat):
         for compensator, key in ((False, "env, bare playback"), (True, "env + compensator")):
-            rate, env = env_rate(compensator, args.steps)
-            rates[key].append(rate)
-            rates["bare stepSimulation"].append(bare_rate(env, args.steps))
-            env.close()  # type: ignore[attr-defined]
-    med = {k: float(np.median(v)) for k, v in rates.items()}
-    base = med["bare stepSimulation"]
-    rows = [[k, round(v, 1), round(v / 200.0, 2), round(base / v, 3)] for k, v in med.items()]
-    text = table(["what", "control steps/s", "x real time", "time ratio to bare"], rows)
+            runs[key].append(env_run(compensator, args.steps))
+    rows, summary = [], {}
+    for key, values in runs.items():
+        total = float(np.median([t for t, _ in values]))
+        inside = float(np.median([s for _, s in values]))
+        ratio = float(np.median([t / s for t, s in values]))
+        summary[key] = {"env_steps_per_s": args.steps / total, "bare_steps_per_s": args.steps / inside}
+        summary[key]["ratio"] = ratio
+        rows.append(
+            [
+                key,
+                round(args.steps / inside, 1),
+                round(args.steps / total, 1),
+                round(args.steps / total / 200.0, 2),
+                round(ratio, 3),
+            ]
+        )
+    text = table(
+        [
+            "what",
+            "stepSimulation alone, control steps/s",
+            "env, control steps/s",
+            "x real time",
+            "time ratio",
+        ],
+        rows,
+    )
     print(text)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(
-        json.dumps({"machine": machine(), "steps": args.steps, "rates": rates, "median": med}, indent=1)
+        json.dumps({"machine": machine(), "steps": args.steps, "runs_s": runs, "median": summary}, indent=1)
     )
     if not args.no_doc:
         update_section(
@@ -89,14 +112,16 @@ def main() -> int:
                     "",
                     f"`python scripts/bench_env.py --steps {args.steps} --repeat {args.repeat}` "
                     f"on {machine()}: H5Walk-v0, 1 kHz physics, 200 Hz control (5 physics steps "
-                    "per env step), zero action, median of the repeats; 'bare' is `stepSimulation` "
-                    "alone on the same world.",
+                    "per env step), zero action, medians of the repeats. 'stepSimulation alone' is "
+                    "the time of the episode's own `stepSimulation` calls, timed one by one: the "
+                    "same states, contacts and all, without the environment around them.",
                     "",
                     text,
                     "",
                     "The environment's overhead is the time ratio minus 1 (target: at most 25 %). "
                     "It goes to the servo (joint states, PD torques, two motor calls per physics "
-                    "step), the sole sensing and the per-step leg IK.",
+                    "step), the sole sensing, the observation and `info`, and the per-step leg IK "
+                    "of the compensator.",
                 ]
             ),
         )

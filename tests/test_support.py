@@ -19,6 +19,7 @@ from h5gym.dynamics.support import (
     candidate_planes,
     contact_corners,
     equilibrium_check,
+    floor_margin,
     polygon_margin,
     support_polygon,
     zmp_margin_on_floor,
@@ -135,6 +136,29 @@ def test_floor_fast_path_matches_the_hull() -> None:
         polygon = support_polygon(corners[i][active[i]].reshape(-1, 3), np.zeros(3), UP)
         assert margin[i] == pytest.approx(float(polygon_margin(polygon, zmp[i])), abs=1e-12)
     assert (margin > 0).sum() > 50 and (margin[10:] < 0).sum() > 50
+
+
+def test_single_sample_margin_matches_the_hull() -> None:
+    """floor_margin (monotone chain in floats, the control loop's) against support_polygon +
+    polygon_margin (Qhull), on one to three soles, including soles squeezed to segments."""
+    rng = np.random.default_rng(5)
+    inside = outside = 0
+    for trial in range(600):
+        soles = [
+            _rectangle(
+                [rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2), 0.0],
+                (0.22, 0.13 if trial % 5 else 0.0),
+                rng.uniform(-0.6, 0.6),
+            )
+            for _ in range(int(rng.integers(1, 4)))
+        ]
+        points = np.concatenate(soles)
+        zmp = rng.uniform(-0.3, 0.3, 3)
+        expect = float(polygon_margin(support_polygon(points, np.zeros(3), UP), zmp))
+        assert floor_margin(zmp, points) == pytest.approx(expect, abs=1e-12)
+        inside, outside = inside + (expect > 0), outside + (expect < 0)
+    assert inside > 100 and outside > 100
+    assert floor_margin(np.zeros(3), []) == -np.inf
 
 
 def _lp_feasible(

@@ -35,7 +35,8 @@ are in the plane basis (u, v) of :class:`SupportPolygon`; for the floor u = x, v
 from __future__ import annotations
 
 import itertools
-from collections.abc import Iterable, Mapping
+import math
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -409,6 +410,49 @@ def zmp_margin_on_floor(zmp: np.ndarray, corners: np.ndarray, active: np.ndarray
         s = slice(start, start + block)
         out[s] = _hull_margin(zmp[s, :2], pts[s], mask[s])
     return out
+
+
+def floor_margin(zmp: np.ndarray | Sequence[float], points: Iterable[Sequence[float]]) -> float:
+    """Signed distance of one ZMP inside the virtual sole on a flat floor, m: the single-sample
+    counterpart of :func:`zmp_margin_on_floor`, for a control loop.
+
+    The virtual sole is the convex hull of the x, y of ``points`` (the corners of the supporting
+    contacts, world, m), built by Andrew's monotone chain in plain floats: for a dozen points
+    that costs less than numpy's or Qhull's set-up. Positive inside (distance to the nearest
+    edge), negative outside (minus the distance to the hull), 0 or less for a degenerate
+    (collinear) support, -inf without points.
+    """
+    pts = sorted({(float(c[0]), float(c[1])) for c in points})
+    if not pts:
+        return -math.inf
+    x, y = float(zmp[0]), float(zmp[1])
+
+    def turn(o: tuple[float, float], a: tuple[float, float], b: tuple[float, float]) -> float:
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: list[tuple[float, float]] = []
+    upper: list[tuple[float, float]] = []
+    for chain, order in ((lower, pts), (upper, reversed(pts))):
+        for q in order:
+            while len(chain) >= 2 and turn(chain[-2], chain[-1], q) <= _DEGENERATE_M * math.dist(
+                chain[-2], q
+            ):
+                chain.pop()
+            chain.append(q)
+    hull = lower[:-1] + upper[:-1] if len(pts) > 1 else pts  # counter-clockwise
+    edges = list(zip(hull, hull[1:] + hull[:1], strict=True)) if len(hull) > 1 else []
+    if len(hull) >= 3:
+        inside = min(
+            ((b[0] - a[0]) * (y - a[1]) - (b[1] - a[1]) * (x - a[0])) / math.dist(a, b) for a, b in edges
+        )
+        if inside > 0.0:
+            return inside
+    distance = math.dist((x, y), hull[0])
+    for (a0, a1), (b0, b1) in edges:
+        e0, e1 = b0 - a0, b1 - a1
+        s = min(max(((x - a0) * e0 + (y - a1) * e1) / (e0 * e0 + e1 * e1), 0.0), 1.0)
+        distance = min(distance, math.hypot(x - a0 - s * e0, y - a1 - s * e1))
+    return -distance
 
 
 def _hull_margin(x: np.ndarray, pts: np.ndarray, mask: np.ndarray) -> np.ndarray:

@@ -17,7 +17,7 @@ import pinocchio as pin
 from gymnasium import spaces
 
 from h5gym.dynamics.kinematics import quaternion_product
-from h5gym.dynamics.support import zmp_margin_on_floor
+from h5gym.dynamics.support import floor_margin
 from h5gym.dynamics.zmp import GRAVITY
 from h5gym.envs.plan import MotionPlan, load_plan
 from h5gym.errors import H5GymError, InfeasibleMotionError
@@ -370,6 +370,16 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         self._world_config: tuple[Any, ...] | None = None
         self._settled_state: int | None = None
         self._weight = robot.mass * GRAVITY
+        # The plan's per-sample quantities side by side, interpolated at once each step.
+        columns = [
+            np.asarray(c, dtype=float).reshape(len(plan.t), -1)
+            for c in (plan.traj.zmp_ref, plan.cog, plan.cog_velocity, plan.torso, plan.k_cog, plan.cog_height)
+        ]
+        self._plan_rows = np.hstack(columns)
+        ends = np.cumsum([c.shape[1] for c in columns])
+        self._plan_row_slices = tuple(
+            (int(e) - c.shape[1], int(e)) for e, c in zip(ends, columns, strict=True)
+        )
         self._episode: dict[str, Any] = {}
         self._last_frame_time = 0.0
 
@@ -476,6 +486,9 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         self._ff_offset = np.divide(
             self._ff_torque, self._kp, out=np.zeros_like(self._ff_torque), where=self._kp > 0
         )
+        #: Servo targets of the plan at every physics step: the planned angles plus the offset
+        #: whose spring torque is the feed-forward torque.
+        self._q_servo = self._targets.q + self._ff_offset
         q0 = np.concatenate([self.plan.traj.q[0, :7], self._targets.q[0]])
         world.reset(q0)
         hold = self._targets.q[0] + self._ff_offset[0]
@@ -511,7 +524,7 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         self._offset = np.zeros(2)
         self.compensation_m = np.zeros(2)
         self._ik_failed = False
-        return self._observe(np.zeros(self._n_actions), world.configuration(), fallen=False)
+        return self._observe(np.zeros(self._n_actions), *world.state(), fallen=False)
 
     # ----------------------------------------------------------------------------------------------
     # stepping
@@ -555,20 +568,19 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         while self._pending and self._pending[0].time_s < t_start + self.substeps / self.physics_hz - 1e-12:
             push = self._pending.pop(0)
             world.apply_push(push.force_N, push.duration_s)
-        rate = (target - self._correction) * self.control_hz
-        q_plan, v_plan = self._targets.q, self._targets.v
         n = end - start
+        change = target - self._correction
+        v_servo = self._targets.v[start:end] + change * self.control_hz
+        q_servo = self._q_servo[start:end] + (self._correction + (np.arange(n) / n)[:, None] * change)
         for j in range(n):
-            s = start + j
-            ramp = self._correction + (j / n) * (target - self._correction)
-            world.step(q_plan[s] + ramp + self._ff_offset[s], v_plan[s] + rate)
+            world.step(q_servo[j], v_servo[j])
         self._correction = target
         self._offset = offset
         self._k += 1
-        q = world.configuration()
+        q, v = world.state()
         sample = min(round(self._t_phys[end] / self.plan.traj.dt), len(self.plan.traj.t) - 1)
         fallen = self._fall.fallen(q, world.floor_height, self.plan.traj.q[sample, 3:7])
-        obs, info = self._observe(a, q, fallen=fallen)
+        obs, info = self._observe(a, q, v, fallen=fallen)
         reward = info["reward_alive"] + info["reward_zmp"] + info["reward_cog"] + info["reward_action"]
         truncated = end >= last and not fallen
         if self.render_mode == "human":
@@ -579,20 +591,20 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
     # sensing
 
     def _observe(
-        self, action: np.ndarray, q: np.ndarray, *, fallen: bool
+        self, action: np.ndarray, q: np.ndarray, v: np.ndarray, *, fallen: bool
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        """Observation and info after a step (or reset): ``q`` is the world's configuration."""
+        """Observation and info after a step (or reset): ``q``, ``v`` are the world's state."""
         assert self._world is not None
         world, plan, rng, noise = self._world, self.plan, self.np_random, self.sensor_noise
         sensing = world.sensing()
-        v = world.velocity()
         s = min(self._k * self.substeps, len(self._t_phys) - 1)
         f = self._t_phys[s] / plan.traj.dt
         i = min(int(f), len(plan.t) - 2)
         frac = f - i
-
-        def at(x: np.ndarray) -> np.ndarray:
-            return np.asarray((1.0 - frac) * x[i] + frac * x[i + 1])
+        row = (1.0 - frac) * self._plan_rows[i] + frac * self._plan_rows[i + 1]
+        zmp_desired, cog_desired, cog_velocity_desired, torso_desired, k_cog, cog_height = (
+            row[a:b] for a, b in self._plan_row_slices
+        )
 
         zmp_true = sensing.zmp
         zmp = zmp_true.copy()
@@ -601,19 +613,17 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         force = sensing.normal_force.copy()
         if noise["force_N"] > 0:
             force = np.maximum(force + rng.normal(0.0, noise["force_N"], force.shape), 0.0)
-        quat = q[3:7].copy()
+        q_meas, v_meas = q, v
         if noise["imu_rad"] > 0:
-            quat = _small_rotation(quat, rng.normal(0.0, noise["imu_rad"], 3))
-        gyro = v[3:6].copy()
+            q_meas = q.copy()
+            q_meas[3:7] = _small_rotation(q[3:7], rng.normal(0.0, noise["imu_rad"], 3))
         if noise["gyro_rad_s"] > 0:
-            gyro += rng.normal(0.0, noise["gyro_rad_s"], 3)
-        q_meas = q.copy()
-        q_meas[3:7] = quat
-        v_meas = v.copy()
-        v_meas[3:6] = gyro
+            v_meas = v.copy()
+            v_meas[3:6] += rng.normal(0.0, noise["gyro_rad_s"], 3)
+        quat, gyro = q_meas[3:7], v_meas[3:6]
         model, data = self._model, self._data
         pin.centerOfMass(model, data, q_meas, v_meas)
-        cog, cog_vel = np.array(data.com[0]), np.array(data.vcom[0])
+        cog, cog_vel = data.com[0].copy(), data.vcom[0].copy()
         loaded = np.flatnonzero(sensing.in_contact)
         margin = -math.inf
         if len(loaded) and np.isfinite(zmp_true).all():
@@ -621,21 +631,19 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
             corners = []
             for k in loaded:
                 pose = data.oMf[self._contact_frames[k]]
-                corners.append(
-                    plan.robot.contacts[self._contact_names[k]].corners(
-                        np.asarray(pose.translation), np.asarray(pose.rotation)
-                    )
+                corners.extend(
+                    plan.robot.contacts[self._contact_names[k]]
+                    .corners(pose.translation, pose.rotation)
+                    .tolist()
                 )
-            margin = float(zmp_margin_on_floor(zmp_true[None], np.stack(corners)[None])[0])
+            margin = floor_margin(zmp_true, corners)
 
-        zmp_desired = at(plan.traj.zmp_ref)
-        cog_desired = at(plan.cog)
         torso = q[:3]
-        err = float(np.linalg.norm(zmp[:2] - zmp_desired[:2])) if np.isfinite(zmp).all() else math.inf
-        reward_zmp = -self.zmp_cost_weight * min(err, self.zmp_error_cap_m)
-        reward_cog = -self.cog_cost_weight * float(np.linalg.norm(cog[:2] - cog_desired[:2]))
-        reward_action = -self.ctrl_cost_weight * float(np.sum(np.square(action)))
         airborne = not np.isfinite(zmp).all()
+        err = math.inf if airborne else math.hypot(zmp[0] - zmp_desired[0], zmp[1] - zmp_desired[1])
+        reward_zmp = -self.zmp_cost_weight * min(err, self.zmp_error_cap_m)
+        reward_cog = -self.cog_cost_weight * math.hypot(cog[0] - cog_desired[0], cog[1] - cog_desired[1])
+        reward_action = -self.ctrl_cost_weight * float(np.dot(action, action))
         zmp_rel = np.zeros(2) if airborne else zmp[:2] - torso[:2]
         obs = np.concatenate(
             [
@@ -656,12 +664,12 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
             "cog": cog,
             "cog_velocity": cog_vel,
             "cog_desired": cog_desired,
-            "cog_velocity_desired": at(plan.cog_velocity),
-            "cog_height_m": float(at(plan.cog_height)),
-            "k_cog": at(plan.k_cog),
+            "cog_velocity_desired": cog_velocity_desired,
+            "cog_height_m": float(cog_height[0]),
+            "k_cog": k_cog,
             "zmp_margin_m": margin,
             "torso_position": torso.copy(),
-            "torso_position_desired": at(plan.torso),
+            "torso_position_desired": torso_desired,
             "torso_offset_m": self._offset.copy(),
             "compensation_m": np.asarray(self.compensation_m, dtype=float).copy(),
             "normal_force": force,

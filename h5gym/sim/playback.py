@@ -104,19 +104,21 @@ class FallCriterion:
         ``planned_quaternion`` (x, y, z, w) is given: a motion that pitches the torso on purpose
         (standing up from a seat) is not a fall.
         """
-        low = q[2] - floor_height < self.min_torso_height_m
+        low = float(q[2]) - floor_height < self.min_torso_height_m
         if planned_quaternion is None:
             tilt = torso_tilt(q[3:7])
         else:
-            cos = float(np.dot(_z_axis(q[3:7]), _z_axis(planned_quaternion)))
+            a, b = _z_axis(q[3:7]), _z_axis(planned_quaternion)
+            cos = a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
             tilt = math.acos(max(-1.0, min(1.0, cos)))
         return bool(low or tilt > self.max_tilt_rad)
 
 
-def _z_axis(quaternion: np.ndarray) -> np.ndarray:
-    """The z axis (3,) of the rotation of a quaternion (x, y, z, w)."""
-    x, y, z, w = np.asarray(quaternion, dtype=float) / np.linalg.norm(quaternion)
-    return np.array([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
+def _z_axis(quaternion: np.ndarray) -> tuple[float, float, float]:
+    """The z axis of the rotation of a quaternion (x, y, z, w) (normalised here)."""
+    x, y, z, w = (float(c) for c in quaternion)
+    s = 2.0 / (x * x + y * y + z * z + w * w)
+    return (s * (x * z + w * y), s * (y * z - w * x), 1.0 - s * (x * x + y * y))
 
 
 @dataclass(frozen=True)

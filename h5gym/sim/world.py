@@ -196,6 +196,14 @@ class H5World:
             self._closed = False
             self._body = self._load_robot()
         c = self._client
+        # Bound once: BulletClient looks every attribute up through __getattr__ (an inspect call and
+        # a new functools.partial per call), a cost the servo loop would pay every millisecond.
+        self._get_joint_states = c.getJointStates
+        self._set_motors = c.setJointMotorControlArray
+        self._get_base_pose = c.getBasePositionAndOrientation
+        self._get_base_velocity = c.getBaseVelocity
+        self._get_contact_points = c.getContactPoints
+        self._get_link_states = c.getLinkStates
         c.setGravity(0.0, 0.0, -GRAVITY)
         c.setPhysicsEngineParameter(
             fixedTimeStep=self.dt,
@@ -263,14 +271,16 @@ class H5World:
         # frame's. Composed in numpy, as PyBullet's multiplyTransforms works in single precision.
         self._inertial_pos = np.asarray(base[3], dtype=float)
         self._inertial_quat = np.asarray(base[4], dtype=float)
-        self._inertial_quat_inv = self._inertial_quat * np.array([-1.0, -1.0, -1.0, 1.0])
+        x, y, z, w = base[4]
+        self._inertial_quat_inv = np.array([-x, -y, -z, w])
+        self._inertial_offset: tuple[float, float, float] = tuple(base[3])
         self._contact_names = tuple(self.robot.contacts)
         self._contact_frames = [self._link_index[self.robot.contacts[n].frame] for n in self._contact_names]
         # Patch index of each PyBullet link (-1: not a contact patch), indexed by link + 1.
         self._patch_of = np.full(len(info) + 1, -1)
         for i, frame in enumerate(self._contact_frames):
             self._patch_of[self._collision_link(frame) + 1] = i
-        self._patch_size = np.array([self.robot.contacts[n].size for n in self._contact_names]).reshape(-1, 2)
+        self._patch_size = [tuple(self.robot.contacts[n].size) for n in self._contact_names]
 
     def _collision_link(self, link: int) -> int:
         """The link carrying the collision shapes of frame link ``link`` (up its fixed joints)."""
@@ -414,31 +424,50 @@ class H5World:
         self._push_steps = 0
         self._spring_torque = np.zeros(len(self._joints))
 
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Generalized position q (7+n,) and velocity v (6+n,) of the robot, from one query.
+
+        q: root pose of the URDF root frame (position, m; quaternion x, y, z, w), joint angles, rad.
+        v: root linear and angular velocity in the root frame, m/s and rad/s (Pinocchio's
+        free-flyer convention), then joint rates, rad/s.
+        """
+        body, n = self._body, len(self._joints)
+        (c0, c1, c2), orn = self._get_base_pose(body)
+        (u0, u1, u2), (w0, w1, w2) = self._get_base_velocity(body)
+        joints = self._get_joint_states(body, self._joints)
+        quat = quaternion_product(orn, self._inertial_quat_inv).tolist()
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rotation_rows(quat)
+        p0, p1, p2 = self._inertial_offset
+        # Root origin -> base inertial origin, world; PyBullet's base velocity is that origin's.
+        l0 = r00 * p0 + r01 * p1 + r02 * p2
+        l1 = r10 * p0 + r11 * p1 + r12 * p2
+        l2 = r20 * p0 + r21 * p1 + r22 * p2
+        e0 = u0 - (w1 * l2 - w2 * l1)  # root origin velocity, world
+        e1 = u1 - (w2 * l0 - w0 * l2)
+        e2 = u2 - (w0 * l1 - w1 * l0)
+        q = np.empty(7 + n)
+        q[:7] = (c0 - l0, c1 - l1, c2 - l2, *quat)
+        q[7:] = [s[0] for s in joints]
+        v = np.empty(6 + n)
+        v[:6] = (
+            r00 * e0 + r10 * e1 + r20 * e2,
+            r01 * e0 + r11 * e1 + r21 * e2,
+            r02 * e0 + r12 * e1 + r22 * e2,
+            r00 * w0 + r10 * w1 + r20 * w2,
+            r01 * w0 + r11 * w1 + r21 * w2,
+            r02 * w0 + r12 * w1 + r22 * w2,
+        )
+        v[6:] = [s[1] for s in joints]
+        return q, v
+
     def configuration(self) -> np.ndarray:
         """Generalized position q (7+n,): root pose of the URDF root frame, joint angles, rad."""
-        c = self._client
-        root_pos, root_quat, _ = self._root_pose()
-        q_joints = np.array([s[0] for s in c.getJointStates(self._body, self._joints)])
-        return np.concatenate([root_pos, root_quat, q_joints])
-
-    def _root_pose(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Root frame position (3,), quaternion (4,) and base inertial-frame origin (3,), world."""
-        pos, orn = self._client.getBasePositionAndOrientation(self._body)
-        quat = quaternion_product(np.asarray(orn), self._inertial_quat_inv)
-        com = np.asarray(pos)
-        return com - _rotation(quat) @ self._inertial_pos, quat, com
+        return self.state()[0]
 
     def velocity(self) -> np.ndarray:
         """Generalized velocity v (6+n,): root linear and angular velocity in the root frame, m/s
         and rad/s (Pinocchio's free-flyer convention), then joint rates, rad/s."""
-        c = self._client
-        root_pos, root_quat, com = self._root_pose()
-        lin, ang = c.getBaseVelocity(self._body)
-        rot = _rotation(root_quat)
-        omega = np.asarray(ang)
-        v_root = np.asarray(lin) - np.cross(omega, com - root_pos)
-        rates = np.array([s[1] for s in c.getJointStates(self._body, self._joints)])
-        return np.concatenate([rot.T @ v_root, rot.T @ omega, rates])
+        return self.state()[1]
 
     def cog(self) -> np.ndarray:
         """Centre of gravity of the robot, world frame, m, (3,), from PyBullet's link states."""
@@ -464,20 +493,21 @@ class H5World:
                 actuated, so it is not part of the target).
             v_target: joint rate targets, rad/s, (n,) (default zero).
         """
-        c, body = self._client, self._body
-        states = c.getJointStates(body, self._joints)
+        c, body, joints, effort = self._client, self._body, self._joints, self._effort
+        states = self._get_joint_states(body, joints)
         q = np.array([s[0] for s in states])
         qd = np.array([s[1] for s in states])
-        v_target = np.zeros_like(qd) if v_target is None else np.asarray(v_target, dtype=float)
-        spring = np.clip(self.kp * (np.asarray(q_target, dtype=float) - q), -self._effort, self._effort)
-        damper = np.minimum(self.kd * np.abs(v_target - qd), self._effort - np.abs(spring))
-        c.setJointMotorControlArray(
-            body, self._joints, p.VELOCITY_CONTROL, targetVelocities=v_target, forces=damper
+        v_target = np.zeros(len(joints)) if v_target is None else np.asarray(v_target, dtype=float)
+        spring = np.minimum(np.maximum(self.kp * (np.asarray(q_target, dtype=float) - q), -effort), effort)
+        damper = np.minimum(self.kd * np.abs(v_target - qd), effort - np.abs(spring))
+        # Lists: PyBullet reads them faster than arrays, item by item.
+        self._set_motors(
+            body, joints, p.VELOCITY_CONTROL, targetVelocities=v_target.tolist(), forces=damper.tolist()
         )
-        c.setJointMotorControlArray(body, self._joints, p.TORQUE_CONTROL, forces=spring)
+        self._set_motors(body, joints, p.TORQUE_CONTROL, forces=spring.tolist())
         self._spring_torque = spring
         if self._push_steps > 0:
-            com = c.getBasePositionAndOrientation(body)[0]
+            com = self._get_base_pose(body)[0]
             c.applyExternalForce(body, -1, self._push_force, com, p.WORLD_FRAME)
             self._push_steps -= 1
         c.stepSimulation()
@@ -503,46 +533,62 @@ class H5World:
         PyBullet computes contacts during a step, so right after :meth:`reset` the robot carries no
         load until the next :meth:`step`.
         """
-        c, body = self._client, self._body
+        body = self._body
         nx, ny = self.sensor_grid
         k = len(self._contact_names)
-        # Columns: link on the robot, point on the environment (3), normal on it (3), normal force,
-        # two friction forces with their directions (3 each); self-contacts are internal forces.
-        rows = [
-            (pt[3], *pt[6], *pt[7], pt[9], pt[10], *pt[11], pt[12], *pt[13])
-            for pt in c.getContactPoints(bodyA=body)
-            if pt[2] != body
-        ]
-        data = np.array(rows, dtype=float).reshape(len(rows), 16)
-        where = data[:, 1:4]
-        force = data[:, 7:8] * data[:, 4:7] + data[:, 8:9] * data[:, 9:12] + data[:, 12:13] * data[:, 13:16]
-        total = force.sum(axis=0)
-        moment = _cross(where, force).sum(axis=0)
-
-        patch = self._patch_of[data[:, 0].astype(int) + 1]
-        on_patch = patch >= 0
-        patch, where, force = patch[on_patch], where[on_patch], force[on_patch]
-        frames = c.getLinkStates(body, self._contact_frames, computeForwardKinematics=1)
-        origin = np.array([f[4] for f in frames]).reshape(k, 3)
-        rot = _rotation(np.array([f[5] for f in frames]).reshape(k, 4))
-        local = np.einsum("mji,mj->mi", rot[patch], where - origin[patch])
-        fn = np.einsum("mi,mi->m", rot[patch][:, :, 2], force)
-        cell = np.floor((local[:, :2] / self._patch_size[patch] + 0.5) * (nx, ny)).astype(int)
-        ix = np.clip(cell[:, 0], 0, nx - 1)
-        iy = np.clip(cell[:, 1], 0, ny - 1)
         cells = np.zeros((k, nx, ny))
-        np.add.at(cells, (patch, ix, iy), fn)
-        normal = np.bincount(patch, fn, minlength=k)
-        weighted = np.stack([np.bincount(patch, fn * where[:, i], minlength=k) for i in range(3)], axis=-1)
-        loaded = normal >= CONTACT_FORCE_THRESHOLD_N
+        normal = [0.0] * k
+        weighted = [[0.0, 0.0, 0.0] for _ in range(k)]
+        fx = fy = fz = mx = my = mz = 0.0
+        frames: list[tuple[tuple[float, ...], tuple[float, ...]]] | None = None
+        # A handful of contact points per step: plain floats cost less than numpy's per-call
+        # overhead on arrays this small.
+        for pt in self._get_contact_points(bodyA=body):
+            if pt[2] == body:  # a self-contact is an internal force
+                continue
+            (x, y, z), (n0, n1, n2), f_n = pt[6], pt[7], pt[9]
+            (a0, a1, a2), (b0, b1, b2), f_a, f_b = pt[11], pt[13], pt[10], pt[12]
+            f0 = f_n * n0 + f_a * a0 + f_b * b0  # force on the robot: normal and two frictions
+            f1 = f_n * n1 + f_a * a1 + f_b * b1
+            f2 = f_n * n2 + f_a * a2 + f_b * b2
+            fx, fy, fz = fx + f0, fy + f1, fz + f2
+            mx, my, mz = mx + y * f2 - z * f1, my + z * f0 - x * f2, mz + x * f1 - y * f0
+            patch = int(self._patch_of[pt[3] + 1])
+            if patch < 0:
+                continue
+            if frames is None:
+                frames = [
+                    (f[4], f[5])
+                    for f in self._get_link_states(body, self._contact_frames, computeForwardKinematics=1)
+                ]
+            (o0, o1, o2), quat = frames[patch]
+            r = _rotation_rows(quat)
+            d0, d1, d2 = x - o0, y - o1, z - o2
+            # Patch-frame coordinates Rᵀ (x - o) and the force along the patch normal (R's z axis).
+            local_x = r[0] * d0 + r[3] * d1 + r[6] * d2
+            local_y = r[1] * d0 + r[4] * d1 + r[7] * d2
+            pressure = r[2] * f0 + r[5] * f1 + r[8] * f2
+            sx, sy = self._patch_size[patch]
+            ix = min(max(math.floor((local_x / sx + 0.5) * nx), 0), nx - 1)
+            iy = min(max(math.floor((local_y / sy + 0.5) * ny), 0), ny - 1)
+            cells[patch, ix, iy] += pressure
+            normal[patch] += pressure
+            w = weighted[patch]
+            w[0] += pressure * x
+            w[1] += pressure * y
+            w[2] += pressure * z
         cop = np.full((k, 3), np.nan)
-        cop[loaded] = weighted[loaded] / normal[loaded, None]
+        for i in range(k):
+            if normal[i] >= CONTACT_FORCE_THRESHOLD_N:
+                cop[i] = [w / normal[i] for w in weighted[i]]
+        total = np.array([fx, fy, fz])
+        moment = np.array([mx, my, mz])
         zmp = _plane_zmp(total, moment, np.array([0.0, 0.0, self.floor_height]), np.array([0.0, 0.0, 1.0]))
         return ContactSensing(
             time_s=self.time_s,
             contact_names=self._contact_names,
             cell_forces=cells,
-            normal_force=normal,
+            normal_force=np.array(normal),
             cop=cop,
             total_force=total,
             total_moment=moment,
@@ -615,21 +661,45 @@ def _plane_zmp(force: np.ndarray, moment: np.ndarray, point: np.ndarray, normal:
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cross products of (..., 3) arrays (``np.cross`` costs more than the sum for 3-vectors)."""
-    a0, a1, a2 = np.moveaxis(np.asarray(a, dtype=float), -1, 0)
-    b0, b1, b2 = np.moveaxis(np.asarray(b, dtype=float), -1, 0)
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
 
 
 def _rotation(quat: np.ndarray) -> np.ndarray:
     """Rotation matrices (..., 3, 3) of unit quaternions (..., 4) (x, y, z, w)."""
-    x, y, z, w = np.moveaxis(np.asarray(quat, dtype=float), -1, 0)
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], axis=-1),
-            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], axis=-1),
-            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], axis=-1),
-        ],
-        axis=-2,
+    q = np.asarray(quat, dtype=float)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    out = np.empty((*q.shape[:-1], 3, 3))
+    out[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    out[..., 0, 1] = 2 * (x * y - z * w)
+    out[..., 0, 2] = 2 * (x * z + y * w)
+    out[..., 1, 0] = 2 * (x * y + z * w)
+    out[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    out[..., 1, 2] = 2 * (y * z - x * w)
+    out[..., 2, 0] = 2 * (x * z - y * w)
+    out[..., 2, 1] = 2 * (y * z + x * w)
+    out[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return out
+
+
+def _rotation_rows(quat: Sequence[float]) -> tuple[float, ...]:
+    """Row-major entries (r00, r01, ..., r22) of the rotation of a unit quaternion (x, y, z, w)."""
+    x, y, z, w = quat
+    return (
+        1 - 2 * (y * y + z * z),
+        2 * (x * y - z * w),
+        2 * (x * z + y * w),
+        2 * (x * y + z * w),
+        1 - 2 * (x * x + z * z),
+        2 * (y * z - x * w),
+        2 * (x * z - y * w),
+        2 * (y * z + x * w),
+        1 - 2 * (x * x + y * y),
     )
 
 
