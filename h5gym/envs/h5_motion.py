@@ -538,7 +538,7 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         f = self._t_phys[s] / plan.traj.dt
         i = min(int(f), len(plan.t) - 2)
         frac = f - i
-        index = np.array([i, i + 1])
+        index = slice(i, i + 2)
         torso = plan.torso[index] + np.array([offset[0], offset[1], 0.0])
         for ik in plan.ik_limbs:
             delta = ik.solve(index, torso) - ik.planned[index]
@@ -550,7 +550,9 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         if self._world is None:
             raise H5GymError("call reset() before step()")
         world = self._world
-        a = np.clip(np.asarray(action, dtype=np.float64).reshape(self.action_space.shape), -1.0, 1.0)
+        a = np.minimum(
+            np.maximum(np.asarray(action, dtype=np.float64).reshape(self.action_space.shape), -1.0), 1.0
+        )
         offset = a[:2] * self.action_scale_m + np.asarray(self.compensation_m, dtype=np.float64).reshape(2)
         last = len(self._t_phys) - 1
         start = self._k * self.substeps

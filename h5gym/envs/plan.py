@@ -69,8 +69,8 @@ class IkLimb:
     columns: np.ndarray
     planned: np.ndarray
 
-    def solve(self, index: np.ndarray, torso_pos: np.ndarray) -> np.ndarray:
-        """Joint angles (len(index), 6) at samples ``index`` for torso positions (len(index), 3), m.
+    def solve(self, index: np.ndarray | slice, torso_pos: np.ndarray) -> np.ndarray:
+        """Joint angles (m, 6) at the m samples ``index`` for torso positions (m, 3), m.
 
         Raises:
             InfeasibleMotionError: an end effector is out of reach from that torso position.

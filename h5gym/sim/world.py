@@ -583,7 +583,12 @@ class H5World:
                 cop[i] = [w / normal[i] for w in weighted[i]]
         total = np.array([fx, fy, fz])
         moment = np.array([mx, my, mz])
-        zmp = _plane_zmp(total, moment, np.array([0.0, 0.0, self.floor_height]), np.array([0.0, 0.0, 1.0]))
+        # _plane_zmp on the floor (p0 = (0, 0, h), n = z), written out: p0 + (n × M_p0) / f_z.
+        h = self.floor_height
+        if fz >= CONTACT_FORCE_THRESHOLD_N:
+            zmp = np.array([(h * fx - my) / fz, (mx + h * fy) / fz, h])
+        else:
+            zmp = np.full(3, np.nan)
         return ContactSensing(
             time_s=self.time_s,
             contact_names=self._contact_names,
