@@ -62,13 +62,14 @@ class LimbTargets:
         """Joint angles (T, 6) for torso positions (T, 3), m; see :func:`limb_ik`."""
         limb = self.limb
         a, b = limb.upper_length, limb.lower_length
-        r = np.einsum("tij,tj->ti", self.distal_rot_t, torso_pos) + self.anchor
+        r = np.einsum("tij,tj->ti", self.distal_rot_t, torso_pos)
+        r += self.anchor
         rx, ry, rz = r[:, 0], r[:, 1], r[:, 2]
         c = np.sqrt(rx * rx + ry * ry + rz * rz)
         cos_mid = (c * c - a * a - b * b) / (2.0 * a * b)
-        bad = ~(np.abs(cos_mid) <= 1.0)
-        if bad.any():
-            k = int(np.argmax(bad))
+        reached = np.abs(cos_mid) <= 1.0
+        if not reached.all():
+            k = int(np.argmin(reached))
             when = None if t is None else float(t[k])
             raise InfeasibleMotionError(
                 f"end effector {limb.end_effector} out of reach: {c[k]:.3f} m from the proximal "
@@ -103,9 +104,9 @@ class LimbTargets:
         q = np.stack([yaw, hip_roll, hip_pitch, mid, pitch, roll], axis=-1)
         # The proximal triple has a second solution of the same rotation, (yaw + π, π - roll,
         # pitch + π); take it where the first leaves the joint limits and the second does not.
-        out = _outside(q, limb)
-        if out.any():
-            rows = np.flatnonzero(out)
+        outside = _outside(q, limb)
+        if outside.any():
+            rows = np.flatnonzero(outside.any(axis=-1))
             other = np.stack(
                 [_wrap(yaw[rows] + np.pi), _wrap(np.pi - hip_roll[rows]), _wrap(hip_pitch[rows] + np.pi)],
                 axis=-1,
@@ -120,8 +121,8 @@ class LimbTargets:
 
 
 def _outside(q: np.ndarray, limb: Limb) -> np.ndarray:
-    """Rows (T,) of ``q`` (T, 6) with an angle outside the limb's joint limits."""
-    return np.asarray(((q < limb.lower - LIMIT_TOL_RAD) | (q > limb.upper + LIMIT_TOL_RAD)).any(axis=-1))
+    """Which angles of ``q`` (T, 6) lie outside the limb's joint limits, (T, 6)."""
+    return (q < limb.lower - LIMIT_TOL_RAD) | (q > limb.upper + LIMIT_TOL_RAD)
 
 
 def _wrap(angle: np.ndarray) -> np.ndarray:

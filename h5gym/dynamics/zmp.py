@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
+from itertools import pairwise
 
 import numpy as np
 import pinocchio as pin
@@ -31,6 +32,10 @@ from h5gym.dynamics.robot import Robot
 #: Gravity acceleration, m/s² (pointing along -z).
 GRAVITY = 9.81
 _G = np.array([0.0, 0.0, -GRAVITY])
+#: Samples per ``pin.rneaInParallel`` call of :class:`ZmpEvaluator`. The binding copies q, v and a;
+#: copies this small (about 40 kB) reuse heap memory, larger ones get fresh pages, whose page
+#: faults cost more than the extra calls.
+RNEA_BATCH = 256
 
 
 @dataclass(frozen=True)
@@ -58,23 +63,50 @@ class CentroidalTrajectory:
 
     def moment(self, point: np.ndarray) -> np.ndarray:
         """Total contact moment about ``point`` (T, 3) or (3,), N·m, (T, 3)."""
-        return np.cross(self.cog - point, self.force) + self.angular_momentum_rate
+        return _cross(self.cog - point, self.force) + self.angular_momentum_rate
 
 
 def second_difference(x: np.ndarray, dt: float) -> np.ndarray:
     """(x_{i+1} - 2 x_i + x_{i-1}) / Δt² along axis 0; the two end samples copy their neighbour."""
-    out = np.empty_like(x)
-    out[1:-1] = (x[2:] - 2.0 * x[1:-1] + x[:-2]) / (dt * dt)
-    out[0], out[-1] = out[1], out[-2]
-    return out
+    return _second_difference(x, dt, np.empty_like(x))
 
 
 def central_difference(x: np.ndarray, dt: float) -> np.ndarray:
     """(x_{i+1} - x_{i-1}) / (2 Δt) along axis 0; one-sided differences at the ends."""
-    out = np.empty_like(x)
-    out[1:-1] = (x[2:] - x[:-2]) / (2.0 * dt)
-    out[0] = (x[1] - x[0]) / dt
-    out[-1] = (x[-1] - x[-2]) / dt
+    return _central_difference(x, dt, np.empty_like(x))
+
+
+def _second_difference(x: np.ndarray, dt: float, out: np.ndarray) -> np.ndarray:
+    """:func:`second_difference` of ``x`` written into ``out`` (same shape, not overlapping ``x``)."""
+    inner = out[1:-1]
+    np.multiply(x[1:-1], 2.0, out=inner)
+    np.subtract(x[2:], inner, out=inner)
+    inner += x[:-2]
+    inner /= dt * dt
+    out[0], out[-1] = out[1], out[-2]
+    return out
+
+
+def _central_difference(x: np.ndarray, dt: float, out: np.ndarray) -> np.ndarray:
+    """:func:`central_difference` of ``x`` written into ``out`` (same shape, not overlapping ``x``)."""
+    inner = out[1:-1]
+    np.subtract(x[2:], x[:-2], out=inner)
+    inner /= 2.0 * dt
+    head, tail = out[:1], out[-1:]
+    np.subtract(x[1:2], x[:1], out=head)
+    head /= dt
+    np.subtract(x[-1:], x[-2:-1], out=tail)
+    tail /= dt
+    return out
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b along the last axis of size 3, broadcast: ``np.cross``'s arithmetic without its axis handling."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape), dtype=np.result_type(a, b))
+    for k, (i, j) in enumerate(((1, 2), (2, 0), (0, 1))):
+        component = out[..., k]
+        np.multiply(a[..., i], b[..., j], out=component)
+        component -= a[..., j] * b[..., i]
     return out
 
 
@@ -144,7 +176,7 @@ def plane_zmp(force: np.ndarray, moment: np.ndarray, point: np.ndarray, normal: 
     """
     normal = np.broadcast_to(normal, force.shape)
     fn = np.einsum("ti,ti->t", normal, force)
-    return point + np.cross(normal, moment) / fn[:, None]
+    return point + _cross(normal, moment) / fn[:, None]
 
 
 def multibody_zmp(
@@ -175,7 +207,7 @@ def acceleration(q: np.ndarray, root_rot: np.ndarray, dt: float) -> np.ndarray:
     a[:, 6:] = second_difference(q[:, 7:], dt)
     omega = _skew_vee(np.einsum("tji,tjk->tik", root_rot, central_difference(root_rot, dt)))
     v_lin = np.einsum("tji,tj->ti", root_rot, central_difference(q[:, :3], dt))
-    a[:, :3] = np.einsum("tji,tj->ti", root_rot, second_difference(q[:, :3], dt)) - np.cross(omega, v_lin)
+    a[:, :3] = np.einsum("tji,tj->ti", root_rot, second_difference(q[:, :3], dt)) - _cross(omega, v_lin)
     a[:, 3:6] = _skew_vee(np.einsum("tji,tjk->tik", root_rot, second_difference(root_rot, dt)))
     return a
 
@@ -194,7 +226,7 @@ class ContactWrench:
 
     def moment(self, point: np.ndarray) -> np.ndarray:
         """Moment about ``point`` (T, 3) or (3,), N·m: M_O - p × f."""
-        return self.moment_origin - np.cross(point, self.force)
+        return self.moment_origin - _cross(point, self.force)
 
 
 class ZmpEvaluator:
@@ -202,8 +234,8 @@ class ZmpEvaluator:
 
     Joints that keep one angle over the whole motion are locked into a reduced Pinocchio model
     (``pin.buildReducedModel``: same dynamics, fewer bodies), and the base wrench of every sample is
-    computed in one call of ``pin.rneaInParallel`` on one thread. The first six components of τ are
-    the wrench the environment must supply, in the root frame at the root origin.
+    computed by ``pin.rneaInParallel`` on one thread, ``RNEA_BATCH`` samples a call. The first six
+    components of τ are the wrench the environment must supply, in the root frame at the root origin.
 
     Args:
         robot: the robot.
@@ -223,15 +255,13 @@ class ZmpEvaluator:
     ) -> None:
         model = robot.model
         keep = {int(i) for i in movable}
-        locked = [
-            j
-            for j in range(2, model.njoints)
-            if model.joints[j].idx_q not in keep and np.ptp(q_reference[:, model.joints[j].idx_q]) == 0.0
-        ]
+        idx_q = [model.joints[j].idx_q for j in range(model.njoints)]
+        candidates = [j for j in range(2, model.njoints) if idx_q[j] not in keep]
+        constant = np.ptp(q_reference[:, [idx_q[j] for j in candidates]], axis=0) == 0.0
+        locked = [j for j, fixed in zip(candidates, constant, strict=True) if fixed]
         self.model = pin.buildReducedModel(model, locked, q_reference[0]) if locked else model
-        self.columns = np.r_[
-            np.arange(7), [model.joints[j].idx_q for j in range(2, model.njoints) if j not in locked]
-        ].astype(int)
+        kept = [idx_q[j] for j in range(2, model.njoints) if j not in locked]
+        self.columns = np.r_[np.arange(7), kept].astype(int)
         self.mass = float(sum(inertia.mass for inertia in self.model.inertias))
         self.dt = dt
         self._pool = pin.ModelPool(self.model, 1)
@@ -241,28 +271,46 @@ class ZmpEvaluator:
         self._rot = np.ascontiguousarray(root_rot)
         self._rot_t = np.ascontiguousarray(np.swapaxes(root_rot, -1, -2))
         self._omega = _skew_vee(self._rot_t @ central_difference(root_rot, dt))
-        self._omega_dot = _skew_vee(self._rot_t @ second_difference(root_rot, dt))
+        # q's columns of the reduced model as runs of consecutive columns: (reduced, full) slices.
+        cut = np.r_[0, np.flatnonzero(np.diff(self.columns) != 1) + 1, len(self.columns)]
+        self._runs = [
+            (slice(lo, hi), slice(self.columns[lo], self.columns[lo] + hi - lo)) for lo, hi in pairwise(cut)
+        ]
+        # Work arrays of wrench, reused by every call (fresh ones of this size cost page faults):
+        # reduced q, v and a with samples as rows (their transposes are the Fortran-ordered
+        # matrices rneaInParallel takes), the root angular parts filled once, a time derivative of
+        # the reduced q, and τ.
+        n, nv = len(root_rot), self.model.nv
+        self._qr = np.empty((n, self.model.nq))
+        self._v = np.empty((n, nv))
+        self._a = np.empty((n, nv))
+        self._v[:, 3:6] = self._omega
+        self._a[:, 3:6] = _skew_vee(self._rot_t @ second_difference(root_rot, dt))
+        self._derivative = np.empty_like(self._qr)
+        self._tau = np.empty((nv, n), order="F")
 
     def wrench(self, q: np.ndarray) -> ContactWrench:
         """Total contact wrench of ``q`` (T, nq, full model), whose root orientation is the one given."""
         dt = self.dt
-        qr = q[:, self.columns]
-        n = len(q)
-        rate, curvature = central_difference(qr, dt), second_difference(qr, dt)
-        v = np.empty((n, self.model.nv))
-        a = np.empty((n, self.model.nv))
-        v_lin = np.einsum("tij,tj->ti", self._rot_t, rate[:, :3])
-        v[:, :3] = v_lin
-        v[:, 3:6] = self._omega
-        v[:, 6:] = rate[:, 7:]
-        a[:, :3] = np.einsum("tij,tj->ti", self._rot_t, curvature[:, :3]) - np.cross(self._omega, v_lin)
-        a[:, 3:6] = self._omega_dot
-        a[:, 6:] = curvature[:, 7:]
-        # Samples as columns: the transposes of these C-ordered arrays are Fortran-ordered views.
-        tau = np.empty((self.model.nv, n), order="F")
-        pin.rneaInParallel(1, self._pool, qr.T, v.T, a.T, tau)
+        qr, v, a, derivative, tau = self._qr, self._v, self._a, self._derivative, self._tau
+        for reduced, full in self._runs:
+            qr[:, reduced] = q[:, full]
+        # Root linear velocity and acceleration in the root frame, Rᵀ ṗ and Rᵀ p̈ - ω × Rᵀ ṗ; the
+        # joint rates. Whole rows are differenced (contiguous), the quaternion columns unused.
+        v_lin = v[:, :3]
+        _central_difference(qr, dt, derivative)
+        np.einsum("tij,tj->ti", self._rot_t, derivative[:, :3], out=v_lin)
+        v[:, 6:] = derivative[:, 7:]
+        _second_difference(qr, dt, derivative)
+        np.einsum("tij,tj->ti", self._rot_t, derivative[:, :3], out=a[:, :3])
+        a[:, :3] -= _cross(self._omega, v_lin)
+        a[:, 6:] = derivative[:, 7:]
+        for k in range(0, len(qr), RNEA_BATCH):
+            batch = slice(k, k + RNEA_BATCH)
+            pin.rneaInParallel(1, self._pool, qr[batch].T, v[batch].T, a[batch].T, tau[:, batch])
         force = np.einsum("tij,jt->ti", self._rot, tau[:3])
-        moment = np.einsum("tij,jt->ti", self._rot, tau[3:6]) + np.cross(qr[:, :3], force)
+        moment = np.einsum("tij,jt->ti", self._rot, tau[3:6])
+        moment += _cross(qr[:, :3], force)
         return ContactWrench(force=force, moment_origin=moment)
 
     def cog(self, q: np.ndarray) -> np.ndarray:

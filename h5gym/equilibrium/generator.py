@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from typing import Literal
 
 import numpy as np
@@ -61,10 +62,11 @@ class ZmpEvaluation:
     cog_height: np.ndarray
     cog_height_acc: np.ndarray
 
-    @property
+    @cached_property
     def mean_error(self) -> float:
         """E = mean ‖p* - p‖ over the samples, m (eq. 21)."""
-        return float(np.linalg.norm(self.error, axis=1).mean())
+        ex, ey, ez = self.error.T
+        return float(np.sqrt(ex * ex + ey * ey + ez * ez).mean())
 
 
 @dataclass(frozen=True)
@@ -118,14 +120,16 @@ def evaluate_zmp(
     acceleration comes from the vertical contact force of this path, f_z = m (z̈ + g).
     """
     q = wbt.configurations(torso_pos)
+    return _evaluate(wbt, evaluator, q, _cog_height(wbt, evaluator, q) if cog_height is None else cog_height)
+
+
+def _evaluate(
+    wbt: WholeBodyTrajectory, evaluator: ZmpEvaluator, q: np.ndarray, cog_height: np.ndarray
+) -> ZmpEvaluation:
+    """:func:`evaluate_zmp` of configurations ``q`` (T, nq) with the COG height (T,), m, given."""
     wrench = evaluator.wrench(q)
     zmp = plane_zmp(wrench.force, wrench.moment(wbt.zmp_ref), wbt.zmp_ref, wbt.support_normal)
     n = wbt.support_normal
-    if cog_height is None:
-        idx = _stride_index(wbt)
-        cog = evaluator.cog(q[idx])
-        height_sub = np.einsum("ti,ti->t", n[idx], cog - wbt.zmp_ref[idx]) / n[idx, 2]
-        cog_height = np.interp(np.arange(len(wbt)), idx, height_sub)
     cog_acc = wrench.force / evaluator.mass + np.array([0.0, 0.0, -GRAVITY])
     height_acc = np.einsum("ti,ti->t", n, cog_acc) / n[:, 2]
     return ZmpEvaluation(
@@ -138,10 +142,23 @@ def evaluate_zmp(
     )
 
 
-def _evaluator(wbt: WholeBodyTrajectory) -> ZmpEvaluator:
-    """The fast ZMP of ``wbt``'s torso paths: joints the IK never moves are locked."""
+def _cog_height(wbt: WholeBodyTrajectory, evaluator: ZmpEvaluator, q: np.ndarray) -> np.ndarray:
+    """COG height of ``q`` (T, nq) above the support plane (T,), m: every ``K_COG_STRIDE_S``, interpolated."""
+    idx = _stride_index(wbt)
+    n = wbt.support_normal[idx]
+    height = np.einsum("ti,ti->t", n, evaluator.cog(q[idx]) - wbt.zmp_ref[idx]) / n[:, 2]
+    return np.interp(np.arange(len(wbt)), idx, height)
+
+
+def _evaluate_input(wbt: WholeBodyTrajectory) -> tuple[ZmpEvaluator, ZmpEvaluation]:
+    """The fast ZMP of ``wbt``'s torso paths (joints the IK never moves are locked) and the input's.
+
+    The input's configurations are solved once, for both.
+    """
+    q = wbt.configurations()
     movable = [int(i) for name in wbt.end_effectors for i in wbt.robot.limbs[name].q_index]
-    return ZmpEvaluator(wbt.robot, wbt.configurations(), wbt.torso_rot, wbt.dt, movable=movable)
+    evaluator = ZmpEvaluator(wbt.robot, q, wbt.torso_rot, wbt.dt, movable=movable)
+    return evaluator, _evaluate(wbt, evaluator, q, _cog_height(wbt, evaluator, q))
 
 
 def _stride_index(wbt: WholeBodyTrajectory, stride_s: float = K_COG_STRIDE_S) -> np.ndarray:
@@ -218,9 +235,8 @@ def equilibrate(
     start = time.perf_counter()
     wbt.validate()
     torso = wbt.torso_pos.copy()
-    evaluator = _evaluator(wbt)
-    current = evaluate_zmp(wbt, evaluator, torso)
-    first = current
+    evaluator, current = _evaluate_input(wbt)
+    input_zmp, cog_height = current.zmp, current.cog_height
     history = [current.mean_error * 1e3]
     k_cog = measure_k_cog(wbt, evaluator) if max_iter > 0 else np.ones((len(wbt), 2))
     best_torso, best = torso.copy(), current
@@ -241,7 +257,7 @@ def equilibrate(
             r_err = cog_correction(current.error[:, :2], current.cog_height, current.cog_height_acc, wbt.dt)
             torso = torso.copy()
             torso[:, :2] += gain * k_cog * r_err
-            current = evaluate_zmp(wbt, evaluator, torso, first.cog_height)
+            current = evaluate_zmp(wbt, evaluator, torso, cog_height)
             e = current.mean_error * 1e3
             history.append(e)
             bar.update(1)
@@ -274,7 +290,7 @@ def equilibrate(
         wbt=out,
         q=best.q,
         zmp=best.zmp,
-        input_zmp=first.zmp,
+        input_zmp=input_zmp,
         input_torso=wbt.torso_pos.copy(),
         error_history_mm=history,
         iterations=iterations,
@@ -295,8 +311,7 @@ def equilibrate_preview_control(wbt: WholeBodyTrajectory, preview_s: float = 1.6
     """
     start = time.perf_counter()
     wbt.validate()
-    evaluator = _evaluator(wbt)
-    first = evaluate_zmp(wbt, evaluator)
+    evaluator, first = _evaluate_input(wbt)
     cog0 = evaluator.cog(first.q[:1])[0]
     plan = preview_control_cog(
         wbt.zmp_ref[:, :2], float(first.cog_height.mean()), wbt.dt, cog0_xy=cog0[:2], preview_s=preview_s
