@@ -414,7 +414,7 @@ class H5World:
                 f"({6 + len(self._joints)},), got {q.shape} and {v.shape}"
             )
         quat = q[3:7] / np.linalg.norm(q[3:7])
-        rot = _rotation(quat)
+        rot = np.reshape(_rotation_rows(quat.tolist()), (3, 3))
         lever = rot @ self._inertial_pos
         c.resetBasePositionAndOrientation(body, q[:3] + lever, quaternion_product(quat, self._inertial_quat))
         omega = rot @ v[3:6]
@@ -660,36 +660,8 @@ def _plane_zmp(force: np.ndarray, moment: np.ndarray, point: np.ndarray, normal:
     pressing = float(n @ force)
     if pressing < CONTACT_FORCE_THRESHOLD_N:
         return np.full(3, np.nan)
-    moment_p0 = moment - _cross(p0, force)
-    return np.asarray(p0 + _cross(n, moment_p0) / pressing)
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross products of (..., 3) arrays (``np.cross`` costs more than the sum for 3-vectors)."""
-    a = np.asarray(a, dtype=float)
-    b = np.asarray(b, dtype=float)
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
-    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
-    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-    return out
-
-
-def _rotation(quat: np.ndarray) -> np.ndarray:
-    """Rotation matrices (..., 3, 3) of unit quaternions (..., 4) (x, y, z, w)."""
-    q = np.asarray(quat, dtype=float)
-    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    out = np.empty((*q.shape[:-1], 3, 3))
-    out[..., 0, 0] = 1 - 2 * (y * y + z * z)
-    out[..., 0, 1] = 2 * (x * y - z * w)
-    out[..., 0, 2] = 2 * (x * z + y * w)
-    out[..., 1, 0] = 2 * (x * y + z * w)
-    out[..., 1, 1] = 1 - 2 * (x * x + z * z)
-    out[..., 1, 2] = 2 * (y * z - x * w)
-    out[..., 2, 0] = 2 * (x * z - y * w)
-    out[..., 2, 1] = 2 * (y * z + x * w)
-    out[..., 2, 2] = 1 - 2 * (x * x + y * y)
-    return out
+    moment_p0 = moment - np.cross(p0, force)
+    return np.asarray(p0 + np.cross(n, moment_p0) / pressing)
 
 
 def _rotation_rows(quat: Sequence[float]) -> tuple[float, ...]:
