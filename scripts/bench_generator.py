@@ -5,9 +5,12 @@ on one thread. For each walk: real-time factor (trajectory duration / equilibrat
 and the mean multibody ZMP error of the result — checked by a second, independent Pinocchio path
 (centroidal momentum with finite differences) beside the generator's own batched RNEA.
 
-    python scripts/bench_generator.py [--steps 1 3 7 15 31] [--repeat 3] [--out out/bench_generator.json]
+    python scripts/bench_generator.py [--steps 1 3 7 15 31] [--gains 0.3 0.5 0.7 0.8] [--repeat 3]
+        [--out out/bench_generator.json]
 
-Prints a table, writes JSON, and updates the generator section of docs/benchmarks.md.
+A second table runs the paper's method with several gains K on the walk of ``--gain-steps`` steps
+(10.2 s by default): fewer iterations at a higher gain are the main lever on its speed. Prints the
+tables, writes JSON, and updates the generator section of docs/benchmarks.md.
 """
 
 from __future__ import annotations
@@ -45,6 +48,8 @@ def independent_error_mm(result) -> float:  # type: ignore[no-untyped-def]
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, nargs="+", default=[1, 3, 7, 15, 31])
+    ap.add_argument("--gains", type=float, nargs="+", default=[0.3, 0.5, 0.7, 0.8])
+    ap.add_argument("--gain-steps", type=int, default=7, help="steps of the walk of the gain table")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--dt", type=float, default=0.005)
     ap.add_argument("--out", default="out/bench_generator.json")
@@ -114,9 +119,43 @@ def main() -> int:
         )
     text = table(header, body)
     print(text)
+    wbt = plugin.build(plugin.Params(steps=args.gain_steps), robot, [], args.dt)
+    gain_rows = []
+    for gain in args.gains:
+        results = [equilibrate(wbt, gain=gain, progress=False) for _ in range(args.repeat)]
+        elapsed = statistics.median(r.elapsed_s for r in results)
+        gain_rows.append(
+            {
+                "gain": gain,
+                "duration_s": round(wbt.duration, 3),
+                "iterations": results[0].iterations,
+                "stop_reason": results[0].stop_reason,
+                "elapsed_s": round(elapsed, 5),
+                "realtime_factor": round(wbt.duration / elapsed, 1),
+                "final_error_mm": round(results[0].final_error_mm, 4),
+                "independent_error_mm": round(independent_error_mm(results[0]), 4),
+            }
+        )
+    gain_text = table(
+        ["gain K", "iterations", "ms", "x real time", "E (mm)", "independent E (mm)"],
+        [
+            [
+                r["gain"],
+                r["iterations"],
+                round(r["elapsed_s"] * 1e3, 1),
+                r["realtime_factor"],
+                r["final_error_mm"],
+                r["independent_error_mm"],
+            ]
+            for r in gain_rows
+        ],
+    )
+    print(gain_text)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"machine": machine(), "dt_s": args.dt, "rows": rows}, indent=1))
+    out.write_text(
+        json.dumps({"machine": machine(), "dt_s": args.dt, "rows": rows, "gains": gain_rows}, indent=1)
+    )
     if not args.no_doc:
         update_section(
             DOC,
@@ -133,6 +172,10 @@ def main() -> int:
                     "generator's RNEA.",
                     "",
                     text,
+                    "",
+                    f"The gain K on the {wbt.duration:.1f} s walk ({len(wbt)} samples), same tolerance:",
+                    "",
+                    gain_text,
                 ]
             ),
         )
