@@ -1,10 +1,11 @@
-"""Shared by the scripts: machine description and section updates of docs/*.md files."""
+"""Shared by the scripts: machine description, git commit, and section updates of docs/*.md files."""
 
 from __future__ import annotations
 
 import os
 import platform
 import re
+import subprocess
 from pathlib import Path
 
 
@@ -19,6 +20,19 @@ def machine() -> str:
     except OSError:
         pass
     return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}"
+
+
+def git_commit() -> str | None:
+    """The repository's HEAD commit (with ``+dirty`` if the tree has changes), or None."""
+    root = Path(__file__).resolve().parents[1]
+    try:
+        head = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True
+        )
+        dirty = subprocess.run(["git", "status", "--porcelain"], cwd=root, capture_output=True, text=True)
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
 
 
 def update_section(doc: Path, name: str, body: str) -> None:

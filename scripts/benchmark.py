@@ -52,7 +52,7 @@ from scipy import stats
 from tqdm import tqdm
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _report import machine, table, update_section
+from _report import git_commit, machine, table, update_section
 
 from h5gym.envs import BUILTIN_ENVS
 
@@ -205,12 +205,13 @@ def max_push(task: tuple[str, str, int, str]) -> dict[str, Any]:
 
 def run_logged(
     pool: Any, fn: Any, tasks: list[tuple[Any, ...]], log: Path, desc: str
-) -> list[dict[str, Any]]:
+) -> tuple[list[dict[str, Any]], int]:
     """``fn`` over ``tasks`` in ``pool``, results in task order.
 
     Each result is appended to ``log`` (JSON lines) as it arrives; tasks whose result is already
     there (an interrupted run, ``--resume``) are not run again. The policy directory (the last
-    element of a task) is not part of a task's key.
+    element of a task) is not part of a task's key. Returns the results and how many of them
+    were run now (the others came from the log).
     """
     done: dict[str, dict[str, Any]] = {}
     if log.exists():
@@ -227,7 +228,7 @@ def run_logged(
             done[key] = result
             f.write(json.dumps({"key": key, "result": result}) + "\n")
             f.flush()
-    return [done[k] for k in keys]
+    return [done[k] for k in keys], len(todo)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -422,12 +423,13 @@ def verdict(rows: list[dict[str, Any]], trained_motion: str | None) -> str:
         if standing:
             lower = sum(x[0] < 0 for x in standing)
             _, r, c = max(standing, key=lambda x: abs(x[0]))
-            mean_change = float(np.mean([x[0] for x in standing]))
+            changes = [x[0] for x in standing]
             lines.append(
                 f"- Where neither fell ({len(standing)} scenarios) the ZMP RMS error is lower with the "
-                f"residual in {lower} and higher in {len(standing) - lower}, by {mean_change:+.1f} mm on "
-                f"average (largest change: {r['motion']}/{r['scenario']}, {c['zmp_rms_mm']:.1f} → "
-                f"{r['zmp_rms_mm']:.1f} mm)."
+                f"residual in {lower} and higher in {len(standing) - lower}: residual minus compensator "
+                f"{float(np.median(changes)):+.1f} mm in the median scenario, "
+                f"{float(np.mean(changes)):+.1f} mm on average (largest change: "
+                f"{r['motion']}/{r['scenario']}, {c['zmp_rms_mm']:.1f} → {r['zmp_rms_mm']:.1f} mm)."
             )
     return "\n".join(lines).strip() or "No residual rows."
 
@@ -580,8 +582,10 @@ def main(argv: list[str] | None = None) -> int:
     if not args.resume:
         log.unlink(missing_ok=True)
     with multiprocessing.Pool(args.jobs) as pool:
-        results = run_logged(pool, run_episode, tasks, log, "episodes")
-        push_results = run_logged(pool, max_push, push_tasks, log, "max push") if args.max_push else []
+        results, ran = run_logged(pool, run_episode, tasks, log, "episodes")
+        push_results, _ = (
+            run_logged(pool, max_push, push_tasks, log, "max push") if args.max_push else ([], 0)
+        )
     wall_s = time.perf_counter() - started
 
     rows = []
@@ -607,15 +611,19 @@ def main(argv: list[str] | None = None) -> int:
         "confidence": CONFIDENCE,
         "episodes_total": len(tasks),
         "wall_time_s": round(wall_s, 1),
+        "episodes_run_now": ran,
         "jobs": args.jobs,
         "machine": machine(),
+        "git_commit": git_commit(),
         "command": " ".join(["python", "scripts/benchmark.py", *(sys.argv[1:] if argv is None else argv)]),
     }
     doc = {"rows": rows, "max_push": push_results, "settings": settings}
     (args.out / "controllers.json").write_text(json.dumps(doc, indent=1) + "\n")
 
     text = [
-        f"`{settings['command']}` on {settings['machine']}: {len(tasks)} episodes in {wall_s / 60:.1f} min; "
+        f"`{settings['command']}` on {settings['machine']}: {len(tasks)} episodes"
+        + (f" ({len(tasks) - ran} of them from the log of an earlier run)" if ran < len(tasks) else "")
+        + f", {wall_s / 60:.1f} min; "
         f"seeds {seeds[0]}–{seeds[-1]} (nominal: one episode, it has no randomness); intervals "
         f"{100 * CONFIDENCE:g} % (Wilson for the fall rate, t for the means over episodes).",
         "",

@@ -26,7 +26,6 @@ import json
 import os
 import platform
 import shlex
-import subprocess
 import sys
 import time
 from collections.abc import Callable
@@ -48,6 +47,9 @@ from stable_baselines3.common.vec_env import (
     VecNormalize,
     sync_envs_normalization,
 )
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _report import git_commit
 
 import h5gym
 from h5gym.rl import Randomization, make_residual_env
@@ -248,19 +250,6 @@ class SaveVecNormalize(BaseCallback):
         if venv is not None:
             venv.save(str(self.path))
         return True
-
-
-def git_commit() -> str | None:
-    """The repository's HEAD commit (with ``+dirty`` if the tree has changes), or None."""
-    root = Path(__file__).resolve().parents[1]
-    try:
-        head = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True
-        )
-        dirty = subprocess.run(["git", "status", "--porcelain"], cwd=root, capture_output=True, text=True)
-    except (OSError, subprocess.CalledProcessError):
-        return None
-    return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
 
 
 def versions() -> dict[str, str]:
