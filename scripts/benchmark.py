@@ -68,6 +68,9 @@ PUSH_LEVELS_NS = (5.0, 10.0, 15.0, 20.0, 30.0)
 SENSOR_NOISE = {"zmp_m": 0.005, "imu_rad": 0.005, "gyro_rad_s": 0.02}
 #: Largest impulse the bisection of ``--max-push`` tries, N·s, and its resolution.
 MAX_PUSH_NS, MAX_PUSH_TOL_NS = 40.0, 1.0
+#: Horizontal spacing of the controllers' points at one impulse in the plot, N·s, and their markers.
+PLOT_DODGE_NS = 0.6
+PLOT_MARKERS = ("s", "^", "o", "D")
 #: Two-sided confidence level of the intervals.
 CONFIDENCE = 0.95
 
@@ -464,7 +467,7 @@ def plot(rows: list[dict[str, Any]], motions: list[str], paths: list[Path]) -> N
     for i, motion in enumerate(motions):
         for j, direction in enumerate(directions):
             ax = axes[i][j]
-            for c in CONTROLLERS:
+            for k, c in enumerate(CONTROLLERS):
                 pts = sorted(
                     (r["push_impulse_Ns"], r["fall_rate"], r["fall_rate_ci"])
                     for r in rows
@@ -474,10 +477,11 @@ def plot(rows: list[dict[str, Any]], motions: list[str], paths: list[Path]) -> N
                 )
                 if not pts:
                     continue
-                x = np.array([p[0] for p in pts])
+                # Side by side around each impulse, so that equal fall rates do not hide each other.
+                x = np.array([p[0] for p in pts]) + PLOT_DODGE_NS * (k - 0.5 * (len(CONTROLLERS) - 1))
                 y = np.array([p[1] for p in pts])
                 err = np.array([[p[1] - p[2][0], p[2][1] - p[1]] for p in pts]).T
-                ax.errorbar(x, y, yerr=err, marker="o", capsize=3, label=c)
+                ax.errorbar(x, y, yerr=err, marker=PLOT_MARKERS[k], capsize=2, label=c, alpha=0.85)
             ax.set_title(f"{motion}, {direction} push", fontsize=9)
             ax.set_ylim(-0.05, 1.05)
             ax.grid(alpha=0.3)
