@@ -55,7 +55,7 @@ def plot_zmp_torso(
     axes[0].legend(ncol=3, fontsize=8, loc="upper left")
     axes[-1].set_xlabel("time (s)")
     axes[0].set_title(title or "ZMP and torso: front (x) and side (y)")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_convergence(
@@ -76,7 +76,7 @@ def plot_convergence(
     ax.grid(alpha=0.3, which="both")
     ax.legend()
     ax.set_title(title or "Convergence of the equilibration")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_footprints(
@@ -115,7 +115,7 @@ def plot_footprints(
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best")
     ax.set_title(title or f"{wbt.name}: support polygons and ZMP (top view)")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_key_postures(
@@ -161,10 +161,11 @@ def plot_key_postures(
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper right")
     ax.set_title(title or f"{wbt.name}: key postures (side view)")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
-def _save(fig: plt.Figure, path: str | Path) -> Path:
+def save_figure(fig: plt.Figure, path: str | Path) -> Path:
+    """Write ``fig`` to ``path`` (parent folders made, tight layout, 110 dpi), close it, return the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()

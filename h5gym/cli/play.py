@@ -132,10 +132,9 @@ def play_episode(
 
 def plot_playback(record: PlaybackRecord, path: str | Path, title: str = "") -> Path:
     """The paper's fig. 6: desired and real ZMP, their error and the torso, x and y against time."""
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    from h5gym.plots import save_figure  # selects the Agg backend before the figure is made
 
     fig, axes = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
     for axis, ax in enumerate(axes):
@@ -154,12 +153,7 @@ def plot_playback(record: PlaybackRecord, path: str | Path, title: str = "") -> 
     axes[0].legend(ncol=4, fontsize=8, loc="upper left")
     axes[-1].set_xlabel("time (s)")
     axes[0].set_title(title or f"{record.name}: desired ZMP, real ZMP, error and torso position")
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def write_video(frames: Sequence[np.ndarray], path: str | Path, fps: float) -> Path:
