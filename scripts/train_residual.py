@@ -311,12 +311,30 @@ def evaluate(model: Any, eval_env: VecNormalize, seed: int, episodes: int) -> di
     }  # type: ignore[union-attr]
 
 
+def resume_problem(checkpoint: Path, work: Path) -> str | None:
+    """Why ``--resume checkpoint`` cannot continue a run whose work folder is ``work``, or None."""
+    if not checkpoint.is_file():
+        return f"--resume {checkpoint}: no such checkpoint (expected WORK/checkpoints/<algo>_<n>_steps.zip)"
+    statistics = checkpoint_statistics(checkpoint)
+    if not statistics.is_file():
+        return f"--resume {checkpoint}: its normalisation statistics {statistics} are missing"
+    if not (work / "run.json").is_file():
+        return (
+            f"--resume {checkpoint}: {work / 'run.json'} of the interrupted run is missing "
+            "(give the interrupted run's --work and --out)"
+        )
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
     """Train, evaluate against the compensator alone, save; return the exit status."""
     args = parse_args(argv)
     torch.set_num_threads(1)  # the environments use the other cores
     out: Path = args.out
     work: Path = args.work if args.work is not None else Path("out") / "train" / out.name
+    if args.resume is not None and (problem := resume_problem(args.resume, work)) is not None:
+        print(f"train_residual: {problem}", file=sys.stderr)
+        return 2
     out.mkdir(parents=True, exist_ok=True)
     work.mkdir(parents=True, exist_ok=True)
     randomization = None if args.no_randomize else Randomization.from_dict(args.randomization)

@@ -211,6 +211,28 @@ def test_train_script_resumes_from_a_checkpoint(sb3, tmp_path: Path) -> None:  #
     assert load_policy(out).model.num_timesteps == 256
 
 
+def test_train_script_refuses_a_resume_it_cannot_continue(
+    sb3, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:  # type: ignore[no-untyped-def]
+    """A missing checkpoint, missing statistics or a missing run record: one line, exit 2, nothing written."""
+    sys.path.insert(0, str(ROOT / "scripts"))
+    import train_residual
+
+    work, out = tmp_path / "work", tmp_path / "policy"
+    checkpoint = work / "checkpoints" / "ppo_64_steps.zip"
+    args = ["--work", str(work), "--out", str(out), "--resume", str(checkpoint), "--no-progress-bar"]
+    assert train_residual.main(args) == 2
+    assert "no such checkpoint" in capsys.readouterr().err
+    checkpoint.parent.mkdir(parents=True)
+    checkpoint.write_bytes(b"")
+    assert train_residual.main(args) == 2
+    assert "ppo_vecnormalize_64_steps.pkl are missing" in capsys.readouterr().err
+    train_residual.checkpoint_statistics(checkpoint).write_bytes(b"")
+    assert train_residual.main(args) == 2
+    assert "run.json of the interrupted run is missing" in capsys.readouterr().err
+    assert not out.exists()
+
+
 def test_committed_policy_was_trained_with_the_default_compensator() -> None:
     """The residual in policies/ learnt on top of the compensator the environments apply by default:
     a policy trained against other gains would be benchmarked against the wrong base controller."""
