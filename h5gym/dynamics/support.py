@@ -426,28 +426,29 @@ def floor_margin(zmp: np.ndarray | Sequence[float], points: Iterable[Sequence[fl
     if not pts:
         return -math.inf
     x, y = float(zmp[0]), float(zmp[1])
-
-    def turn(o: tuple[float, float], a: tuple[float, float], b: tuple[float, float]) -> float:
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    lower: list[tuple[float, float]] = []
-    upper: list[tuple[float, float]] = []
-    for chain, order in ((lower, pts), (upper, reversed(pts))):
+    hull: list[tuple[float, float]] = []  # counter-clockwise: lower chain, then upper chain
+    for order in (pts, pts[::-1]):
+        start = len(hull)
         for q in order:
-            while len(chain) >= 2 and turn(chain[-2], chain[-1], q) <= _DEGENERATE_M * math.dist(
-                chain[-2], q
-            ):
-                chain.pop()
-            chain.append(q)
-    hull = lower[:-1] + upper[:-1] if len(pts) > 1 else pts  # counter-clockwise
+            while len(hull) >= start + 2:
+                (o0, o1), (a0, a1) = hull[-2], hull[-1]
+                turn = (a0 - o0) * (q[1] - o1) - (a1 - o1) * (q[0] - o0)
+                if turn > 0.0 and turn > _DEGENERATE_M * math.hypot(q[0] - o0, q[1] - o1):
+                    break
+                hull.pop()
+            hull.append(q)
+        hull.pop()  # each chain's last point starts the other one
+    if not hull:
+        hull = pts[:1]
     edges = list(zip(hull, hull[1:] + hull[:1], strict=True)) if len(hull) > 1 else []
     if len(hull) >= 3:
-        inside = min(
-            ((b[0] - a[0]) * (y - a[1]) - (b[1] - a[1]) * (x - a[0])) / math.dist(a, b) for a, b in edges
-        )
+        inside = math.inf
+        for (a0, a1), (b0, b1) in edges:
+            e0, e1 = b0 - a0, b1 - a1
+            inside = min(inside, (e0 * (y - a1) - e1 * (x - a0)) / math.hypot(e0, e1))
         if inside > 0.0:
             return inside
-    distance = math.dist((x, y), hull[0])
+    distance = math.hypot(x - hull[0][0], y - hull[0][1])
     for (a0, a1), (b0, b1) in edges:
         e0, e1 = b0 - a0, b1 - a1
         s = min(max(((x - a0) * e0 + (y - a1) * e1) / (e0 * e0 + e1 * e1), 0.0), 1.0)
