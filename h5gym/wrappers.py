@@ -6,6 +6,7 @@ al. 1999): the measured ZMP is made to track the desired one by moving the torso
 
 from __future__ import annotations
 
+import math
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -108,9 +109,10 @@ class TorsoCompliance(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray
         self.max_offset_m = float(max_offset_m)
         self._base: H5MotionEnv = env.unwrapped
         self.dt = 1.0 / self._base.control_hz
-        self._offset = np.zeros(2)
-        self._rate = np.zeros(2)
-        self._zmp = np.zeros(2)
+        #: Offset δ (m), its rate (m/s) and the filtered ZMP p̄ (world, m), per horizontal axis.
+        self._offset: list[float] = [0.0, 0.0]
+        self._rate: list[float] = [0.0, 0.0]
+        self._zmp: list[float] = [0.0, 0.0]
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -118,10 +120,10 @@ class TorsoCompliance(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray
         """Reset the environment and the compensator's state (offset, its rate, the ZMP filter)."""
         self._base.compensation_m = np.zeros(2)
         obs, info = self.env.reset(seed=seed, options=options)
-        self._offset = np.zeros(2)
-        self._rate = np.zeros(2)
-        measured = np.asarray(info["zmp_measured"][:2], dtype=float)
-        self._zmp = measured if np.isfinite(measured).all() else np.asarray(info["zmp_desired"][:2], float)
+        self._offset = [0.0, 0.0]
+        self._rate = [0.0, 0.0]
+        measured = info["zmp_measured"][:2].tolist()
+        self._zmp = measured if all(map(math.isfinite, measured)) else info["zmp_desired"][:2].tolist()
         self._base.compensation_m = self._update(info)
         return obs, info
 
@@ -132,31 +134,40 @@ class TorsoCompliance(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray
         return obs, reward, terminated, truncated, info
 
     def _update(self, info: dict[str, Any]) -> np.ndarray:
-        """The offset for the next step from a step's ``info`` (also adds the wrapper's entries)."""
-        dt = self.dt
-        measured = np.asarray(info["zmp_measured"][:2], dtype=float)
-        if np.isfinite(measured).all():
+        """The offset for the next step from a step's ``info`` (also adds the wrapper's entries).
+
+        Per axis in floats: on two numbers, numpy's per-call overhead costs more than the law.
+        """
+        dt, w, zeta, bound = self.dt, self.leak_rad_s, self.leak_damping, self.max_offset_m
+        measured = info["zmp_measured"][:2].tolist()
+        if all(math.isfinite(m) for m in measured):
             alpha = dt / (self.zmp_filter_s + dt)
-            self._zmp = self._zmp + alpha * (measured - self._zmp)
-        command = (
-            np.asarray(info["zmp_desired"][:2])
-            + self.k_p * (info["cog"][:2] - info["cog_desired"][:2])
-            + self.k_d * (info["cog_velocity"][:2] - info["cog_velocity_desired"][:2])
-        )
-        error = command - self._zmp
+            self._zmp = [z + alpha * (m - z) for z, m in zip(self._zmp, measured, strict=True)]
         omega0_sq = GRAVITY / max(float(info["cog_height_m"]), 1e-3)
-        w, zeta = self.leak_rad_s, self.leak_damping
-        acc = (
-            -self.k_zmp * np.asarray(info["k_cog"]) * omega0_sq * error
-            - 2.0 * zeta * w * self._rate
-            - w * w * self._offset
+        command, offset, rate = [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]
+        rows = zip(
+            info["zmp_desired"][:2].tolist(),
+            info["cog"][:2].tolist(),
+            info["cog_desired"][:2].tolist(),
+            info["cog_velocity"][:2].tolist(),
+            info["cog_velocity_desired"][:2].tolist(),
+            np.asarray(info["k_cog"]).tolist(),
+            strict=True,
         )
-        self._rate = self._rate + dt * acc
-        offset = self._offset + dt * self._rate
-        clipped = np.clip(offset, -self.max_offset_m, self.max_offset_m)
-        self._rate = np.where(clipped != offset, 0.0, self._rate)
-        self._offset = clipped
-        info["zmp_filtered"] = self._zmp.copy()
-        info["zmp_command"] = command
-        info["compensation_next_m"] = clipped.copy()
-        return clipped.copy()
+        for axis, (zmp_d, cog, cog_d, cog_v, cog_v_d, k_cog) in enumerate(rows):
+            command[axis] = zmp_d + self.k_p * (cog - cog_d) + self.k_d * (cog_v - cog_v_d)
+            error = command[axis] - self._zmp[axis]
+            acc = (
+                -self.k_zmp * k_cog * omega0_sq * error
+                - 2.0 * zeta * w * self._rate[axis]
+                - w * w * self._offset[axis]
+            )
+            r = self._rate[axis] + dt * acc
+            x = self._offset[axis] + dt * r
+            offset[axis] = min(max(x, -bound), bound)
+            rate[axis] = 0.0 if offset[axis] != x else r
+        self._rate, self._offset = rate, offset
+        info["zmp_filtered"] = np.array(self._zmp)
+        info["zmp_command"] = np.array(command)
+        info["compensation_next_m"] = np.array(offset)
+        return np.array(offset)

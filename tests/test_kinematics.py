@@ -14,7 +14,7 @@ import pinocchio as pin
 import pytest
 from scipy.spatial.transform import Rotation
 
-from h5gym.dynamics.kinematics import limb_ik
+from h5gym.dynamics.kinematics import LimbTargets, limb_ik, limb_ik_sample
 from h5gym.dynamics.robot import Limb, Robot
 from h5gym.errors import InfeasibleMotionError
 
@@ -118,6 +118,49 @@ def test_distal_pitch_is_wrapped_into_minus_pi_pi(second_humanoid: Robot) -> Non
     torso_pos, torso_rot = np.zeros((1, 3)), np.eye(3)[None]
     end_pos, end_rot = _fk(second_humanoid, limb, torso_pos, torso_rot, angles)
     np.testing.assert_allclose(limb_ik(limb, torso_pos, torso_rot, end_pos, end_rot), angles, atol=1e-7)
+    row = LimbTargets.from_poses(limb, torso_rot, end_pos, end_rot).sample_rows()[0]
+    np.testing.assert_allclose(limb_ik_sample(limb, row, (0.0, 0.0, 0.0)), angles[0], atol=1e-7)
+
+
+@pytest.mark.parametrize("limb_name", LIMBS)
+def test_single_sample_ik_is_the_vectorised_ik(robot: Robot, limb_name: str) -> None:
+    """The control loop's float IK gives the vectorised IK's angles, and FK puts them on target.
+
+    All in-limit angles (so both proximal branches and the distal-pitch wrap occur), the torso
+    moved up to 5 cm from where the targets were made, as the compensator moves it.
+    """
+    limb = robot.limbs[limb_name]
+    rng = np.random.default_rng(_seed(robot.name, limb_name, "sample"))
+    angles = rng.uniform(limb.lower, limb.upper, (N_SAMPLES, 6))
+    torso_pos, torso_rot = _torso(rng, N_SAMPLES)
+    end_pos, end_rot = _fk(robot, limb, torso_pos, torso_rot, angles)
+    targets = LimbTargets.from_poses(limb, torso_rot, end_pos, end_rot)
+    moved = torso_pos + rng.uniform(-0.05, 0.05, (N_SAMPLES, 3))
+    reach = np.linalg.norm(np.einsum("tij,tj->ti", targets.distal_rot_t, moved) + targets.anchor, axis=1)
+    ok = np.abs(reach**2 - limb.upper_length**2 - limb.lower_length**2) < (
+        2.0 * limb.upper_length * limb.lower_length
+    )
+    assert ok.sum() > N_SAMPLES // 2
+    reachable = LimbTargets(limb, targets.distal_rot_t[ok], targets.anchor[ok], targets.rel0[ok])
+    vectorised = reachable.solve(moved[ok], check_limits=False)
+    rows = [row for row, keep in zip(targets.sample_rows(), ok, strict=True) if keep]
+    single = np.array([limb_ik_sample(limb, row, tuple(x)) for row, x in zip(rows, moved[ok], strict=True)])
+    np.testing.assert_allclose(single, vectorised, rtol=0.0, atol=1e-12)
+    pos, rot = _fk(robot, limb, moved[ok], torso_rot[ok], single)
+    np.testing.assert_allclose(pos, end_pos[ok], rtol=0.0, atol=1e-9)
+    np.testing.assert_allclose(rot, end_rot[ok], rtol=0.0, atol=1e-9)
+
+
+def test_single_sample_ik_out_of_reach_names_limb_and_time(h5: Robot) -> None:
+    limb = h5.limbs["right_leg"]
+    angles = np.array([[0.0, 0.0, -0.4, 0.8, -0.4, 0.0]])
+    torso_pos, torso_rot = np.array([[0.0, 0.0, 0.6]]), np.eye(3)[None]
+    end_pos, end_rot = _fk(h5, limb, torso_pos, torso_rot, angles)
+    row = LimbTargets.from_poses(limb, torso_rot, end_pos, end_rot).sample_rows()[0]
+    with pytest.raises(InfeasibleMotionError) as info:
+        limb_ik_sample(limb, row, (0.0, 0.0, 2.0), 1.25)
+    assert info.value.limb == "right_leg" and info.value.time_s == pytest.approx(1.25)
+    assert "out of reach" in info.value.reason
 
 
 def _valid_targets(robot: Robot, limb: Limb, n: int, seed: int):

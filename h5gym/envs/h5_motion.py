@@ -16,7 +16,7 @@ import numpy as np
 import pinocchio as pin
 from gymnasium import spaces
 
-from h5gym.dynamics.kinematics import quaternion_product
+from h5gym.dynamics.kinematics import limb_ik_sample, quaternion_product
 from h5gym.dynamics.support import floor_margin
 from h5gym.dynamics.zmp import GRAVITY
 from h5gym.envs.plan import MotionPlan, load_plan
@@ -90,7 +90,7 @@ def _small_rotation(quat: np.ndarray, rotvec: np.ndarray) -> np.ndarray:
         return quat
     axis = rotvec / angle
     dq = np.append(axis * math.sin(0.5 * angle), math.cos(0.5 * angle))
-    return quaternion_product(dq, quat)
+    return np.array(quaternion_product(dq, quat))
 
 
 class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -328,6 +328,12 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
 
         self._targets = JointTargets.from_trajectory(plan.traj, robot.joint_names, self.physics_hz)
         self._t_phys = self._targets.t - self._targets.t[0]
+        self._t_list: list[float] = self._t_phys.tolist()
+        #: The plan's torso orientation at the sample nearest each physics step (the fall test's).
+        nearest = np.minimum(np.round(self._t_phys / plan.traj.dt), len(plan.t) - 1).astype(int)
+        self._planned_quaternion: list[list[float]] = plan.traj.q[nearest, 3:7].tolist()
+        #: Share of a control step's target change applied at each of its physics steps.
+        self._ramp = (np.arange(self.substeps) / self.substeps)[:, None]
         #: Number of control steps of the motion: the episode is truncated after this many.
         self.max_episode_steps = math.ceil((len(self._t_phys) - 1) / self.substeps)
         ff = np.stack(
@@ -343,7 +349,6 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         self._model = robot.model
         self._data = self._model.createData()
         self._contact_names = tuple(robot.contacts)
-        self._contact_frames = [robot.frame_id(robot.contacts[n].frame) for n in self._contact_names]
         self.joint_residual_names: tuple[str, ...] = tuple(
             name for name in robot.joint_names if any(name in limb.joints for limb in robot.limbs.values())
         )
@@ -380,6 +385,13 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         self._plan_row_slices = tuple(
             (int(e) - c.shape[1], int(e)) for e, c in zip(ends, columns, strict=True)
         )
+        # The per-step IK runs on floats: per IK limb, its joint columns, its IK's torso-independent
+        # part and its planned angles, per sample; the planned torso positions and sample times.
+        self._ik_rows = [
+            (ik.limb, ik.columns, ik.targets.sample_rows(), ik.planned.tolist()) for ik in plan.ik_limbs
+        ]
+        self._torso_rows: list[list[float]] = plan.torso.tolist()
+        self._sample_times: list[float] = plan.t.tolist()
         self._episode: dict[str, Any] = {}
         self._last_frame_time = 0.0
 
@@ -530,19 +542,33 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
     # stepping
 
     def _limb_correction(self, s: int, offset: np.ndarray) -> np.ndarray:
-        """Joint-angle change (n,) that moves the torso by ``offset`` (m, (2,)) at physics step s."""
+        """Joint-angle change (n,) that moves the torso by ``offset`` (m, (2,)) at physics step s.
+
+        The IK limbs are re-solved at the samples on either side of the step's time, and the
+        changes interpolated; a time within ``1e-9`` of a sample takes that sample alone.
+        """
         out = np.zeros(self._n_joints)
-        if not offset.any():
+        dx, dy = float(offset[0]), float(offset[1])
+        if dx == 0.0 and dy == 0.0:
             return out
         plan = self.plan
-        f = self._t_phys[s] / plan.traj.dt
-        i = min(int(f), len(plan.t) - 2)
-        frac = f - i
-        index = slice(i, i + 2)
-        torso = plan.torso[index] + np.array([offset[0], offset[1], 0.0])
-        for ik in plan.ik_limbs:
-            delta = ik.solve(index, torso) - ik.planned[index]
-            out[ik.columns] = (1.0 - frac) * delta[0] + frac * delta[1]
+        f = self._t_list[s] / plan.traj.dt
+        i = min(round(f), len(plan.t) - 1)
+        samples: tuple[int, ...]
+        weights: tuple[float, ...]
+        if abs(f - i) <= 1e-9:
+            samples, weights = (i,), (1.0,)
+        else:
+            i = min(int(f), len(plan.t) - 2)
+            samples, weights = (i, i + 1), (i + 1.0 - f, f - i)
+        for limb, columns, rows, planned in self._ik_rows:
+            change = [0.0] * 6
+            for k, w in zip(samples, weights, strict=True):
+                x, y, z = self._torso_rows[k]
+                angles = limb_ik_sample(limb, rows[k], (x + dx, y + dy, z), self._sample_times[k])
+                for j, (solved, before) in enumerate(zip(angles, planned[k], strict=True)):
+                    change[j] += w * (solved - before)
+            out[columns] = change
         return out
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -573,15 +599,15 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         n = end - start
         change = target - self._correction
         v_servo = self._targets.v[start:end] + change * self.control_hz
-        q_servo = self._q_servo[start:end] + (self._correction + (np.arange(n) / n)[:, None] * change)
+        ramp = self._ramp if n == self.substeps else (np.arange(n) / n)[:, None]
+        q_servo = self._q_servo[start:end] + (self._correction + ramp * change)
         for j in range(n):
             world.step(q_servo[j], v_servo[j])
         self._correction = target
         self._offset = offset
         self._k += 1
         q, v = world.state()
-        sample = min(round(self._t_phys[end] / self.plan.traj.dt), len(self.plan.traj.t) - 1)
-        fallen = self._fall.fallen(q, world.floor_height, self.plan.traj.q[sample, 3:7])
+        fallen = self._fall.fallen(q, world.floor_height, self._planned_quaternion[end])
         obs, info = self._observe(a, q, v, fallen=fallen)
         reward = info["reward_alive"] + info["reward_zmp"] + info["reward_cog"] + info["reward_action"]
         truncated = end >= last and not fallen
@@ -600,7 +626,7 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         world, plan, rng, noise = self._world, self.plan, self.np_random, self.sensor_noise
         sensing = world.sensing()
         s = min(self._k * self.substeps, len(self._t_phys) - 1)
-        f = self._t_phys[s] / plan.traj.dt
+        f = self._t_list[s] / plan.traj.dt
         i = min(int(f), len(plan.t) - 2)
         frac = f - i
         row = (1.0 - frac) * self._plan_rows[i] + frac * self._plan_rows[i + 1]
@@ -626,25 +652,18 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         model, data = self._model, self._data
         pin.centerOfMass(model, data, q_meas, v_meas)
         cog, cog_vel = data.com[0].copy(), data.vcom[0].copy()
-        loaded = np.flatnonzero(sensing.in_contact)
+        # The ZMP is NaN on all axes when airborne, with or without noise.
+        airborne = math.isnan(zmp_true[0])
         margin = -math.inf
-        if len(loaded) and np.isfinite(zmp_true).all():
-            pin.framesForwardKinematics(model, data, q)
-            corners = []
-            for k in loaded:
-                pose = data.oMf[self._contact_frames[k]]
-                corners.extend(
-                    plan.robot.contacts[self._contact_names[k]]
-                    .corners(pose.translation, pose.rotation)
-                    .tolist()
-                )
-            margin = floor_margin(zmp_true, corners)
+        if sensing.support_corners and not airborne:
+            margin = floor_margin(zmp_true, sensing.support_corners)
 
         torso = q[:3]
-        airborne = not np.isfinite(zmp).all()
-        err = math.inf if airborne else math.hypot(zmp[0] - zmp_desired[0], zmp[1] - zmp_desired[1])
+        (zx, zy, _), (dx, dy, _) = zmp.tolist(), zmp_desired.tolist()
+        err = math.inf if airborne else math.hypot(zx - dx, zy - dy)
         reward_zmp = -self.zmp_cost_weight * min(err, self.zmp_error_cap_m)
-        reward_cog = -self.cog_cost_weight * math.hypot(cog[0] - cog_desired[0], cog[1] - cog_desired[1])
+        (cx, cy, _), (ex, ey, _) = cog.tolist(), cog_desired.tolist()
+        reward_cog = -self.cog_cost_weight * math.hypot(cx - ex, cy - ey)
         reward_action = -self.ctrl_cost_weight * float(np.dot(action, action))
         zmp_rel = np.zeros(2) if airborne else zmp[:2] - torso[:2]
         obs = np.concatenate(
@@ -656,11 +675,11 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
                 zmp_rel,
                 zmp_desired[:2] - torso[:2],
                 force / self._weight,
-                [self._t_phys[s] / self._t_phys[-1]],
+                [self._t_list[s] / self._t_list[-1]],
             ]
         ).astype(np.float32)
         info = {
-            "time_s": float(self._t_phys[s]),
+            "time_s": self._t_list[s],
             "zmp_measured": zmp,
             "zmp_desired": zmp_desired,
             "cog": cog,

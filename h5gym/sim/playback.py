@@ -15,6 +15,7 @@ Frames and units: world frame, z up; m, s, rad, N.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -96,7 +97,10 @@ class FallCriterion:
         return cls(min_torso_height_m=height_fraction * robot.standing_torso_height)
 
     def fallen(
-        self, q: np.ndarray, floor_height: float = 0.0, planned_quaternion: np.ndarray | None = None
+        self,
+        q: np.ndarray,
+        floor_height: float = 0.0,
+        planned_quaternion: Sequence[float] | np.ndarray | None = None,
     ) -> bool:
         """Whether configuration ``q`` (7+n,) on a floor at ``floor_height`` (m) is a fall.
 
@@ -114,7 +118,7 @@ class FallCriterion:
         return bool(low or tilt > self.max_tilt_rad)
 
 
-def _z_axis(quaternion: np.ndarray) -> tuple[float, float, float]:
+def _z_axis(quaternion: Sequence[float] | np.ndarray) -> tuple[float, float, float]:
     """The z axis of the rotation of a quaternion (x, y, z, w) (normalised here)."""
     x, y, z, w = (float(c) for c in quaternion)
     s = 2.0 / (x * x + y * y + z * z + w * w)

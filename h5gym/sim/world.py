@@ -82,6 +82,10 @@ class ContactSensing:
         total_moment: moment of the contact forces about the world origin, N·m, (3,).
         zmp: measured ZMP on the floor plane, world frame, m, (3,): :meth:`zmp_on` the floor. On
             flat ground it is the combined centre of pressure of the contacts.
+        support_corners: world corners, m, of the patches that carry at least
+            ``CONTACT_FORCE_THRESHOLD_N``, four per patch in patch order, from the simulated link
+            poses: the points whose convex hull is the support polygon
+            (:func:`~h5gym.dynamics.support.floor_margin`).
     """
 
     time_s: float
@@ -92,6 +96,7 @@ class ContactSensing:
     total_force: np.ndarray
     total_moment: np.ndarray
     zmp: np.ndarray
+    support_corners: tuple[tuple[float, float, float], ...]
 
     def zmp_on(self, point: np.ndarray, normal: np.ndarray) -> np.ndarray:
         """ZMP on the plane through ``point`` (world frame, m, (3,)) with unit ``normal`` (3,).
@@ -272,15 +277,15 @@ class H5World:
         self._inertial_pos = np.asarray(base[3], dtype=float)
         self._inertial_quat = np.asarray(base[4], dtype=float)
         x, y, z, w = base[4]
-        self._inertial_quat_inv = np.array([-x, -y, -z, w])
+        self._inertial_quat_inv = (-x, -y, -z, w)
         self._inertial_offset: tuple[float, float, float] = tuple(base[3])
         self._contact_names = tuple(self.robot.contacts)
         self._contact_frames = [self._link_index[self.robot.contacts[n].frame] for n in self._contact_names]
         # Patch index of each PyBullet link (-1: not a contact patch), indexed by link + 1.
-        self._patch_of = np.full(len(info) + 1, -1)
+        self._patch_of = [-1] * (len(info) + 1)
         for i, frame in enumerate(self._contact_frames):
             self._patch_of[self._collision_link(frame) + 1] = i
-        self._patch_size = [tuple(self.robot.contacts[n].size) for n in self._contact_names]
+        self._patch_size = [tuple(self.robot.contacts[n].size.tolist()) for n in self._contact_names]
 
     def _collision_link(self, link: int) -> int:
         """The link carrying the collision shapes of frame link ``link`` (up its fixed joints)."""
@@ -435,7 +440,7 @@ class H5World:
         (c0, c1, c2), orn = self._get_base_pose(body)
         (u0, u1, u2), (w0, w1, w2) = self._get_base_velocity(body)
         joints = self._get_joint_states(body, self._joints)
-        quat = quaternion_product(orn, self._inertial_quat_inv).tolist()
+        quat = quaternion_product(orn, self._inertial_quat_inv)
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rotation_rows(quat)
         p0, p1, p2 = self._inertial_offset
         # Root origin -> base inertial origin, world; PyBullet's base velocity is that origin's.
@@ -536,10 +541,12 @@ class H5World:
         body = self._body
         nx, ny = self.sensor_grid
         k = len(self._contact_names)
-        cells = np.zeros((k, nx, ny))
+        cells = [0.0] * (k * nx * ny)  # row-major (k, nx, ny)
         normal = [0.0] * k
         weighted = [[0.0, 0.0, 0.0] for _ in range(k)]
         fx = fy = fz = mx = my = mz = 0.0
+        # Per touched patch: its frame's origin and rotation rows, fetched at the first contact.
+        poses: list[tuple[tuple[float, ...], tuple[float, ...]] | None] = [None] * k
         frames: list[tuple[tuple[float, ...], tuple[float, ...]]] | None = None
         # A handful of contact points per step: plain floats cost less than numpy's per-call
         # overhead on arrays this small.
@@ -553,16 +560,19 @@ class H5World:
             f2 = f_n * n2 + f_a * a2 + f_b * b2
             fx, fy, fz = fx + f0, fy + f1, fz + f2
             mx, my, mz = mx + y * f2 - z * f1, my + z * f0 - x * f2, mz + x * f1 - y * f0
-            patch = int(self._patch_of[pt[3] + 1])
+            patch = self._patch_of[pt[3] + 1]
             if patch < 0:
                 continue
-            if frames is None:
-                frames = [
-                    (f[4], f[5])
-                    for f in self._get_link_states(body, self._contact_frames, computeForwardKinematics=1)
-                ]
-            (o0, o1, o2), quat = frames[patch]
-            r = _rotation_rows(quat)
+            pose = poses[patch]
+            if pose is None:
+                if frames is None:
+                    frames = [
+                        (f[4], f[5])
+                        for f in self._get_link_states(body, self._contact_frames, computeForwardKinematics=1)
+                    ]
+                origin, quat = frames[patch]
+                pose = poses[patch] = (origin, _rotation_rows(quat))
+            (o0, o1, o2), r = pose
             d0, d1, d2 = x - o0, y - o1, z - o2
             # Patch-frame coordinates Rᵀ (x - o) and the force along the patch normal (R's z axis).
             local_x = r[0] * d0 + r[3] * d1 + r[6] * d2
@@ -571,18 +581,25 @@ class H5World:
             sx, sy = self._patch_size[patch]
             ix = min(max(math.floor((local_x / sx + 0.5) * nx), 0), nx - 1)
             iy = min(max(math.floor((local_y / sy + 0.5) * ny), 0), ny - 1)
-            cells[patch, ix, iy] += pressure
+            cells[(patch * nx + ix) * ny + iy] += pressure
             normal[patch] += pressure
             w = weighted[patch]
             w[0] += pressure * x
             w[1] += pressure * y
             w[2] += pressure * z
-        cop = np.full((k, 3), np.nan)
+        nan = math.nan
+        cop = [[nan, nan, nan]] * k
+        corners: list[tuple[float, float, float]] = []
         for i in range(k):
-            if normal[i] >= CONTACT_FORCE_THRESHOLD_N:
+            pose = poses[i]
+            if normal[i] >= CONTACT_FORCE_THRESHOLD_N and pose is not None:
                 cop[i] = [w / normal[i] for w in weighted[i]]
-        total = np.array([fx, fy, fz])
-        moment = np.array([mx, my, mz])
+                (o0, o1, o2), r = pose
+                hx, hy = 0.5 * self._patch_size[i][0], 0.5 * self._patch_size[i][1]
+                for cx, cy in ((hx, hy), (-hx, hy), (-hx, -hy), (hx, -hy)):
+                    corners.append(
+                        (o0 + r[0] * cx + r[1] * cy, o1 + r[3] * cx + r[4] * cy, o2 + r[6] * cx + r[7] * cy)
+                    )
         # _plane_zmp on the floor (p0 = (0, 0, h), n = z), written out: p0 + (n × M_p0) / f_z.
         h = self.floor_height
         if fz >= CONTACT_FORCE_THRESHOLD_N:
@@ -592,12 +609,13 @@ class H5World:
         return ContactSensing(
             time_s=self.time_s,
             contact_names=self._contact_names,
-            cell_forces=cells,
+            cell_forces=np.reshape(cells, (k, nx, ny)),
             normal_force=np.array(normal),
-            cop=cop,
-            total_force=total,
-            total_moment=moment,
+            cop=np.array(cop),
+            total_force=np.array([fx, fy, fz]),
+            total_moment=np.array([mx, my, mz]),
             zmp=zmp,
+            support_corners=tuple(corners),
         )
 
     # ----------------------------------------------------------------------------------------------
