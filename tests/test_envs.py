@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import os
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -117,6 +118,30 @@ def test_sb3_check_env(short_walk: Path) -> None:
             sb3_checker.check_env(env, warn=True)
         finally:
             env.close()
+
+
+def test_subproc_vec_env_matches_in_process(short_walk: Path) -> None:
+    """Environments in SB3's SubprocVecEnv workers play exactly as the same ones in this process."""
+    vec_env = pytest.importorskip("stable_baselines3.common.vec_env")
+    push = {"time_s": 0.1, "force_N": [0.0, 60.0, 0.0], "duration_s": 0.1}
+    factories = [partial(make_env, short_walk), partial(make_env, short_walk, push=push)]
+    sub, here = vec_env.SubprocVecEnv(factories), vec_env.DummyVecEnv(factories)
+    try:
+        sub.seed(3)
+        here.seed(3)
+        obs_sub, obs_here = sub.reset(), here.reset()
+        np.testing.assert_array_equal(obs_sub, obs_here)
+        zero = np.zeros((2, *sub.action_space.shape), dtype=np.float32)
+        for _ in range(120):
+            obs_sub, reward_sub, _, _ = sub.step(zero)
+            obs_here, reward_here, _, _ = here.step(zero)
+            np.testing.assert_array_equal(obs_sub, obs_here)
+            # DummyVecEnv keeps rewards in float32, SubprocVecEnv as the environments return them.
+            np.testing.assert_array_equal(reward_sub.astype(np.float32), reward_here)
+        assert not np.array_equal(obs_sub[0], obs_sub[1])  # the push reached only the second
+    finally:
+        sub.close()
+        here.close()
 
 
 def test_record_video(short_walk: Path, tmp_path: Path) -> None:

@@ -650,8 +650,8 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
             v_meas[3:6] += rng.normal(0.0, noise["gyro_rad_s"], 3)
         quat, gyro = q_meas[3:7], v_meas[3:6]
         model, data = self._model, self._data
-        pin.centerOfMass(model, data, q_meas, v_meas)
-        cog, cog_vel = data.com[0].copy(), data.vcom[0].copy()
+        cog = pin.centerOfMass(model, data, q_meas, v_meas)
+        cog_vel = data.vcom[0].copy()
         # The ZMP is NaN on all axes when airborne, with or without noise.
         airborne = math.isnan(zmp_true[0])
         margin = -math.inf
@@ -664,7 +664,7 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         reward_zmp = -self.zmp_cost_weight * min(err, self.zmp_error_cap_m)
         (cx, cy, _), (ex, ey, _) = cog.tolist(), cog_desired.tolist()
         reward_cog = -self.cog_cost_weight * math.hypot(cx - ex, cy - ey)
-        reward_action = -self.ctrl_cost_weight * float(np.dot(action, action))
+        reward_action = -self.ctrl_cost_weight * sum(x * x for x in action.tolist())
         zmp_rel = np.zeros(2) if airborne else zmp[:2] - torso[:2]
         obs = np.concatenate(
             [

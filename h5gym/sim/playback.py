@@ -120,7 +120,7 @@ class FallCriterion:
 
 def _z_axis(quaternion: Sequence[float] | np.ndarray) -> tuple[float, float, float]:
     """The z axis of the rotation of a quaternion (x, y, z, w) (normalised here)."""
-    x, y, z, w = (float(c) for c in quaternion)
+    x, y, z, w = quaternion.tolist() if isinstance(quaternion, np.ndarray) else map(float, quaternion)
     s = 2.0 / (x * x + y * y + z * z + w * w)
     return (s * (x * z + w * y), s * (y * z - w * x), 1.0 - s * (x * x + y * y))
 

@@ -609,7 +609,7 @@ class H5World:
         return ContactSensing(
             time_s=self.time_s,
             contact_names=self._contact_names,
-            cell_forces=np.reshape(cells, (k, nx, ny)),
+            cell_forces=np.array(cells).reshape(k, nx, ny),
             normal_force=np.array(normal),
             cop=np.array(cop),
             total_force=np.array([fx, fy, fz]),
