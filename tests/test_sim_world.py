@@ -134,6 +134,35 @@ def test_zmp_follows_a_static_cog_shift(robot: Robot) -> None:
     assert abs(zmp_shift[1]) < 0.002
 
 
+def test_sensing_cells_bin_the_pressure_where_the_centre_of_pressure_is(robot: Robot) -> None:
+    """Torso 3 cm forward and 2 cm left: each sole's cell-weighted centre (cell centres in the
+    sole frame by Pinocchio's FK) lies within half a cell of its centre of pressure."""
+    q = standing(robot, 0.03)
+    q[1] += 0.02
+    with H5World(robot, sensor_grid=(5, 4)) as world:
+        hold(world, q, 1.0)
+        sensing = world.sensing()
+        q_end = world.configuration()
+    model = robot.model
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q_end)
+    nx, ny = 5, 4
+    for k, name in enumerate(sensing.contact_names):
+        if sensing.normal_force[k] < 10.0:
+            continue
+        contact = robot.contacts[name]
+        pose = data.oMf[robot.frame_id(contact.frame)]
+        cop = pose.rotation.T @ (sensing.cop[k] - pose.translation)
+        sx, sy = contact.size
+        x = (np.arange(nx) + 0.5) / nx * sx - sx / 2
+        y = (np.arange(ny) + 0.5) / ny * sy - sy / 2
+        cells = sensing.cell_forces[k]
+        assert cells.sum() == pytest.approx(sensing.normal_force[k], abs=1e-9)
+        centre = np.array([x @ cells.sum(axis=1), y @ cells.sum(axis=0)]) / cells.sum()
+        assert abs(centre[0] - cop[0]) <= sx / nx / 2 and abs(centre[1] - cop[1]) <= sy / ny / 2
+        assert abs(cop[0]) > sx / nx / 2  # off the middle cell: a swapped or mirrored axis would show
+
+
 def test_mass_scale_changes_the_measured_weight(robot: Robot) -> None:
     with H5World(robot, mass_scale=1.2) as world:
         assert world.mass == pytest.approx(1.2 * robot.mass)

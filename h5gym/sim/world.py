@@ -33,6 +33,7 @@ import sys
 import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -72,9 +73,6 @@ class ContactSensing:
     Attributes:
         time_s: simulation time, s.
         contact_names: the contact patches (robot-file contacts), in the order of the arrays.
-        cell_forces: normal force on each sensing cell, N, (k, nx, ny); cell (i, j) covers
-            x ∈ [-sx/2 + i sx/nx, -sx/2 + (i+1) sx/nx] (and likewise y) in the patch frame, where
-            (sx, sy) is the patch size; contact points outside the patch go to the nearest cell.
         normal_force: total normal force on each patch (along its frame's z axis), N, (k,).
         cop: centre of pressure of each patch, world frame, m, (k, 3); NaN when the patch carries
             less than ``CONTACT_FORCE_THRESHOLD_N``.
@@ -86,17 +84,38 @@ class ContactSensing:
             ``CONTACT_FORCE_THRESHOLD_N``, four per patch in patch order, from the simulated link
             poses: the points whose convex hull is the support polygon
             (:func:`~h5gym.dynamics.support.floor_margin`).
+        sensor_grid: sensing cells (nx, ny) per patch.
+        pressure_points: per contact point on a patch: patch index, its patch-frame x / sx + 1/2
+            and y / sy + 1/2 ((sx, sy): the patch size; 0 to 1 on the patch), its normal force, N.
+            :attr:`cell_forces` bins them.
     """
 
     time_s: float
     contact_names: tuple[str, ...]
-    cell_forces: np.ndarray
     normal_force: np.ndarray
     cop: np.ndarray
     total_force: np.ndarray
     total_moment: np.ndarray
     zmp: np.ndarray
     support_corners: tuple[tuple[float, float, float], ...]
+    sensor_grid: tuple[int, int]
+    pressure_points: tuple[tuple[int, float, float, float], ...]
+
+    @cached_property
+    def cell_forces(self) -> np.ndarray:
+        """Normal force on each sensing cell, N, (k, nx, ny).
+
+        Cell (i, j) covers x ∈ [-sx/2 + i sx/nx, -sx/2 + (i+1) sx/nx] (and likewise y) in the patch
+        frame, where (sx, sy) is the patch size; contact points outside the patch go to the
+        nearest cell. Binned when first read: the control loop does not need it.
+        """
+        nx, ny = self.sensor_grid
+        cells = np.zeros((len(self.contact_names), nx, ny))
+        for patch, u, w, pressure in self.pressure_points:
+            cells[
+                patch, min(max(math.floor(u * nx), 0), nx - 1), min(max(math.floor(w * ny), 0), ny - 1)
+            ] += pressure
+        return cells
 
     def zmp_on(self, point: np.ndarray, normal: np.ndarray) -> np.ndarray:
         """ZMP on the plane through ``point`` (world frame, m, (3,)) with unit ``normal`` (3,).
@@ -539,9 +558,8 @@ class H5World:
         load until the next :meth:`step`.
         """
         body = self._body
-        nx, ny = self.sensor_grid
         k = len(self._contact_names)
-        cells = [0.0] * (k * nx * ny)  # row-major (k, nx, ny)
+        points: list[tuple[int, float, float, float]] = []
         normal = [0.0] * k
         weighted = [[0.0, 0.0, 0.0] for _ in range(k)]
         fx = fy = fz = mx = my = mz = 0.0
@@ -579,9 +597,7 @@ class H5World:
             local_y = r[1] * d0 + r[4] * d1 + r[7] * d2
             pressure = r[2] * f0 + r[5] * f1 + r[8] * f2
             sx, sy = self._patch_size[patch]
-            ix = min(max(math.floor((local_x / sx + 0.5) * nx), 0), nx - 1)
-            iy = min(max(math.floor((local_y / sy + 0.5) * ny), 0), ny - 1)
-            cells[(patch * nx + ix) * ny + iy] += pressure
+            points.append((patch, local_x / sx + 0.5, local_y / sy + 0.5, pressure))
             normal[patch] += pressure
             w = weighted[patch]
             w[0] += pressure * x
@@ -609,13 +625,14 @@ class H5World:
         return ContactSensing(
             time_s=self.time_s,
             contact_names=self._contact_names,
-            cell_forces=np.array(cells).reshape(k, nx, ny),
             normal_force=np.array(normal),
             cop=np.array(cop),
             total_force=np.array([fx, fy, fz]),
             total_moment=np.array([mx, my, mz]),
             zmp=zmp,
             support_corners=tuple(corners),
+            sensor_grid=self.sensor_grid,
+            pressure_points=tuple(points),
         )
 
     # ----------------------------------------------------------------------------------------------
