@@ -10,7 +10,7 @@ servo the robot collapses, and a robot lying on the floor has more contacts and 
 Reports control steps per second, real-time factor and the ratio of the environment's time to its
 ``stepSimulation`` time; the overhead is that ratio minus 1.
 
-    python scripts/bench_env.py [--steps 1000] [--repeat 3] [--out out/bench_env.json]
+    python scripts/bench_env.py [--steps 1000] [--repeat 7] [--out out/bench_env.json]
 """
 
 from __future__ import annotations
@@ -62,7 +62,7 @@ def env_run(compensator: bool, steps: int) -> tuple[float, float]:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=1000, help="environment steps per measurement")
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--out", default="out/bench_env.json")
     ap.add_argument("--no-doc", action="store_true")
     args = ap.parse_args()
@@ -74,9 +74,10 @@ def main() -> int:
     for key, values in runs.items():
         total = float(np.median([t for t, _ in values]))
         inside = float(np.median([s for _, s in values]))
-        ratio = float(np.median([t / s for t, s in values]))
+        ratios = [t / s for t, s in values]
+        ratio = float(np.median(ratios))
         summary[key] = {"env_steps_per_s": args.steps / total, "bare_steps_per_s": args.steps / inside}
-        summary[key]["ratio"] = ratio
+        summary[key].update(ratio=ratio, ratio_min=min(ratios), ratio_max=max(ratios))
         rows.append(
             [
                 key,
@@ -84,6 +85,7 @@ def main() -> int:
                 round(args.steps / total, 1),
                 round(args.steps / total / 200.0, 2),
                 round(ratio, 3),
+                f"{min(ratios):.3f}-{max(ratios):.3f}",
             ]
         )
     text = table(
@@ -93,6 +95,7 @@ def main() -> int:
             "env, control steps/s",
             "x real time",
             "time ratio",
+            "ratio, min-max of the repeats",
         ],
         rows,
     )
@@ -121,7 +124,9 @@ def main() -> int:
                     "The environment's overhead is the time ratio minus 1 (target: at most 25 %). "
                     "It goes to the servo (joint states, PD torques, two motor calls per physics "
                     "step), the sole sensing, the observation and `info`, and the per-step leg IK "
-                    "of the compensator.",
+                    "of the compensator. On this VM the ratio moves by a few hundredths from run "
+                    "to run (the min-max column): the repeats alternate bare and compensated runs, "
+                    "so both see the same drift.",
                 ]
             ),
         )

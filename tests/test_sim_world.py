@@ -205,6 +205,27 @@ def test_contact_forces_and_push_balance_the_momentum(robot: Robot) -> None:
     assert np.abs(impulse[:2]).max() < 0.5 * np.abs(push[:2] * 400 * dt).max()  # friction resists
 
 
+def test_run_is_step_after_step(robot: Robot) -> None:
+    """``run`` over m rows of targets is m ``step`` calls, bit for bit (a push in progress too)."""
+    q = standing(robot)
+    rng = np.random.default_rng(4)
+    q_targets = q[7:] + rng.normal(0.0, 0.05, (40, len(q) - 7))
+    v_targets = rng.normal(0.0, 0.5, q_targets.shape)
+    finals = []
+    for batched in (False, True):
+        with H5World(robot) as world:
+            world.reset(q)
+            world.apply_push(np.array([20.0, -10.0, 0.0]), 0.02)
+            if batched:
+                world.run(q_targets, v_targets)
+            else:
+                for q_target, v_target in zip(q_targets, v_targets, strict=True):
+                    world.step(q_target, v_target)
+            finals.append((*world.state(), world.joint_torque(), world.time_s))
+    for a, b in zip(*finals, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
 def test_worlds_do_not_interfere(robot: Robot) -> None:
     """Two worlds stepped alternately: the second behaves exactly as when alone."""
     q = standing(robot)

@@ -601,8 +601,7 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         v_servo = self._targets.v[start:end] + change * self.control_hz
         ramp = self._ramp if n == self.substeps else (np.arange(n) / n)[:, None]
         q_servo = self._q_servo[start:end] + (self._correction + ramp * change)
-        for j in range(n):
-            world.step(q_servo[j], v_servo[j])
+        world.run(q_servo, v_servo)
         self._correction = target
         self._offset = offset
         self._k += 1

@@ -284,6 +284,7 @@ class H5World:
             raise SimulationError(f"PyBullet model lacks joints {', '.join(missing)}")
         self._joints = [joint_index[n] for n in self.joint_names]
         self._effort = np.array([info[j][10] for j in self._joints])
+        self._neg_effort = -self._effort
         #: PyBullet link index by URDF link name (the base link is -1).
         self._link_index = {i[12].decode(): i[0] for i in info}
         self._link_index[c.getBodyInfo(body)[0].decode()] = -1
@@ -517,25 +518,43 @@ class H5World:
                 actuated, so it is not part of the target).
             v_target: joint rate targets, rad/s, (n,) (default zero).
         """
+        q_targets = np.asarray(q_target, dtype=float).reshape(1, -1)
+        v_targets = np.zeros_like(q_targets) if v_target is None else np.asarray(v_target, dtype=float)
+        self.run(q_targets, v_targets.reshape(1, -1))
+
+    def run(self, q_targets: np.ndarray, v_targets: np.ndarray) -> None:
+        """Advance ``len(q_targets)`` physics steps, the servo tracking row k of the targets at step k.
+
+        The servo is a PD law per joint at every physics step: an explicit spring
+        k_p (q* − q) clipped to the effort limit, plus a damper k_d (q̇* − q̇) applied as a velocity
+        motor whose force is bounded by k_d |q̇* − q̇| and by what the spring leaves of the limit,
+        implicit in PyBullet's constraint solver, so it stays stable on the lightest joints.
+
+        Args:
+            q_targets: joint angle targets, rad, (m, n) in :attr:`joint_names` order.
+            v_targets: joint rate targets, rad/s, (m, n).
+        """
         c, body, joints, effort = self._client, self._body, self._joints, self._effort
-        states = self._get_joint_states(body, joints)
-        q = np.array([s[0] for s in states])
-        qd = np.array([s[1] for s in states])
-        v_target = np.zeros(len(joints)) if v_target is None else np.asarray(v_target, dtype=float)
-        spring = np.minimum(np.maximum(self.kp * (np.asarray(q_target, dtype=float) - q), -effort), effort)
-        damper = np.minimum(self.kd * np.abs(v_target - qd), effort - np.abs(spring))
+        kp, kd, limit = self.kp, self.kd, self._neg_effort
+        get_states, set_motors, step_simulation = self._get_joint_states, self._set_motors, c.stepSimulation
+        dt = self.dt
+        spring = self._spring_torque
         # Lists: PyBullet reads them faster than arrays, item by item.
-        self._set_motors(
-            body, joints, p.VELOCITY_CONTROL, targetVelocities=v_target.tolist(), forces=damper.tolist()
-        )
-        self._set_motors(body, joints, p.TORQUE_CONTROL, forces=spring.tolist())
+        for q_target, v_target, v_list in zip(q_targets, v_targets, v_targets.tolist(), strict=True):
+            states = get_states(body, joints)
+            q = np.array([s[0] for s in states])
+            qd = np.array([s[1] for s in states])
+            spring = np.minimum(np.maximum(kp * (q_target - q), limit), effort)
+            damper = np.minimum(kd * np.abs(v_target - qd), effort - np.abs(spring))
+            set_motors(body, joints, p.VELOCITY_CONTROL, targetVelocities=v_list, forces=damper.tolist())
+            set_motors(body, joints, p.TORQUE_CONTROL, forces=spring.tolist())
+            if self._push_steps > 0:
+                com = self._get_base_pose(body)[0]
+                c.applyExternalForce(body, -1, self._push_force, com, p.WORLD_FRAME)
+                self._push_steps -= 1
+            step_simulation()
+            self.time_s += dt
         self._spring_torque = spring
-        if self._push_steps > 0:
-            com = self._get_base_pose(body)[0]
-            c.applyExternalForce(body, -1, self._push_force, com, p.WORLD_FRAME)
-            self._push_steps -= 1
-        c.stepSimulation()
-        self.time_s += self.dt
 
     def joint_torque(self) -> np.ndarray:
         """Joint torques of the last physics step, N·m, (n,): the spring term plus the damper's."""
