@@ -525,10 +525,8 @@ class H5World:
     def run(self, q_targets: np.ndarray, v_targets: np.ndarray) -> None:
         """Advance ``len(q_targets)`` physics steps, the servo tracking row k of the targets at step k.
 
-        The servo is a PD law per joint at every physics step: an explicit spring
-        k_p (q* − q) clipped to the effort limit, plus a damper k_d (q̇* − q̇) applied as a velocity
-        motor whose force is bounded by k_d |q̇* − q̇| and by what the spring leaves of the limit,
-        implicit in PyBullet's constraint solver, so it stays stable on the lightest joints.
+        The servo law is the module's (explicit spring, implicit damper), at every physics step;
+        one call for a control step's physics steps saves the per-call lookups of :meth:`step`.
 
         Args:
             q_targets: joint angle targets, rad, (m, n) in :attr:`joint_names` order.
