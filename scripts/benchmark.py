@@ -577,6 +577,7 @@ def main(argv: list[str] | None = None) -> int:
                     tasks.append((controller, motion, scenario.kwargs, seed, policy))
                     index.append((controller, motion, scenario.name))
     started = time.perf_counter()
+    commit = git_commit()  # the code the episodes run, not what HEAD is when they end
     print(f"benchmark: {len(tasks)} episodes on {args.jobs} processes", flush=True)
     push_tasks = [
         (c, m, s, policy) for m in motions for c in CONTROLLERS for s in seeds[: args.max_push_seeds]
@@ -618,7 +619,7 @@ def main(argv: list[str] | None = None) -> int:
         "episodes_run_now": ran,
         "jobs": args.jobs,
         "machine": machine(),
-        "git_commit": git_commit(),
+        "git_commit": commit,
         "command": " ".join(["python", "scripts/benchmark.py", *(sys.argv[1:] if argv is None else argv)]),
     }
     doc = {"rows": rows, "max_push": push_results, "settings": settings}

@@ -405,6 +405,7 @@ def main(argv: list[str] | None = None) -> int:
 
     run_file.write_text(json.dumps(run, indent=1))
     start, first_step = time.perf_counter(), model.num_timesteps
+    commit = git_commit()  # the code that trains, not what HEAD is when training ends
     model.learn(
         total_timesteps=args.timesteps - model.num_timesteps,
         callback=callbacks,
@@ -472,7 +473,7 @@ def main(argv: list[str] | None = None) -> int:
         "command": shlex.join(
             ["python", "scripts/train_residual.py", *(sys.argv[1:] if argv is None else argv)]
         ),
-        "git_commit": git_commit(),
+        "git_commit": commit,
         "versions": versions(),
         "machine": f"{platform.machine()}, {os.cpu_count()} cores",
     }
