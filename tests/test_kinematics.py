@@ -126,8 +126,9 @@ def test_distal_pitch_is_wrapped_into_minus_pi_pi(second_humanoid: Robot) -> Non
 def test_single_sample_ik_is_the_vectorised_ik(robot: Robot, limb_name: str) -> None:
     """The control loop's float IK gives the vectorised IK's angles, and FK puts them on target.
 
-    All in-limit angles (so both proximal branches and the distal-pitch wrap occur), the torso
-    moved up to 5 cm from where the targets were made, as the compensator moves it.
+    All in-limit angles (so both proximal branches occur; the distal-pitch wrap is checked with
+    the deep elbow flexion above), the torso moved up to 5 cm from where the targets were made, as
+    the compensator moves it.
     """
     limb = robot.limbs[limb_name]
     rng = np.random.default_rng(_seed(robot.name, limb_name, "sample"))
