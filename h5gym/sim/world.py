@@ -293,12 +293,12 @@ class H5World:
         self._fixed = {i[0] for i in info if i[2] == p.JOINT_FIXED}
         base = c.getDynamicsInfo(body, -1)
         # Pose of the base inertial frame in the URDF root frame: PyBullet's base pose is that
-        # frame's. Composed in numpy, as PyBullet's multiplyTransforms works in single precision.
-        self._inertial_pos = np.asarray(base[3], dtype=float)
-        self._inertial_quat = np.asarray(base[4], dtype=float)
+        # frame's. Composed here in double precision, as PyBullet's multiplyTransforms works in
+        # single precision.
+        self._inertial_offset: tuple[float, float, float] = tuple(base[3])
+        self._inertial_quat: tuple[float, float, float, float] = tuple(base[4])
         x, y, z, w = base[4]
         self._inertial_quat_inv = (-x, -y, -z, w)
-        self._inertial_offset: tuple[float, float, float] = tuple(base[3])
         self._contact_names = tuple(self.robot.contacts)
         self._contact_frames = [self._link_index[self.robot.contacts[n].frame] for n in self._contact_names]
         # Patch index of each PyBullet link (-1: not a contact patch), indexed by link + 1.
@@ -440,7 +440,7 @@ class H5World:
             )
         quat = q[3:7] / np.linalg.norm(q[3:7])
         rot = np.reshape(_rotation_rows(quat.tolist()), (3, 3))
-        lever = rot @ self._inertial_pos
+        lever = rot @ np.array(self._inertial_offset)
         c.resetBasePositionAndOrientation(body, q[:3] + lever, quaternion_product(quat, self._inertial_quat))
         omega = rot @ v[3:6]
         c.resetBaseVelocity(body, rot @ v[:3] + np.cross(omega, lever), omega)
@@ -450,7 +450,8 @@ class H5World:
         self._spring_torque = np.zeros(len(self._joints))
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
-        """Generalized position q (7+n,) and velocity v (6+n,) of the robot, from one query.
+        """Generalized position q (7+n,) and velocity v (6+n,) of the robot, read together
+        (base pose, base velocity and joint states: three PyBullet queries).
 
         q: root pose of the URDF root frame (position, m; quaternion x, y, z, w), joint angles, rad.
         v: root linear and angular velocity in the root frame, m/s and rad/s (Pinocchio's
