@@ -1,0 +1,124 @@
+"""Record zero-action episodes of the registered environments, or compare them with a recording.
+
+Behaviour that a refactoring must keep: the four built-in motions, bare playback and with the
+torso compliance, under the same seeds and perturbations (nominal, a push, an early touchdown, a
+link-mass error, sensor noise). Each episode's observations, rewards and the ``info`` quantities
+the controllers read are stored per control step; ``--against`` replays the same episodes and
+prints the largest difference of each (0 is bit-identical).
+
+    python scripts/compare_episodes.py --record out/episodes_before.npz    # on the old commit
+    python scripts/compare_episodes.py --against out/episodes_before.npz   # on the new one
+
+Only public API is used (``gymnasium.make`` with ``compensator=``, the perturbation kwargs), so
+the same command runs on both sides of a change.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import gymnasium as gym
+import numpy as np
+from tqdm import tqdm
+
+import h5gym  # noqa: F401  (registers the environments)
+
+MOTIONS = {
+    "walk": "H5Walk-v0",
+    "step_down": "H5StepDown-v0",
+    "squat": "H5Squat-v0",
+    "stand_up_arms": "H5StandUpArms-v0",
+}
+#: Scenario name -> (environment kwargs, seed).
+SCENARIOS: dict[str, tuple[dict[str, Any], int]] = {
+    "nominal": ({}, 0),
+    "push": ({"push_impulse_Ns": 8.0, "push_direction": "any"}, 3),
+    "floor": ({"floor_height_error_m": 0.01}, 1),
+    "mass": ({"link_mass_error": 0.1}, 2),
+    "noise": ({"sensor_noise": {"zmp_m": 0.005, "imu_rad": 0.005, "gyro_rad_s": 0.02}}, 4),
+}
+#: The info entries recorded per step.
+INFO_KEYS = ("zmp_measured", "cog", "cog_velocity", "torso_position", "torso_offset_m", "zmp_margin_m")
+
+
+def episode(env_id: str, compensator: bool, kwargs: dict[str, Any], seed: int) -> dict[str, np.ndarray]:
+    """One zero-action episode: per control step, observation, reward, flags and INFO_KEYS."""
+    env = gym.make(env_id, compensator=compensator, **kwargs)
+    obs, info = env.reset(seed=seed)
+    rows: dict[str, list[Any]] = {"obs": [obs], "reward": [0.0], "done": [0.0]}
+    for k in INFO_KEYS:
+        rows[k] = [np.asarray(info[k], dtype=float)]
+    zero = np.zeros(env.action_space.shape, dtype=np.float32)
+    while True:
+        obs, reward, terminated, truncated, info = env.step(zero)
+        rows["obs"].append(obs)
+        rows["reward"].append(float(reward))
+        rows["done"].append(float(terminated) + 2.0 * float(truncated))
+        for k in INFO_KEYS:
+            rows[k].append(np.asarray(info[k], dtype=float))
+        if terminated or truncated:
+            break
+    env.close()
+    return {k: np.asarray(v, dtype=float) for k, v in rows.items()}
+
+
+def cases(motions: list[str], scenarios: list[str]) -> list[tuple[str, str, bool]]:
+    """(motion, scenario, compensator) of every recorded episode."""
+    return [(m, s, c) for m in motions for s in scenarios for c in (False, True)]
+
+
+def name(motion: str, scenario: str, compensator: bool) -> str:
+    """Key prefix of one episode in the recording."""
+    return f"{motion}/{scenario}/{'compliance' if compensator else 'bare'}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Record or compare; the exit status is 1 when a compared episode differs by more than --tol."""
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    g = p.add_mutually_exclusive_group(required=True)
+    g.add_argument("--record", type=Path, help="write the episodes to this .npz")
+    g.add_argument("--against", type=Path, help="compare with the episodes of this .npz")
+    p.add_argument("--motions", nargs="+", choices=sorted(MOTIONS), default=list(MOTIONS))
+    p.add_argument("--scenarios", nargs="+", choices=list(SCENARIOS), default=list(SCENARIOS))
+    p.add_argument("--tol", type=float, default=1e-9, help="largest accepted difference (default 1e-9)")
+    args = p.parse_args(argv)
+    reference = dict(np.load(args.against)) if args.against else {}
+    out: dict[str, np.ndarray] = {}
+    worst = 0.0
+    for motion, scenario, comp in tqdm(cases(args.motions, args.scenarios), desc="episodes"):
+        kwargs, seed = SCENARIOS[scenario]
+        rec = episode(MOTIONS[motion], comp, kwargs, seed)
+        key = name(motion, scenario, comp)
+        if args.record:
+            out.update({f"{key}/{k}": v for k, v in rec.items()})
+            continue
+        diffs = {}
+        for k, v in rec.items():
+            ref = reference.get(f"{key}/{k}")
+            if ref is None or ref.shape != v.shape:
+                diffs[k] = float("inf")
+                continue
+            both_nan = np.isnan(ref) & np.isnan(v)
+            same_inf = np.isinf(ref) & (ref == v)
+            d = np.where(both_nan | same_inf, 0.0, np.abs(ref - v))
+            diffs[k] = float(np.nan_to_num(d, nan=np.inf).max()) if d.size else 0.0
+        largest = max(diffs.values())
+        worst = max(worst, largest)
+        tqdm.write(f"{key}: {len(rec['reward'])} steps, largest difference {largest:.3g}")
+    if args.record:
+        args.record.parent.mkdir(parents=True, exist_ok=True)
+        np.savez_compressed(args.record, **out)
+        print(f"wrote {args.record}: {len(out) // (3 + len(INFO_KEYS))} episodes")
+        return 0
+    print(f"largest difference over all episodes: {worst:.3g} (tolerance {args.tol:g})")
+    return 0 if worst <= args.tol else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
