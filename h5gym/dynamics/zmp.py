@@ -6,8 +6,8 @@ model: with COG c, centroidal angular momentum L_G and total mass m,
     f = m (c̈ - g),        M_p0 = (c - p0) × f + dL_G/dt,
 
 the contact force and its moment about a point p0 (g = (0, 0, -9.81) m/s²). The ZMP on the plane
-through p0 with unit normal n is ``p = p0 + (n × M_p0) / (n · f)`` (METHOD.md); on the floor this is
-the paper's eq. 7, on a slanted plane it is the enhanced ZMP of eqs. 17-18.
+through p0 with unit normal n is ``p = p0 + (n × M_p0) / (n · f)`` (docs/method.md, "Multibody ZMP");
+on the floor this is the paper's eq. 7, on a slanted plane it is the enhanced ZMP of eqs. 17-18.
 
 Time derivatives are the 3-point central differences of eq. 13 on the uniform grid Δt: c̈_i =
 (c_{i+1} - 2 c_i + c_{i-1}) / Δt², dL/dt_i = (L_{i+1} - L_{i-1}) / (2 Δt); the end samples copy

@@ -1,6 +1,6 @@
 """The offline ZMP equilibration generator of Kagami et al. (sections 3.2-3.3, 4.1-4.2).
 
-Given a whole-body trajectory WBT(t) and its desired ZMP p*(t), iterate (METHOD.md):
+Given a whole-body trajectory WBT(t) and its desired ZMP p*(t), iterate (docs/method.md, "The iteration"):
 
 1. IK of the limbs with the current torso path (contacts stay where they are);
 2. multibody ZMP p(t) on the support plane by the centroidal dynamics of the model, the error

@@ -13,11 +13,12 @@ limit τ_max:
   on a light link (a swinging foot, a hand) it stops at q̇* instead of overshooting, where an
   explicit damper of the same gain would diverge at Δt = 1 ms.
 
-Conventions (METHOD.md): world frame z up, x forward, y left; SI units. Configurations follow
-Pinocchio's free-flyer convention ``q = [root xyz, root quaternion (x, y, z, w), joints]`` with the
-root the URDF root link's frame (not PyBullet's base inertial frame) and the joints in
-:attr:`H5World.joint_names` order; velocities ``v = [root linear, root angular, joint rates]`` with
-the root terms in the root frame, as in Pinocchio.
+Conventions (docs/method.md, "Conventions"): world frame z up, x forward, y left; SI units.
+Configurations follow Pinocchio's free-flyer convention
+``q = [root xyz, root quaternion (x, y, z, w), joints]`` with the root the URDF root link's frame
+(not PyBullet's base inertial frame) and the joints in :attr:`H5World.joint_names` order;
+velocities ``v = [root linear, root angular, joint rates]`` with the root terms in the root frame,
+as in Pinocchio.
 
 Contacts: the floor is the plane z = ``floor_height`` and every contact patch of the robot file
 (soles and palms) is a force-sensing surface divided into a grid of cells, like H5's twelve sole
@@ -121,8 +122,9 @@ class ContactSensing:
         """ZMP on the plane through ``point`` (world frame, m, (3,)) with unit ``normal`` (3,).
 
         ``p = p0 + (n × M_p0) / (n · f)`` from all contact forces on the robot (floor and scene
-        boxes), M_p0 their moment about p0 (METHOD.md); world frame, m, (3,). NaN when n · f is
-        below ``CONTACT_FORCE_THRESHOLD_N`` (the robot does not press on that plane).
+        boxes), M_p0 their moment about p0 (docs/method.md, "Multibody ZMP"); world frame, m, (3,).
+        NaN when n · f is below ``CONTACT_FORCE_THRESHOLD_N`` (the robot does not press on that
+        plane).
         """
         return _plane_zmp(self.total_force, self.total_moment, point, normal)
 
