@@ -69,3 +69,36 @@ class NotConvergedError(H5GymError):
         self.reason = reason
         hist = ", ".join(f"{e:.2f}" for e in self.error_history_mm)
         super().__init__(f"{reason} (mean ZMP error per iteration, mm: [{hist}])")
+
+
+class SettingError(H5GymError, ValueError):
+    """A setting (a command-line flag, a function argument) is out of range or of the wrong type.
+
+    Also a :class:`ValueError`, which the generator's range checks raised before.
+
+    Attributes:
+        setting: the setting's name as the caller spells it (``gain``, ``--tol-mm``).
+        reason: what was expected and what was given, e.g. ``must be < 1, got 1.5``.
+    """
+
+    def __init__(self, setting: str, reason: str) -> None:
+        self.setting = setting
+        self.reason = reason
+        super().__init__(f"{setting}: {reason}")
+
+
+class OutputPathError(H5GymError):
+    """An output file cannot be written where it was asked for.
+
+    Attributes:
+        path: the output path as given.
+        reason: why, e.g. ``must end in .npz`` or ``its folder some_file is a file``.
+        flag: the command-line flag or argument that named the path (``-o/--output``), or None.
+    """
+
+    def __init__(self, path: str, reason: str, *, flag: str | None = None) -> None:
+        self.path = path
+        self.reason = reason
+        self.flag = flag
+        super().__init__(f"{flag + ' ' if flag else ''}{path}: {reason}")
+

@@ -9,10 +9,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from pydantic import ValidationError
+
 from h5gym.dynamics.wbt import WholeBodyTrajectory
 from h5gym.equilibrium.generator import EquilibrationResult, equilibrate, equilibrate_preview_control
+from h5gym.errors import SettingError
 from h5gym.motion.loader import LoadedMotion, load_motion
+from h5gym.motion.messages import describe_error, field_name
 from h5gym.motion.registry import build_motion
+from h5gym.motion.spec import GeneratorSettings
 from h5gym.trajfile import TrajectoryFile, from_wbt
 
 
@@ -24,6 +29,21 @@ class Generated:
     input: WholeBodyTrajectory
     result: EquilibrationResult
     trajectory: TrajectoryFile
+
+
+def generator_settings(base: GeneratorSettings, update: dict[str, Any]) -> GeneratorSettings:
+    """``base`` with the settings of ``update`` that are not None, validated like the file's.
+
+    Raises:
+        SettingError: an updated setting is out of range or of the wrong type; names the first
+            (``gain: must be < 1, got 1.5``).
+    """
+    given = {k: v for k, v in update.items() if v is not None}
+    try:
+        return GeneratorSettings.model_validate({**base.model_dump(), **given})
+    except ValidationError as exc:
+        problem = describe_error(GeneratorSettings, exc.errors()[0], given)
+        raise SettingError(field_name(problem.path), problem.message) from None
 
 
 def generate(
@@ -39,17 +59,14 @@ def generate(
     """Load, build and equilibrate a motion file; settings given here override the file's.
 
     Raises:
+        SettingError: a setting given here is out of range (names it: ``gain``, ``tol_mm``...).
         MotionSpecError: the file is malformed (file, line, field).
         InfeasibleMotionError: the motion cannot be realised (limb, time).
         NotConvergedError: the equilibration diverges (error history).
     """
     motion = load_motion(path, overrides)
-    settings = motion.generator.model_copy(
-        update={
-            k: v
-            for k, v in {"gain": gain, "tol_mm": tol_mm, "max_iter": max_iter, "method": method}.items()
-            if v is not None
-        }
+    settings = generator_settings(
+        motion.generator, {"gain": gain, "tol_mm": tol_mm, "max_iter": max_iter, "method": method}
     )
     wbt = build_motion(motion, settings.dt)
     if settings.method == "preview_control":

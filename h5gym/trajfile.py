@@ -20,7 +20,7 @@ import numpy as np
 
 from h5gym.dynamics.robot import Robot, build_robot
 from h5gym.dynamics.wbt import WholeBodyTrajectory
-from h5gym.errors import H5GymError
+from h5gym.errors import H5GymError, OutputPathError
 
 
 @dataclass(frozen=True)
@@ -50,9 +50,14 @@ class TrajectoryFile:
 
 
 def save_trajectory(path: str | Path, traj: TrajectoryFile) -> Path:
-    """Write ``traj`` to ``path`` atomically (temporary file in the same folder, then rename)."""
+    """Write ``traj`` to ``path`` atomically (temporary file in the same folder, then rename).
+
+    Missing folders are created.
+
+    Raises:
+        OutputPathError: the file cannot be written there (names the path and the system's reason).
+    """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     arrays = {
         "t": np.asarray(traj.t, dtype=float),
         "q": np.asarray(traj.q, dtype=float),
@@ -66,6 +71,16 @@ def save_trajectory(path: str | Path, traj: TrajectoryFile) -> Path:
         "robot_description": np.asarray(json.dumps(traj.robot_description)),
         "meta": np.asarray(json.dumps(traj.meta)),
     }
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        _write_atomically(path, arrays)
+    except OSError as exc:
+        raise OutputPathError(str(path), f"cannot write the trajectory file: {exc.strerror or exc}") from None
+    return path
+
+
+def _write_atomically(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    """``np.savez_compressed`` into a temporary file next to ``path``, renamed to it when complete."""
     fd, tmp = tempfile.mkstemp(suffix=".npz", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as fh:
@@ -77,7 +92,6 @@ def save_trajectory(path: str | Path, traj: TrajectoryFile) -> Path:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
-    return path
 
 
 def load_trajectory(path: str | Path) -> TrajectoryFile:

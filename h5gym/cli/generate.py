@@ -6,9 +6,14 @@ import argparse
 import json
 from pathlib import Path
 
+from h5gym.cli._output import check_output_path
+from h5gym.errors import SettingError
 from h5gym.motion.loader import parse_overrides
 from h5gym.pipeline import Generated, generate
 from h5gym.trajfile import save_trajectory
+
+#: The flag of each generator setting.
+_FLAGS = {"gain": "--gain", "tol_mm": "--tol-mm", "max_iter": "--max-iter", "method": "--method"}
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -72,15 +77,20 @@ def write_plots(gen: Generated, folder: Path) -> list[Path]:
 
 
 def run(args: argparse.Namespace) -> int:
-    gen = generate(
-        args.motion,
-        parse_overrides(args.set),
-        gain=args.gain,
-        tol_mm=args.tol_mm,
-        max_iter=args.max_iter,
-        method=args.method,
-    )
-    out = save_trajectory(args.output, gen.trajectory)
+    """Check the output path, generate, write the file atomically; print the figures."""
+    output = check_output_path(args.output, (".npz",), "-o/--output")
+    try:
+        gen = generate(
+            args.motion,
+            parse_overrides(args.set),
+            gain=args.gain,
+            tol_mm=args.tol_mm,
+            max_iter=args.max_iter,
+            method=args.method,
+        )
+    except SettingError as exc:  # name the flag the setting came from
+        raise SettingError(_FLAGS.get(exc.setting, exc.setting), exc.reason) from None
+    out = save_trajectory(output, gen.trajectory)
     plots = write_plots(gen, Path(args.plots)) if args.plots else []
     if args.json:
         print(json.dumps({**summary(gen), "output": str(out), "plots": [str(p) for p in plots]}))

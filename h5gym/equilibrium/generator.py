@@ -30,7 +30,7 @@ from h5gym.dynamics.zmp import GRAVITY, ContactWrench, ZmpEvaluator, plane_zmp
 from h5gym.equilibrium.preview_control import preview_control_cog
 from h5gym.equilibrium.static import static_balance
 from h5gym.equilibrium.tridiagonal import cog_correction
-from h5gym.errors import NotConvergedError
+from h5gym.errors import NotConvergedError, SettingError
 
 StopReason = Literal["tolerance", "stalled", "max_iter", "single_pass"]
 
@@ -224,14 +224,18 @@ def equilibrate(
         progress: show a progress bar (None: only on a terminal).
 
     Raises:
-        ValueError: a setting is out of range.
+        SettingError: a setting is out of range (names it; also a ValueError).
         InfeasibleMotionError: a limb cannot follow the corrected torso (names limb and time).
         NotConvergedError: the error grows or becomes NaN (carries the error history).
     """
     if not 0.0 < gain < 1.0:
-        raise ValueError(f"gain K must lie in (0, 1), got {gain}")
-    if tol_mm <= 0 or max_iter < 0 or not 0.0 < stall_ratio <= 1.0:
-        raise ValueError("tol_mm must be > 0, max_iter >= 0 and stall_ratio in (0, 1]")
+        raise SettingError("gain", f"must be > 0 and < 1 (the gain K), got {gain}")
+    if not tol_mm > 0.0:
+        raise SettingError("tol_mm", f"must be > 0 mm, got {tol_mm}")
+    if max_iter < 0:
+        raise SettingError("max_iter", f"must be >= 0, got {max_iter}")
+    if not 0.0 < stall_ratio <= 1.0:
+        raise SettingError("stall_ratio", f"must be > 0 and <= 1 (C of the stall rule), got {stall_ratio}")
     start = time.perf_counter()
     wbt.validate()
     torso = wbt.torso_pos.copy()
@@ -308,7 +312,12 @@ def equilibrate_preview_control(wbt: WholeBodyTrajectory, preview_s: float = 1.6
     model's COG follows that plan (:func:`~h5gym.equilibrium.static.static_balance` with the plan
     as target). The multibody ZMP of the result shows the simple model's error that the paper's
     iteration removes.
+
+    Raises:
+        SettingError: ``preview_s``, the preview horizon in s, is negative (also a ValueError).
     """
+    if not preview_s >= 0.0:
+        raise SettingError("preview_s", f"must be >= 0 s, got {preview_s}")
     start = time.perf_counter()
     wbt.validate()
     evaluator, first = _evaluate_input(wbt)
