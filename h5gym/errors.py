@@ -71,6 +71,18 @@ class NotConvergedError(H5GymError):
         super().__init__(f"{reason} (mean ZMP error per iteration, mm: [{hist}])")
 
 
+class EnvConfigError(H5GymError):
+    """An environment keyword argument or reset option is unknown or out of range.
+
+    Attributes:
+        field: the offending keyword (or option) name, or None.
+    """
+
+    def __init__(self, message: str, *, field: str | None = None) -> None:
+        self.field = field
+        super().__init__(message)
+
+
 class SettingError(H5GymError, ValueError):
     """A setting (a command-line flag, a function argument) is out of range or of the wrong type.
 
@@ -102,3 +114,35 @@ class OutputPathError(H5GymError):
         self.flag = flag
         super().__init__(f"{flag + ' ' if flag else ''}{path}: {reason}")
 
+
+class InfeasibleMotionFileError(InfeasibleMotionError):
+    """An :class:`InfeasibleMotionError` located in the motion file that asked for the motion.
+
+    Says which file and plugin, which parameters differ from the plugin's defaults, and which
+    parameters set the offending pose (those to change), besides the limb and time.
+
+    Attributes:
+        file: the motion file.
+        plugin: the plugin that built the motion.
+        changed: the parameters that differ from the plugin's defaults, with their values as the
+            motion file spells them (``{"depth": "0.28"}``).
+        pose_params: the names of the parameters that set the limbs' poses.
+    """
+
+    def __init__(
+        self,
+        cause: InfeasibleMotionError,
+        *,
+        file: str,
+        plugin: str,
+        changed: dict[str, str],
+        pose_params: Sequence[str],
+    ) -> None:
+        super().__init__(cause.reason, time_s=cause.time_s, limb=cause.limb)
+        self.file = file
+        self.plugin = plugin
+        self.changed = dict(changed)
+        self.pose_params = tuple(pose_params)
+        what = " ".join([plugin, *(f"{k}={v}" for k, v in self.changed.items())])
+        pose = ", ".join(self.pose_params)
+        self.args = (f"{file}: {what}: {super().__str__()} (parameters that set this pose: {pose})",)

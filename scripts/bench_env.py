@@ -37,7 +37,7 @@ def env_run(compensator: bool, steps: int) -> tuple[float, float]:
     their ``stepSimulation`` calls, s."""
     env = gym.make("H5Walk-v0", compensator=compensator)
     env.reset(seed=0)
-    client = env.unwrapped._world.client  # type: ignore[attr-defined]
+    client = env.unwrapped.world.client  # type: ignore[attr-defined]
     step_simulation = client.stepSimulation
     inside = [0.0]
 

@@ -106,7 +106,8 @@ def main(argv: list[str] | None = None) -> int:
                 continue
             both_nan = np.isnan(ref) & np.isnan(v)
             same_inf = np.isinf(ref) & (ref == v)
-            d = np.where(both_nan | same_inf, 0.0, np.abs(ref - v))
+            with np.errstate(invalid="ignore"):
+                d = np.where(both_nan | same_inf, 0.0, np.abs(ref - v))
             diffs[k] = float(np.nan_to_num(d, nan=np.inf).max()) if d.size else 0.0
         largest = max(diffs.values())
         worst = max(worst, largest)

@@ -232,7 +232,7 @@ def test_action_moves_the_torso_and_keeps_the_feet(short_walk: Path) -> None:
     the action accelerates the torso so hard that the feet tip: agents should move smoothly.)"""
     env = H5MotionEnv(short_walk, action_scale_m=0.02)
     env.reset(seed=0)
-    world = env._world
+    world = env.world
     assert world is not None
     soles = ["l_sole", "r_sole"]
     feet = frame_poses(env.plan.robot, world.configuration()[None], soles)[0]
@@ -270,10 +270,10 @@ def test_perturbations_change_the_world(tmp_path: Path) -> None:
     masses = set()
     for seed in range(3):
         env.reset(seed=seed)
-        assert env._world is not None
-        masses.add(round(env._world.mass, 9))
-        assert abs(env._world.mass / env.plan.robot.mass - 1.0) < 0.1
-        box = env._episode["box"]
+        assert env.world is not None
+        masses.add(round(env.world.mass, 9))
+        assert abs(env.world.mass / env.plan.robot.mass - 1.0) < 0.1
+        box = env.episode.box
         assert box is not None and box.size[2] == 0.01
     assert len(masses) == 3  # a new draw per seed
     env.close()

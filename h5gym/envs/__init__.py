@@ -10,21 +10,27 @@ id                     motion                notes
 ``H5Motion-v0``        ``motion=``           any built-in name, motion file (YAML) or trajectory
 ====================== ===================== =====================================================
 
-Every id builds :class:`~h5gym.envs.h5_motion.H5MotionEnv` with the given kwargs and, with
-``compensator=True`` (default), wraps it in :class:`~h5gym.wrappers.TorsoCompliance` (its gains via
-``compensator_gains={...}``). ``gymnasium.make("H5Walk-v0")`` works after ``import h5gym``, and
-``gymnasium.make("h5gym:H5Walk-v0")`` imports h5gym on the fly. Episodes end at the end of the
-motion: ``max_episode_steps`` is the motion's number of control steps at the default 200 Hz (and
-the environment truncates by itself at the end of the motion at any rate).
+Every id builds :class:`~h5gym.envs.h5_motion.H5MotionEnv` with the given kwargs (validated by
+:class:`~h5gym.envs.config.EnvConfig`) and runs the balance controller named by ``controller=``
+beside it (:class:`~h5gym.wrappers.ControlledEnv`): ``"torso_compliance"`` (the paper's online
+compensator, default) or None (bare playback); its gains via ``controller_gains={...}``. The older
+``compensator=False`` and ``compensator_gains=`` mean ``controller=None`` and ``controller_gains=``.
+``gymnasium.make("H5Walk-v0")`` works after ``import h5gym``, and ``gymnasium.make("h5gym:H5Walk-v0")``
+imports h5gym on the fly. Registration does no work: episodes end at the end of the motion because
+the environment truncates itself (no ``TimeLimit``; ``env.unwrapped.max_episode_steps`` is the
+number of control steps).
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
+
+if TYPE_CHECKING:
+    from h5gym.controllers import Controller
 
 #: The registered environments of the built-in motions: id -> motion name.
 BUILTIN_ENVS: dict[str, str] = {
@@ -37,60 +43,85 @@ BUILTIN_ENVS: dict[str, str] = {
 GENERIC_ENV = "H5Motion-v0"
 #: Control rate of the registered environments, Hz (the trajectories' 5 ms grid).
 DEFAULT_CONTROL_HZ = 200.0
+#: Marks "argument not given" (None is a value of ``controller``).
+_UNSET: Any = object()
 
 
 def make_env(
     motion: str | Path = "walk",
     *,
-    compensator: bool = True,
+    controller: str | Controller | None = _UNSET,
+    controller_gains: Mapping[str, float] | None = None,
+    compensator: bool | None = None,
     compensator_gains: Mapping[str, float] | None = None,
     **kwargs: Any,
 ) -> gym.Env[Any, Any]:
-    """An :class:`~h5gym.envs.h5_motion.H5MotionEnv` for ``motion``, wrapped in the compensator.
+    """An :class:`~h5gym.envs.h5_motion.H5MotionEnv` for ``motion`` with a balance controller beside it.
 
     Args:
         motion: built-in motion name, motion file (YAML) or trajectory file (.npz).
-        compensator: wrap in :class:`~h5gym.wrappers.TorsoCompliance` (default True); False gives
-            bare playback (plus the agent's action).
-        compensator_gains: keyword arguments of :class:`~h5gym.wrappers.TorsoCompliance`.
-        **kwargs: keyword arguments of :class:`~h5gym.envs.h5_motion.H5MotionEnv`.
-    """
-    from h5gym.envs.h5_motion import H5MotionEnv
-    from h5gym.wrappers import TorsoCompliance
+        controller: a controller name (:func:`h5gym.controllers.controller_names`), a controller
+            object, or None for bare playback (plus the agent's action). Default
+            ``"torso_compliance"``.
+        controller_gains: keyword arguments of the named controller.
+        compensator: the older switch: False is ``controller=None``, True the default controller.
+        compensator_gains: the older name of ``controller_gains``.
+        **kwargs: fields of :class:`~h5gym.envs.config.EnvConfig`.
 
+    Raises:
+        EnvConfigError: an unknown or out-of-range keyword argument.
+        H5GymError: an unknown controller or gain, or contradicting arguments.
+    """
+    from h5gym.controllers import DEFAULT_CONTROLLER, make_controller
+    from h5gym.envs.h5_motion import H5MotionEnv
+    from h5gym.errors import H5GymError
+    from h5gym.wrappers import ControlledEnv, TorsoCompliance
+
+    if compensator_gains is not None:
+        if controller_gains is not None:
+            raise H5GymError("give controller_gains or its older name compensator_gains, not both")
+        controller_gains = compensator_gains
+    if compensator is not None:
+        if controller is not _UNSET and (controller is None) == bool(compensator):
+            raise H5GymError(f"compensator={compensator} contradicts controller={controller!r}")
+        if controller is _UNSET:
+            controller = DEFAULT_CONTROLLER if compensator else None
+    if controller is _UNSET:
+        controller = DEFAULT_CONTROLLER
+    if controller is None and controller_gains:
+        raise H5GymError("controller gains given for bare playback (controller=None)")
     env: gym.Env[Any, Any] = H5MotionEnv(motion, **kwargs)
-    if compensator:
-        env = TorsoCompliance(env, **dict(compensator_gains or {}))
-    elif compensator_gains:
-        raise TypeError("compensator_gains given with compensator=False")
-    return env
+    if controller is None:
+        return env
+    if controller == DEFAULT_CONTROLLER:
+        return TorsoCompliance(env, **dict(controller_gains or {}))
+    if isinstance(controller, str):
+        controller = make_controller(controller, **dict(controller_gains or {}))
+    elif controller_gains:
+        raise H5GymError("controller_gains go with a controller name, not a controller object")
+    return ControlledEnv(env, controller)
 
 
 def motion_steps(motion: str | Path, control_hz: float = DEFAULT_CONTROL_HZ) -> int | None:
     """Number of control steps of a built-in motion or motion file at ``control_hz``, or None.
 
-    Read from the on-disk cache of the equilibrated motion when it is there, else from the plugin's
-    input motion (the equilibration keeps the time grid); None when the motion cannot be built.
+    Builds the input motion (the equilibration keeps its time grid) unless its duration is in the
+    on-disk cache; None when the motion cannot be built. Registration no longer calls it.
     """
     from h5gym.envs.cache import motion_duration_s
 
     try:
         duration = motion_duration_s(motion)
-    except Exception:  # a broken motion file must not break `import h5gym`; make() will report it
+    except Exception:  # None means "cannot be built"; make() reports why
         return None
     return round(duration * control_hz)
 
 
 def register_envs() -> None:
-    """Register the H5 environments with Gymnasium (idempotent; called on ``import h5gym``)."""
+    """Register the H5 environments with Gymnasium (idempotent; does no work: no motion is built)."""
     for env_id, motion in BUILTIN_ENVS.items():
         if env_id not in gym.registry:
-            gym.register(
-                id=env_id,
-                entry_point="h5gym.envs:make_env",
-                kwargs={"motion": motion},
-                max_episode_steps=motion_steps(motion),
-            )
+            gym.register(id=env_id, entry_point="h5gym.envs:make_env", kwargs={"motion": motion})
     if GENERIC_ENV not in gym.registry:
         gym.register(id=GENERIC_ENV, entry_point="h5gym.envs:make_env")
 

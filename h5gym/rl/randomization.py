@@ -16,7 +16,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from h5gym.envs.h5_motion import PUSH_WINDOW_MARGIN, H5MotionEnv
+from h5gym.envs.h5_motion import H5MotionEnv
+from h5gym.envs.perturbations import PUSH_WINDOW_MARGIN
 from h5gym.errors import H5GymError
 
 #: Mixed into the episode seed so that the draws here are independent of the environment's own.
@@ -66,9 +67,10 @@ class PerturbationRandomizer(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.
     """Draws a push and an early touchdown for each episode of an H5 environment.
 
     At ``reset(seed=s)`` the wrapper's generator is re-seeded from s, so an episode is a function
-    of its seed; resets without a seed continue the sequence. The push goes to the environment
-    as the ``push`` reset option (an explicit ``options["push"]`` wins); the early touchdown sets
-    the environment's ``floor_height_error_m`` (0: none), whose landing the environment draws.
+    of its seed; resets without a seed continue the sequence. Both go to the environment as reset
+    options (explicit ``options`` win): the push as ``push``, the early touchdown as
+    ``floor_height_error_m`` (0: none), whose box the environment builds in its world for that
+    episode under a landing it draws.
     ``info["randomization"]`` holds the episode's draw (push impulse N·s, angle rad, time s,
     floor height m).
 
@@ -127,7 +129,13 @@ class PerturbationRandomizer(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.
                     "force_N": [force * math.cos(angle), force * math.sin(angle), 0.0],
                 }
             )
-        self._base.floor_height_error_m = episode["floor_height_error_m"]
-        obs, info = self.env.reset(seed=seed, options={"push": pushes, **(options or {})})
+        obs, info = self.env.reset(
+            seed=seed,
+            options={
+                "push": pushes,
+                "floor_height_error_m": episode["floor_height_error_m"],
+                **(options or {}),
+            },
+        )
         info["randomization"] = episode
         return obs, info

@@ -1,0 +1,37 @@
+"""Balance controllers of the H5 environments, one interface, chosen by name.
+
+========================= ===================================================================
+name                      controller
+========================= ===================================================================
+``"torso_compliance"``    the paper's online torso-position compliance (section 4.4), default
+``None``                  bare playback: the plan's joint targets (plus the agent's action)
+========================= ===================================================================
+
+``gymnasium.make("H5Walk-v0", controller="torso_compliance", controller_gains={...})``; a new
+controller is a class with the :class:`Controller` methods, registered with
+:func:`register_controller`.
+"""
+
+from h5gym.controllers.base import Command, Controller, controller_names, make_controller, register_controller
+from h5gym.controllers.torso_compliance import (
+    DEFAULT_GAINS,
+    TorsoComplianceController,
+    TorsoComplianceGains,
+)
+
+register_controller(TorsoComplianceController.name, TorsoComplianceController)
+
+#: The default controller of the registered environments.
+DEFAULT_CONTROLLER = TorsoComplianceController.name
+
+__all__ = [
+    "DEFAULT_CONTROLLER",
+    "DEFAULT_GAINS",
+    "Command",
+    "Controller",
+    "TorsoComplianceController",
+    "TorsoComplianceGains",
+    "controller_names",
+    "make_controller",
+    "register_controller",
+]

@@ -1,0 +1,88 @@
+"""The controller interface: what a balance controller reads each control step and what it commands.
+
+A controller runs beside an H5 environment (:class:`~h5gym.wrappers.ControlledEnv`): it is reset
+from the ``info`` of ``env.reset()``, then after every step it reads that step's ``info`` and
+returns the :class:`Command` applied during the next step. It sees only what ``info`` holds (the
+robot's sensors and the plan), never the simulator, so the same controller runs on any backend and
+in the benchmark, ``h5gym play`` and RL alike.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, MutableMapping
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from h5gym.errors import H5GymError
+
+
+@dataclass(frozen=True)
+class Command:
+    """What a controller commands for the next control step.
+
+    Attributes:
+        torso_offset_m: horizontal offset of the torso from its planned path, world x, y, m, (2,);
+            the contact limbs follow by inverse kinematics.
+        entries: quantities the controller reports, added to the step's ``info`` under their names.
+    """
+
+    torso_offset_m: np.ndarray
+    entries: dict[str, Any] = field(default_factory=dict)
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """A balance controller: reset from the first ``info``, then one :class:`Command` per step."""
+
+    #: The name the controller is chosen by (``gymnasium.make(..., controller=name)``).
+    name: str
+
+    def reset(self, info: MutableMapping[str, Any], control_dt_s: float) -> Command:
+        """Start an episode from ``env.reset()``'s ``info``; the command of the first step.
+
+        Args:
+            info: the reset's info (the controller may add its entries).
+            control_dt_s: the control period Δt, s.
+        """
+        ...
+
+    def command(self, info: MutableMapping[str, Any]) -> Command:
+        """The command of the next step from the ``info`` of the step just taken."""
+        ...
+
+    def gains(self) -> dict[str, float]:
+        """The controller's parameters by name (recorded with results and policies)."""
+        ...
+
+
+#: Controller factories by name: ``name -> (**gains) -> Controller``.
+_REGISTRY: dict[str, Callable[..., Controller]] = {}
+
+
+def register_controller(name: str, factory: Callable[..., Controller]) -> None:
+    """Make ``factory`` (keyword gains -> controller) available as ``controller=name``."""
+    _REGISTRY[name] = factory
+
+
+def controller_names() -> tuple[str, ...]:
+    """The names of the registered controllers."""
+    return tuple(_REGISTRY)
+
+
+def make_controller(name: str, **gains: Any) -> Controller:
+    """The controller registered as ``name`` with ``gains``.
+
+    Raises:
+        H5GymError: no controller of that name, or gains it does not take.
+    """
+    if name not in _REGISTRY:
+        import difflib
+
+        close = difflib.get_close_matches(name, list(_REGISTRY), n=1)
+        hint = f"; did you mean {close[0]}?" if close else ""
+        raise H5GymError(
+            f"unknown controller {name!r}{hint} (known: {', '.join(_REGISTRY)}, or None for bare playback)"
+        )
+    return _REGISTRY[name](**gains)

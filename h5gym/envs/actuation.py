@@ -1,0 +1,100 @@
+"""Actuation of the H5 environments: servo targets of the plan, feed-forward, torso-offset IK.
+
+- :class:`ServoPlan`: the joint targets of the plan at every physics step (linear interpolation of
+  the trajectory's samples), and the feed-forward torques of the plan's inverse dynamics applied
+  as a target offset τ_ff / k_p (the same torque from the PD servo).
+- :class:`TorsoOffsetIK`: the joint-angle change that moves the torso horizontally by an offset
+  while the end effectors of the contact limbs stay at their planned poses (the closed-form limb
+  IK of one sample, in floats; every other joint keeps its planned angle).
+
+World frame, z up; m, s, rad, N·m.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+from h5gym.dynamics.kinematics import limb_ik_sample
+from h5gym.envs.plan import MotionPlan
+from h5gym.sim.playback import JointTargets
+
+
+class ServoPlan:
+    """The plan's joint targets at the physics rate, with the feed-forward torques.
+
+    Attributes:
+        targets: joint angle and rate targets per physics step (:class:`JointTargets`).
+        t: motion time of each physics step, s, (N,) (0 at the first sample).
+        torque_ff: feed-forward torques per physics step, N·m, (N, n) (zeros without feed-forward).
+    """
+
+    def __init__(self, plan: MotionPlan, physics_hz: float, *, feedforward: bool) -> None:
+        self.targets = JointTargets.from_trajectory(plan.traj, plan.robot.joint_names, physics_hz)
+        self.t = self.targets.t - self.targets.t[0]
+        ff = np.stack(
+            [np.interp(self.targets.t, plan.t, plan.torque_ff[:, j]) for j in range(plan.torque_ff.shape[1])],
+            axis=1,
+        )
+        self.torque_ff = ff if feedforward else np.zeros_like(ff)
+
+    def servo_targets(self, kp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per physics step the servo's angle targets (N, n), rad, for stiffnesses ``kp`` (n,), N·m/rad.
+
+        The planned angles plus the offset whose spring torque is the feed-forward torque; also
+        that offset alone (N, n), rad.
+        """
+        offset = np.divide(self.torque_ff, kp, out=np.zeros_like(self.torque_ff), where=kp > 0)
+        return self.targets.q + offset, offset
+
+
+class TorsoOffsetIK:
+    """Joint-angle changes that move the torso horizontally with the contact limbs' end effectors fixed.
+
+    The IK limbs of the plan (every limb whose end effector touches the environment at some
+    sample) are re-solved at the samples on either side of a time and the changes interpolated;
+    a time within 1e-9 of a sample takes that sample alone.
+    """
+
+    def __init__(self, plan: MotionPlan) -> None:
+        self.n_joints = len(plan.robot.joint_names)
+        self.dt = plan.traj.dt
+        self.n_samples = len(plan.t)
+        # Per IK limb: its joint columns, its IK's torso-independent part and its planned angles,
+        # per sample, as floats; the planned torso positions and sample times.
+        self._limbs = [
+            (ik.limb, ik.columns, ik.targets.sample_rows(), ik.planned.tolist()) for ik in plan.ik_limbs
+        ]
+        self._torso: list[list[float]] = plan.torso.tolist()
+        self._times: list[float] = plan.t.tolist()
+
+    def correction(self, time_s: float, offset: Sequence[float] | npt.NDArray[np.float64]) -> np.ndarray:
+        """Joint-angle change (n,), rad, that moves the torso by ``offset`` (world x, y, m) at ``time_s``.
+
+        Raises:
+            InfeasibleMotionError: an end effector is out of reach (names the limb and the time).
+        """
+        out = np.zeros(self.n_joints)
+        dx, dy = float(offset[0]), float(offset[1])
+        if dx == 0.0 and dy == 0.0:
+            return out
+        f = time_s / self.dt
+        i = min(round(f), self.n_samples - 1)
+        samples: tuple[int, ...]
+        weights: tuple[float, ...]
+        if abs(f - i) <= 1e-9:
+            samples, weights = (i,), (1.0,)
+        else:
+            i = min(int(f), self.n_samples - 2)
+            samples, weights = (i, i + 1), (i + 1.0 - f, f - i)
+        for limb, columns, rows, planned in self._limbs:
+            change = [0.0] * 6
+            for k, w in zip(samples, weights, strict=True):
+                x, y, z = self._torso[k]
+                angles = limb_ik_sample(limb, rows[k], (x + dx, y + dy, z), self._times[k])
+                for j, (solved, before) in enumerate(zip(angles, planned[k], strict=True)):
+                    change[j] += w * (solved - before)
+            out[columns] = change
+        return out
