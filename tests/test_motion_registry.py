@@ -521,3 +521,24 @@ def test_command_exit_code_and_no_traceback(faulty: Path, tmp_path: Path) -> Non
     assert "Traceback" not in done.stderr
     assert done.stderr.startswith("h5gym validate: error: plugin 'raises' failed in build: ZeroDivisionError")
     assert done.stderr.count("\n") == 1
+
+
+def test_plugin_file_named_like_an_installed_plugin_is_an_error(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A plugin file defining ``walk`` does not silently replace the built-in walk: both files named."""
+    folder = tmp_path / "mine"
+    folder.mkdir()
+    (folder / "my_walk.py").write_text(STAND_STILL.replace('name = "stand_still"', 'name = "walk"'))
+    monkeypatch.setenv(registry.PLUGIN_PATH_ENV, str(folder))
+    mine = str((folder / "my_walk.py").resolve())
+    builtin = str(Path(sys.modules[get_plugin("squat").__module__].__file__ or "").parent / "walk.py")
+    with pytest.raises(PluginError) as info:
+        get_plugin("walk")
+    message = str(info.value)
+    assert mine in message and builtin in message and "h5gym_plugins.walk:Walk" in message
+    assert "walk" not in available_plugins() and "squat" in available_plugins()
+    assert main(["plugins"]) == 2
+    out, err = capsys.readouterr()
+    assert "walk:" not in out and "squat:" in out
+    assert err.count("\n") == 1 and mine in err and builtin in err and "Traceback" not in err

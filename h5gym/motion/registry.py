@@ -11,7 +11,9 @@ Plugins come from two places:
 - the directories named by the environment variable ``H5GYM_PLUGIN_PATH`` (separated by
   ``os.pathsep``): every ``*.py`` file there not starting with ``_`` is imported and each concrete
   :class:`~h5gym.motion.plugin.MotionPlugin` subclass defined in it registered by its ``name``.
-  These come first: a directory earlier in the path shadows a later one and the entry points.
+  A directory earlier in the path shadows a later one. A file that defines a plugin of the same
+  name as an installed (entry-point) plugin is an error naming both files: it never replaces the
+  installed plugin silently.
 
 A plugin that does not import, or whose class is not a usable plugin, is kept as a
 :class:`PluginSource` with its ``error``; naming it raises :class:`PluginError` with that error, so
@@ -174,11 +176,35 @@ def _path_plugins(plugin_path: str) -> dict[str, PluginSource]:
     return found
 
 
+def _entry_point_file(source: PluginSource) -> str:
+    """The file of an entry-point plugin (its class's module), or the entry point when unknown."""
+    module = sys.modules.get(source.plugin.__module__) if source.plugin is not None else None
+    path = getattr(module, "__file__", None)
+    return f"{source.origin} in {path}" if path else source.origin
+
+
+def _conflict(path_source: PluginSource, installed: PluginSource) -> PluginSource:
+    """The broken source of a name that both a plugin-path file and an installed plugin define."""
+    return PluginSource(
+        path_source.name,
+        path_source.origin,
+        error=(
+            f"is defined twice: by the plugin file {path_source.origin} ({PLUGIN_PATH_ENV}) and by the "
+            f"installed plugin {_entry_point_file(installed)}; rename the plugin of the file (its class "
+            "attribute name), a plugin file cannot replace an installed plugin"
+        ),
+    )
+
+
 def plugin_sources() -> dict[str, PluginSource]:
-    """Every plugin found, loaded or not, by name (sorted); plugin-path files shadow entry points."""
+    """Every plugin found, loaded or not, by name (sorted).
+
+    A name that a plugin-path file and an installed plugin (entry point) both define is a broken
+    source naming both files: a file never silently replaces an installed plugin.
+    """
     found = dict(_path_plugins(os.environ.get(PLUGIN_PATH_ENV, "")))
     for name, source in _entry_point_plugins().items():
-        found.setdefault(name, source)
+        found[name] = _conflict(found[name], source) if name in found else source
     return dict(sorted(found.items()))
 
 
