@@ -53,8 +53,9 @@ with stdout_to_stderr():  # the import prints a build banner
     from pybullet_utils.bullet_client import BulletClient
 
 #: Default stiffness per unit of effort limit, (N·m/rad) / (N·m) = 1/rad: a stiff position servo
-#: like H5's, at its torque limit 1/200 rad = 0.29° from its target. (At 20/rad, the legs' sag in
-#: single support drifts an open-loop walk by 5-9 cm from its plan; at 200/rad, by under 1 cm.)
+#: like H5's, at its torque limit 1/200 rad = 0.29° from its target. A softer servo sags under the
+#: load in single support and the open-loop walk drifts from its plan (docs/benchmarks.md, "Servo
+#: stiffness").
 KP_PER_EFFORT = 200.0
 #: Default damping per unit of effort limit, (N·m·s/rad) / (N·m) = s/rad (k_d / k_p = 10 ms).
 KD_PER_EFFORT = 2.0
