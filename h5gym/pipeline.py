@@ -61,7 +61,7 @@ def generate(
     Raises:
         SettingError: a setting given here is out of range (names it: ``gain``, ``tol_mm``...).
         MotionSpecError: the file is malformed (file, line, field).
-        InfeasibleMotionError: the motion cannot be realised (limb, time).
+        InfeasibleMotionFileError: the motion cannot be realised (file, parameters, limb, time).
         NotConvergedError: the equilibration diverges (error history).
     """
     motion = load_motion(path, overrides)
@@ -69,12 +69,13 @@ def generate(
         motion.generator, {"gain": gain, "tol_mm": tol_mm, "max_iter": max_iter, "method": method}
     )
     wbt = build_motion(motion, settings.dt)
-    if settings.method == "preview_control":
-        result = equilibrate_preview_control(wbt)
-    else:
-        result = equilibrate(
-            wbt, gain=settings.gain, tol_mm=settings.tol_mm, max_iter=settings.max_iter, progress=progress
-        )
+    with motion.locating_infeasibility():  # a limb that cannot follow the corrected torso
+        if settings.method == "preview_control":
+            result = equilibrate_preview_control(wbt)
+        else:
+            result = equilibrate(
+                wbt, gain=settings.gain, tol_mm=settings.tol_mm, max_iter=settings.max_iter, progress=progress
+            )
     meta = {
         "plugin": motion.file.plugin,
         "params": motion.params.model_dump(),

@@ -32,11 +32,11 @@ from h5gym.scene import Scene
 class SquatParams(MotionParams):
     """Parameters of a squat with the right leg stepped forward."""
 
-    step_length: float = Field(0.2, ge=0.0, le=0.4, description="how far the right foot steps forward, m")
-    step_width: float = Field(0.18, gt=0.0, le=1.0, description="lateral distance between the soles, m")
+    step_length: float = Field(0.2, ge=0.0, le=0.33, description="how far the right foot steps forward, m")
+    step_width: float = Field(0.18, gt=0.0, le=0.28, description="lateral distance between the soles, m")
     step_height: float = Field(0.04, ge=0.0, le=0.3, description="swing foot clearance, m")
-    depth: float = Field(0.18, ge=0.0, le=0.3, description="how far the torso goes down, m")
-    shift_time: float = Field(0.5, ge=0.2, le=10.0, description="duration of each weight shift, s")
+    depth: float = Field(0.18, ge=0.0, le=0.2, description="how far the torso goes down, m")
+    shift_time: float = Field(0.5, ge=0.2, le=5.0, description="duration of each weight shift, s")
     swing_time: float = Field(1.0, ge=0.2, le=10.0, description="duration of each swing of the right foot, s")
     hold_time: float = Field(1.0, ge=0.0, le=20.0, description="time spent at the bottom, s")
     return_foot: bool = Field(True, description="bring the right foot back beside the left one at the end")
@@ -51,6 +51,7 @@ class Squat(MotionPlugin):
 
     name = "squat"
     Params = SquatParams
+    pose_params = ("step_length", "step_width", "step_height", "depth", "torso_height")
 
     def build(self, params: MotionParams, robot: Robot, scene: Scene, dt: float) -> WholeBodyTrajectory:
         p = cast(SquatParams, params)

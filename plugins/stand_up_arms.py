@@ -83,38 +83,40 @@ _UP = np.array([0.0, 0.0, 1.0])
 class StandUpArmsParams(MotionParams):
     """Parameters of standing up from a seat with the arms."""
 
-    seat_height: float = Field(0.40, gt=0.1, le=1.0, description="seat top above the floor, m")
+    seat_height: float = Field(0.40, ge=0.32, le=0.52, description="seat top above the floor, m")
     hip_clearance: float = Field(
         0.06,
         ge=0.0,
-        le=0.3,
+        le=0.09,
         description="hip joints above the seat top at the start (thigh half-thickness), m",
     )
     feet_forward: float = Field(
         0.30,
         ge=0.0,
-        le=0.6,
+        le=0.34,
         description="horizontal distance from the hip joints to the sole centres at start, m",
     )
-    step_width: float = Field(0.18, gt=0.0, le=1.0, description="lateral distance between the soles, m")
+    step_width: float = Field(0.18, gt=0.0, le=0.58, description="lateral distance between the soles, m")
     palm_forward: float = Field(
-        0.12, ge=-0.3, le=0.4, description="how far ahead of the hip joints the palms rest on the seat, m"
+        0.12, ge=0.09, le=0.17, description="how far ahead of the hip joints the palms rest on the seat, m"
     )
     palm_width: float = Field(
-        0.44, gt=0.0, le=1.5, description="lateral distance between the palm centres, m"
+        0.44, ge=0.18, le=0.68, description="lateral distance between the palm centres, m"
     )
-    sit_pitch: float = Field(0.3, ge=0.0, le=1.2, description="forward pitch of the torso at the start, rad")
+    sit_pitch: float = Field(
+        0.3, ge=0.02, le=0.95, description="forward pitch of the torso at the start, rad"
+    )
     push_pitch: float = Field(
         0.8, ge=0.0, le=1.2, description="forward pitch of the torso at the end of the push, rad"
     )
-    push_rise: float = Field(0.0, ge=0.0, le=0.3, description="how much the torso rises while pushing, m")
+    push_rise: float = Field(0.0, ge=0.0, le=0.035, description="how much the torso rises while pushing, m")
     lift_margin: float = Field(
-        0.05, gt=0.0, le=0.3, description="how far ahead of the heels the COG is when the hands lift off, m"
+        0.05, gt=0.0, le=0.08, description="how far ahead of the heels the COG is when the hands lift off, m"
     )
     hang_reach: float = Field(
         0.9,
         gt=0.5,
-        lt=1.0,
+        le=0.98,
         description="shoulder-to-wrist distance of the hanging arms, fraction of the arm length",
     )
     settle_time: float = Field(1.0, ge=0.1, le=10.0, description="resting at start and end, s")
@@ -132,6 +134,20 @@ class StandUpArms(MotionPlugin):
 
     name = "stand_up_arms"
     Params = StandUpArmsParams
+    pose_params = (
+        "seat_height",
+        "hip_clearance",
+        "feet_forward",
+        "step_width",
+        "palm_forward",
+        "palm_width",
+        "sit_pitch",
+        "push_pitch",
+        "push_rise",
+        "lift_margin",
+        "hang_reach",
+        "torso_height",
+    )
 
     def default_scene(self, params: MotionParams) -> Scene:
         """The seat under the hands: two blocks, top at ``seat_height``, one under each palm.

@@ -65,28 +65,28 @@ _UP = np.array([0.0, 0.0, 1.0])
 class StepDownParams(MotionParams):
     """Parameters of a step down from a platform."""
 
-    platform_height: float = Field(0.05, gt=0.0, le=0.2, description="platform top above the floor, m")
+    platform_height: float = Field(0.05, gt=0.0, le=0.08, description="platform top above the floor, m")
     platform_steps: int = Field(2, ge=0, le=50, description="steps walked on the platform before the edge")
     step_length: float = Field(
-        0.15, ge=0.0, le=0.4, description="how far each step on the platform puts the swing foot ahead, m"
+        0.15, ge=0.0, le=0.23, description="how far each step on the platform puts the swing foot ahead, m"
     )
     down_step_length: float = Field(
         0.26,
         gt=0.0,
-        le=0.6,
+        le=0.4,
         description="how far ahead of the foot left on the platform the first foot lands on the floor, m "
         "(the second closes beside it; must exceed the sole length: the edge lies halfway)",
     )
-    step_width: float = Field(0.18, gt=0.0, le=1.0, description="lateral distance between the soles, m")
+    step_width: float = Field(0.18, gt=0.0, le=0.28, description="lateral distance between the soles, m")
     step_time: float = Field(1.0, ge=0.4, le=10.0, description="duration of one step, s")
     step_height: float = Field(
-        0.04, gt=0.0, le=0.3, description="swing foot clearance above the surface it leaves and the edge, m"
+        0.04, gt=0.0, le=0.075, description="swing foot clearance above the surface it leaves and the edge, m"
     )
     double_support_ratio: float = Field(
         0.2, gt=0.0, lt=1.0, description="fraction of each step with both feet supporting"
     )
     crouch: float = Field(
-        0.06, ge=0.0, le=0.3, description="how far below its walking height the torso goes to step down, m"
+        0.06, ge=0.0, le=0.09, description="how far below its walking height the torso goes to step down, m"
     )
     settle_time: float = Field(1.0, ge=0.1, le=10.0, description="standing still at start and end, s")
     torso_height: float | None = Field(
@@ -99,6 +99,15 @@ class StepDown(MotionPlugin):
 
     name = "step_down"
     Params = StepDownParams
+    pose_params = (
+        "platform_height",
+        "step_length",
+        "down_step_length",
+        "step_width",
+        "step_height",
+        "crouch",
+        "torso_height",
+    )
 
     def default_scene(self, params: MotionParams) -> Scene:
         """The platform: top at ``platform_height``, front edge halfway across the step down."""

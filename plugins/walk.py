@@ -27,11 +27,11 @@ class WalkParams(MotionParams):
 
     steps: int = Field(6, ge=1, le=100, description="number of forward steps (a closing step follows)")
     step_length: float = Field(
-        0.15, ge=0.0, le=5.0, description="how far each step puts the swing foot ahead of the other, m"
+        0.15, ge=0.0, le=0.32, description="how far each step puts the swing foot ahead of the other, m"
     )
-    step_width: float = Field(0.18, gt=0.0, le=1.0, description="lateral distance between the soles, m")
+    step_width: float = Field(0.18, gt=0.0, le=0.3, description="lateral distance between the soles, m")
     step_time: float = Field(1.0, ge=0.2, le=10.0, description="duration of one step, s")
-    step_height: float = Field(0.04, ge=0.0, le=0.5, description="swing foot clearance, m")
+    step_height: float = Field(0.04, ge=0.0, le=0.22, description="swing foot clearance, m")
     double_support_ratio: float = Field(
         0.2, gt=0.0, lt=1.0, description="fraction of each step with both feet on the floor"
     )
@@ -46,6 +46,7 @@ class Walk(MotionPlugin):
 
     name = "walk"
     Params = WalkParams
+    pose_params = ("step_length", "step_width", "step_height", "torso_height")
 
     def build(self, params: MotionParams, robot: Robot, scene: Scene, dt: float) -> WholeBodyTrajectory:
         p = cast(WalkParams, params)

@@ -325,3 +325,30 @@ def test_plugins_need_no_h5_names(name: str, second_humanoid: Robot) -> None:
     assert static_margin(wbt, cog_positions(second_humanoid, q)).min() > MIN_MARGIN_M
     result = equilibrate(wbt, progress=False)
     assert result.stop_reason == "tolerance"
+
+
+def test_unreachable_squat_names_the_file_and_the_parameters(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """IK out of reach while building: the message names the motion file and the pose parameters."""
+    from dataclasses import replace
+
+    from h5gym.cli import main
+    from h5gym.errors import InfeasibleMotionError
+
+    squat = MOTIONS_DIR / "squat.yaml"
+    loaded = load_motion(squat)
+    too_deep = replace(loaded, params=loaded.params.model_copy(update={"depth": 0.28}))  # past the schema
+    with pytest.raises(InfeasibleMotionError) as info:
+        build_motion(too_deep)
+    message = str(info.value)
+    assert message.startswith(f"{squat}: squat depth=0.28: limb left_leg, t = ")
+    assert message.endswith(
+        "(parameters that set this pose: step_length, step_width, step_height, depth, torso_height)"
+    )
+    assert info.value.limb == "left_leg" and info.value.time_s is not None
+    # The same through `h5gym validate`, with values the schema accepts (a lower torso, as deep).
+    code = main(["validate", str(squat), "--set", "depth=0.2", "--set", "torso_height=0.69"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1
+    assert f"{squat}: squat depth=0.2 torso_height=0.69: limb " in err and "depth, torso_height)" in err

@@ -85,9 +85,11 @@ def test_unreachable_step_is_reported_and_nothing_is_written(
     motion: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "far.npz"
-    code, _, err = _run(capsys, "generate", str(motion), "-o", str(out), "--set", "step_length=2.5")
+    # 0.2 m is within the schema (reachable with a lower torso), not at the standing torso height
+    code, _, err = _run(capsys, "generate", str(motion), "-o", str(out), "--set", "step_length=0.2")
     assert code == 2
     assert "limb " in err and "t = " in err and "out of reach" in err
+    assert f"{motion}: walk steps=2 step_length=0.2: " in err and "step_length, " in err
     assert "Traceback" not in err
     assert not out.exists() and not list(tmp_path.glob("*.npz"))
 

@@ -323,10 +323,15 @@ def test_build_failure_names_the_plugin(faulty: Path, tmp_path: Path, plugin: st
 
 
 def test_deliberate_errors_of_a_plugin_pass_through(faulty: Path, tmp_path: Path) -> None:
-    loaded = load_motion(write(tmp_path, "plugin: infeasible\n"))
+    path = write(tmp_path, "plugin: infeasible\n")
     with pytest.raises(InfeasibleMotionError) as info:
-        build_motion(loaded)
-    assert str(info.value) == "limb left_leg, t = 0.500 s: foot out of reach"
+        build_motion(load_motion(path))
+    # located in the motion file, with the parameters (the plugin declares no pose_params: all)
+    assert str(info.value) == (
+        f"{path}: infeasible: limb left_leg, t = 0.500 s: foot out of reach "
+        "(parameters that set this pose: duration)"
+    )
+    assert (info.value.limb, info.value.time_s, info.value.reason) == ("left_leg", 0.5, "foot out of reach")
 
 
 def test_default_scene_failure_names_the_plugin(faulty: Path, tmp_path: Path) -> None:

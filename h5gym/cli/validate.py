@@ -25,6 +25,7 @@ def run(args: argparse.Namespace) -> int:
     """Load the file, build the trajectory, solve its limbs' IK; print ``FILE: ok (...)``."""
     motion = load_motion(args.motion, parse_overrides(args.set))
     wbt = build_motion(motion)
-    wbt.configurations()  # every limb reaches its poses within its joint limits
+    with motion.locating_infeasibility():
+        wbt.configurations()  # every limb reaches its poses within its joint limits
     print(f"{args.motion}: ok (plugin {motion.plugin.name}, {len(wbt)} samples, {wbt.duration:.3f} s)")
     return 0

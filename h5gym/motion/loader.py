@@ -9,7 +9,8 @@ field: where the mapping that lacks it starts).
 from __future__ import annotations
 
 import hashlib
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, cast
@@ -18,7 +19,7 @@ import yaml
 from pydantic import ValidationError
 
 from h5gym.dynamics.robot import Robot
-from h5gym.errors import H5GymError, MotionSpecError
+from h5gym.errors import H5GymError, InfeasibleMotionError, InfeasibleMotionFileError, MotionSpecError
 from h5gym.motion.exceptions import PluginError
 from h5gym.motion.messages import FieldPath, describe_error, field_name, show
 from h5gym.motion.plugin import MotionParams, MotionPlugin
@@ -53,6 +54,35 @@ class LoadedMotion:
     generator: GeneratorSettings
     sha256: str
     overrides: dict[str, Any] = field(default_factory=dict)
+
+    @contextmanager
+    def locating_infeasibility(self) -> Iterator[None]:
+        """Re-raise an :class:`~h5gym.errors.InfeasibleMotionError` of the block located in this file.
+
+        The error becomes an :class:`~h5gym.errors.InfeasibleMotionFileError` that adds the file,
+        the plugin, the parameters that differ from the plugin's defaults (with their values) and
+        the names of those that set the limbs' poses (the plugin's ``pose_params``, else all).
+        """
+        try:
+            yield
+        except InfeasibleMotionFileError:
+            raise
+        except InfeasibleMotionError as exc:
+            fields = type(self.params).model_fields
+            values = self.params.model_dump()
+            changed = {
+                name: show(values[name])
+                for name, info in fields.items()
+                if info.is_required() or values[name] != info.get_default(call_default_factory=True)
+            }
+            pose = self.plugin.pose_params
+            raise InfeasibleMotionFileError(
+                exc,
+                file=str(self.path),
+                plugin=self.plugin.name,
+                changed=changed,
+                pose_params=list(fields) if pose is None else pose,
+            ) from exc
 
 
 def parse_overrides(items: Sequence[str]) -> dict[str, Any]:

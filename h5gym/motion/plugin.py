@@ -32,6 +32,9 @@ class MotionPlugin(ABC):
     name: ClassVar[str]
     #: The parameter model; its field descriptions carry the units.
     Params: ClassVar[type[MotionParams]]
+    #: The parameters that set the limbs' poses (lengths, heights, angles): those to change when
+    #: a limb cannot reach its pose. Error messages list them; None: every parameter.
+    pose_params: ClassVar[tuple[str, ...] | None] = None
 
     def default_scene(self, params: MotionParams) -> Scene:
         """Scene objects the motion needs (a platform, a seat) when the motion file names none."""

@@ -97,6 +97,9 @@ def _class_problem(cls: object) -> str | None:
     params = getattr(cls, "Params", None)
     if not (inspect.isclass(params) and issubclass(params, MotionParams)):
         return f"is not usable: class {cls.__name__}: Params must be a MotionParams subclass, got {params!r}"
+    unknown = [p for p in cls.pose_params or () if p not in params.model_fields]
+    if unknown:
+        return f"is not usable: class {cls.__name__}: pose_params names no parameter {', '.join(unknown)}"
     return None
 
 
@@ -239,8 +242,9 @@ def build_motion(loaded: LoadedMotion, dt: float | None = None) -> WholeBodyTraj
         loaded: the motion file, as :func:`~h5gym.motion.loader.load_motion` returns it.
         dt: sample period Δt, s (default: the file's ``generator.dt``).
 
-    Errors the plugin raises on purpose (:class:`~h5gym.errors.H5GymError`, e.g.
-    :class:`~h5gym.errors.InfeasibleMotionError`) pass through unchanged.
+    Errors the plugin raises on purpose (:class:`~h5gym.errors.H5GymError`) pass through; an
+    :class:`~h5gym.errors.InfeasibleMotionError` becomes an
+    :class:`~h5gym.errors.InfeasibleMotionFileError` naming the file and the parameters.
 
     Raises:
         PluginError: the plugin raised any other exception, returned something other than a
@@ -250,7 +254,8 @@ def build_motion(loaded: LoadedMotion, dt: float | None = None) -> WholeBodyTraj
     step = loaded.generator.dt if dt is None else dt
     name = loaded.plugin.name
     try:
-        wbt = loaded.plugin.build(loaded.params, loaded.robot, loaded.scene, step)
+        with loaded.locating_infeasibility():
+            wbt = loaded.plugin.build(loaded.params, loaded.robot, loaded.scene, step)
     except H5GymError:
         raise
     except Exception as exc:  # a plugin is third-party code: report whatever it raises
