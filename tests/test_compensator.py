@@ -15,10 +15,11 @@ import numpy as np
 import pytest
 import yaml
 
+from h5gym.controllers import Command, TorsoComplianceController, TorsoComplianceGains
 from h5gym.envs import make_env
 from h5gym.envs.h5_motion import H5MotionEnv
 from h5gym.errors import H5GymError
-from h5gym.wrappers import DEFAULT_GAINS, TorsoCompliance
+from h5gym.wrappers import DEFAULT_GAINS, ControlledEnv, TorsoCompliance
 
 #: A four-step walk: long enough for a push in single support and a clean early touchdown.
 WALK4: dict[str, Any] = {"plugin": "walk", "params": {"steps": 4}}
@@ -87,11 +88,18 @@ def test_offset_is_bounded(stand: Path) -> None:
     assert np.abs(log["compensation_m"]).max() == pytest.approx(0.02)
 
 
-class Reversed(TorsoCompliance):
-    """The compensator with the sign of its ZMP-tracking term reversed (a wrong implementation)."""
+class ReversedController(TorsoComplianceController):
+    """The law with the sign of its ZMP-tracking term reversed (a wrong implementation)."""
 
-    def _update(self, info: dict[str, Any]) -> np.ndarray:
-        return super()._update({**info, "k_cog": -np.asarray(info["k_cog"])})
+    def command(self, info: Any) -> Command:
+        return super().command({**info, "k_cog": -np.asarray(info["k_cog"])})
+
+
+class Reversed(ControlledEnv):
+    """The compensator wrapper playing :class:`ReversedController`."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env, ReversedController())
 
 
 def test_zmp_tracking_moves_the_zmp_toward_the_desired_one(stand: Path) -> None:
@@ -102,7 +110,7 @@ def test_zmp_tracking_moves_the_zmp_toward_the_desired_one(stand: Path) -> None:
     push = {"time_s": 0.5, "force_N": [20.0, 0.0, 0.0], "duration_s": 0.5}
     window = slice(110, 140)  # steps after 0.55 s .. 0.7 s
 
-    def error(wrapper: type[TorsoCompliance] | None) -> float:
+    def error(wrapper: type[ControlledEnv] | None) -> float:
         env = H5MotionEnv(stand, push=push)
         log = episode(env if wrapper is None else wrapper(env), steps=140)
         env.close()
@@ -143,6 +151,6 @@ def test_compensator_prevents_falls_under_perturbations(walk4: Path) -> None:
 
 
 def test_default_gains_are_documented() -> None:
-    doc = TorsoCompliance.__doc__ or ""
+    doc = TorsoComplianceGains.__doc__ or ""
     for name, value in DEFAULT_GAINS.items():
         assert name in doc and f"default {value:g}" in doc.replace("(default ", "default ")

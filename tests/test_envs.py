@@ -76,15 +76,15 @@ def zmp_rms_mm(log: dict[str, np.ndarray]) -> float:
 
 
 def test_registration_and_make() -> None:
-    """Every id is registered on import h5gym; the compensator is on by default; the episode length
-    at registration is the motion's number of control steps."""
+    """Every id is registered on import h5gym; the compensator is on by default; registration adds
+    no TimeLimit (it builds no motion): the environment truncates itself after its control steps."""
     for env_id in [*BUILTIN_ENVS, "H5Motion-v0"]:
         assert env_id in gym.registry
     env = gym.make("h5gym:H5Walk-v0")
     try:
         assert any(isinstance(w, TorsoCompliance) for w in _wrappers(env))
         assert isinstance(env.unwrapped, H5MotionEnv)
-        assert env.spec is not None and env.spec.max_episode_steps == env.unwrapped.max_episode_steps
+        assert env.spec is not None and env.spec.max_episode_steps is None
         assert env.unwrapped.max_episode_steps == round(env.unwrapped.plan.duration_s * 200)
     finally:
         env.close()

@@ -94,7 +94,8 @@ def test_randomizer_is_a_function_of_the_seed() -> None:
     for d in draws:
         assert 5.0 <= d["push_impulse_Ns"] <= 10.0 and 0.005 <= d["floor_height_error_m"] <= 0.01
         assert 0.0 < d["push_time_s"] < duration
-    assert env.unwrapped.floor_height_error_m == draws[2]["floor_height_error_m"]  # type: ignore[attr-defined]
+    box = env.unwrapped.episode.box  # type: ignore[attr-defined]
+    assert box is not None and box.size[2] == draws[2]["floor_height_error_m"]  # built for this episode
     assert Randomization.from_dict(r.to_dict()) == r
     env.close()
 

@@ -25,6 +25,7 @@ register_controller(TorsoComplianceController.name, TorsoComplianceController)
 DEFAULT_CONTROLLER = TorsoComplianceController.name
 
 __all__ = [
+    "CONTROLLER_NAMES",
     "DEFAULT_CONTROLLER",
     "DEFAULT_GAINS",
     "Command",
@@ -35,3 +36,7 @@ __all__ = [
     "make_controller",
     "register_controller",
 ]
+
+#: The names ``controller=`` takes besides None (controllers registered by other code add to
+#: :func:`controller_names`, not to this tuple).
+CONTROLLER_NAMES: tuple[str, ...] = controller_names()

@@ -52,13 +52,14 @@ class TorsoComplianceGains:
 
     Attributes:
         k_zmp: ZMP-tracking gain K, dimensionless: the share of the ZMP error the torso
-            acceleration corrects per step by the eq. 14 relation.
-        k_p: COG position gain of the inverted-pendulum term, m of ZMP per m of COG.
-        k_d: COG velocity gain of the inverted-pendulum term, s.
-        zmp_filter_s: time constant of the first-order low-pass on the measured ZMP, s.
-        leak_rad_s: natural frequency ω of the leak that returns the offset to zero, rad/s.
-        leak_damping: damping ratio ζ of that leak (1: critically damped).
-        max_offset_m: bound on the offset per horizontal axis, m.
+            acceleration corrects per step by the eq. 14 relation (default 0.7).
+        k_p: COG position gain of the inverted-pendulum term, m of ZMP per m of COG (default 1).
+        k_d: COG velocity gain of the inverted-pendulum term, s (default 0).
+        zmp_filter_s: time constant of the low-pass on the measured ZMP, s (default 0.01).
+        leak_rad_s: natural frequency ω of the leak that returns the offset to zero, rad/s
+            (default 4).
+        leak_damping: damping ratio ζ of that leak (default 1: critically damped).
+        max_offset_m: bound on the offset per horizontal axis, m (default 0.05).
     """
 
     k_zmp: float = 0.7
@@ -73,7 +74,8 @@ class TorsoComplianceGains:
         values = asdict(self)
         if not all(isinstance(v, int | float) and math.isfinite(v) and v >= 0 for v in values.values()):
             raise H5GymError(
-                f"torso_compliance: gains, time constants and bounds must be finite and >= 0, got {values}"
+                "torso_compliance: gains, time constants and bounds must be finite and non-negative, "
+                f"got {values}"
             )
 
     @classmethod

@@ -301,6 +301,12 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         """Link-mass error e: each link's mass × U(1 ± e) per episode."""
         return self.config.link_mass_error
 
+    def __getattr__(self, name: str) -> Any:
+        """Every other configuration value by its kwarg name (``env.ctrl_cost_weight``), read-only."""
+        if name != "config" and name in EnvConfig.model_fields and "config" in self.__dict__:
+            return getattr(self.config, name)
+        raise AttributeError(f"{type(self).__name__} has no attribute {name!r}")
+
     # ----------------------------------------------------------------------------------------------
     # episode set-up
 
