@@ -1,25 +1,17 @@
-"""The built-in motion files (``motions/*.yaml`` of the repository, installed as ``h5gym_motions``)."""
+"""The old name of :mod:`h5gym.motion.builtin_files` (the built-in motion files); kept as an alias.
+
+``builtin_motions`` is :func:`~h5gym.motion.builtin_files.builtin_motion_files` and ``motion_path``
+is :func:`~h5gym.motion.builtin_files.motion_file_path`. New code imports from
+:mod:`h5gym.motion.builtin_files` (or :mod:`h5gym.motion`).
+"""
 
 from __future__ import annotations
 
-from importlib.resources import files
-from pathlib import Path
+from h5gym.motion.builtin_files import builtin_motion_files, motion_file_path
 
-from h5gym.errors import MotionSpecError
+#: Old name of :func:`h5gym.motion.builtin_files.builtin_motion_files`.
+builtin_motions = builtin_motion_files
+#: Old name of :func:`h5gym.motion.builtin_files.motion_file_path`.
+motion_path = motion_file_path
 
-
-def builtin_motions() -> dict[str, Path]:
-    """Built-in motion files by name (the file stem: ``walk``, ``squat``...)."""
-    root = Path(str(files("h5gym_motions")))
-    return {p.stem: p for p in sorted(root.glob("*.yaml"))}
-
-
-def motion_path(name_or_path: str | Path) -> Path:
-    """The file of a built-in motion name, or the given path if it is a file."""
-    path = Path(name_or_path)
-    if path.is_file():
-        return path
-    motions = builtin_motions()
-    if str(name_or_path) in motions:
-        return motions[str(name_or_path)]
-    raise MotionSpecError(f"no motion file {str(name_or_path)!r}; built-in motions: {', '.join(motions)}")
+__all__ = ["builtin_motion_files", "builtin_motions", "motion_file_path", "motion_path"]

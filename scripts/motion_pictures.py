@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from h5gym.motions import builtin_motions
+from h5gym.motion.builtin_files import builtin_motion_files
 from h5gym.pipeline import generate
 from h5gym.plots import plot_footprints, plot_key_postures
 
@@ -18,7 +18,7 @@ def main() -> int:
     ap.add_argument("--out", default="docs/img")
     args = ap.parse_args()
     out = Path(args.out)
-    for name, path in builtin_motions().items():
+    for name, path in builtin_motion_files().items():
         gen = generate(path)
         r = gen.result
         plot_key_postures(r.wbt, r.q, r.zmp, out / f"motion_{name}_postures.png")

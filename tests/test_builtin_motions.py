@@ -161,6 +161,24 @@ def test_plugin_is_discovered_by_entry_point(name: str) -> None:
     assert expected.name == name
 
 
+def test_builtin_motion_files_are_the_motions_folder_and_keep_their_old_names() -> None:
+    import h5gym.motions
+    from h5gym.errors import MotionSpecError
+    from h5gym.motion.builtin_files import builtin_motion_files, motion_file_path
+
+    files = builtin_motion_files()
+    assert {n: p.read_bytes() for n, p in files.items()} == {
+        p.stem: p.read_bytes() for p in MOTIONS_DIR.glob("*.yaml")
+    }
+    assert set(MOTIONS) <= set(files)
+    assert motion_file_path("walk") == files["walk"]
+    assert motion_file_path(MOTIONS_DIR / "squat.yaml") == MOTIONS_DIR / "squat.yaml"
+    with pytest.raises(MotionSpecError, match=r"no motion file 'wlak'.*walk"):
+        motion_file_path("wlak")
+    assert h5gym.motions.builtin_motions is builtin_motion_files
+    assert h5gym.motions.motion_path is motion_file_path
+
+
 def test_ik_within_joint_limits_and_on_target(built: Built) -> None:
     for wbt, q in ((built.wbt, built.q), (built.result.wbt, built.result.q)):
         check_joint_limits(wbt.robot, q)

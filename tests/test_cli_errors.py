@@ -14,6 +14,7 @@ import h5gym
 from h5gym.cli import main
 from h5gym.cli._output import check_output_path
 from h5gym.errors import H5GymError, OutputPathError, SettingError
+from h5gym.motion.builtin_files import motion_file_path
 from h5gym.motion.loader import load_motion
 from h5gym.motion.registry import build_motion
 from h5gym.trajfile import from_wbt, save_trajectory
@@ -133,7 +134,7 @@ def test_check_output_path_read_only_folder(tmp_path: Path) -> None:
     ],
 )
 def test_generator_range_checks_are_h5gym_errors(kwargs: dict[str, float], setting: str) -> None:
-    wbt = build_motion(load_motion(h5gym.motions.motion_path("walk")))
+    wbt = build_motion(load_motion(motion_file_path("walk")))
     with pytest.raises(SettingError) as info:
         h5gym.equilibrate(wbt, **kwargs)  # type: ignore[arg-type]
     assert isinstance(info.value, H5GymError) and info.value.setting == setting
@@ -141,13 +142,13 @@ def test_generator_range_checks_are_h5gym_errors(kwargs: dict[str, float], setti
 
 
 def test_preview_control_range_check_is_an_h5gym_error() -> None:
-    wbt = build_motion(load_motion(h5gym.motions.motion_path("walk")))
+    wbt = build_motion(load_motion(motion_file_path("walk")))
     with pytest.raises(SettingError, match=r"^preview_s: must be >= 0 s, got -1\.0$"):
         h5gym.equilibrate_preview_control(wbt, preview_s=-1.0)
 
 
 def test_save_trajectory_failure_is_an_h5gym_error(tmp_path: Path) -> None:
-    wbt = build_motion(load_motion(h5gym.motions.motion_path("walk")))
+    wbt = build_motion(load_motion(motion_file_path("walk")))
     traj = from_wbt(wbt, wbt.configurations(), wbt.zmp_ref)
     (tmp_path / "some_file").write_text("not a folder\n")
     with pytest.raises(OutputPathError, match="cannot write the trajectory file"):

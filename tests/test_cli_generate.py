@@ -119,12 +119,12 @@ def test_plots_and_baseline(motion: Path, tmp_path: Path, capsys: pytest.Capture
 def test_every_builtin_motion_generates_with_plots(
     name: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    from h5gym.motions import motion_path
+    from h5gym.motion.builtin_files import motion_file_path
 
     code, stdout, _ = _run(
         capsys,
         "generate",
-        str(motion_path(name)),
+        str(motion_file_path(name)),
         "-o",
         str(tmp_path / f"{name}.npz"),
         "--plots",

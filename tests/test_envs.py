@@ -26,7 +26,7 @@ from h5gym.envs import plan as plan_module
 from h5gym.envs.h5_motion import H5MotionEnv
 from h5gym.envs.plan import load_plan
 from h5gym.errors import H5GymError
-from h5gym.motions import builtin_motions
+from h5gym.motion.builtin_files import builtin_motion_files
 from h5gym.sim import DisplayUnavailableError, H5World, play
 from h5gym.wrappers import TorsoCompliance
 
@@ -325,7 +325,9 @@ def test_feedforward_carries_the_body_on_the_stance_leg() -> None:
 
 @pytest.mark.parametrize("env_id", list(BUILTIN_ENVS))
 def test_builtin_motion_plays_without_falling(env_id: str) -> None:
-    assert BUILTIN_ENVS[env_id] in builtin_motions(), f"built-in motion file {BUILTIN_ENVS[env_id]} missing"
+    assert BUILTIN_ENVS[env_id] in builtin_motion_files(), (
+        f"built-in motion file {BUILTIN_ENVS[env_id]} missing"
+    )
     env = gym.make(env_id)
     base = env.unwrapped
     assert isinstance(base, H5MotionEnv)

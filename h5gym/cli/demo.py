@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from h5gym.cli.generate import summary, write_plots
-from h5gym.motions import motion_path
+from h5gym.motion.builtin_files import motion_file_path
 from h5gym.pipeline import generate
 from h5gym.trajfile import save_trajectory
 
@@ -21,7 +21,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
-    gen = generate(motion_path(args.motion))
+    gen = generate(motion_file_path(args.motion))
     name = gen.input.name
     traj = save_trajectory(out / f"{name}.npz", gen.trajectory)
     s = summary(gen)

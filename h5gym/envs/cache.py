@@ -19,9 +19,9 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from h5gym.motion.builtin_files import motion_file_path
 from h5gym.motion.loader import LoadedMotion, load_motion
 from h5gym.motion.registry import build_motion
-from h5gym.motions import motion_path
 
 #: Environment variable naming the on-disk cache directory of equilibrated motions.
 CACHE_ENV = "H5GYM_CACHE"
@@ -74,7 +74,7 @@ def motion_duration_s(motion: str | Path) -> float:
     Raises:
         MotionSpecError, PluginError, InfeasibleMotionError: the motion cannot be built.
     """
-    loaded = load_motion(motion_path(motion))
+    loaded = load_motion(motion_file_path(motion))
     key = motion_key(loaded, {"dt": loaded.generator.dt, "what": "duration"})
     file = cache_dir() / f"{loaded.path.stem}-{key[:32]}.duration.json"
     try:

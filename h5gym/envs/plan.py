@@ -35,7 +35,7 @@ from h5gym.dynamics.zmp import acceleration, central_difference, velocity
 from h5gym.envs.cache import cache_dir, motion_key, sha256
 from h5gym.errors import H5GymError
 from h5gym.motion.loader import load_motion
-from h5gym.motions import motion_path
+from h5gym.motion.builtin_files import motion_file_path
 from h5gym.pipeline import generate
 from h5gym.scene import Box
 from h5gym.sim.playback import joints_of
@@ -303,7 +303,7 @@ def load_plan(
         )
         with _MEMO_LOCK:
             return _MEMO.setdefault(key, plan)
-    path = motion_path(motion)
+    path = motion_file_path(motion)
     loaded = load_motion(path)
     settings = loaded.generator.model_copy(
         update={
