@@ -11,9 +11,8 @@ Frames: world; positions in m, rotations as (3, 3) matrices, angles in rad.
 
 from __future__ import annotations
 
-import math
-from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -129,73 +128,6 @@ class LimbTargets:
         return [tuple(row) for row in flat.tolist()]
 
 
-def limb_ik_sample(
-    limb: Limb, row: Sequence[float], torso_pos: Sequence[float], time_s: float | None = None
-) -> tuple[float, ...]:
-    """The six joint angles, rad, of one sample: :meth:`LimbTargets.solve` written out in floats.
-
-    For a control loop that re-solves a limb every step: at one sample, numpy's per-call overhead
-    costs several times the arithmetic. Same closed form, same branch choice (second proximal
-    solution where the first leaves the joint limits and the second does not), no limit check.
-
-    Args:
-        limb: the limb.
-        row: that sample of :meth:`LimbTargets.sample_rows` (R_dᵀ, anchor, rel0; 21 floats).
-        torso_pos: torso (root) origin in the world, m, (3,).
-        time_s: the sample's time, s, used only to say when a pose is out of reach.
-
-    Raises:
-        InfeasibleMotionError: the end effector is out of reach from that torso position.
-    """
-    a, b = limb.upper_length, limb.lower_length
-    d00, d01, d02, d10, d11, d12, d20, d21, d22, o0, o1, o2 = row[:12]
-    x, y, z = torso_pos
-    rx = d00 * x + d01 * y + d02 * z + o0
-    ry = d10 * x + d11 * y + d12 * z + o1
-    rz = d20 * x + d21 * y + d22 * z + o2
-    c = math.sqrt(rx * rx + ry * ry + rz * rz)
-    cos_mid = (c * c - a * a - b * b) / (2.0 * a * b)
-    if not abs(cos_mid) <= 1.0:
-        raise InfeasibleMotionError(
-            f"end effector {limb.end_effector} out of reach: {c:.3f} m from the proximal "
-            f"joint, the limb reaches {abs(a - b):.3f} to {a + b:.3f} m",
-            time_s=time_s,
-            limb=limb.name,
-        )
-    mid = limb.bend * math.acos(cos_mid)
-    side = -1.0 if rz < 0.0 else 1.0
-    roll = math.atan2(side * ry, side * rz)
-    alpha = math.atan2(a * math.sin(mid), b + a * math.cos(mid))
-    pitch = _wrap_float(-math.atan2(rx, side * math.sqrt(ry * ry + rz * rz)) - alpha)
-    cr, sr = math.cos(roll), math.sin(roll)
-    phi = mid + pitch
-    cp, sp = math.cos(phi), math.sin(phi)
-    m01, m02, m11, m12, m20, m21, m22 = (row[13], row[14], row[16], row[17], row[18], row[19], row[20])
-    r01 = m01 * cr - m02 * sr
-    r11 = m11 * cr - m12 * sr
-    r21 = m21 * cr - m22 * sr
-    r20 = m20 * cp + m21 * (sr * sp) + m22 * (cr * sp)
-    r22 = -m20 * sp + m21 * sr * cp + m22 * cr * cp
-    yaw = math.atan2(-r01, r11)
-    hip_roll = math.atan2(r21, -r01 * math.sin(yaw) + r11 * math.cos(yaw))
-    hip_pitch = math.atan2(-r20, r22)
-    q = (yaw, hip_roll, hip_pitch, mid, pitch, roll)
-    low, high = limb.lower.tolist(), limb.upper.tolist()
-    if any(not (low[j] - LIMIT_TOL_RAD <= q[j] <= high[j] + LIMIT_TOL_RAD) for j in range(6)):
-        other = (
-            _wrap_float(yaw + math.pi),
-            _wrap_float(math.pi - hip_roll),
-            _wrap_float(hip_pitch + math.pi),
-        )
-        if all(low[j] - LIMIT_TOL_RAD <= other[j] <= high[j] + LIMIT_TOL_RAD for j in range(3)):
-            q = (*other, mid, pitch, roll)
-    return q
-
-
-def _wrap_float(angle: float) -> float:
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
-
-
 def _outside(q: np.ndarray, limb: Limb) -> np.ndarray:
     """Which angles of ``q`` (T, 6) lie outside the limb's joint limits, (T, 6)."""
     return (q < limb.lower - LIMIT_TOL_RAD) | (q > limb.upper + LIMIT_TOL_RAD)
@@ -253,24 +185,6 @@ def rotation_to_quaternion(rot: np.ndarray) -> np.ndarray:
     return np.asarray(Rotation.from_matrix(rot).as_quat())
 
 
-def quaternion_product(
-    a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray
-) -> tuple[float, float, float, float]:
-    """Hamilton product a ⊗ b of two quaternions (x, y, z, w): the rotation b, then a.
-
-    Written out in floats rather than through SciPy or numpy because the simulator calls it every
-    step on single quaternions, where either would cost more than the product.
-    """
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    return (
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-        aw * bw - ax * bx - ay * by - az * bz,
-    )
-
-
 def quaternion_to_rotation(quat: np.ndarray) -> np.ndarray:
     """Rotation matrices (T, 3, 3) of unit quaternions (x, y, z, w), shape (T, 4)."""
     return np.asarray(Rotation.from_quat(quat).as_matrix())
@@ -290,3 +204,16 @@ def frame_poses(robot: Robot, q: np.ndarray, frames: list[str]) -> tuple[np.ndar
             pos[i, k] = placement.translation
             rot[i, k] = placement.rotation
     return pos, rot
+
+
+#: The float twins that moved to :mod:`h5gym.dynamics.scalar`, importable here under their old names.
+_MOVED_TO_SCALAR = ("limb_ik_sample", "quaternion_product")
+
+
+def __getattr__(name: str) -> Any:
+    """The old names of the float twins (see :mod:`h5gym.dynamics.scalar`)."""
+    if name in _MOVED_TO_SCALAR:
+        from h5gym.dynamics import scalar
+
+        return getattr(scalar, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -35,10 +35,10 @@ are in the plane basis (u, v) of :class:`SupportPolygon`; for the floor u = x, v
 from __future__ import annotations
 
 import itertools
-import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
@@ -412,50 +412,6 @@ def zmp_margin_on_floor(zmp: np.ndarray, corners: np.ndarray, active: np.ndarray
     return out
 
 
-def floor_margin(zmp: np.ndarray | Sequence[float], points: Iterable[Sequence[float]]) -> float:
-    """Signed distance of one ZMP inside the virtual sole on a flat floor, m: the single-sample
-    counterpart of :func:`zmp_margin_on_floor`, for a control loop.
-
-    The virtual sole is the convex hull of the x, y of ``points`` (the corners of the supporting
-    contacts, world, m), built by Andrew's monotone chain in plain floats: for a dozen points
-    that costs less than numpy's or Qhull's set-up. Positive inside (distance to the nearest
-    edge), negative outside (minus the distance to the hull), 0 or less for a degenerate
-    (collinear) support, -inf without points.
-    """
-    pts = sorted({(float(c[0]), float(c[1])) for c in points})
-    if not pts:
-        return -math.inf
-    x, y = float(zmp[0]), float(zmp[1])
-    hull: list[tuple[float, float]] = []  # counter-clockwise: lower chain, then upper chain
-    for order in (pts, pts[::-1]):
-        start = len(hull)
-        for q in order:
-            while len(hull) >= start + 2:
-                (o0, o1), (a0, a1) = hull[-2], hull[-1]
-                turn = (a0 - o0) * (q[1] - o1) - (a1 - o1) * (q[0] - o0)
-                if turn > 0.0 and turn > _DEGENERATE_M * math.hypot(q[0] - o0, q[1] - o1):
-                    break
-                hull.pop()
-            hull.append(q)
-        hull.pop()  # each chain's last point starts the other one
-    if not hull:
-        hull = pts[:1]
-    edges = list(zip(hull, hull[1:] + hull[:1], strict=True)) if len(hull) > 1 else []
-    if len(hull) >= 3:
-        inside = math.inf
-        for (a0, a1), (b0, b1) in edges:
-            e0, e1 = b0 - a0, b1 - a1
-            inside = min(inside, (e0 * (y - a1) - e1 * (x - a0)) / math.hypot(e0, e1))
-        if inside > 0.0:
-            return inside
-    distance = math.hypot(x - hull[0][0], y - hull[0][1])
-    for (a0, a1), (b0, b1) in edges:
-        e0, e1 = b0 - a0, b1 - a1
-        s = min(max(((x - a0) * e0 + (y - a1) * e1) / (e0 * e0 + e1 * e1), 0.0), 1.0)
-        distance = min(distance, math.hypot(x - a0 - s * e0, y - a1 - s * e1))
-    return -distance
-
-
 def _hull_margin(x: np.ndarray, pts: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """Signed distance (B,) of x (B, 2) inside the hull of the masked points (B, P, 2)."""
     a = pts[:, :, None, :]
@@ -473,3 +429,12 @@ def _hull_margin(x: np.ndarray, pts: np.ndarray, mask: np.ndarray) -> np.ndarray
     seg = np.where(edge, np.linalg.norm(xr - s[..., None] * e, axis=-1), np.inf).min(axis=(1, 2))
     point = np.where(mask, np.linalg.norm(pts - x[:, None, :], axis=-1), np.inf).min(axis=1)
     return np.where((inside > 0.0) & np.isfinite(inside), inside, -np.minimum(seg, point))
+
+
+def __getattr__(name: str) -> Any:
+    """``floor_margin``, the float twin of :func:`zmp_margin_on_floor`, under its old home."""
+    if name == "floor_margin":
+        from h5gym.dynamics import scalar
+
+        return scalar.floor_margin
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -17,7 +17,7 @@ from collections.abc import Sequence
 import numpy as np
 import numpy.typing as npt
 
-from h5gym.dynamics.kinematics import limb_ik_sample
+from h5gym.dynamics.scalar import limb_ik_sample
 from h5gym.envs.plan import MotionPlan
 from h5gym.sim.playback import JointTargets
 

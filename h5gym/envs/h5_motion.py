@@ -22,7 +22,7 @@ import numpy as np
 import pinocchio as pin
 from gymnasium import spaces
 
-from h5gym.dynamics.support import floor_margin
+from h5gym.dynamics.scalar import floor_margin
 from h5gym.dynamics.zmp import GRAVITY
 from h5gym.envs.actuation import ServoPlan, TorsoOffsetIK
 from h5gym.envs.config import EnvConfig

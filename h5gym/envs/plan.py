@@ -7,9 +7,10 @@ online. What does not depend on the simulation is computed here once per traject
 - the trajectory itself: a built-in motion or motion file equilibrated by
   :func:`h5gym.pipeline.generate`, cached in memory and on disk (:func:`load_plan`);
 - the inverse kinematics of the limbs that touch the environment (:class:`IkLimb`), so that a torso
-  offset re-solves one sample's legs (and arms, for palm contacts) in a few tens of microseconds;
+  offset re-solves one sample's legs (and arms, for palm contacts) in closed form;
 - the planned COG and its velocity (Pinocchio), and ``k_cog`` = Δtorso/Δcog per sample;
-- feed-forward joint torques by inverse dynamics of the plan (:func:`feedforward_torques`).
+- feed-forward joint torques by inverse dynamics of the plan (:func:`feedforward_torques`, the
+  core's :mod:`h5gym.dynamics.feedforward`).
 
 The on-disk cache (``$H5GYM_CACHE``, default ``~/.cache/h5gym``) is described in
 :mod:`h5gym.envs.cache`.
@@ -29,25 +30,19 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from h5gym.dynamics.feedforward import feedforward_torques as core_feedforward
+from h5gym.dynamics.k_cog import K_COG_PROBE_M, k_cog_from_probes, stride_index
 from h5gym.dynamics.kinematics import LimbTargets, frame_poses, quaternion_to_rotation
 from h5gym.dynamics.robot import Limb, Robot
-from h5gym.dynamics.zmp import acceleration, central_difference, velocity
+from h5gym.dynamics.zmp import central_difference
 from h5gym.envs.cache import cache_dir, motion_key, sha256
 from h5gym.errors import H5GymError
-from h5gym.motion.loader import load_motion
 from h5gym.motion.builtin_files import motion_file_path
+from h5gym.motion.loader import load_motion
 from h5gym.pipeline import generate
 from h5gym.scene import Box
 from h5gym.sim.playback import joints_of
 from h5gym.trajfile import TrajectoryFile, load_trajectory, save_trajectory
-
-#: Torso displacement used to measure k_cog, m.
-K_COG_PROBE_M = 0.01
-#: k_cog is measured every this many seconds and interpolated between.
-K_COG_STRIDE_S = 0.05
-#: Distance regularising the split of the contact wrench between patches, m (see
-#: :func:`feedforward_torques`).
-SPLIT_EPS_M = 1e-4
 
 _MEMO: dict[str, MotionPlan] = {}
 _MEMO_LOCK = threading.Lock()
@@ -140,7 +135,7 @@ class MotionPlan:
     def from_trajectory(
         cls, traj: TrajectoryFile, scene: Sequence[Box] = (), *, equilibrated: bool = True
     ) -> MotionPlan:
-        """Precompute everything per sample for ``traj`` (takes a fraction of a second)."""
+        """Precompute everything per sample for ``traj``."""
         robot = traj.robot()
         joints = joints_of(traj, robot.joint_names)
         q = np.concatenate([traj.q[:, :7], joints], axis=1)
@@ -182,81 +177,31 @@ def _ik_limbs(robot: Robot, traj: TrajectoryFile, q: np.ndarray, rot: np.ndarray
 
 
 def _k_cog(robot: Robot, q: np.ndarray, limbs: tuple[IkLimb, ...], dt: float) -> np.ndarray:
-    """Δtorso/Δcog (T, 2) for a torso probe of ``K_COG_PROBE_M``, IK limbs fixed, strided in time."""
-    stride = max(1, round(K_COG_STRIDE_S / dt))
-    idx = np.unique(np.r_[np.arange(0, len(q), stride), len(q) - 1])
+    """Δtorso/Δcog (T, 2) of the plan (:mod:`h5gym.dynamics.k_cog`): the torso probed along x and y
+    with the IK limbs' end effectors fixed, strided in time."""
+    idx = stride_index(len(q), dt)
     model = robot.model
     data = model.createData()
-    base = np.array([pin.centerOfMass(model, data, q[i], False) for i in idx])
-    k = np.empty((len(idx), 2))
-    for axis in range(2):
+
+    def moved_cog(axis: int, probe_m: float) -> np.ndarray:
         moved = q[idx].copy()
-        moved[:, axis] += K_COG_PROBE_M
+        moved[:, axis] += probe_m
         for ik in limbs:
             moved[:, 7 + ik.columns] = ik.solve(idx, moved[:, :3])
-        cog = np.array([pin.centerOfMass(model, data, qi, False) for qi in moved])
-        k[:, axis] = K_COG_PROBE_M / (cog[:, axis] - base[:, axis])
-    return np.stack([np.interp(np.arange(len(q)), idx, k[:, a]) for a in range(2)], axis=1)
+        return np.array([pin.centerOfMass(model, data, qi, False) for qi in moved])
 
-
-def _nearest_on_patch(
-    point: np.ndarray, position: np.ndarray, rotation: np.ndarray, size: np.ndarray
-) -> np.ndarray:
-    """The point of a contact rectangle (frame pose, extents ``size``) nearest to ``point``, m, (3,)."""
-    local = rotation.T @ (point - position)
-    local = np.array(
-        [
-            np.clip(local[0], -0.5 * size[0], 0.5 * size[0]),
-            np.clip(local[1], -0.5 * size[1], 0.5 * size[1]),
-            0.0,
-        ]
-    )
-    return np.asarray(position + rotation @ local)
+    base = np.array([pin.centerOfMass(model, data, q[i], False) for i in idx])
+    return k_cog_from_probes(base, moved_cog, idx, len(q), K_COG_PROBE_M)
 
 
 def feedforward_torques(robot: Robot, traj: TrajectoryFile) -> np.ndarray:
-    """Joint torques that realise the plan on the rigid model, N·m, (T, n) in ``robot.joint_names`` order.
+    """Joint torques that realise ``traj`` on the rigid model, N·m, (T, n) in ``robot.joint_names`` order.
 
-    Inverse dynamics with the contact wrenches as external forces, τ = RNEA(q, q̇, q̈, f_ext)[6:]
-    (q̇, q̈ by the 3-point differences of eq. 13). The total contact wrench the motion needs is the
-    base wrench of RNEA without contacts; it is split between the contacts active at the sample by
-    their distance d_k to the plan's multibody ZMP p (``traj.zmp``): contact k carries the share
-    w_k ∝ 1 / (d_k + ε) of the force (ε = ``SPLIT_EPS_M``), applied at its point nearest to p, and
-    the same share of the remaining moment as a couple. On a single sole that is the whole wrench
-    at the ZMP; in double support the share moves from sole to sole with the ZMP. The split sums to
-    the total wrench, so the base rows of τ vanish (to rounding).
-
-    Played by a PD servo, these torques remove the static sag k_p (q* − q) = τ that a pure PD needs
-    to carry the body, which otherwise tilts the robot by tenths of a degree in single support.
+    :func:`h5gym.dynamics.feedforward.feedforward_torques` on the file's configurations, contact
+    schedule and multibody ZMP.
     """
-    model = robot.model
-    data = model.createData()
     q = np.concatenate([traj.q[:, :7], joints_of(traj, robot.joint_names)], axis=1)
-    rot = quaternion_to_rotation(q[:, 3:7])
-    v = velocity(q, rot, traj.dt)
-    a = acceleration(q, rot, traj.dt)
-    names = traj.contact_names
-    contacts = [robot.contacts[n] for n in names]
-    pos, frot = frame_poses(robot, q, [c.frame for c in contacts])
-    joint_of = [model.frames[robot.frame_id(c.frame)].parentJoint for c in contacts]
-    out = np.empty((len(q), model.nv - 6))
-    for i in range(len(q)):
-        pin.forwardKinematics(model, data, q[i])
-        total = data.oMi[1].act(pin.Force(pin.rnea(model, data, q[i], v[i], a[i])[:6]))
-        pin.forwardKinematics(model, data, q[i])  # rnea may leave data.oMi stale (METHOD.md)
-        active = np.flatnonzero(traj.contacts[i])
-        point = [_nearest_on_patch(traj.zmp[i], pos[i, k], frot[i, k], contacts[k].size) for k in active]
-        share = 1.0 / (np.array([np.linalg.norm(c - traj.zmp[i]) for c in point]) + SPLIT_EPS_M)
-        share /= share.sum()
-        force = total.linear
-        couple = total.angular - sum(np.cross(c, s * force) for c, s in zip(point, share, strict=True))
-        fext = pin.StdVec_Force()
-        fext.extend([pin.Force.Zero() for _ in range(model.njoints)])
-        for k, c, s in zip(active, point, share, strict=True):
-            world = pin.Force(s * force, np.cross(c, s * force) + s * couple)
-            fext[joint_of[k]] = fext[joint_of[k]] + data.oMi[joint_of[k]].actInv(world)
-        out[i] = pin.rnea(model, data, q[i], v[i], a[i], fext)[6:]
-    return out
+    return core_feedforward(robot, q, traj.dt, traj.contact_names, traj.contacts, traj.zmp)
 
 
 # --------------------------------------------------------------------------------------------------

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from h5gym.dynamics.kinematics import quaternion_product
+from h5gym.dynamics.scalar import quaternion_product
 from h5gym.errors import EnvConfigError
 
 #: The keys of a ``sensor_noise`` mapping.

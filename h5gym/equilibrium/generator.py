@@ -25,6 +25,7 @@ from typing import Literal
 import numpy as np
 from tqdm.auto import tqdm
 
+from h5gym.dynamics.k_cog import K_COG_PROBE_M, K_COG_STRIDE_S, k_cog_from_probes, stride_index
 from h5gym.dynamics.wbt import EndEffectorTrajectory, WholeBodyTrajectory
 from h5gym.dynamics.zmp import GRAVITY, ContactWrench, ZmpEvaluator, plane_zmp
 from h5gym.equilibrium.preview_control import preview_control_cog
@@ -34,10 +35,6 @@ from h5gym.errors import NotConvergedError, SettingError
 
 StopReason = Literal["tolerance", "stalled", "max_iter", "single_pass"]
 
-#: Torso displacement used to measure k_cog, m.
-K_COG_PROBE_M = 0.01
-#: k_cog is measured every this many seconds and interpolated between.
-K_COG_STRIDE_S = 0.05
 #: An iteration whose error exceeds the previous one by this factor is divergence.
 DIVERGENCE_FACTOR = 1.5
 
@@ -162,8 +159,7 @@ def _evaluate_input(wbt: WholeBodyTrajectory) -> tuple[ZmpEvaluator, ZmpEvaluati
 
 
 def _stride_index(wbt: WholeBodyTrajectory, stride_s: float = K_COG_STRIDE_S) -> np.ndarray:
-    stride = max(1, round(stride_s / wbt.dt))
-    return np.unique(np.r_[np.arange(0, len(wbt), stride), len(wbt) - 1])
+    return stride_index(len(wbt), wbt.dt, stride_s)
 
 
 def measure_k_cog(
@@ -175,18 +171,18 @@ def measure_k_cog(
     """k_cog = Δtorso / Δcog per sample and horizontal axis (T, 2), measured on the model.
 
     The torso is displaced by ``probe_m`` along x, then y, with every IK limb's end effector fixed;
-    the ratio is taken every ``stride_s`` seconds and linearly interpolated between.
+    the ratio is taken every ``stride_s`` seconds and linearly interpolated between
+    (:func:`h5gym.dynamics.k_cog.k_cog_from_probes`).
     """
     idx = _stride_index(wbt, stride_s)
     sub = _subsample(wbt, idx)
-    base = evaluator.cog(sub.configurations())
-    k = np.empty((len(idx), 2))
-    for axis in range(2):
+
+    def moved(axis: int, probe: float) -> np.ndarray:
         torso = sub.torso_pos.copy()
-        torso[:, axis] += probe_m
-        moved = evaluator.cog(sub.configurations(torso))
-        k[:, axis] = probe_m / (moved[:, axis] - base[:, axis])
-    return np.stack([np.interp(np.arange(len(wbt)), idx, k[:, a]) for a in range(2)], axis=1)
+        torso[:, axis] += probe
+        return evaluator.cog(sub.configurations(torso))
+
+    return k_cog_from_probes(evaluator.cog(sub.configurations()), moved, idx, len(wbt), probe_m)
 
 
 def _subsample(wbt: WholeBodyTrajectory, idx: np.ndarray) -> WholeBodyTrajectory:

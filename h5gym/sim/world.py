@@ -40,8 +40,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from h5gym.dynamics.kinematics import quaternion_product
 from h5gym.dynamics.robot import Robot
+from h5gym.dynamics.scalar import plane_zmp_sample, quaternion_product
 from h5gym.dynamics.zmp import GRAVITY
 from h5gym.robots import load_robot
 from h5gym.scene import Box
@@ -127,7 +127,7 @@ class ContactSensing:
         NaN when n · f is below ``CONTACT_FORCE_THRESHOLD_N`` (the robot does not press on that
         plane).
         """
-        return _plane_zmp(self.total_force, self.total_moment, point, normal)
+        return plane_zmp_sample(self.total_force, self.total_moment, point, normal, CONTACT_FORCE_THRESHOLD_N)
 
     @property
     def in_contact(self) -> np.ndarray:
@@ -637,7 +637,7 @@ class H5World:
                     corners.append(
                         (o0 + r[0] * cx + r[1] * cy, o1 + r[3] * cx + r[4] * cy, o2 + r[6] * cx + r[7] * cy)
                     )
-        # _plane_zmp on the floor (p0 = (0, 0, h), n = z), written out: p0 + (n × M_p0) / f_z.
+        # plane_zmp_sample on the floor (p0 = (0, 0, h), n = z), written out: p0 + (n × M_p0) / f_z.
         h = self.floor_height
         if fz >= CONTACT_FORCE_THRESHOLD_N:
             zmp = np.array([(h * fx - my) / fz, (mx + h * fy) / fz, h])
@@ -707,17 +707,6 @@ def effective_inertia(robot: Robot) -> np.ndarray:
     mass_matrix = pin.crba(model, model.createData(), pin.neutral(model))
     mass_matrix = np.triu(mass_matrix) + np.triu(mass_matrix, 1).T
     return np.asarray(1.0 / np.diag(np.linalg.inv(mass_matrix))[6:])
-
-
-def _plane_zmp(force: np.ndarray, moment: np.ndarray, point: np.ndarray, normal: np.ndarray) -> np.ndarray:
-    """ZMP p0 + (n × M_p0) / (n · f) of a wrench (f, moment M about the origin) on a plane (p0, n)."""
-    p0 = np.asarray(point, dtype=float)
-    n = np.asarray(normal, dtype=float)
-    pressing = float(n @ force)
-    if pressing < CONTACT_FORCE_THRESHOLD_N:
-        return np.full(3, np.nan)
-    moment_p0 = moment - np.cross(p0, force)
-    return np.asarray(p0 + np.cross(n, moment_p0) / pressing)
 
 
 def _rotation_rows(quat: Sequence[float]) -> tuple[float, ...]:

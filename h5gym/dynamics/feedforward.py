@@ -1,0 +1,85 @@
+"""Feed-forward joint torques of a planned motion: inverse dynamics with the contact wrench split.
+
+A PD servo that tracks a plan must sag by τ / k_p to carry the body; adding the plan's own joint
+torques removes that sag. World frame, z up; m, s, N, N·m.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from h5gym.dynamics.kinematics import frame_poses, quaternion_to_rotation
+from h5gym.dynamics.robot import Robot
+from h5gym.dynamics.zmp import acceleration, velocity
+
+#: Distance regularising the split of the contact wrench between patches, m (see
+#: :func:`feedforward_torques`).
+SPLIT_EPS_M = 1e-4
+
+
+def _nearest_on_patch(
+    point: np.ndarray, position: np.ndarray, rotation: np.ndarray, size: np.ndarray
+) -> np.ndarray:
+    """The point of a contact rectangle (frame pose, extents ``size``) nearest to ``point``, m, (3,)."""
+    local = rotation.T @ (point - position)
+    local = np.array(
+        [
+            np.clip(local[0], -0.5 * size[0], 0.5 * size[0]),
+            np.clip(local[1], -0.5 * size[1], 0.5 * size[1]),
+            0.0,
+        ]
+    )
+    return np.asarray(position + rotation @ local)
+
+
+def feedforward_torques(
+    robot: Robot,
+    q: np.ndarray,
+    dt: float,
+    contact_names: Sequence[str],
+    contacts: np.ndarray,
+    zmp: np.ndarray,
+) -> np.ndarray:
+    """Joint torques that realise the plan on the rigid model, N·m, (T, n) in ``robot.joint_names`` order.
+
+    Inverse dynamics with the contact wrenches as external forces, τ = RNEA(q, q̇, q̈, f_ext)[6:]
+    (q̇, q̈ by the 3-point differences of eq. 13). The total contact wrench the motion needs is the
+    base wrench of RNEA without contacts; it is split between the contacts active at the sample by
+    their distance d_k to the plan's multibody ZMP p (``zmp``): contact k carries the share
+    w_k ∝ 1 / (d_k + ε) of the force (ε = ``SPLIT_EPS_M``), applied at its point nearest to p, and
+    the same share of the remaining moment as a couple. On a single sole that is the whole wrench
+    at the ZMP; in double support the share moves from sole to sole with the ZMP. The split sums to
+    the total wrench, so the base rows of τ vanish (to rounding).
+
+    Played by a PD servo, these torques remove the static sag k_p (q* − q) = τ that a pure PD needs
+    to carry the body, which otherwise tilts the robot by tenths of a degree in single support.
+    """
+    model = robot.model
+    data = model.createData()
+    rot = quaternion_to_rotation(q[:, 3:7])
+    v = velocity(q, rot, dt)
+    a = acceleration(q, rot, dt)
+    patches = [robot.contacts[n] for n in contact_names]
+    pos, frot = frame_poses(robot, q, [c.frame for c in patches])
+    joint_of = [model.frames[robot.frame_id(c.frame)].parentJoint for c in patches]
+    out = np.empty((len(q), model.nv - 6))
+    for i in range(len(q)):
+        pin.forwardKinematics(model, data, q[i])
+        total = data.oMi[1].act(pin.Force(pin.rnea(model, data, q[i], v[i], a[i])[:6]))
+        pin.forwardKinematics(model, data, q[i])  # rnea may leave data.oMi stale (docs/method.md)
+        active = np.flatnonzero(contacts[i])
+        point = [_nearest_on_patch(zmp[i], pos[i, k], frot[i, k], patches[k].size) for k in active]
+        share = 1.0 / (np.array([np.linalg.norm(c - zmp[i]) for c in point]) + SPLIT_EPS_M)
+        share /= share.sum()
+        force = total.linear
+        couple = total.angular - sum(np.cross(c, s * force) for c, s in zip(point, share, strict=True))
+        fext = pin.StdVec_Force()
+        fext.extend([pin.Force.Zero() for _ in range(model.njoints)])
+        for k, c, s in zip(active, point, share, strict=True):
+            world = pin.Force(s * force, np.cross(c, s * force) + s * couple)
+            fext[joint_of[k]] = fext[joint_of[k]] + data.oMi[joint_of[k]].actInv(world)
+        out[i] = pin.rnea(model, data, q[i], v[i], a[i], fext)[6:]
+    return out
