@@ -1,10 +1,11 @@
 """The trajectory file (``.npz``): the exchange format between generator, simulator and users.
 
-Keys (docs/file_format.md): ``t`` (T,), ``q`` (T, 7+n), ``joint_names`` (n,), ``zmp_ref`` (T, 3), ``zmp`` (T, 3),
-``support_normal`` (T, 3), ``contact_names`` (k,), ``contacts`` (T, k) bool, ``robot_urdf`` () str,
-``meta`` () str JSON; plus ``robot_description`` () str JSON, the robot file, so that a file alone
-rebuilds the :class:`~h5gym.dynamics.robot.Robot`. Files load with ``numpy.load(path,
-allow_pickle=False)``. Writing is atomic: a failed write leaves no file behind.
+Keys (see docs/file_format.md): ``t`` (T,), ``q`` (T, 7+n), ``joint_names`` (n,), ``zmp_ref``
+(T, 3), ``zmp`` (T, 3), ``support_normal`` (T, 3), ``contact_names`` (k,), ``contacts`` (T, k)
+bool, ``robot_urdf`` () str, ``meta`` () str JSON; plus ``robot_description`` () str JSON, the
+robot file, so that a file alone rebuilds the :class:`~h5gym.dynamics.robot.Robot`. Files load
+with ``numpy.load(path, allow_pickle=False)``. Writing is atomic: a failed write leaves no file
+behind.
 """
 
 from __future__ import annotations
