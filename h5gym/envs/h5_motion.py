@@ -156,7 +156,9 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
             side): that foot touches down early, as in the paper's walking experiment. Not a
             global floor offset, which would change nothing once the robot starts on the floor.
             Only touchdowns whose spot overlaps no other footprint of the motion get a box
-            (:attr:`touchdown_boxes`); a motion without one is not perturbed.
+            (:attr:`touchdown_spots`); a motion without one is not perturbed. The box is built
+            in the world per episode, so ``reset(options={"floor_height_error_m": h})`` lays
+            one of any height for that episode (as do the other reset options, see :meth:`reset`).
         floor_error_landing: which of :attr:`touchdown_boxes` (in time order, 0: the first) is laid,
             or None (default) for one drawn from the seed at each reset.
         link_mass_error: model error: every URDF link's mass and inertia are scaled by a factor

@@ -39,7 +39,7 @@ from h5gym.envs.cache import cache_dir, motion_key, sha256
 from h5gym.errors import H5GymError
 from h5gym.motion.builtin_files import motion_file_path
 from h5gym.motion.loader import load_motion
-from h5gym.pipeline import generate
+from h5gym.pipeline import generate, generator_settings
 from h5gym.scene import Box
 from h5gym.sim.playback import joints_of
 from h5gym.trajfile import TrajectoryFile, load_trajectory, save_trajectory
@@ -250,12 +250,8 @@ def load_plan(
             return _MEMO.setdefault(key, plan)
     path = motion_file_path(motion)
     loaded = load_motion(path)
-    settings = loaded.generator.model_copy(
-        update={
-            k: v
-            for k, v in {"gain": gain, "tol_mm": tol_mm, "max_iter": None if equilibrate else 0}.items()
-            if v is not None
-        }
+    settings = generator_settings(
+        loaded.generator, {"gain": gain, "tol_mm": tol_mm, "max_iter": None if equilibrate else 0}
     )
     key = motion_key(loaded, settings.model_dump(mode="json"))
     with _MEMO_LOCK:
