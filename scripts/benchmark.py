@@ -1,10 +1,13 @@
 """Benchmark: the controllers of the H5 environments on the same seeds and perturbations.
 
-Controllers (each a way of playing a built-in motion in its registered environment):
+Controllers (``--controllers``, default all; each a way of playing a built-in motion in its
+registered environment, :mod:`h5gym.eval.setups`):
 
-- ``input``: the statically stable input motion played at speed (``equilibrate=False``), no compensator;
-- ``open_loop``: the equilibrated motion, no compensator (``compensator=False``);
-- ``compensator``: the equilibrated motion with the paper's torso compliance (the default);
+- ``input``: the statically stable input motion played at speed, bare (``equilibrate=False``,
+  ``controller=None``);
+- ``open_loop``: the equilibrated motion, bare (``controller=None``);
+- ``compensator``: the equilibrated motion with the paper's torso compliance
+  (``controller="torso_compliance"``, the default);
 - ``residual``: the compensator plus the committed RL residual (``--policy``, deterministic, with its
   ``VecNormalize`` statistics and its training's compensator gains).
 
@@ -13,11 +16,12 @@ from the seed); an early touchdown (a box of ``--floor-error-mm`` under one land
 (every link's mass × U(1 ± e)); sensor noise. Every controller plays the same seeds, so the same
 pushes, landings and mass draws. A nominal episode has no randomness and is played once.
 
-Per row: episodes, falls (Wilson 95 % interval), and over episodes (t 95 % intervals) the RMS of
-the horizontal distance between the measured and the desired ZMP (mm), the minimum support margin
-of the measured ZMP (mm; 0 is on the edge of the support polygon) and the distance walked (m,
-torso displacement along the planned one). ``--max-push`` adds the largest push each controller
-survives, by bisection over the impulse (direction and time from the seed).
+Per row: episodes, falls (Wilson 95 % interval), and over episodes (t 95 % intervals) the RMS of the
+horizontal distance between the measured and the desired ZMP (mm), the minimum support margin of the
+measured ZMP (mm; 0 is on the edge of the support polygon) and the distance walked (m, torso
+displacement along the planned one; :class:`h5gym.eval.EpisodeRecord` defines them all).
+``--max-push`` adds the largest push each controller survives, by bisection over the impulse
+(direction and time from the seed).
 
     python scripts/benchmark.py                      # full set: OUT and docs/benchmarks.md, docs/img
     python scripts/benchmark.py --quick --out DIR    # a few minutes: OUT only
@@ -33,177 +37,67 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import multiprocessing
 import os
 import sys
 import time
-from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import gymnasium as gym
 import numpy as np
-from scipy import stats
 from tqdm import tqdm
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _report import git_commit, machine, table, update_section
 
 from h5gym.envs import BUILTIN_ENVS
+from h5gym.eval import (
+    CONFIDENCE,
+    NOMINAL,
+    SETUPS,
+    play_setup,
+    push_scenario,
+    scenarios,
+    setup_env,
+    setup_policy,
+    summarise,
+)
+from h5gym.eval import max_push as max_push_of
+from h5gym.eval.push import MAX_PUSH_NS, MAX_PUSH_TOL_NS
+from h5gym.eval.scenarios import PUSH_LEVELS_NS
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "benchmarks.md"
 DOC_IMG = ROOT / "docs" / "img" / "benchmark_falls_vs_push.png"
 DEFAULT_POLICY = ROOT / "policies" / "walk_residual"
-CONTROLLERS = ("input", "open_loop", "compensator", "residual")
 MOTIONS = {motion: env_id for env_id, motion in BUILTIN_ENVS.items()}
-#: Push impulses of the full set, N·s (a 33 kg robot: 10 N·s is a 0.3 m/s change of velocity).
-PUSH_LEVELS_NS = (5.0, 10.0, 15.0, 20.0, 30.0)
-#: Sensor noise of the noise scenario (standard deviations; see H5MotionEnv's ``sensor_noise``).
-SENSOR_NOISE = {"zmp_m": 0.005, "imu_rad": 0.005, "gyro_rad_s": 0.02}
-#: Largest impulse the bisection of ``--max-push`` tries, N·s, and its resolution.
-MAX_PUSH_NS, MAX_PUSH_TOL_NS = 40.0, 1.0
 #: Horizontal spacing of the controllers' points at one impulse in the plot, N·s, and their markers.
 PLOT_DODGE_NS = 0.6
 PLOT_MARKERS = ("s", "^", "o", "D")
-#: Two-sided confidence level of the intervals.
-CONFIDENCE = 0.95
-
-
-@dataclass(frozen=True)
-class Scenario:
-    """A perturbation: environment kwargs, and whether an episode depends on its seed."""
-
-    name: str
-    kwargs: dict[str, Any] = field(default_factory=dict)
-    seeded: bool = True
-    push_impulse_Ns: float = 0.0
-    push_direction: str | None = None
-
-
-def scenarios(push_levels: Iterable[float], floor_error_mm: float, mass_error: float) -> list[Scenario]:
-    """The benchmark's scenarios, nominal first."""
-    out = [Scenario("nominal", seeded=False)]
-    for direction in ("lateral", "sagittal"):
-        out += [
-            Scenario(
-                f"push_{direction}_{j:g}Ns",
-                {"push_impulse_Ns": j, "push_direction": direction},
-                push_impulse_Ns=j,
-                push_direction=direction,
-            )
-            for j in push_levels
-        ]
-    out += [
-        Scenario(f"floor_{floor_error_mm:g}mm", {"floor_height_error_m": floor_error_mm / 1000.0}),
-        Scenario(f"mass_{100 * mass_error:g}pct", {"link_mass_error": mass_error}),
-        Scenario("sensor_noise", {"sensor_noise": SENSOR_NOISE}),
-    ]
-    return out
 
 
 # --------------------------------------------------------------------------------------------------
-# episodes (in worker processes)
-
-_POLICIES: dict[str, Any] = {}
-
-
-def _policy(directory: str) -> Any:
-    """The residual policy of ``directory``, loaded once per process."""
-    if directory not in _POLICIES:
-        import torch
-
-        from h5gym.rl import load_policy
-
-        torch.set_num_threads(1)
-        _POLICIES[directory] = load_policy(directory)
-    return _POLICIES[directory]
-
-
-def make_env(controller: str, motion: str, kwargs: dict[str, Any], policy_dir: str) -> gym.Env:
-    """The environment of ``controller`` playing ``motion`` with the scenario's ``kwargs``."""
-    env_id = MOTIONS[motion]
-    if controller == "input":
-        return gym.make(env_id, equilibrate=False, compensator=False, **kwargs)
-    if controller == "open_loop":
-        return gym.make(env_id, compensator=False, **kwargs)
-    if controller == "compensator":
-        return gym.make(env_id, **kwargs)
-    if controller == "residual":
-        from h5gym.rl import make_residual_env
-
-        settings = _policy(policy_dir).settings
-        gains = settings["env_kwargs"].get("compensator_gains")
-        return make_residual_env(
-            env_id,
-            None,
-            omega_rad_s=settings["residual_omega_rad_s"],
-            **({"compensator_gains": gains} if gains else {}),
-            **kwargs,
-        )
-    raise ValueError(f"unknown controller {controller!r} (known: {', '.join(CONTROLLERS)})")
+# tasks of the worker processes (their function names and tuples are the keys of OUT/episodes.jsonl)
 
 
 def run_episode(task: tuple[str, str, dict[str, Any], int, str]) -> dict[str, Any]:
-    """Play one episode; its fall, ZMP RMS error (mm), minimum support margin (mm) and distance (m)."""
+    """One episode of (controller, motion, scenario kwargs, seed, policy directory); its metrics."""
     controller, motion, kwargs, seed, policy_dir = task
-    env = make_env(controller, motion, kwargs, policy_dir)
-    act = _policy(policy_dir) if controller == "residual" else None
-    zero = np.zeros(env.action_space.shape, dtype=np.float32)
-    obs, info = env.reset(seed=seed)
-    start = np.asarray(info["torso_position"][:2], dtype=float)
-    plan = env.unwrapped.plan  # type: ignore[attr-defined]
-    planned = np.asarray(plan.torso[-1, :2] - plan.torso[0, :2], dtype=float)
-    err2, margins, fell = [], [], False
-    while True:
-        obs, _, terminated, truncated, info = env.step(act(obs) if act is not None else zero)
-        zmp, ref = np.asarray(info["zmp_measured"][:2]), np.asarray(info["zmp_desired"][:2])
-        if np.isfinite(zmp).all():
-            err2.append(float(np.sum((zmp - ref) ** 2)))
-        if math.isfinite(info["zmp_margin_m"]):
-            margins.append(float(info["zmp_margin_m"]))
-        if terminated or truncated:
-            fell = bool(terminated)
-            break
-    env.close()
-    moved = np.asarray(info["torso_position"][:2], dtype=float) - start
-    norm = float(np.linalg.norm(planned))
-    distance = float(moved @ planned / norm) if norm > 0.01 else float(np.linalg.norm(moved))
-    return {
-        "fell": fell,
-        "time_s": float(info["time_s"]),
-        "zmp_rms_mm": 1000.0 * math.sqrt(np.mean(err2)) if err2 else math.nan,
-        "support_margin_min_mm": 1000.0 * min(margins) if margins else math.nan,
-        "distance_m": distance,
-    }
+    return play_setup(controller, MOTIONS[motion], kwargs, seed, policy_dir)
 
 
 def max_push(task: tuple[str, str, int, str]) -> dict[str, Any]:
-    """Largest impulse (N·s, direction ``any``) the controller survives on one seed, by bisection.
-
-    Assumes that survival is monotone in the impulse for a fixed push time and direction; 0 when
-    the controller falls without a push, ``MAX_PUSH_NS`` when it survives that.
-    """
+    """Largest impulse (N·s, direction ``any``) the controller survives on one seed, by bisection."""
     controller, motion, seed, policy_dir = task
-
-    def survives(impulse: float) -> bool:
-        kwargs = {"push_impulse_Ns": impulse, "push_direction": "any"} if impulse > 0 else {}
-        return not run_episode((controller, motion, kwargs, seed, policy_dir))["fell"]
-
-    lo, hi = 0.0, MAX_PUSH_NS
-    if not survives(lo):
-        return {"controller": controller, "motion": motion, "seed": seed, "max_push_Ns": 0.0}
-    if survives(hi):
-        return {"controller": controller, "motion": motion, "seed": seed, "max_push_Ns": hi}
-    while hi - lo > MAX_PUSH_TOL_NS:
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if survives(mid) else (lo, mid)
-    return {"controller": controller, "motion": motion, "seed": seed, "max_push_Ns": lo}
+    impulse = max_push_of(
+        lambda kwargs: setup_env(controller, MOTIONS[motion], kwargs, policy_dir),
+        seed,
+        setup_policy(controller, policy_dir),
+    )
+    return {"controller": controller, "motion": motion, "seed": seed, "max_push_Ns": impulse}
 
 
 def run_logged(
@@ -232,60 +126,6 @@ def run_logged(
             f.write(json.dumps({"key": key, "result": result}) + "\n")
             f.flush()
     return [done[k] for k in keys], len(todo)
-
-
-# --------------------------------------------------------------------------------------------------
-# statistics
-
-
-def wilson(k: int, n: int, confidence: float = CONFIDENCE) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion k / n."""
-    if n == 0:
-        return (0.0, 1.0)
-    z = float(stats.norm.ppf(0.5 + confidence / 2))
-    p = k / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
-    return (max(0.0, centre - half), min(1.0, centre + half))
-
-
-def mean_ci(
-    values: Sequence[float], confidence: float = CONFIDENCE
-) -> tuple[float, float | None, float | None]:
-    """Mean of the finite values and its t interval (None for fewer than two values)."""
-    x = np.asarray([v for v in values if math.isfinite(v)], dtype=float)
-    if len(x) == 0:
-        return (math.nan, None, None)
-    m = float(x.mean())
-    if len(x) < 2:
-        return (m, None, None)
-    half = float(stats.t.ppf(0.5 + confidence / 2, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x)))
-    return (m, m - half, m + half)
-
-
-def summarise(
-    controller: str, motion: str, scenario: Scenario, seeds: list[int], episodes: list[dict[str, Any]]
-) -> dict[str, Any]:
-    """One row of the results."""
-    n = len(episodes)
-    falls = sum(e["fell"] for e in episodes)
-    row: dict[str, Any] = {
-        "controller": controller,
-        "motion": motion,
-        "scenario": scenario.name,
-        "push_impulse_Ns": scenario.push_impulse_Ns,
-        "push_direction": scenario.push_direction,
-        "seeds": seeds,
-        "episodes": n,
-        "falls": falls,
-        "fall_rate": falls / n if n else math.nan,
-        "fall_rate_ci": list(wilson(falls, n)),
-    }
-    for key in ("zmp_rms_mm", "support_margin_min_mm", "distance_m", "time_s"):
-        m, lo, hi = mean_ci([e[key] for e in episodes])
-        row[key] = None if math.isnan(m) else m
-        row[f"{key}_ci"] = None if lo is None else [lo, hi]
-    return row
 
 
 # --------------------------------------------------------------------------------------------------
@@ -335,7 +175,7 @@ def max_push_table(
 ) -> tuple[str, dict[str, dict[str, float]]]:
     """Mean (over seeds) maximum survived push per controller and motion, N·s, as Markdown."""
     means: dict[str, dict[str, float]] = {}
-    for c in CONTROLLERS:
+    for c in SETUPS:
         for m in motions:
             values = [r["max_push_Ns"] for r in results if r["controller"] == c and r["motion"] == m]
             if values:
@@ -343,7 +183,7 @@ def max_push_table(
     header = ["controller", *motions, "mean over motions"]
     body = [
         [c, *(f"{means[c][m]:.1f}" for m in motions), f"{np.mean(list(means[c].values())):.1f}"]
-        for c in CONTROLLERS
+        for c in SETUPS
         if c in means
     ]
     return table(header, body), means
@@ -372,9 +212,7 @@ def verdict(rows: list[dict[str, Any]], trained_motion: str | None) -> str:
     broken = [
         m
         for m in motions
-        if all(
-            (key[(c, m, "nominal")]["time_s"] or 0.0) < 0.1 for c in CONTROLLERS if (c, m, "nominal") in key
-        )
+        if all((key[(c, m, "nominal")]["time_s"] or 0.0) < 0.1 for c in SETUPS if (c, m, "nominal") in key)
     ]
     lines = []
     if broken:
@@ -461,13 +299,14 @@ def plot(rows: list[dict[str, Any]], motions: list[str], paths: list[Path]) -> N
     import matplotlib.pyplot as plt
 
     directions = ["lateral", "sagittal"]
+    controllers = [c for c in SETUPS if any(r["controller"] == c for r in rows)]
     fig, axes = plt.subplots(
         len(motions), 2, figsize=(9, 2.6 * len(motions)), squeeze=False, sharex=True, sharey=True
     )
     for i, motion in enumerate(motions):
         for j, direction in enumerate(directions):
             ax = axes[i][j]
-            for k, c in enumerate(CONTROLLERS):
+            for k, c in enumerate(controllers):
                 pts = sorted(
                     (r["push_impulse_Ns"], r["fall_rate"], r["fall_rate_ci"])
                     for r in rows
@@ -478,10 +317,12 @@ def plot(rows: list[dict[str, Any]], motions: list[str], paths: list[Path]) -> N
                 if not pts:
                     continue
                 # Side by side around each impulse, so that equal fall rates do not hide each other.
-                x = np.array([p[0] for p in pts]) + PLOT_DODGE_NS * (k - 0.5 * (len(CONTROLLERS) - 1))
+                x = np.array([p[0] for p in pts]) + PLOT_DODGE_NS * (k - 0.5 * (len(controllers) - 1))
                 y = np.array([p[1] for p in pts])
                 err = np.array([[p[1] - p[2][0], p[2][1] - p[1]] for p in pts]).T
-                ax.errorbar(x, y, yerr=err, marker=PLOT_MARKERS[k], capsize=2, label=c, alpha=0.85)
+                ax.errorbar(
+                    x, y, yerr=err, marker=PLOT_MARKERS[SETUPS.index(c)], capsize=2, label=c, alpha=0.85
+                )
             ax.set_title(f"{motion}, {direction} push", fontsize=9)
             ax.set_ylim(-0.05, 1.05)
             ax.grid(alpha=0.3)
@@ -512,6 +353,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         help="walk only, nominal and one push level, a few episodes; writes OUT only",
     )
     p.add_argument("--out", type=Path, default=Path("out/benchmark"))
+    p.add_argument(
+        "--controllers",
+        nargs="+",
+        choices=SETUPS,
+        default=list(SETUPS),
+        help="the setups compared (h5gym.eval.setups), in this order",
+    )
     p.add_argument("--policy", type=Path, default=DEFAULT_POLICY, help="the residual policy's directory")
     p.add_argument(
         "--motions",
@@ -546,7 +394,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and write its files; return the exit status."""
     args = parse_args(argv)
-    if not (args.policy / "model.zip").is_file():
+    controllers = [c for c in SETUPS if c in args.controllers]
+    residual = "residual" in controllers
+    if residual and not (args.policy / "model.zip").is_file():
         print(
             f"benchmark: no residual policy in {args.policy} (train one with scripts/train_residual.py)",
             file=sys.stderr,
@@ -557,22 +407,14 @@ def main(argv: list[str] | None = None) -> int:
     seeds = list(range(args.seed, args.seed + n_seeds))
     if args.quick:
         levels = args.push_levels or [10.0]
-        chosen = [Scenario("nominal", seeded=False)] + [
-            Scenario(
-                f"push_sagittal_{j:g}Ns",
-                {"push_impulse_Ns": j, "push_direction": "sagittal"},
-                push_impulse_Ns=j,
-                push_direction="sagittal",
-            )
-            for j in levels
-        ]
+        chosen = [NOMINAL, *(push_scenario("sagittal", j) for j in levels)]
     else:
         chosen = scenarios(args.push_levels or PUSH_LEVELS_NS, args.floor_error_mm, args.mass_error)
     policy = str(args.policy)
     tasks, index = [], []
     for motion in motions:
         for scenario in chosen:
-            for controller in CONTROLLERS:
+            for controller in controllers:
                 for seed in seeds if scenario.seeded else seeds[:1]:
                     tasks.append((controller, motion, scenario.kwargs, seed, policy))
                     index.append((controller, motion, scenario.name))
@@ -580,7 +422,7 @@ def main(argv: list[str] | None = None) -> int:
     commit = git_commit()  # the code the episodes run, not what HEAD is when they end
     print(f"benchmark: {len(tasks)} episodes on {args.jobs} processes", flush=True)
     push_tasks = [
-        (c, m, s, policy) for m in motions for c in CONTROLLERS for s in seeds[: args.max_push_seeds]
+        (c, m, s, policy) for m in motions for c in controllers for s in seeds[: args.max_push_seeds]
     ]
     args.out.mkdir(parents=True, exist_ok=True)
     log = args.out / "episodes.jsonl"
@@ -596,23 +438,24 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     for motion in motions:
         for scenario in chosen:
-            for controller in CONTROLLERS:
+            for controller in controllers:
                 eps = [
                     r for r, k in zip(results, index, strict=True) if k == (controller, motion, scenario.name)
                 ]
                 rows.append(
                     summarise(controller, motion, scenario, seeds if scenario.seeded else seeds[:1], eps)
                 )
-    policy_settings = json.loads((args.policy / "settings.json").read_text())
+    policy_settings = json.loads((args.policy / "settings.json").read_text()) if residual else {}
     trained_motion = BUILTIN_ENVS.get(policy_settings.get("env_id", ""))
     settings = {
         "quick": args.quick,
+        "controllers": controllers,
         "motions": motions,
         "seeds": seeds,
         "scenarios": {s.name: s.kwargs for s in chosen},
         "policy": policy_settings.get("command"),
         "policy_timesteps": policy_settings.get("timesteps"),
-        "residual_compensator_gains": policy_settings["env_kwargs"].get("compensator_gains"),
+        "residual_compensator_gains": policy_settings.get("env_kwargs", {}).get("compensator_gains"),
         "confidence": CONFIDENCE,
         "episodes_total": len(tasks),
         "wall_time_s": round(wall_s, 1),
@@ -632,8 +475,7 @@ def main(argv: list[str] | None = None) -> int:
         f"seeds {seeds[0]}–{seeds[-1]} (nominal: one episode, it has no randomness); intervals "
         f"{100 * CONFIDENCE:g} % (Wilson for the fall rate, t for the means over episodes).",
         "",
-        gains_note(settings["residual_compensator_gains"], policy_settings),
-        "",
+        *([gains_note(settings["residual_compensator_gains"], policy_settings), ""] if residual else []),
         markdown_table(rows),
         "",
         verdict(rows, trained_motion),

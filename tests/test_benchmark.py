@@ -1,43 +1,32 @@
-"""scripts/benchmark.py: its statistics, and the quick run's files, figures and one physics property."""
+"""scripts/benchmark.py as a program: the quick run's files and figures (its rows are h5gym.eval's
+summaries of its episodes), a subset of the controllers, and one physics property."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import subprocess
 import sys
 from pathlib import Path
-from types import ModuleType
 
 import pytest
+
+from h5gym.eval import NOMINAL, SETUPS, push_scenario, summarise
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "scripts" / "benchmark.py"
 
 
-def _benchmark() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("benchmark", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses look their module up there
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_wilson_interval_matches_the_closed_form() -> None:
-    """Wilson 95 % bounds against hand-computed values (z = 1.959964)."""
-    wilson = _benchmark().wilson
-    assert wilson(0, 10) == pytest.approx((0.0, 0.277533), abs=1e-6)
-    assert wilson(5, 10) == pytest.approx((0.236593, 0.763407), abs=1e-6)
-    assert wilson(10, 10) == pytest.approx((0.722467, 1.0), abs=1e-6)
-
-
-def test_mean_interval_is_the_t_interval() -> None:
-    """Mean ± t(0.975, n − 1) s / √n; no interval from one value; non-finite values left out."""
-    mean_ci = _benchmark().mean_ci
-    m, lo, hi = mean_ci([1.0, 2.0, 3.0, float("nan")])
-    assert m == 2.0 and (lo, hi) == pytest.approx((2.0 - 2.484138, 2.0 + 2.484138), abs=1e-6)
-    assert mean_ci([4.0]) == (4.0, None, None)
+def _run(out: Path, *args: str) -> dict:  # type: ignore[type-arg]
+    """Run the script with ``args`` into ``out``; its controllers.json."""
+    run = subprocess.run(
+        [sys.executable, str(SCRIPT), "--out", str(out), *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert run.returncode == 0, run.stderr[-3000:]
+    return json.loads((out / "controllers.json").read_text())  # type: ignore[no-any-return]
 
 
 @pytest.fixture(scope="module")
@@ -47,16 +36,9 @@ def quick(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:  # typ
     out = tmp_path_factory.mktemp("benchmark")
     doc = ROOT / "docs" / "benchmarks.md"
     before = doc.read_text() if doc.exists() else None
-    run = subprocess.run(
-        [sys.executable, str(SCRIPT), "--quick", "--out", str(out)],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
-    assert run.returncode == 0, run.stderr[-3000:]
+    result = _run(out, "--quick")
     assert (doc.read_text() if doc.exists() else None) == before, "--quick must not touch docs/benchmarks.md"
-    return out, json.loads((out / "controllers.json").read_text())
+    return out, result
 
 
 def test_quick_files_and_schema(quick: tuple[Path, dict]) -> None:  # type: ignore[type-arg]
@@ -64,7 +46,7 @@ def test_quick_files_and_schema(quick: tuple[Path, dict]) -> None:  # type: igno
     out, result = quick
     assert (out / "controllers.md").is_file() and (out / "falls_vs_push.png").stat().st_size > 0
     rows = result["rows"]
-    assert {r["controller"] for r in rows} == {"input", "open_loop", "compensator", "residual"}
+    assert [r["controller"] for r in rows[:4]] == list(SETUPS)
     assert {"nominal"} < {r["scenario"] for r in rows if r["motion"] == "walk"}
     for r in rows:
         assert 0 <= r["falls"] <= r["episodes"] and r["episodes"] == len(r["seeds"])
@@ -88,3 +70,42 @@ def test_quick_input_falls_at_least_as_often_as_compensator(quick: tuple[Path, d
     # The compensated walk also ends where the plan does; the fallen input walk does not get there.
     assert rows[("compensator", "nominal")]["distance_m"] > 0.8
     assert rows[("input", "nominal")]["distance_m"] < 0.5
+
+
+def test_quick_rows_are_the_summaries_of_its_episodes(quick: tuple[Path, dict]) -> None:  # type: ignore[type-arg]
+    """Each row is h5gym.eval.summarise of the row's episodes as the run logged them."""
+    out, result = quick
+    logged = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
+    by_scenario = {s.name: s for s in (NOMINAL, push_scenario("sagittal", 10.0))}
+    for row in result["rows"]:
+        scenario = by_scenario[row["scenario"]]
+        keys = [
+            json.dumps(
+                ["run_episode", row["controller"], row["motion"], scenario.kwargs, seed], sort_keys=True
+            )
+            for seed in row["seeds"]
+        ]
+        episodes = [next(e["result"] for e in logged if e["key"] == key) for key in keys]
+        assert summarise(row["controller"], row["motion"], scenario, row["seeds"], episodes) == row
+
+
+def test_controllers_subset_needs_no_policy(tmp_path: Path) -> None:
+    """``--controllers input`` plays only that setup, and without the residual no policy is read."""
+    result = _run(
+        tmp_path,
+        "--quick",
+        "--controllers",
+        "input",
+        "--episodes",
+        "1",
+        "--jobs",
+        "1",
+        "--policy",
+        str(tmp_path / "none"),
+    )
+    assert [(r["controller"], r["scenario"]) for r in result["rows"]] == [
+        ("input", "nominal"),
+        ("input", "push_sagittal_10Ns"),
+    ]
+    assert result["settings"]["controllers"] == ["input"]
+    assert result["rows"][0]["falls"] == 1

@@ -4,20 +4,20 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from tqdm.auto import tqdm
 
 from h5gym.errors import H5GymError
+from h5gym.eval.rollout import EpisodeRecord, rollout
 from h5gym.motion.loader import parse_overrides
 
 #: Video extensions and how they are written: mp4 by ffmpeg (imageio-ffmpeg), gif by imageio.
 VIDEO_FORMATS = (".mp4", ".gif")
+#: The ``--controller`` of bare playback (``controller=None``).
+BARE = "none"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -25,9 +25,26 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("motion", help="trajectory file (.npz), motion file (YAML) or built-in motion name")
     p.add_argument("--video", metavar="FILE", help="write a video (.mp4, or .gif)")
     p.add_argument("--plots", metavar="DIR", help="write the measured and desired ZMP plot to DIR")
-    p.add_argument("--no-compensator", action="store_true", help="bare playback (no torso compliance)")
+    from h5gym.controllers import DEFAULT_CONTROLLER, controller_names
+
+    p.add_argument(
+        "--controller",
+        choices=[*controller_names(), BARE],
+        default=DEFAULT_CONTROLLER,
+        help=f"balance controller, {BARE!r} for bare playback (default {DEFAULT_CONTROLLER})",
+    )
+    p.add_argument(
+        "--no-compensator",
+        dest="controller",
+        action="store_const",
+        const=BARE,
+        help=f"bare playback (the older name of --controller {BARE})",
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of the episode's perturbations (default 0)")
     p.add_argument("--fps", type=float, default=25.0, help="video frame rate, Hz (default 25)")
+    p.add_argument(
+        "--max-steps", type=int, metavar="N", help="stop after N control steps (default: the whole motion)"
+    )
     p.add_argument(
         "--env",
         action="append",
@@ -40,97 +57,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-@dataclass(frozen=True)
-class PlaybackRecord:
-    """One episode of zero-action playback, one row per control step (world frame, m, s).
-
-    Attributes:
-        name: motion name.
-        t: motion time of each row, s, (N,).
-        zmp: measured ZMP, m, (N, 3) (NaN when airborne).
-        zmp_desired: desired ZMP, m, (N, 3).
-        torso: torso position, m, (N, 3).
-        torso_desired: planned torso position, m, (N, 3).
-        margin: ZMP margin inside the support polygon, m, (N,).
-        torso_start: torso position at the start of the motion (after the settling), m, (3,).
-        fell: whether the robot fell.
-        planned_distance_m: planned horizontal travel of the torso, m.
-    """
-
-    name: str
-    t: np.ndarray
-    zmp: np.ndarray
-    zmp_desired: np.ndarray
-    torso: np.ndarray
-    torso_desired: np.ndarray
-    margin: np.ndarray
-    torso_start: np.ndarray
-    fell: bool
-    planned_distance_m: float
-
-    @property
-    def zmp_error(self) -> np.ndarray:
-        """Horizontal distance of the measured from the desired ZMP, m, (N,) (NaN when airborne)."""
-        return np.asarray(np.linalg.norm(self.zmp[:, :2] - self.zmp_desired[:, :2], axis=1))
-
-    def summary(self) -> dict[str, Any]:
-        """The figures of the summary line."""
-        err = self.zmp_error
-        return {
-            "motion": self.name,
-            "fell": self.fell,
-            "fall_time_s": round(float(self.t[-1]), 3) if self.fell else None,
-            "distance_m": round(float(np.linalg.norm(self.torso[-1, :2] - self.torso_start[:2])), 4),
-            "planned_distance_m": round(self.planned_distance_m, 4),
-            "zmp_rms_error_mm": round(1000.0 * math.sqrt(float(np.nanmean(err**2))), 2),
-            "zmp_inside_share": round(float(np.mean(self.margin > 0.0)), 4),
-            "steps": len(self.t),
-        }
+#: The record of one episode and the function that plays it, under their names of before h5gym.eval.
+PlaybackRecord = EpisodeRecord
+play_episode = rollout
 
 
-def play_episode(
-    env: Any, *, seed: int = 0, frame_every: int = 0, progress: bool = False
-) -> tuple[PlaybackRecord, list[np.ndarray]]:
-    """Run one zero-action episode of ``env``; every ``frame_every`` steps grab a frame (0: none)."""
-    base = env.unwrapped
-    _, info = env.reset(seed=seed)
-    start = info["torso_position"]
-    action = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
-    rows: list[dict[str, Any]] = []
-    frames: list[np.ndarray] = []
-    fell = False
-    with tqdm(
-        total=base.max_episode_steps,
-        desc=f"playing {base.plan.name}",
-        unit="step",
-        disable=not progress,
-        leave=False,
-    ) as bar:
-        for step in range(base.max_episode_steps):
-            if frame_every and step % frame_every == 0:
-                frames.append(env.render())
-            _, _, terminated, truncated, info = env.step(action)
-            rows.append(info)
-            bar.update()
-            if terminated or truncated:
-                fell = bool(terminated)
-                break
-    record = PlaybackRecord(
-        name=base.plan.name,
-        t=np.array([r["time_s"] for r in rows]),
-        zmp=np.array([r["zmp_measured"] for r in rows]),
-        zmp_desired=np.array([r["zmp_desired"] for r in rows]),
-        torso=np.array([r["torso_position"] for r in rows]),
-        torso_desired=np.array([r["torso_position_desired"] for r in rows]),
-        margin=np.array([r["zmp_margin_m"] for r in rows]),
-        torso_start=np.asarray(start, dtype=float),
-        fell=fell,
-        planned_distance_m=base.plan.distance_m,
-    )
-    return record, frames
-
-
-def plot_playback(record: PlaybackRecord, path: str | Path, title: str = "") -> Path:
+def plot_playback(record: EpisodeRecord, path: str | Path, title: str = "") -> Path:
     """The paper's fig. 6: desired and real ZMP, their error and the torso, x and y against time."""
     import matplotlib.pyplot as plt
 
@@ -178,11 +110,14 @@ def run(args: argparse.Namespace) -> int:
         raise H5GymError(f"--video {args.video}: the file must end in {' or '.join(VIDEO_FORMATS)}")
     if args.fps <= 0:
         raise H5GymError(f"--fps must be positive, got {args.fps}")
+    if args.max_steps is not None and args.max_steps < 1:
+        raise H5GymError(f"--max-steps must be at least 1, got {args.max_steps}")
     kwargs = parse_overrides(args.env)
+    controller = None if args.controller == BARE else args.controller
     try:
         env = make_env(
             args.motion,
-            compensator=not args.no_compensator,
+            controller=controller,
             render_mode="rgb_array" if args.video else None,
             **kwargs,
         )
@@ -192,7 +127,9 @@ def run(args: argparse.Namespace) -> int:
     assert isinstance(base, H5MotionEnv)
     try:
         frame_every = max(1, round(base.control_hz / args.fps)) if args.video else 0
-        record, frames = play_episode(env, seed=args.seed, frame_every=frame_every, progress=True)
+        record, frames = rollout(
+            env, seed=args.seed, frame_every=frame_every, progress=True, max_steps=args.max_steps
+        )
     finally:
         env.close()
     written = []
@@ -202,7 +139,10 @@ def run(args: argparse.Namespace) -> int:
         written.append(plot_playback(record, Path(args.plots) / f"{record.name}_play_zmp.png"))
     s = record.summary()
     if args.json:
-        print(json.dumps({**s, "compensator": not args.no_compensator, "files": [str(p) for p in written]}))
+        files = [str(p) for p in written]
+        print(
+            json.dumps({**s, "controller": controller, "compensator": controller is not None, "files": files})
+        )
     else:
         fell = f"fell at t = {s['fall_time_s']} s" if s["fell"] else "did not fall"
         print(
@@ -210,7 +150,7 @@ def run(args: argparse.Namespace) -> int:
             f"distance {s['distance_m']:.3f} m (planned {s['planned_distance_m']:.3f} m), "
             f"ZMP RMS error {s['zmp_rms_error_mm']:.1f} mm, ZMP inside the support polygon "
             f"{100 * s['zmp_inside_share']:.1f} % of {s['steps']} steps"
-            f"{'' if args.no_compensator else ' (torso compliance on)'}"
+            f"{'' if controller is None else f' ({controller} on)'}"
         )
         for path in written:
             print(f"wrote {path}")

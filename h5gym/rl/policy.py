@@ -26,6 +26,11 @@ from h5gym.rl.observation import CompensatorObservation
 from h5gym.rl.randomization import PerturbationRandomizer, Randomization
 from h5gym.rl.smoothing import DEFAULT_OMEGA_RAD_S, ResidualFilter
 
+#: Environment kwargs of a training that choose the base controller under the residual; a trained
+#: policy's environment takes them from its ``settings.json`` (the others are the training's
+#: perturbations).
+BASE_CONTROLLER_KWARGS = ("controller", "controller_gains", "compensator", "compensator_gains")
+
 if TYPE_CHECKING:
     from stable_baselines3.common.base_class import BaseAlgorithm
     from stable_baselines3.common.vec_env import VecNormalize
@@ -40,10 +45,11 @@ def make_residual_env(
 ) -> gym.Env[np.ndarray, np.ndarray]:
     """The environment a residual acts in.
 
-    ``gymnasium.make(env_id, **kwargs)`` (with its compensator unless ``compensator=False``),
-    domain-randomised when ``randomization`` is given (:class:`PerturbationRandomizer`), the action
-    smoothed (:class:`ResidualFilter`, natural frequency ``omega_rad_s``, rad/s) and the observation
-    extended with the compensator's state (:class:`CompensatorObservation`).
+    ``gymnasium.make(env_id, **kwargs)`` (with its balance controller: the torso compliance unless
+    ``controller=`` says otherwise), domain-randomised when ``randomization`` is given
+    (:class:`PerturbationRandomizer`), the action smoothed (:class:`ResidualFilter`, natural
+    frequency ``omega_rad_s``, rad/s) and the observation extended with the compensator's state
+    (:class:`CompensatorObservation`).
     """
     env: gym.Env[np.ndarray, np.ndarray] = gym.make(env_id, **kwargs)
     if randomization is not None:
@@ -76,6 +82,24 @@ class ResidualPolicy:
         """Deterministic action(s) for raw observation(s) (obs_dim,) or (batch, obs_dim), float32."""
         action, _ = self.model.predict(self.normalize(obs), deterministic=True)
         return np.asarray(action, dtype=np.float32)
+
+    def make_env(self, env_id: str | None = None, **kwargs: Any) -> gym.Env[np.ndarray, np.ndarray]:
+        """The environment this policy acts in, not randomised: :func:`make_residual_env` of
+        ``env_id`` (default: the training's) with the training's residual filter frequency and
+        base controller (:data:`BASE_CONTROLLER_KWARGS` of its environment kwargs), plus ``kwargs``
+        (further H5MotionEnv kwargs, e.g. a perturbation)."""
+        trained = self.settings["env_kwargs"]
+        # Gains left empty are the defaults; a controller of None (bare) is kept.
+        base = {
+            k: trained[k] for k in BASE_CONTROLLER_KWARGS if k in trained and (trained[k] or "gains" not in k)
+        }
+        return make_residual_env(
+            env_id or self.settings["env_id"],
+            None,
+            omega_rad_s=self.settings["residual_omega_rad_s"],
+            **base,
+            **kwargs,
+        )
 
 
 def load_policy(directory: str | Path) -> ResidualPolicy:

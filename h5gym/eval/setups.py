@@ -1,0 +1,79 @@
+"""The benchmark's setups: ways of playing a built-in motion in its registered environment.
+
+- ``input``: the statically stable input motion played at speed, bare (``equilibrate=False``,
+  ``controller=None``);
+- ``open_loop``: the equilibrated motion, bare (``controller=None``);
+- ``compensator``: the equilibrated motion with the paper's torso compliance
+  (``controller="torso_compliance"``, the default);
+- ``residual``: the compensator plus a trained RL residual (deterministic, with its
+  ``VecNormalize`` statistics and its training's controller gains).
+
+The labels are those of the benchmark's rows since before controllers were chosen by name.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+
+from h5gym.controllers import DEFAULT_CONTROLLER
+from h5gym.eval.rollout import Policy, rollout
+from h5gym.rl.policy import ResidualPolicy
+
+#: The setups, in the order of the benchmark's rows.
+SETUPS = ("input", "open_loop", "compensator", "residual")
+#: Environment kwargs of the setups played by ``gymnasium.make`` (the residual's are its policy's).
+SETUP_KWARGS: dict[str, dict[str, Any]] = {
+    "input": {"equilibrate": False, "controller": None},
+    "open_loop": {"controller": None},
+    "compensator": {"controller": DEFAULT_CONTROLLER},
+}
+
+_POLICIES: dict[str, ResidualPolicy] = {}
+
+
+def residual_policy(directory: str | Path) -> ResidualPolicy:
+    """The residual policy of ``directory``, loaded once per process (torch on one thread)."""
+    key = str(directory)
+    if key not in _POLICIES:
+        import torch
+
+        from h5gym.rl import load_policy
+
+        torch.set_num_threads(1)
+        _POLICIES[key] = load_policy(directory)
+    return _POLICIES[key]
+
+
+def setup_policy(setup: str, policy_dir: str | Path) -> Policy | None:
+    """The action source of ``setup``: the residual policy, or None (zero action)."""
+    return residual_policy(policy_dir) if setup == "residual" else None
+
+
+def setup_env(setup: str, env_id: str, kwargs: Mapping[str, Any], policy_dir: str | Path) -> gym.Env:
+    """The environment of ``setup`` for ``env_id`` with the scenario's H5MotionEnv ``kwargs``.
+
+    Raises:
+        ValueError: an unknown setup.
+    """
+    if setup == "residual":
+        return residual_policy(policy_dir).make_env(env_id, **kwargs)
+    if setup not in SETUP_KWARGS:
+        raise ValueError(f"unknown controller {setup!r} (known: {', '.join(SETUPS)})")
+    return gym.make(env_id, **SETUP_KWARGS[setup], **kwargs)
+
+
+def play_setup(
+    setup: str, env_id: str, kwargs: Mapping[str, Any], seed: int, policy_dir: str | Path
+) -> dict[str, Any]:
+    """One episode of ``setup`` (:func:`setup_env`, :func:`setup_policy`); its metrics
+    (:meth:`~h5gym.eval.EpisodeRecord.metrics`)."""
+    env = setup_env(setup, env_id, kwargs, policy_dir)
+    try:
+        record, _ = rollout(env, setup_policy(setup, policy_dir), seed=seed)
+    finally:
+        env.close()
+    return record.metrics()
