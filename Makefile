@@ -7,7 +7,7 @@ RL_STAMP := $(VENV)/.installed-rl
 # The CPU build of PyTorch; installed before stable-baselines3, which would otherwise pull a CUDA build.
 TORCH ?= torch==2.13.0
 
-.PHONY: setup setup-rl lint test demo clean
+.PHONY: setup setup-rl lint test test-fast demo clean
 
 setup: $(STAMP)
 
@@ -32,6 +32,10 @@ lint: setup
 
 test: lint
 	$(BIN)/python -m pytest -q
+
+# The suite without the tests marked slow (@pytest.mark.slow: more than about 3 s each).
+test-fast: lint
+	$(BIN)/python -m pytest -q -m "not slow"
 
 demo: setup
 	$(BIN)/h5gym demo --out out

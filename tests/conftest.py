@@ -104,3 +104,20 @@ def _motion_cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
         del os.environ[CACHE_ENV]
     else:
         os.environ[CACHE_ENV] = old
+
+
+#: Where libraries the tests use write on their own unless told otherwise, and the variable that
+#: tells them: matplotlib's font cache and config (``~/.cache/matplotlib``, ``~/.config/matplotlib``),
+#: stable-baselines3's logger (an empty ``SB3-<time>`` folder in the system temp folder every
+#: ``learn``) and PyTorch's compile cache (``torchinductor_<user>`` in the system temp folder).
+SCRATCH_ENV = ("MPLCONFIGDIR", "SB3_LOGDIR", "TORCHINDUCTOR_CACHE_DIR")
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _library_scratch(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
+    """Point the libraries' own caches and logs into the session's temporary folder (also for the
+    scripts and commands the tests run as subprocesses, which inherit the environment)."""
+    with pytest.MonkeyPatch.context() as mp:
+        for name in SCRATCH_ENV:
+            mp.setenv(name, str(tmp_path_factory.mktemp(name.lower())))
+        yield

@@ -66,6 +66,7 @@ def zmp_error(log: dict[str, np.ndarray]) -> np.ndarray:
     return np.asarray(np.linalg.norm(log["zmp_measured"][:, :2] - log["zmp_desired"][:, :2], axis=1))
 
 
+@pytest.mark.slow
 def test_zero_gain_is_bare_playback(stand: Path) -> None:
     """With k_zmp = 0 the offset stays exactly zero: the wrapped episode is the bare one, bit for bit."""
     bare = episode(make_env(stand, compensator=False))
@@ -125,6 +126,7 @@ def test_zmp_tracking_moves_the_zmp_toward_the_desired_one(stand: Path) -> None:
     assert reversed_ > 1.2 * bare
 
 
+@pytest.mark.slow
 def test_compensator_prevents_falls_under_perturbations(walk4: Path) -> None:
     """Same seeds, same perturbation draws: the equilibrated walk falls more often without the
     compensator than with it (early touchdown on a 1 cm box, a lateral push in single support,

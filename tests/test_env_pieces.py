@@ -48,6 +48,7 @@ def _box_bodies(env: H5MotionEnv) -> list[tuple[int, np.ndarray, np.ndarray]]:
     return out
 
 
+@pytest.mark.slow
 def test_randomized_early_touchdown_is_in_the_world_and_the_foot_lands_on_it() -> None:
     """The RL randomizer's early touchdown reaches PyBullet: a box of the drawn height lies under
     a clean touchdown, and a sole touches it (before the fix the box was built only from the
@@ -138,6 +139,7 @@ def test_nan_action_is_an_error(short_walk: Path) -> None:
     env.close()
 
 
+@pytest.mark.slow
 def test_controller_by_name_matches_the_public_wrapper(short_walk: Path) -> None:
     """controller="torso_compliance" is TorsoCompliance; None and compensator=False are bare; a
     custom Controller object plugs into ControlledEnv and its command reaches the torso."""

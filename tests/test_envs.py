@@ -120,6 +120,7 @@ def test_sb3_check_env(short_walk: Path) -> None:
             env.close()
 
 
+@pytest.mark.slow
 def test_subproc_vec_env_matches_in_process(short_walk: Path) -> None:
     """Environments in SB3's SubprocVecEnv workers play exactly as the same ones in this process."""
     vec_env = pytest.importorskip("stable_baselines3.common.vec_env")
@@ -144,6 +145,7 @@ def test_subproc_vec_env_matches_in_process(short_walk: Path) -> None:
         here.close()
 
 
+@pytest.mark.slow
 def test_record_video(short_walk: Path, tmp_path: Path) -> None:
     pytest.importorskip("moviepy")
     env = gym.wrappers.RecordVideo(
@@ -181,6 +183,7 @@ def test_bad_kwargs_are_named(short_walk: Path) -> None:
 # playback, determinism, perturbations
 
 
+@pytest.mark.slow
 def test_zero_action_is_open_loop_playback(short_walk: Path) -> None:
     """Without feed-forward, a zero action gives exactly the joint targets of sim.play: the same
     trajectory, bit for bit, on a fresh world."""
@@ -196,6 +199,7 @@ def test_zero_action_is_open_loop_playback(short_walk: Path) -> None:
     np.testing.assert_allclose(log["zmp_measured"], reference.zmp[1:], rtol=0, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_episodes_are_deterministic_and_seeded(short_walk: Path) -> None:
     env = H5MotionEnv(short_walk, push_impulse_Ns=3.0, sensor_noise=0.002)
     first, second = run_episode(env, seed=5), run_episode(env, seed=5)
@@ -206,6 +210,7 @@ def test_episodes_are_deterministic_and_seeded(short_walk: Path) -> None:
     assert not np.array_equal(first["torso_position"], other["torso_position"])
 
 
+@pytest.mark.slow
 def test_envs_in_one_process_do_not_interfere(short_walk: Path) -> None:
     alone = H5MotionEnv(short_walk)
     reference = run_episode(alone)
@@ -324,6 +329,7 @@ def test_feedforward_carries_the_body_on_the_stance_leg() -> None:
 
 
 @pytest.mark.parametrize("env_id", list(BUILTIN_ENVS))
+@pytest.mark.slow
 def test_builtin_motion_plays_without_falling(env_id: str) -> None:
     assert BUILTIN_ENVS[env_id] in builtin_motion_files(), (
         f"built-in motion file {BUILTIN_ENVS[env_id]} missing"
@@ -349,6 +355,7 @@ def test_builtin_motion_plays_without_falling(env_id: str) -> None:
         assert rms <= 15.0
 
 
+@pytest.mark.slow
 def test_raw_input_played_at_speed_is_far_worse() -> None:
     """The statically stable input, played at speed, misses the desired ZMP by far more (or falls)."""
     logs = {}

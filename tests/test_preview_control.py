@@ -71,6 +71,7 @@ def test_cart_table_zmp_of_the_cog_tracks_the_reference(case: str) -> None:
     np.testing.assert_allclose(result.cog_vel[-1], 0.0, atol=1e-3)
 
 
+@pytest.mark.slow
 def test_cog_is_the_optimum_of_the_batch_lq_problem() -> None:
     """With a long preview the controller is the minimiser of Σ Q e² + R Δu² over the whole walk."""
     ref = _walk_reference(steps=4)[:, 1]

@@ -125,6 +125,7 @@ def _train(sb3, tmp_path: Path):  # type: ignore[no-untyped-def]
     return model, venv, initial
 
 
+@pytest.mark.slow
 def test_train_save_load_gives_the_same_actions(sb3, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     """The loaded policy's deterministic actions equal the trained one's exactly; it starts near 0."""
     model, venv, initial = _train(sb3, tmp_path)
@@ -149,6 +150,7 @@ def test_train_save_load_gives_the_same_actions(sb3, tmp_path: Path) -> None:  #
     venv.close()
 
 
+@pytest.mark.slow
 def test_train_script_writes_a_policy(sb3, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     """scripts/train_residual.py end to end, tiny: model, statistics and settings, loadable."""
     sys.path.insert(0, str(ROOT / "scripts"))
@@ -186,6 +188,7 @@ def test_train_script_writes_a_policy(sb3, tmp_path: Path) -> None:  # type: ign
     assert load_policy(out).model.num_timesteps == settings["timesteps"]
 
 
+@pytest.mark.slow
 def test_train_script_resumes_from_a_checkpoint(sb3, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     """``--resume``: the run continues from the checkpoint's step count to ``--timesteps``, not from 0,
     with the checkpoint's normalisation statistics, and keeps the interrupted run's records."""

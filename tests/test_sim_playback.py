@@ -31,6 +31,7 @@ def played(traj: TrajectoryFile) -> PlaybackLog:
         return play(world, traj)
 
 
+@pytest.mark.slow
 def test_equilibrated_walk_stays_up_and_tracks_its_zmp(walk_file: Path) -> None:
     traj = generate(walk_file).trajectory
     log = played(traj)
