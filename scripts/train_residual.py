@@ -162,13 +162,5 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def checkpoint_statistics(checkpoint: Path) -> Path:
-    """The ``VecNormalize`` file beside a checkpoint: :func:`h5gym.rl.training.checkpoint_statistics`
-    under the script's name of before the package (tests/test_rl.py calls it)."""
-    from h5gym.rl.training import checkpoint_statistics as of
-
-    return of(checkpoint)
-
-
 if __name__ == "__main__":
     sys.exit(main())

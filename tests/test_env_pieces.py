@@ -210,3 +210,14 @@ def test_import_h5gym_does_no_work_and_writes_nothing(tmp_path: Path) -> None:
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
     assert not cache.exists() and list(home.iterdir()) == []
+
+
+def test_load_plan_validates_its_generator_overrides(short_walk: Path) -> None:
+    """The generator overrides of an environment are validated like the motion file's (pydantic's
+    model_copy did not validate, so gain=1.5 reached the generator)."""
+    from h5gym.envs.plan import load_plan
+
+    with pytest.raises(H5GymError, match="gain"):
+        load_plan(short_walk, gain=1.5)
+    with pytest.raises(H5GymError, match="tol_mm"):
+        load_plan(short_walk, tol_mm=-1.0)

@@ -7,6 +7,7 @@ are skipped without it.
 from __future__ import annotations
 
 import json
+import subprocess
 import sys
 from pathlib import Path
 
@@ -150,14 +151,22 @@ def test_train_save_load_gives_the_same_actions(sb3, tmp_path: Path) -> None:  #
     venv.close()
 
 
+def train_script(args: list[str], expect_line: str | None = None) -> int:
+    """Run scripts/train_residual.py as a program; with ``expect_line``, stderr must be that one line."""
+    run = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "train_residual.py"), *args], capture_output=True, text=True
+    )
+    if expect_line is not None:
+        lines = [line for line in run.stderr.splitlines() if "pybullet build time" not in line]
+        assert len(lines) == 1 and expect_line in lines[0], run.stderr
+    return run.returncode
+
+
 @pytest.mark.slow
 def test_train_script_writes_a_policy(sb3, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     """scripts/train_residual.py end to end, tiny: model, statistics and settings, loadable."""
-    sys.path.insert(0, str(ROOT / "scripts"))
-    import train_residual
-
     out = tmp_path / "policy"
-    code = train_residual.main(
+    code = train_script(
         [
             "--timesteps",
             "128",
@@ -192,22 +201,18 @@ def test_train_script_writes_a_policy(sb3, tmp_path: Path) -> None:  # type: ign
 def test_train_script_resumes_from_a_checkpoint(sb3, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     """``--resume``: the run continues from the checkpoint's step count to ``--timesteps``, not from 0,
     with the checkpoint's normalisation statistics, and keeps the interrupted run's records."""
-    sys.path.insert(0, str(ROOT / "scripts"))
-    import train_residual
+    from h5gym.rl.training import checkpoint_statistics
 
     common = ["--n-envs", "1", "--n-steps", "64", "--batch-size", "32", "--n-epochs", "1"]
     common += ["--eval-episodes", "0", "--checkpoint-freq", "64", "--no-progress-bar"]
     common += ["--work", str(tmp_path / "work")]
-    assert train_residual.main([*common, "--timesteps", "128", "--out", str(tmp_path / "first")]) == 0
+    assert train_script([*common, "--timesteps", "128", "--out", str(tmp_path / "first")]) == 0
     first = json.loads((tmp_path / "first" / "settings.json").read_text())
     checkpoint = tmp_path / "work" / "checkpoints" / "ppo_64_steps.zip"
-    statistics = train_residual.checkpoint_statistics(checkpoint)
+    statistics = checkpoint_statistics(checkpoint)
     assert statistics.is_file()
     out = tmp_path / "resumed"
-    assert (
-        train_residual.main([*common, "--timesteps", "256", "--out", str(out), "--resume", str(checkpoint)])
-        == 0
-    )
+    assert train_script([*common, "--timesteps", "256", "--out", str(out), "--resume", str(checkpoint)]) == 0
     settings = json.loads((out / "settings.json").read_text())
     assert settings["timesteps"] == 256
     assert [s["from_timesteps"] for s in settings["segments"]] == [0, 64]
@@ -215,25 +220,19 @@ def test_train_script_resumes_from_a_checkpoint(sb3, tmp_path: Path) -> None:  #
     assert load_policy(out).model.num_timesteps == 256
 
 
-def test_train_script_refuses_a_resume_it_cannot_continue(
-    sb3, tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:  # type: ignore[no-untyped-def]
+def test_train_script_refuses_a_resume_it_cannot_continue(sb3, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     """A missing checkpoint, missing statistics or a missing run record: one line, exit 2, nothing written."""
-    sys.path.insert(0, str(ROOT / "scripts"))
-    import train_residual
+    from h5gym.rl.training import checkpoint_statistics
 
     work, out = tmp_path / "work", tmp_path / "policy"
     checkpoint = work / "checkpoints" / "ppo_64_steps.zip"
     args = ["--work", str(work), "--out", str(out), "--resume", str(checkpoint), "--no-progress-bar"]
-    assert train_residual.main(args) == 2
-    assert "no such checkpoint" in capsys.readouterr().err
+    assert train_script(args, expect_line="no such checkpoint") == 2
     checkpoint.parent.mkdir(parents=True)
     checkpoint.write_bytes(b"")
-    assert train_residual.main(args) == 2
-    assert "ppo_vecnormalize_64_steps.pkl are missing" in capsys.readouterr().err
-    train_residual.checkpoint_statistics(checkpoint).write_bytes(b"")
-    assert train_residual.main(args) == 2
-    assert "run.json of the interrupted run is missing" in capsys.readouterr().err
+    assert train_script(args, expect_line="ppo_vecnormalize_64_steps.pkl are missing") == 2
+    checkpoint_statistics(checkpoint).write_bytes(b"")
+    assert train_script(args, expect_line="run.json of the interrupted run is missing") == 2
     assert not out.exists()
 
 

@@ -15,13 +15,15 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 
 from h5gym.controllers import DEFAULT_CONTROLLER
 from h5gym.eval.rollout import Policy, rollout
-from h5gym.rl.policy import ResidualPolicy
+
+if TYPE_CHECKING:
+    from h5gym.rl.policy import ResidualPolicy
 
 #: The setups, in the order of the benchmark's rows.
 SETUPS = ("input", "open_loop", "compensator", "residual")
