@@ -181,3 +181,25 @@ def test_preview_control_leaves_the_simple_model_error(walk) -> None:  # type: i
     assert baseline.stop_reason == "single_pass"
     assert baseline.final_error_mm >= 3.0 * ours.final_error_mm
     assert baseline.final_error_mm < 0.2 * baseline.error_history_mm[0]  # but it does most of the job
+
+
+@pytest.mark.parametrize("gain", [0.5, "auto"])
+def test_threads_1_and_2_give_the_same_result(walk, gain) -> None:  # type: ignore[no-untyped-def]
+    one = equilibrate(walk, gain=gain, threads=1, progress=False)
+    two = equilibrate(walk, gain=gain, threads=2, progress=False)
+    np.testing.assert_allclose(two.q, one.q, rtol=0.0, atol=1e-12)
+    np.testing.assert_allclose(two.zmp, one.zmp, rtol=0.0, atol=1e-12)
+    np.testing.assert_allclose(two.error_history_mm, one.error_history_mm, rtol=0.0, atol=1e-9)
+    assert two.iterations == one.iterations
+
+
+def test_fixed_gain_records_its_gain_and_mode(walk) -> None:  # type: ignore[no-untyped-def]
+    result = equilibrate(walk, gain=0.3, progress=False)
+    assert result.gain_mode == "fixed" and result.auto_method is None
+    assert result.gains == [(0.3, 0.3)] * (result.evaluations - 1)
+
+
+def test_gain_and_threads_out_of_range_raise(walk) -> None:  # type: ignore[no-untyped-def]
+    for kwargs in ({"gain": "fast"}, {"threads": 0}, {"auto_method": "newton"}):
+        with pytest.raises(ValueError):
+            equilibrate(walk, **kwargs)

@@ -234,7 +234,7 @@ class ZmpEvaluator:
 
     Joints that keep one angle over the whole motion are locked into a reduced Pinocchio model
     (``pin.buildReducedModel``: same dynamics, fewer bodies), and the base wrench of every sample is
-    computed by ``pin.rneaInParallel`` on one thread, ``RNEA_BATCH`` samples a call. The first six
+    computed by ``pin.rneaInParallel`` on ``threads`` threads, ``RNEA_BATCH`` samples a call. The first six
     components of τ are the wrench the environment must supply, in the root frame at the root origin.
 
     Args:
@@ -243,6 +243,8 @@ class ZmpEvaluator:
         root_rot: root orientation of every sample, (T, 3, 3): the same for every ``q`` evaluated.
         dt: sample period Δt, s.
         movable: indices in ``q`` of joints never to lock (those IK may move later).
+        threads: threads of ``pin.rneaInParallel`` (one ``pin.ModelPool`` data per thread); each
+            sample is computed alone, so the result does not depend on it.
     """
 
     def __init__(
@@ -252,7 +254,10 @@ class ZmpEvaluator:
         root_rot: np.ndarray,
         dt: float,
         movable: Iterable[int] = (),
+        threads: int = 1,
     ) -> None:
+        if threads < 1:
+            raise ValueError(f"threads must be >= 1, got {threads}")
         model = robot.model
         keep = {int(i) for i in movable}
         idx_q = [model.joints[j].idx_q for j in range(model.njoints)]
@@ -264,7 +269,8 @@ class ZmpEvaluator:
         self.columns = np.r_[np.arange(7), kept].astype(int)
         self.mass = float(sum(inertia.mass for inertia in self.model.inertias))
         self.dt = dt
-        self._pool = pin.ModelPool(self.model, 1)
+        self.threads = threads
+        self._pool = pin.ModelPool(self.model, threads)
         self._data = self.model.createData()
         # The root orientation is the same for every torso path the generator tries: its angular
         # velocity and acceleration (root frame) are computed once.
@@ -307,7 +313,7 @@ class ZmpEvaluator:
         a[:, 6:] = derivative[:, 7:]
         for k in range(0, len(qr), RNEA_BATCH):
             batch = slice(k, k + RNEA_BATCH)
-            pin.rneaInParallel(1, self._pool, qr[batch].T, v[batch].T, a[batch].T, tau[:, batch])
+            pin.rneaInParallel(self.threads, self._pool, qr[batch].T, v[batch].T, a[batch].T, tau[:, batch])
         force = np.einsum("tij,jt->ti", self._rot, tau[:3])
         moment = np.einsum("tij,jt->ti", self._rot, tau[3:6])
         moment += _cross(qr[:, :3], force)

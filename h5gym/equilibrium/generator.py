@@ -28,15 +28,21 @@ from tqdm.auto import tqdm
 from h5gym.dynamics.k_cog import K_COG_PROBE_M, K_COG_STRIDE_S, k_cog_from_probes, stride_index
 from h5gym.dynamics.wbt import EndEffectorTrajectory, WholeBodyTrajectory
 from h5gym.dynamics.zmp import GRAVITY, ContactWrench, ZmpEvaluator, plane_zmp
+from h5gym.equilibrium.auto_gain import AUTO_METHODS, AutoMethod, EstimateRejected, auto_gain, momentum_height
 from h5gym.equilibrium.preview_control import preview_control_cog
 from h5gym.equilibrium.static import static_balance
 from h5gym.equilibrium.tridiagonal import cog_correction
-from h5gym.errors import NotConvergedError, SettingError
+from h5gym.errors import InfeasibleMotionError, NotConvergedError, SettingError
 
 StopReason = Literal["tolerance", "stalled", "max_iter", "single_pass"]
+#: How the gain was chosen: ``"fixed"`` (a given K), ``"auto"`` (every correction by the automatic
+#: gain), ``"fallback"`` (the automatic gain gave up and the fixed ``FALLBACK_GAIN`` finished).
+GainMode = Literal["fixed", "auto", "fallback", "none"]
 
 #: An iteration whose error exceeds the previous one by this factor is divergence.
 DIVERGENCE_FACTOR = 1.5
+#: The fixed gain K the automatic gain falls back to (the paper's 0.5, today's default).
+FALLBACK_GAIN = 0.5
 
 
 @dataclass(frozen=True)
@@ -83,7 +89,14 @@ class EquilibrationResult:
             preview-control baseline.
         elapsed_s: wall time of the equilibration, s.
         k_cog: measured Δtorso/Δcog per sample and horizontal axis, (T, 2).
-        method: ``"kagami"`` or ``"preview_control"``.
+        method: ``"kagami"``, ``"preview_control"`` or ``"preview_control2"``.
+        gain_mode: ``"fixed"``, ``"auto"``, ``"fallback"`` (see :data:`GainMode`), ``"none"`` for
+            the preview-control baselines.
+        gains: per correction, the gain applied per horizontal axis (x, y): K for a fixed gain; for
+            the automatic gain the scale of its model's step (secant) or the weight of the
+            iterate's step (Anderson, 1 - γ).
+        fallback_reason: why the automatic gain gave up, when ``gain_mode`` is ``"fallback"``.
+        auto_method: the automatic gain's estimator (``"secant"``, ``"anderson"``), None if fixed.
     """
 
     wbt: WholeBodyTrajectory
@@ -97,6 +110,15 @@ class EquilibrationResult:
     elapsed_s: float
     k_cog: np.ndarray
     method: str = field(default="kagami")
+    gain_mode: GainMode = field(default="fixed")
+    gains: list[tuple[float, float]] = field(default_factory=list)
+    fallback_reason: str | None = None
+    auto_method: str | None = None
+
+    @property
+    def evaluations(self) -> int:
+        """Multibody ZMP evaluations made, the input's included (one per entry of the history)."""
+        return len(self.error_history_mm)
 
     @property
     def final_error_mm(self) -> float:
@@ -147,14 +169,14 @@ def _cog_height(wbt: WholeBodyTrajectory, evaluator: ZmpEvaluator, q: np.ndarray
     return np.interp(np.arange(len(wbt)), idx, height)
 
 
-def _evaluate_input(wbt: WholeBodyTrajectory) -> tuple[ZmpEvaluator, ZmpEvaluation]:
+def _evaluate_input(wbt: WholeBodyTrajectory, threads: int = 1) -> tuple[ZmpEvaluator, ZmpEvaluation]:
     """The fast ZMP of ``wbt``'s torso paths (joints the IK never moves are locked) and the input's.
 
-    The input's configurations are solved once, for both.
+    The input's configurations are solved once, for both; ``threads`` of the batched RNEA.
     """
     q = wbt.configurations()
     movable = [int(i) for name in wbt.end_effectors for i in wbt.robot.limbs[name].q_index]
-    evaluator = ZmpEvaluator(wbt.robot, q, wbt.torso_rot, wbt.dt, movable=movable)
+    evaluator = ZmpEvaluator(wbt.robot, q, wbt.torso_rot, wbt.dt, movable=movable, threads=threads)
     return evaluator, _evaluate(wbt, evaluator, q, _cog_height(wbt, evaluator, q))
 
 
@@ -203,28 +225,42 @@ def _subsample(wbt: WholeBodyTrajectory, idx: np.ndarray) -> WholeBodyTrajectory
 
 def equilibrate(
     wbt: WholeBodyTrajectory,
-    gain: float = 0.5,
+    gain: float | Literal["auto"] = "auto",
     tol_mm: float = 1.0,
     max_iter: int = 50,
     stall_ratio: float = 0.95,
     progress: bool | None = None,
+    threads: int = 1,
+    auto_method: AutoMethod = AUTO_METHODS[0],
 ) -> EquilibrationResult:
     """Make ``wbt`` dynamically equilibrated: its multibody ZMP follows ``wbt.zmp_ref``.
 
+    With a float gain this is the paper's iteration with that K. With ``"auto"`` the first
+    correction is the full step of eq. 12 with the limbs' angular momentum measured
+    (:mod:`h5gym.equilibrium.auto_gain`), and the later ones scale it from the response measured
+    on the corrections already made; an estimate out of range, or an automatic correction that
+    gains less than the stall rule asks, is set aside and the fixed gain ``FALLBACK_GAIN`` goes on
+    from the best iterate (``gain_mode == "fallback"``, with the reason).
+
     Args:
         wbt: the input whole-body trajectory (statically stable) with its desired ZMP.
-        gain: the gain K of section 4.2, 0 < K < 1.
+        gain: the gain K of section 4.2, 0 < K < 1, or ``"auto"``.
         tol_mm: stop when the mean ZMP error E falls to this, mm (the paper uses 5).
         max_iter: at most this many torso corrections; 0 returns the input with its ZMP.
         stall_ratio: C of the stall rule, stop when E_j > C · E_{j-1}.
         progress: show a progress bar (None: only on a terminal).
+        threads: threads of the batched inverse dynamics (the result does not depend on it).
+        auto_method: the automatic gain's estimator, ``"secant"`` or ``"anderson"``.
 
     Raises:
         SettingError: a setting is out of range (names it; also a ValueError).
         InfeasibleMotionError: a limb cannot follow the corrected torso (names limb and time).
         NotConvergedError: the error grows or becomes NaN (carries the error history).
     """
-    if not 0.0 < gain < 1.0:
+    auto = isinstance(gain, str)
+    if auto and gain != "auto":
+        raise SettingError("gain", f"must be 'auto' or a number > 0 and < 1 (the gain K), got {gain!r}")
+    if not auto and not 0.0 < float(gain) < 1.0:
         raise SettingError("gain", f"must be > 0 and < 1 (the gain K), got {gain}")
     if not tol_mm > 0.0:
         raise SettingError("tol_mm", f"must be > 0 mm, got {tol_mm}")
@@ -232,14 +268,26 @@ def equilibrate(
         raise SettingError("max_iter", f"must be >= 0, got {max_iter}")
     if not 0.0 < stall_ratio <= 1.0:
         raise SettingError("stall_ratio", f"must be > 0 and <= 1 (C of the stall rule), got {stall_ratio}")
+    if threads < 1:
+        raise SettingError("threads", f"must be >= 1, got {threads}")
+    if auto_method not in AUTO_METHODS:
+        raise SettingError("auto_method", f"must be one of {', '.join(AUTO_METHODS)}, got {auto_method!r}")
     start = time.perf_counter()
     wbt.validate()
     torso = wbt.torso_pos.copy()
-    evaluator, current = _evaluate_input(wbt)
+    evaluator, current = _evaluate_input(wbt, threads)
     input_zmp, cog_height = current.zmp, current.cog_height
     history = [current.mean_error * 1e3]
     k_cog = measure_k_cog(wbt, evaluator) if max_iter > 0 else np.ones((len(wbt), 2))
+    mode: GainMode = "auto" if auto else "fixed"
+    fixed_gain = FALLBACK_GAIN if auto else float(gain)
+    estimator = auto_gain(auto_method) if auto else None
+    fallback_reason: str | None = None
+    gains: list[tuple[float, float]] = []
+    if auto and max_iter > 0:
+        height = cog_height[:, None] + measure_momentum_height(wbt, evaluator, k_cog)
     best_torso, best = torso.copy(), current
+    e_current = history[0]  # E of the iterate the next correction starts from
     reason: StopReason = "max_iter"
     bar = tqdm(
         total=max_iter,
@@ -251,39 +299,73 @@ def equilibrate(
     iterations = 0
     with bar:
         for j in range(1, max_iter + 1):
-            if history[-1] <= tol_mm:
+            if e_current <= tol_mm:
                 reason = "tolerance"
                 break
-            r_err = cog_correction(current.error[:, :2], current.cog_height, current.cog_height_acc, wbt.dt)
-            torso = torso.copy()
-            torso[:, :2] += gain * k_cog * r_err
-            current = evaluate_zmp(wbt, evaluator, torso, cog_height)
-            e = current.mean_error * 1e3
+            step = None
+            if estimator is not None:
+                zdd = current.cog_height_acc
+
+                def model_step(e: np.ndarray, zdd: np.ndarray = zdd) -> np.ndarray:
+                    return k_cog * cog_correction(e, height, zdd, wbt.dt)
+
+                try:
+                    step = estimator.step(current.error[:, :2], torso[:, :2], model_step)
+                    gains.append(estimator.gains)
+                except EstimateRejected as exc:
+                    estimator, mode, fallback_reason = None, "fallback", str(exc)
+            if step is None:
+                r_err = cog_correction(
+                    current.error[:, :2], current.cog_height, current.cog_height_acc, wbt.dt
+                )
+                step = fixed_gain * k_cog * r_err
+                gains.append((fixed_gain, fixed_gain))
+            trial = torso.copy()
+            trial[:, :2] += step
+            try:
+                evaluation = evaluate_zmp(wbt, evaluator, trial, cog_height)
+            except InfeasibleMotionError as exc:
+                if estimator is None:
+                    raise
+                # A limb cannot follow the automatic correction: the fixed gain goes on from here.
+                estimator, mode, fallback_reason = None, "fallback", f"correction {j}: {exc}"
+                continue
+            e = evaluation.mean_error * 1e3
             history.append(e)
             bar.update(1)
             bar.set_postfix(E_mm=f"{e:.2f}")
             if not np.isfinite(e):
                 raise NotConvergedError(f"{wbt.name}: the ZMP error became NaN at iteration {j}", history)
-            if e > DIVERGENCE_FACTOR * history[-2] or e > DIVERGENCE_FACTOR * history[0]:
-                raise NotConvergedError(
-                    f"{wbt.name}: the ZMP error grows at iteration {j} (gain K = {gain} too high?)", history
+            if estimator is not None and e > stall_ratio * e_current:
+                # The automatic correction did not pay: set it aside, go on with the fixed gain.
+                estimator, mode = None, "fallback"
+                fallback_reason = (
+                    f"the automatic correction {j} took E from {e_current:.3f} to {e:.3f} mm "
+                    f"(less than the stall rule's {1.0 - stall_ratio:.0%} progress)"
                 )
+                continue
+            if e > DIVERGENCE_FACTOR * e_current or e > DIVERGENCE_FACTOR * history[0]:
+                raise NotConvergedError(
+                    f"{wbt.name}: the ZMP error grows at iteration {j} (gain K = {fixed_gain} too high?)",
+                    history,
+                )
+            torso, current, e_previous, e_current = trial, evaluation, e_current, e
             if e < best.mean_error * 1e3:
                 best_torso, best, iterations = torso, current, j
             if e <= tol_mm:
                 reason = "tolerance"
                 break
-            if e > stall_ratio * history[-2]:
+            if e > stall_ratio * e_previous:
                 if iterations == 0:
                     raise NotConvergedError(
                         f"{wbt.name}: the first iteration does not reduce the ZMP error "
-                        f"(gain K = {gain} too high for this motion?)",
+                        f"(gain K = {fixed_gain} too high for this motion?)",
                         history,
                     )
                 reason = "stalled"
                 break
         else:
-            if history[-1] <= tol_mm:
+            if e_current <= tol_mm:
                 reason = "tolerance"
     out = wbt.with_torso(best_torso)
     return EquilibrationResult(
@@ -297,7 +379,26 @@ def equilibrate(
         stop_reason=reason,
         elapsed_s=time.perf_counter() - start,
         k_cog=k_cog,
+        gain_mode=mode,
+        gains=gains,
+        fallback_reason=fallback_reason,
+        auto_method=auto_method if auto else None,
     )
+
+
+def measure_momentum_height(
+    wbt: WholeBodyTrajectory,
+    evaluator: ZmpEvaluator,
+    k_cog: np.ndarray,
+    probe_m: float = K_COG_PROBE_M,
+    stride_s: float = K_COG_STRIDE_S,
+) -> np.ndarray:
+    """What the limbs' angular momentum adds to the COG height of eq. 12 per axis, m, (T, 2).
+
+    Measured every ``stride_s`` like k_cog (:func:`h5gym.equilibrium.auto_gain.momentum_height`).
+    """
+    idx = _stride_index(wbt, stride_s)
+    return momentum_height(_subsample(wbt, idx), evaluator, k_cog[idx], idx, len(wbt), probe_m)
 
 
 def equilibrate_preview_control(wbt: WholeBodyTrajectory, preview_s: float = 1.6) -> EquilibrationResult:

@@ -26,10 +26,26 @@ def cog_correction(
 
     Args:
         zmp_error: p* - p per sample for k horizontal axes, m, (T, k).
-        cog_height: COG height z above the support plane, m, (T,).
+        cog_height: COG height z above the support plane, m, (T,), the same for every axis; or
+            one height per axis, (T, k) (the automatic gain's effective heights, which add the
+            angular momentum the torso correction gives the limbs).
         cog_height_acc: its second time derivative z̈, m/s², (T,).
         dt: sample period Δt, s.
     """
+    if cog_height.ndim == 2:
+        return np.column_stack(
+            [
+                _solve(zmp_error[:, axis], cog_height[:, axis], cog_height_acc, dt)
+                for axis in range(zmp_error.shape[1])
+            ]
+        )
+    return _solve(zmp_error, cog_height, cog_height_acc, dt)
+
+
+def _solve(
+    zmp_error: np.ndarray, cog_height: np.ndarray, cog_height_acc: np.ndarray, dt: float
+) -> np.ndarray:
+    """:func:`cog_correction` with one height (T,) for every column of ``zmp_error`` (T,) or (T, k)."""
     coeff = -cog_height / ((cog_height_acc + GRAVITY) * dt * dt)
     n = len(coeff)
     banded = np.empty((3, n))

@@ -1,0 +1,173 @@
+"""The automatic gain: the torso correction of each iteration scaled from the measured response.
+
+The paper's iteration moves the torso by K · k_cog · r_err with a fixed gain K, and on H5 one
+iteration leaves about 1 - 1.14 K of the error: the tridiagonal system of eqs. 14-16 under-predicts
+how far the ZMP moves. Most of the difference is assumption 2 (the moment about the COG does not
+change): moving the torso with the contact limbs held turns the limbs, which gives the body an
+angular momentum L_G proportional to the torso velocity. With H the centroidal angular momentum per
+unit torso velocity, measured on the model like k_cog (:func:`momentum_height`), the linearised ZMP
+of eq. 12 keeps its form with a larger height per axis,
+
+    p_err = r_err - z_eff r̈_err / (z̈ + g),    z_eff,x = z + k_cog,x H_yx / m,
+                                               z_eff,y = z - k_cog,y H_xy / m,
+
+so the first correction is the full step (gain 1) of that system. From then on the response is
+measured on the iterations already done, per horizontal axis (:class:`SecantGain`: the scale that
+cancels the error, from the last correction's measured ZMP change), or by Anderson acceleration of
+the fixed-point iteration on the torso path (:class:`AndersonGain`). Either may give up
+(:class:`EstimateRejected`); the generator then falls back to the fixed gain and says so.
+
+Frames and units: world; m, s, kg; gains are dimensionless.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+import pinocchio as pin
+
+from h5gym.dynamics.wbt import WholeBodyTrajectory
+from h5gym.dynamics.zmp import ZmpEvaluator
+
+AutoMethod = Literal["secant", "anderson"]
+#: The automatic methods, by name; the first is the default (chosen by measuring, docs/benchmarks.md).
+AUTO_METHODS: tuple[AutoMethod, ...] = ("secant", "anderson")
+#: The per-axis scale a secant may give; outside it the estimate is rejected, s = 1 / response.
+SECANT_SCALE_RANGE = (0.5, 2.0)
+#: Anderson's mixing coefficient γ may not exceed this in magnitude (1: no extrapolation past the
+#: previous iterate's fixed-point image).
+ANDERSON_MAX_MIX = 1.0
+
+
+class EstimateRejected(Exception):
+    """The automatic gain cannot trust its estimate of the response; says why."""
+
+
+def momentum_height(
+    sub: WholeBodyTrajectory,
+    evaluator: ZmpEvaluator,
+    k_cog: np.ndarray,
+    idx: np.ndarray,
+    n_samples: int,
+    probe_m: float,
+) -> np.ndarray:
+    """The height z_eff - z the limbs' angular momentum adds to eq. 12, per axis, m, (T, 2).
+
+    Measured like k_cog on the samples ``idx`` of the motion (``sub`` is the motion at those
+    samples): the torso is displaced by ``probe_m`` along x, then y, the IK limbs re-solved with
+    their end effectors held, and the centroidal angular momentum of that displacement taken as a
+    velocity (``pin.computeCentroidalMomentum`` of Δq / probe, kg·m²/s per m/s) gives H; then
+    z_eff,x - z = k_cog,x H_yx / m and z_eff,y - z = -k_cog,y H_xy / m. Linearly interpolated to
+    the T = ``n_samples`` samples.
+
+    Args:
+        sub: the motion at the probed samples.
+        evaluator: the motion's ZMP evaluator (its reduced model).
+        k_cog: k_cog at the probed samples, (m, 2).
+        idx: the probed sample indices, increasing, (m,).
+        n_samples: T.
+        probe_m: the torso displacement, m.
+    """
+    model, cols = evaluator.model, evaluator.columns
+    data = model.createData()
+    base = sub.configurations()[:, cols]
+    rot_t = np.swapaxes(sub.torso_rot, -1, -2)
+    out = np.empty((len(idx), 2))
+    for axis, (component, sign) in enumerate(((1, 1.0), (0, -1.0))):  # H_yx, then -H_xy
+        torso = sub.torso_pos.copy()
+        torso[:, axis] += probe_m
+        moved = sub.configurations(torso)[:, cols]
+        dv = np.zeros((len(idx), model.nv))
+        dv[:, :3] = rot_t[:, :, axis]  # unit torso velocity along the world axis, in the root frame
+        dv[:, 6:] = (moved[:, 7:] - base[:, 7:]) / probe_m
+        for i in range(len(idx)):
+            out[i, axis] = (
+                sign * pin.computeCentroidalMomentum(model, data, base[i], dv[i]).angular[component]
+            )
+        out[:, axis] *= k_cog[:, axis] / evaluator.mass
+    samples = np.arange(n_samples)
+    return np.stack([np.interp(samples, idx, out[:, a]) for a in range(2)], axis=1)
+
+
+#: A correction of the auto model: ZMP error (T, 2), m -> torso step (T, 2), m, at gain 1.
+ModelStep = Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass
+class SecantGain:
+    """Per-axis secant: the scale of the model's step from the last correction's measured response.
+
+    The model step at scale s is predicted to move the ZMP by s · e (the error it was solved for);
+    the measured change Δe = e_prev - e_now gives the response β = ⟨Δe, s e⟩ / ⟨s e, s e⟩ per axis,
+    and the next scale is 1 / β. The first correction uses s = 1.
+    """
+
+    scale: np.ndarray = field(default_factory=lambda: np.ones(2))
+    _last_error: np.ndarray | None = None
+
+    def step(self, error_xy: np.ndarray, torso_xy: np.ndarray, model_step: ModelStep) -> np.ndarray:
+        """The torso step (T, 2), m, for the error ``error_xy`` (T, 2) of the iterate at ``torso_xy``."""
+        if self._last_error is not None:
+            predicted = self.scale * self._last_error
+            change = self._last_error - error_xy
+            power = np.einsum("ti,ti->i", predicted, predicted)
+            response = np.einsum("ti,ti->i", change, predicted) / np.where(power > 0.0, power, 1.0)
+            scale = np.where(power > 0.0, 1.0 / np.where(response != 0.0, response, np.inf), self.scale)
+            low, high = SECANT_SCALE_RANGE
+            if not np.all((scale >= low) & (scale <= high)):
+                raise EstimateRejected(
+                    f"the secant scale per axis is {np.round(scale, 3).tolist()}, outside [{low}, {high}]"
+                )
+            self.scale = scale
+        self._last_error = error_xy
+        return self.scale * model_step(error_xy)
+
+    @property
+    def gains(self) -> tuple[float, float]:
+        """The scale applied to the model's step by the last correction, per axis (x, y)."""
+        return float(self.scale[0]), float(self.scale[1])
+
+
+@dataclass
+class AndersonGain:
+    """Anderson acceleration (memory 1, per axis) of the fixed-point iteration x ← x + f(x).
+
+    f is the model's step at gain 1. With Δx and Δf the changes since the previous iterate,
+    x_next = x + f - γ (Δx + Δf), γ = ⟨f, Δf⟩ / ⟨Δf, Δf⟩ per axis; the first correction is x + f.
+    """
+
+    mix: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    _last: tuple[np.ndarray, np.ndarray] | None = None
+
+    def step(self, error_xy: np.ndarray, torso_xy: np.ndarray, model_step: ModelStep) -> np.ndarray:
+        """The torso step (T, 2), m, for the error ``error_xy`` (T, 2) of the iterate at ``torso_xy``."""
+        f = model_step(error_xy)
+        step = f
+        if self._last is not None:
+            x_prev, f_prev = self._last
+            df, dx = f - f_prev, torso_xy - x_prev
+            power = np.einsum("ti,ti->i", df, df)
+            mix = np.einsum("ti,ti->i", f, df) / np.where(power > 0.0, power, 1.0)
+            if not np.all(np.abs(mix) <= ANDERSON_MAX_MIX):
+                raise EstimateRejected(f"Anderson's mixing per axis is {np.round(mix, 3).tolist()}")
+            self.mix = mix
+            step = f - mix * (dx + df)
+        self._last = (torso_xy, f)
+        return step
+
+    @property
+    def gains(self) -> tuple[float, float]:
+        """1 - γ per axis, the weight of this iterate's model step (x, y)."""
+        return float(1.0 - self.mix[0]), float(1.0 - self.mix[1])
+
+
+def auto_gain(method: AutoMethod) -> SecantGain | AndersonGain:
+    """A fresh estimator of the automatic gain by name (``"secant"`` or ``"anderson"``)."""
+    if method == "secant":
+        return SecantGain()
+    if method == "anderson":
+        return AndersonGain()
+    raise ValueError(f"unknown automatic-gain method {method!r} (known: {', '.join(AUTO_METHODS)})")
