@@ -29,6 +29,7 @@ class Generated:
     input: WholeBodyTrajectory
     result: EquilibrationResult
     trajectory: TrajectoryFile
+    threads: int = 1
 
 
 def generator_settings(base: GeneratorSettings, update: dict[str, Any]) -> GeneratorSettings:
@@ -50,13 +51,17 @@ def generate(
     path: str | Path,
     overrides: dict[str, Any] | None = None,
     *,
-    gain: float | None = None,
+    gain: float | str | None = None,
     tol_mm: float | None = None,
     max_iter: int | None = None,
     method: str | None = None,
     progress: bool | None = None,
+    threads: int = 1,
 ) -> Generated:
     """Load, build and equilibrate a motion file; settings given here override the file's.
+
+    ``gain`` is a number 0 < K < 1 or ``"auto"``; ``threads`` run the batched inverse dynamics
+    (the result does not depend on it, so it is no setting of the file).
 
     Raises:
         SettingError: a setting given here is out of range (names it: ``gain``, ``tol_mm``...).
@@ -70,11 +75,17 @@ def generate(
     )
     wbt = build_motion(motion, settings.dt)
     with motion.locating_infeasibility():  # a limb that cannot follow the corrected torso
-        if settings.method == "preview_control":
-            result = equilibrate_preview_control(wbt)
+        if settings.method in ("preview_control", "preview_control2"):
+            stages = 2 if settings.method == "preview_control2" else 1
+            result = equilibrate_preview_control(wbt, stages=stages, threads=threads)
         else:
             result = equilibrate(
-                wbt, gain=settings.gain, tol_mm=settings.tol_mm, max_iter=settings.max_iter, progress=progress
+                wbt,
+                gain=settings.gain,
+                tol_mm=settings.tol_mm,
+                max_iter=settings.max_iter,
+                progress=progress,
+                threads=threads,
             )
     meta = {
         "plugin": motion.file.plugin,
@@ -87,5 +98,8 @@ def generate(
         "error_history_mm": result.error_history_mm,
         "final_error_mm": result.final_error_mm,
         "elapsed_s": result.elapsed_s,
+        "gain_mode": result.gain_mode,
+        "gains": [list(g) for g in result.gains],
+        "fallback_reason": result.fallback_reason,
     }
-    return Generated(motion, wbt, result, from_wbt(result.wbt, result.q, result.zmp, meta))
+    return Generated(motion, wbt, result, from_wbt(result.wbt, result.q, result.zmp, meta), threads)

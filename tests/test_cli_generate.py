@@ -135,3 +135,62 @@ def test_every_builtin_motion_generates_with_plots(
     line = json.loads(stdout.strip().splitlines()[-1])
     assert line["stop_reason"] == "tolerance" and line["final_error_mm"] <= 1.0
     assert len(line["plots"]) == 3 and all(Path(p).exists() for p in line["plots"])
+
+
+def _json(capsys: pytest.CaptureFixture[str], *args: str) -> dict[str, object]:
+    code, stdout, _ = _run(capsys, *args, "--json")
+    assert code == 0
+    line: dict[str, object] = json.loads(stdout.strip().splitlines()[-1])
+    return line
+
+
+def test_gain_auto_reports_its_mode_and_gains(
+    motion: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "w.npz"
+    auto = _json(capsys, "generate", str(motion), "-o", str(out), "--gain", "auto")
+    assert auto["gain_mode"] == "auto" and auto["fallback_reason"] is None
+    gains = auto["gains"]
+    assert isinstance(gains, list) and len(gains) == auto["evaluations"] - 1  # type: ignore[operator]
+    assert load_trajectory(out).meta["gain_mode"] == "auto"
+    fixed = _json(capsys, "generate", str(motion), "-o", str(out), "--gain", "0.5")
+    assert fixed["gain_mode"] == "fixed" and fixed["gains"] == [[0.5, 0.5]] * fixed["iterations"]  # type: ignore[operator]
+    assert auto["evaluations"] < fixed["evaluations"]  # type: ignore[operator]
+
+
+def test_gain_auto_in_the_motion_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "walk.yaml"
+    path.write_text(WALK.replace("gain: 0.5", "gain: auto"))
+    line = _json(capsys, "generate", str(path), "-o", str(tmp_path / "w.npz"))
+    assert line["gain_mode"] == "auto" and line["final_error_mm"] <= 1.0  # type: ignore[operator]
+
+
+def test_threads_1_and_2_write_the_same_trajectory(
+    motion: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    one, two = tmp_path / "one.npz", tmp_path / "two.npz"
+    assert _json(capsys, "generate", str(motion), "-o", str(one), "--threads", "1")["threads"] == 1
+    assert _json(capsys, "generate", str(motion), "-o", str(two), "--threads", "2")["threads"] == 2
+    a, b = load_trajectory(one), load_trajectory(two)
+    np.testing.assert_allclose(b.q, a.q, rtol=0.0, atol=1e-12)
+    np.testing.assert_allclose(b.zmp, a.zmp, rtol=0.0, atol=1e-12)
+
+
+def test_two_stage_preview_control(motion: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = str(tmp_path / "w.npz")
+    two = _json(capsys, "generate", str(motion), "-o", out, "--method", "preview_control2")
+    one = _json(capsys, "generate", str(motion), "-o", out, "--method", "preview_control")
+    assert two["method"] == "preview_control2" and two["gain_mode"] == "none"
+    assert two["final_error_mm"] < one["final_error_mm"]  # type: ignore[operator]
+
+
+@pytest.mark.parametrize(("flag", "value"), [("--gain", "fast"), ("--threads", "0")])
+def test_bad_gain_or_threads_is_one_line(
+    flag: str, value: str, motion: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    try:
+        code = main(["generate", str(motion), "-o", str(tmp_path / "w.npz"), flag, value])
+    except SystemExit as exc:  # argparse's own check
+        code = int(str(exc.code))
+    assert code == 2
+    assert flag in capsys.readouterr().err

@@ -153,7 +153,7 @@ BAD_FILES = {
     "max_iter": ("plugin: pace\ngenerator: {max_iter: -1}\n", ":2: generator.max_iter: must be >= 0, got -1"),
     "method": (
         "plugin: pace\ngenerator: {method: fast}\n",
-        ":2: generator.method: must be 'kagami' or 'preview_control', got 'fast'",
+        ":2: generator.method: must be 'kagami', 'preview_control' or 'preview_control2', got 'fast'",
     ),
     "dt": ("plugin: pace\ngenerator: {dt: 0}\n", ":2: generator.dt: must be > 0, got 0"),
     "unknown generator key": (
@@ -287,7 +287,7 @@ def test_loaded_motion(tmp_path: Path) -> None:
 
 def test_defaults() -> None:
     assert GeneratorSettings().model_dump() == {
-        "gain": 0.5,
+        "gain": "auto",
         "tol_mm": 1.0,
         "max_iter": 50,
         "method": "kagami",

@@ -156,3 +156,19 @@ def test_bad_arguments_raise() -> None:
         preview_gains(-1.0, DT)
     with pytest.raises(ValueError, match="not z_c"):
         preview_control_cog(np.zeros((10, 2)), 0.7, DT, gains=preview_gains(ZC, DT))
+
+
+def test_the_second_stage_reduces_the_first_stages_multibody_error(h5) -> None:  # type: ignore[no-untyped-def]
+    """Kajita et al.'s two-stage preview control: the multibody ZMP error of the first stage's
+    result, fed to a second preview stage, comes down, on the same input and IK."""
+    from h5gym_plugins.walk import Walk
+
+    from h5gym.equilibrium.generator import equilibrate_preview_control, equilibrate_preview_control2
+
+    plugin = Walk()
+    wbt = plugin.build(plugin.Params(steps=2), h5, [], 0.005)
+    one, two = equilibrate_preview_control(wbt), equilibrate_preview_control2(wbt)
+    assert two.method == "preview_control2" and len(two.error_history_mm) == 3
+    assert two.error_history_mm[1] == pytest.approx(one.final_error_mm, rel=1e-12)  # stage one alone
+    assert two.error_history_mm[2] < 0.5 * two.error_history_mm[1]
+    np.testing.assert_array_equal(two.wbt.torso_pos[:, 2], wbt.torso_pos[:, 2])

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from pathlib import Path
 
 from h5gym.cli._output import check_output_path
@@ -13,17 +14,55 @@ from h5gym.pipeline import Generated, generate
 from h5gym.trajfile import save_trajectory
 
 #: The flag of each generator setting.
-_FLAGS = {"gain": "--gain", "tol_mm": "--tol-mm", "max_iter": "--max-iter", "method": "--method"}
+_FLAGS = {
+    "gain": "--gain",
+    "tol_mm": "--tol-mm",
+    "max_iter": "--max-iter",
+    "method": "--method",
+    "threads": "--threads",
+}
+
+
+def _gain(text: str) -> float | str:
+    """``--gain``: ``auto`` or a number (its range is checked with the file's settings)."""
+    if text == "auto":
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be auto or a number, got {text!r}") from None
+
+
+def available_cores() -> int:
+    """Cores this process may run on (its CPU affinity), at least 1."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("generate", help="equilibrate a motion file into a trajectory file")
     p.add_argument("motion", help="motion file (YAML)")
     p.add_argument("-o", "--output", required=True, help="trajectory file to write (.npz)")
-    p.add_argument("--gain", type=float, help="gain K, 0 < K < 1 (default: the file's, else 0.5)")
+    p.add_argument(
+        "--gain",
+        type=_gain,
+        help="gain K, 0 < K < 1, or auto (default: the file's, else auto)",
+    )
     p.add_argument("--tol-mm", type=float, help="stop when the mean ZMP error is below this, mm")
     p.add_argument("--max-iter", type=int, help="at most this many iterations; 0 writes the input")
-    p.add_argument("--method", choices=["kagami", "preview_control"], help="generator (default kagami)")
+    p.add_argument(
+        "--method",
+        choices=["kagami", "preview_control", "preview_control2"],
+        help="generator (default kagami)",
+    )
+    p.add_argument(
+        "--threads",
+        type=int,
+        help="threads of the batched inverse dynamics (default: the cores available); "
+        "the result does not depend on it",
+    )
     p.add_argument(
         "--set",
         action="append",
@@ -51,6 +90,11 @@ def summary(gen: Generated) -> dict[str, object]:
         "duration_s": round(gen.input.duration, 4),
         "samples": len(gen.input),
         "realtime_factor": round(gen.input.duration / r.elapsed_s, 1) if r.elapsed_s > 0 else None,
+        "evaluations": r.evaluations,
+        "gain_mode": r.gain_mode,
+        "gains": [[round(k, 4) for k in g] for g in r.gains],
+        "fallback_reason": r.fallback_reason,
+        "threads": gen.threads,
     }
 
 
@@ -68,7 +112,7 @@ def write_plots(gen: Generated, folder: Path) -> list[Path]:
             title=f"{name}: input and output ZMP and torso",
         ),
         plot_convergence(
-            {f"K = {gen.trajectory.meta['generator']['gain']}": r.error_history_mm},
+            {_curve_label(gen): r.error_history_mm},
             folder / f"{name}_convergence.png",
             title=f"{name}: convergence ({r.method})",
         ),
@@ -76,9 +120,17 @@ def write_plots(gen: Generated, folder: Path) -> list[Path]:
     ]
 
 
+def _curve_label(gen: Generated) -> str:
+    gain = gen.trajectory.meta["generator"]["gain"]
+    return f"{gain} gain ({gen.result.gain_mode})" if gain == "auto" else f"K = {gain}"
+
+
 def run(args: argparse.Namespace) -> int:
     """Check the output path, generate, write the file atomically; print the figures."""
     output = check_output_path(args.output, (".npz",), "-o/--output")
+    threads = available_cores() if args.threads is None else args.threads
+    if threads < 1:
+        raise SettingError("--threads", f"must be >= 1, got {threads}")
     try:
         gen = generate(
             args.motion,
@@ -87,6 +139,7 @@ def run(args: argparse.Namespace) -> int:
             tol_mm=args.tol_mm,
             max_iter=args.max_iter,
             method=args.method,
+            threads=threads,
         )
     except SettingError as exc:  # name the flag the setting came from
         raise SettingError(_FLAGS.get(exc.setting, exc.setting), exc.reason) from None

@@ -401,7 +401,9 @@ def measure_momentum_height(
     return momentum_height(_subsample(wbt, idx), evaluator, k_cog[idx], idx, len(wbt), probe_m)
 
 
-def equilibrate_preview_control(wbt: WholeBodyTrajectory, preview_s: float = 1.6) -> EquilibrationResult:
+def equilibrate_preview_control(
+    wbt: WholeBodyTrajectory, preview_s: float = 1.6, stages: int = 1, threads: int = 1
+) -> EquilibrationResult:
     """The baseline: the COG path of cart-table preview control (Kajita et al. 2003), same IK.
 
     The preview controller plans the COG for the desired ZMP with a constant COG height (the input's
@@ -410,30 +412,56 @@ def equilibrate_preview_control(wbt: WholeBodyTrajectory, preview_s: float = 1.6
     as target). The multibody ZMP of the result shows the simple model's error that the paper's
     iteration removes.
 
+    With ``stages=2`` this is Kajita et al.'s two-stage preview control (the preview dynamics
+    filter of hrpsys): the multibody ZMP error of the first stage's result, p* - p, is the
+    reference of a second preview controller (same gains, starting at rest at zero), whose COG
+    path is added to the first plan before the torso is placed again. ``error_history_mm`` then
+    holds the input's E, the first stage's and the second's.
+
     Raises:
-        SettingError: ``preview_s``, the preview horizon in s, is negative (also a ValueError).
+        SettingError: ``preview_s``, the preview horizon in s, is negative, or ``stages`` is not
+            1 or 2 (also a ValueError).
     """
     if not preview_s >= 0.0:
         raise SettingError("preview_s", f"must be >= 0 s, got {preview_s}")
+    if stages not in (1, 2):
+        raise SettingError("stages", f"must be 1 or 2, got {stages}")
     start = time.perf_counter()
     wbt.validate()
-    evaluator, first = _evaluate_input(wbt)
+    evaluator, first = _evaluate_input(wbt, threads)
     cog0 = evaluator.cog(first.q[:1])[0]
-    plan = preview_control_cog(
-        wbt.zmp_ref[:, :2], float(first.cog_height.mean()), wbt.dt, cog0_xy=cog0[:2], preview_s=preview_s
-    )
-    out = static_balance(wbt, target_xy=plan.cog)
+    height = float(first.cog_height.mean())
+    plan = preview_control_cog(wbt.zmp_ref[:, :2], height, wbt.dt, cog0_xy=cog0[:2], preview_s=preview_s)
+    target = plan.cog
+    out = static_balance(wbt, target_xy=target)
     result = evaluate_zmp(wbt, evaluator, out.torso_pos)
+    history = [first.mean_error * 1e3, result.mean_error * 1e3]
+    if stages == 2:
+        second = preview_control_cog(
+            result.error[:, :2], height, wbt.dt, cog0_xy=np.zeros(2), gains=plan.gains
+        )
+        out = static_balance(wbt, target_xy=target + second.cog)
+        result = evaluate_zmp(wbt, evaluator, out.torso_pos)
+        history.append(result.mean_error * 1e3)
     return EquilibrationResult(
         wbt=out,
         q=result.q,
         zmp=result.zmp,
         input_zmp=first.zmp,
         input_torso=wbt.torso_pos.copy(),
-        error_history_mm=[first.mean_error * 1e3, result.mean_error * 1e3],
-        iterations=1,
+        error_history_mm=history,
+        iterations=stages,
         stop_reason="single_pass",
         elapsed_s=time.perf_counter() - start,
         k_cog=np.ones((len(wbt), 2)),
-        method="preview_control",
+        method="preview_control" if stages == 1 else "preview_control2",
+        gain_mode="none",
     )
+
+
+def equilibrate_preview_control2(
+    wbt: WholeBodyTrajectory, preview_s: float = 1.6, threads: int = 1
+) -> EquilibrationResult:
+    """Two-stage preview control (Kajita et al. 2003): :func:`equilibrate_preview_control` with
+    ``stages=2``."""
+    return equilibrate_preview_control(wbt, preview_s, stages=2, threads=threads)

@@ -5,7 +5,7 @@ A motion file is YAML::
     plugin: walk            # which plugin builds it
     robot: h5               # built-in robot name or robot file (relative to this file); default h5
     params: {steps: 6, step_length: 0.15}   # the plugin's parameters (its Params model)
-    generator: {gain: 0.5, tol_mm: 1.0}     # equilibration settings, all optional
+    generator: {gain: 0.5, tol_mm: 1.0}     # equilibration settings, all optional (gain: auto)
     scene: []               # scene objects; when absent, the plugin's default scene
 
 :class:`MotionFile` is that file with ``params`` as a plain mapping; :func:`plugin_motion_file`
@@ -18,7 +18,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, create_model
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, create_model, field_validator
 
 from h5gym.motion.plugin import MotionPlugin
 from h5gym.scene import Scene
@@ -31,16 +31,33 @@ class GeneratorSettings(BaseModel):
     """Settings of the equilibration (Kagami et al.'s iteration), each with a default."""
 
     model_config = ConfigDict(extra="forbid")
-    gain: float = Field(
-        default=0.5, gt=0, lt=1, description="gain K of the torso correction per iteration, 0 < K < 1"
+    gain: float | Literal["auto"] = Field(
+        default="auto",
+        description="gain K of the torso correction per iteration, 0 < K < 1, or auto (the gain "
+        "measured from the iterations, falling back to K = 0.5)",
     )
     tol_mm: float = Field(default=1.0, gt=0, description="stop when the mean ZMP error is below this, mm")
     max_iter: int = Field(default=50, ge=0, description="most iterations (0: no equilibration)")
-    method: Literal["kagami", "preview_control"] = Field(
+    method: Literal["kagami", "preview_control", "preview_control2"] = Field(
         default="kagami",
-        description="equilibration method: Kagami et al.'s iteration or Kajita's preview control",
+        description="equilibration method: Kagami et al.'s iteration, or Kajita's preview control "
+        "in one stage or two (the second fed with the multibody ZMP error of the first)",
     )
     dt: float = Field(default=0.005, gt=0, description="sample period Δt of the trajectory, s")
+
+    @field_validator("gain", mode="before")
+    @classmethod
+    def _gain_in_range(cls, value: object) -> object:
+        """``auto`` or a number strictly between 0 and 1 (the message names both)."""
+        if value == "auto":
+            return value
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ValueError(f"must be auto or a number > 0 and < 1 (the gain K), got {value!r}")
+        if not value > 0.0:
+            raise ValueError(f"must be > 0, got {value}")
+        if not value < 1.0:
+            raise ValueError(f"must be < 1, got {value}")
+        return float(value)
 
 
 class MotionFile(BaseModel):
