@@ -1,16 +1,18 @@
-"""Benchmark: the paper's generator against LIPM preview control on walks of several lengths.
+"""Benchmark: the paper's generator (automatic and fixed gain) against one- and two-stage preview control.
 
-Both methods run side by side in one process on the same statically stable input walks (same IK),
-on one thread. For each walk: real-time factor (trajectory duration / equilibration time), iterations,
-and the mean multibody ZMP error of the result — checked by a second, independent Pinocchio path
-(centroidal momentum with finite differences) beside the generator's own batched RNEA.
+Every method runs in one process on the same statically stable built-in motions (same IK, same
+multibody ZMP evaluation). Speed is given in *passes*: the wall time divided by one pass of the
+full model's ``pin.rneaInParallel`` on one thread over the result trajectory, measured in the same
+process (scripts/_rnea_floor.py), beside milliseconds and the real-time factor. The error is the
+mean multibody ZMP error of the result, checked by a second, independent Pinocchio path (centroidal
+momentum with finite differences).
 
-    python scripts/bench_generator.py [--steps 1 3 7 15 31] [--gains 0.3 0.5 0.7 0.8] [--repeat 3]
-        [--out out/bench_generator.json]
+    python scripts/bench_generator.py [--steps 1 3 7 15 31] [--repeat 5] [--out out/bench_generator.json]
 
-A second table runs the paper's method with several gains K on the walk of ``--gain-steps`` steps
-(10.2 s by default): fewer iterations at a higher gain are the main lever on its speed. Prints the
-tables, writes JSON, and updates the generator section of docs/benchmarks.md.
+Tables: the built-in motions by method; the 10.2 s walk by gain, estimator and thread count;
+walks of several lengths (fixed K and auto, with the slope in passes per second of motion); the
+start-up of ``h5gym generate``. Prints them, writes JSON, and updates the generator section of
+docs/benchmarks.md.
 """
 
 from __future__ import annotations
@@ -19,7 +21,10 @@ import argparse
 import json
 import os
 import statistics
+import subprocess
 import sys
+import time
+from collections.abc import Callable
 from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -29,132 +34,204 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _report import machine, table, update_section
+from _rnea_floor import rnea_pass_s
 from h5gym_plugins.walk import Walk
 
+from h5gym.cli.generate import available_cores
+from h5gym.dynamics.wbt import WholeBodyTrajectory
 from h5gym.dynamics.zmp import multibody_zmp
-from h5gym.equilibrium.generator import equilibrate, equilibrate_preview_control
+from h5gym.equilibrium.generator import EquilibrationResult, equilibrate, equilibrate_preview_control
+from h5gym.motion.builtin_files import builtin_motion_files
+from h5gym.motion.loader import load_motion
+from h5gym.motion.registry import build_motion
 from h5gym.robots import load_robot
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "benchmarks.md"
+Run = Callable[[WholeBodyTrajectory], EquilibrationResult]
+METHODS: dict[str, Run] = {
+    "auto": lambda w: equilibrate(w, gain="auto", progress=False),
+    "fixed K = 0.5": lambda w: equilibrate(w, gain=0.5, progress=False),
+    "preview_control": lambda w: equilibrate_preview_control(w),
+    "preview_control2": lambda w: equilibrate_preview_control(w, stages=2),
+}
 
 
-def independent_error_mm(result) -> float:  # type: ignore[no-untyped-def]
+def independent_error_mm(result: EquilibrationResult) -> float:
     """Mean |p* - p| of a result by the centroidal-momentum path, mm (interior samples)."""
     wbt = result.wbt
     zmp, _ = multibody_zmp(wbt.robot, result.q, wbt.dt, wbt.zmp_ref, wbt.support_normal)
     return float(np.linalg.norm(wbt.zmp_ref - zmp, axis=1)[1:-1].mean() * 1e3)
 
 
+def measure(wbt: WholeBodyTrajectory, run: Run, repeat: int) -> dict[str, object]:
+    """Median time of ``repeat`` runs, in ms and in passes (each run divided by a pass measured
+    right after it), with the result's figures."""
+    times, ratios = [], []
+    for _ in range(repeat):
+        result = run(wbt)
+        times.append(result.elapsed_s)
+        ratios.append(result.elapsed_s / rnea_pass_s(wbt.robot, result.q, wbt.dt))
+    return {
+        "duration_s": round(wbt.duration, 3),
+        "samples": len(wbt),
+        "ms": round(statistics.median(times) * 1e3, 2),
+        "passes": round(statistics.median(ratios), 3),
+        "realtime_factor": round(wbt.duration / statistics.median(times), 1),
+        "evaluations": result.evaluations,
+        "gain_mode": result.gain_mode,
+        "E_mm": round(result.final_error_mm, 4),
+        "independent_E_mm": round(independent_error_mm(result), 4),
+        "history_mm": [round(e, 3) for e in result.error_history_mm],
+    }
+
+
+def startup_s(repeat: int) -> dict[str, float]:
+    """Median wall time of ``h5gym generate --help`` and of importing the generator, s."""
+    exe = [str(Path(sys.executable).with_name("h5gym"))]
+
+    def clock(cmd: list[str]) -> float:
+        times = []
+        for _ in range(repeat):
+            start = time.perf_counter()
+            subprocess.run(cmd, check=True, capture_output=True)
+            times.append(time.perf_counter() - start)
+        return statistics.median(times)
+
+    return {
+        "python_s": round(clock([sys.executable, "-c", "pass"]), 3),
+        "generate_help_s": round(clock([*exe, "generate", "--help"]), 3),
+        "import_pipeline_s": round(clock([sys.executable, "-c", "import h5gym.pipeline"]), 3),
+    }
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, nargs="+", default=[1, 3, 7, 15, 31])
-    ap.add_argument("--gains", type=float, nargs="+", default=[0.3, 0.5, 0.7, 0.8])
     ap.add_argument("--gain-steps", type=int, default=7, help="steps of the walk of the gain table")
-    ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--dt", type=float, default=0.005)
+    ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--out", default="out/bench_generator.json")
     ap.add_argument("--no-doc", action="store_true", help="do not update docs/benchmarks.md")
     args = ap.parse_args()
     robot = load_robot("h5")
     plugin = Walk()
-    rows = []
-    for steps in args.steps:
-        wbt = plugin.build(plugin.Params(steps=steps), robot, [], args.dt)
-        for method, run in (
-            ("kagami", lambda w=wbt: equilibrate(w, progress=False)),
-            ("preview_control", lambda w=wbt: equilibrate_preview_control(w)),
-        ):
-            results = [run() for _ in range(args.repeat)]
-            elapsed = statistics.median(r.elapsed_s for r in results)
-            r = results[0]
-            rows.append(
-                {
-                    "method": method,
-                    "steps": steps,
-                    "duration_s": round(wbt.duration, 3),
-                    "samples": len(wbt),
-                    "elapsed_s": round(elapsed, 5),
-                    "realtime_factor": round(wbt.duration / elapsed, 1),
-                    "iterations": r.iterations,
-                    "stop_reason": r.stop_reason,
-                    "input_error_mm": round(r.error_history_mm[0], 3),
-                    "final_error_mm": round(r.final_error_mm, 4),
-                    "independent_error_mm": round(independent_error_mm(r), 4),
-                }
-            )
+    cores = available_cores()
+
+    motions = {}
+    for name, path in builtin_motion_files().items():
+        loaded = load_motion(path)
+        wbt = build_motion(loaded, loaded.generator.dt)
+        motions[name] = {m: measure(wbt, run, args.repeat) for m, run in METHODS.items()}
+        for m, row in motions[name].items():
             print(
-                f"{method:16s} {steps:3d} steps {wbt.duration:6.1f} s: {elapsed * 1e3:8.1f} ms "
-                f"({wbt.duration / elapsed:7.1f}x real time), E {r.final_error_mm:.3f} mm",
+                f"{name:14s} {m:17s} {row['ms']:8.1f} ms {row['passes']:6.2f} passes E {row['E_mm']} mm",
                 flush=True,
             )
-    by = {(row["method"], row["steps"]): row for row in rows}
-    header = [
-        "walk (s)",
-        "samples",
-        "kagami ms",
-        "kagami x real time",
-        "iterations",
-        "kagami E (mm)",
-        "independent E (mm)",
-        "preview ms",
-        "preview E (mm)",
-        "E ratio preview/kagami",
+    motion_rows = [
+        [
+            name,
+            m,
+            row["ms"],
+            row["passes"],
+            row["realtime_factor"],
+            row["evaluations"] if m in ("auto", "fixed K = 0.5") else "—",
+            row["E_mm"],
+            row["independent_E_mm"],
+            round(float(row["E_mm"]) / float(by["auto"]["E_mm"]), 1),  # type: ignore[arg-type]
+        ]
+        for name, by in motions.items()
+        for m, row in by.items()
     ]
-    body = []
-    for steps in args.steps:
-        k, p = by[("kagami", steps)], by[("preview_control", steps)]
-        body.append(
-            [
-                k["duration_s"],
-                k["samples"],
-                round(k["elapsed_s"] * 1e3, 1),
-                k["realtime_factor"],
-                k["iterations"],
-                k["final_error_mm"],
-                k["independent_error_mm"],
-                round(p["elapsed_s"] * 1e3, 1),
-                p["final_error_mm"],
-                round(p["final_error_mm"] / k["final_error_mm"], 1),
-            ]
-        )
-    text = table(header, body)
-    print(text)
-    wbt = plugin.build(plugin.Params(steps=args.gain_steps), robot, [], args.dt)
-    gain_rows = []
-    for gain in args.gains:
-        results = [equilibrate(wbt, gain=gain, progress=False) for _ in range(args.repeat)]
-        elapsed = statistics.median(r.elapsed_s for r in results)
-        gain_rows.append(
-            {
-                "gain": gain,
-                "duration_s": round(wbt.duration, 3),
-                "iterations": results[0].iterations,
-                "stop_reason": results[0].stop_reason,
-                "elapsed_s": round(elapsed, 5),
-                "realtime_factor": round(wbt.duration / elapsed, 1),
-                "final_error_mm": round(results[0].final_error_mm, 4),
-                "independent_error_mm": round(independent_error_mm(results[0]), 4),
-            }
-        )
-    gain_text = table(
-        ["gain K", "iterations", "ms", "x real time", "E (mm)", "independent E (mm)"],
+    motion_text = table(
+        [
+            "motion",
+            "method",
+            "ms",
+            "passes",
+            "x real time",
+            "ZMP evaluations",
+            "E (mm)",
+            "independent E (mm)",
+            "E / auto's E",
+        ],
+        motion_rows,
+    )
+
+    wbt = plugin.build(plugin.Params(steps=args.gain_steps), robot, [], 0.005)
+    variants: dict[str, Run] = {
+        "auto (secant), 1 thread": lambda w: equilibrate(w, progress=False),
+        "auto (anderson), 1 thread": lambda w: equilibrate(w, auto_method="anderson", progress=False),
+        f"auto (secant), {cores} threads": lambda w: equilibrate(w, threads=cores, progress=False),
+        **{
+            f"K = {k}, 1 thread": (lambda w, k=k: equilibrate(w, gain=k, progress=False))
+            for k in (0.5, 0.7, 0.8)
+        },
+        f"K = 0.5, {cores} threads": lambda w: equilibrate(w, gain=0.5, threads=cores, progress=False),
+        "auto, tolerance 0.05 mm": lambda w: equilibrate(w, tol_mm=0.05, progress=False),
+    }
+    walk = {v: measure(wbt, run, args.repeat) for v, run in variants.items()}
+    for v, row in walk.items():
+        print(f"walk {v:28s} {row['ms']:8.1f} ms {row['passes']:6.2f} passes E {row['E_mm']} mm", flush=True)
+    walk_text = table(
+        ["variant", "ms", "passes", "x real time", "ZMP evaluations", "E (mm)", "E history (mm)"],
         [
             [
-                r["gain"],
-                r["iterations"],
-                round(r["elapsed_s"] * 1e3, 1),
+                v,
+                r["ms"],
+                r["passes"],
                 r["realtime_factor"],
-                r["final_error_mm"],
-                r["independent_error_mm"],
-            ]
-            for r in gain_rows
+                r["evaluations"],
+                r["E_mm"],
+                " → ".join(str(e) for e in r["history_mm"]),
+            ]  # type: ignore[attr-defined]
+            for v, r in walk.items()
         ],
     )
-    print(gain_text)
+
+    lengths = []
+    for steps in args.steps:
+        w = plugin.build(plugin.Params(steps=steps), robot, [], 0.005)
+        row = {"steps": steps, **{m: measure(w, METHODS[m], args.repeat) for m in ("auto", "fixed K = 0.5")}}
+        lengths.append(row)
+        print(
+            f"length {w.duration:5.1f} s: auto {row['auto']['passes']}, "
+            f"fixed {row['fixed K = 0.5']['passes']} passes",
+            flush=True,
+        )
+    length_text = table(
+        [
+            "walk (s)",
+            "samples",
+            "auto ms",
+            "auto passes",
+            "auto evaluations",
+            "auto E (mm)",
+            "K = 0.5 ms",
+            "K = 0.5 passes",
+            "K = 0.5 evaluations",
+            "K = 0.5 E (mm)",
+        ],
+        [
+            [r["auto"]["duration_s"], r["auto"]["samples"]]  # type: ignore[index]
+            + [r[m][k] for m in ("auto", "fixed K = 0.5") for k in ("ms", "passes", "evaluations", "E_mm")]  # type: ignore[index]
+            for r in lengths
+        ],
+    )
+    start = startup_s(args.repeat)
+    print(motion_text, walk_text, length_text, start, sep="\n\n")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(
-        json.dumps({"machine": machine(), "dt_s": args.dt, "rows": rows, "gains": gain_rows}, indent=1)
+        json.dumps(
+            {
+                "machine": machine(),
+                "cores": cores,
+                "motions": motions,
+                "walk": walk,
+                "lengths": lengths,
+                "startup": start,
+            },
+            indent=1,
+        )
     )
     if not args.no_doc:
         update_section(
@@ -162,20 +239,32 @@ def main() -> int:
             "bench_generator",
             "\n".join(
                 [
-                    "## Generator: Kagami et al. against LIPM preview control",
+                    "## Generator: automatic and fixed gain against one- and two-stage preview control",
                     "",
-                    f"`python scripts/bench_generator.py --steps {' '.join(map(str, args.steps))}` "
-                    f"on {machine()}, one thread, Δt = {args.dt * 1e3:g} ms, gain K = 0.5, "
-                    f"tolerance 1 mm, median of {args.repeat}.",
-                    "E is the mean multibody ZMP error of the result; 'independent' recomputes it "
-                    "through Pinocchio's centroidal momentum with finite differences instead of the "
-                    "generator's RNEA.",
+                    f"`python scripts/bench_generator.py --steps {' '.join(map(str, args.steps))}` on "
+                    f"{machine()}; Δt = 5 ms, tolerance 1 mm, median of {args.repeat}, one thread unless "
+                    "said. A *pass* is one `pin.rneaInParallel` on one thread over the result trajectory "
+                    "on the full model, measured in the same process after every run; E is the mean "
+                    "multibody ZMP error of the result, 'independent' recomputes it through Pinocchio's "
+                    "centroidal momentum.",
                     "",
-                    text,
+                    "The built-in motion files (their own Δt and parameters):",
                     "",
-                    f"The gain K on the {wbt.duration:.1f} s walk ({len(wbt)} samples), same tolerance:",
+                    motion_text,
                     "",
-                    gain_text,
+                    f"The {wbt.duration:.1f} s walk ({len(wbt)} samples, {args.gain_steps} steps) by gain, "
+                    "estimator and threads:",
+                    "",
+                    walk_text,
+                    "",
+                    "Walks of several lengths (fig. 14's data, also in [paper.md](paper.md)):",
+                    "",
+                    length_text,
+                    "",
+                    f"Start-up, median of {args.repeat}: `h5gym generate --help` "
+                    f"{start['generate_help_s']} s, "
+                    f"`import h5gym.pipeline` {start['import_pipeline_s']} s, a bare Python "
+                    f"{start['python_s']} s.",
                 ]
             ),
         )

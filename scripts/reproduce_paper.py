@@ -24,6 +24,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _report import machine, table, update_section
+from _rnea_floor import rnea_pass_s
 
 from h5gym.equilibrium.generator import equilibrate
 from h5gym.errors import H5GymError
@@ -60,6 +61,10 @@ def main() -> int:
             except H5GymError as exc:
                 counts.append(f"— ({type(exc).__name__})")
             print(motion, gain, counts[-1], flush=True)
+        if motion == "walk":
+            curves["automatic gain"] = equilibrate(
+                wbt, gain="auto", tol_mm=0.1, max_iter=60, progress=False
+            ).error_history_mm
         table1[motion] = {"E0_mm": round(float(r.error_history_mm[0]), 1), "iterations": counts}
     data["table1"] = table1
     rows = [
@@ -79,31 +84,47 @@ def main() -> int:
         out / "img" / "fig13_convergence_walk.png",
         title="Walk: mean ZMP error against iteration (fig. 13)",
     )
-    # Fig. 14: time against length.
+    # Fig. 14: time against length, fixed K = 0.5 and the automatic gain, in ms and in passes.
     plugin = get_plugin("walk")()
-    lengths = []
-    iterations: list[int] = []
+    gains14: dict[str, float | str] = {"K = 0.5": 0.5, "auto": "auto"}
+    fig14: dict[str, list[tuple[float, float, float, int]]] = {g: [] for g in gains14}
     for steps in np.unique(np.geomspace(1, args.max_length_steps, 8).astype(int)):
         wbt = plugin.build(plugin.Params(steps=int(steps), settle_time=0.5), robot, [], 0.005)
-        runs = [equilibrate(wbt, progress=False) for _ in range(5)]
-        lengths.append((wbt.duration, float(np.median([r.elapsed_s for r in runs]))))
-        iterations.append(runs[0].iterations)
-        print("length", wbt.duration, lengths[-1][1], flush=True)
-    dur, sec = np.array(lengths).T
-    slope, intercept = np.polyfit(dur, sec, 1)
-    resid = float(np.max(np.abs(sec - (slope * dur + intercept)) / sec))
-    data["fig14"] = {
-        "duration_s": dur.tolist(),
-        "elapsed_s": sec.tolist(),
-        "slope_s_per_s": slope,
-        "intercept_s": intercept,
-        "max_relative_residual": resid,
-    }
+        for label, gain in gains14.items():
+            runs = [equilibrate(wbt, gain=gain, progress=False) for _ in range(5)]
+            passes = [r.elapsed_s / rnea_pass_s(robot, r.q, wbt.dt) for r in runs]
+            sec = float(np.median([r.elapsed_s for r in runs]))
+            fig14[label].append((wbt.duration, sec, float(np.median(passes)), runs[0].evaluations))
+            print("length", wbt.duration, label, sec, flush=True)
+    fits = {}
+    for label, rows14 in fig14.items():
+        dur, sec, passes, _ = (np.array(c, dtype=float) for c in zip(*rows14, strict=True))
+        slope, intercept = np.polyfit(dur, sec, 1)
+        # the slope in passes: seconds of equilibration per second of motion over a pass's
+        pass_per_s = float(np.median(sec / passes / dur))  # one pass, s per second of motion
+        resid = float(np.max(np.abs(sec - (slope * dur + intercept)) / sec))
+        fits[label] = {
+            "duration_s": dur.tolist(),
+            "elapsed_s": sec.tolist(),
+            "passes": passes.tolist(),
+            "slope_s_per_s": slope,
+            "intercept_s": intercept,
+            "max_relative_residual": resid,
+            "slope_passes": slope / pass_per_s,
+        }
+    data["fig14"] = fits
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6.5, 4))
-    ax.plot(dur, sec * 1e3, "o", label="measured (median of 5)")
-    ax.plot(dur, (slope * dur + intercept) * 1e3, "-", label=f"linear fit: {slope * 1e3:.2f} ms per s")
+    for label, fit in fits.items():
+        dur, sec = np.array(fit["duration_s"]), np.array(fit["elapsed_s"])
+        ax.plot(dur, sec * 1e3, "o", label=f"{label} (median of 5)")
+        ax.plot(
+            dur,
+            (fit["slope_s_per_s"] * dur + fit["intercept_s"]) * 1e3,
+            "-",
+            label=f"{label}: {fit['slope_s_per_s'] * 1e3:.2f} ms per s",
+        )
     ax.set_xlabel("trajectory length (s)")
     ax.set_ylabel("equilibration time (ms)")
     ax.grid(alpha=0.3)
@@ -137,18 +158,32 @@ def main() -> int:
                 "## Fig. 14: computation time against trajectory length",
                 "",
                 table(
-                    ["walk (s)", "equilibration (ms)", "x real time", "iterations", "ms per evaluation"],
+                    ["walk (s)", *[f"{g} {c}" for g in fig14 for c in ("ms", "passes", "evaluations")]],
                     [
-                        [round(d, 1), round(s * 1e3, 1), round(d / s), it, round(s * 1e3 / (it + 1), 2)]
-                        for (d, s), it in zip(lengths, iterations, strict=True)
+                        [round(fig14["auto"][i][0], 1)]
+                        + [
+                            v
+                            for g in fig14
+                            for v in (
+                                round(fig14[g][i][1] * 1e3, 1),
+                                round(fig14[g][i][2], 2),
+                                fig14[g][i][3],
+                            )
+                        ]
+                        for i in range(len(fig14["auto"]))
                     ],
                 ),
                 "",
-                "Time per ZMP evaluation (the input's and one per iteration) is what grows linearly; "
-                "the total also steps with the iteration count.",
+                "A pass is one `pin.rneaInParallel` (one thread, full model) over the result trajectory, "
+                "measured in the same process: the cost in passes does not grow with the length, so the "
+                "time is linear in it.",
                 "",
-                f"Linear fit: {slope * 1e3:.2f} ms per second of motion + {intercept * 1e3:.1f} ms; largest "
-                f"relative residual {resid:.1%}.",
+                *[
+                    f"{g}: {f['slope_s_per_s'] * 1e3:.2f} ms per second of motion "
+                    f"+ {f['intercept_s'] * 1e3:.1f} ms (largest relative residual "
+                    f"{f['max_relative_residual']:.1%}); slope {f['slope_passes']:.2f} passes."
+                    for g, f in fits.items()
+                ],
                 "",
                 "![time vs length](img/fig14_time_vs_length.png)",
             ]
