@@ -49,6 +49,7 @@ class ControlledEnv(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray])
         info.update(command.entries)
         info["controller"] = self.controller.name
         self._base.compensation_m = np.asarray(command.torso_offset_m, dtype=float)
+        self._base.foot_adjustment = dict(command.feet)
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None

@@ -9,12 +9,15 @@ in the benchmark, ``h5gym play`` and RL alike.
 
 from __future__ import annotations
 
-from collections.abc import Callable, MutableMapping
-from dataclasses import dataclass, field
-from typing import Any, Protocol, runtime_checkable
+import difflib
+import math
+from collections.abc import Callable, Mapping, MutableMapping
+from dataclasses import asdict, dataclass, field
+from typing import Any, ClassVar, Protocol, Self, runtime_checkable
 
 import numpy as np
 
+from h5gym.envs.commands import FootAdjustment
 from h5gym.errors import H5GymError
 
 
@@ -26,10 +29,13 @@ class Command:
         torso_offset_m: horizontal offset of the torso from its planned path, world x, y, m, (2,);
             the contact limbs follow by inverse kinematics.
         entries: quantities the controller reports, added to the step's ``info`` under their names.
+        feet: end-effector adjustments by contact name (height, sole tilts;
+            :class:`~h5gym.envs.commands.FootAdjustment`); empty: the planned poses.
     """
 
     torso_offset_m: np.ndarray
     entries: dict[str, Any] = field(default_factory=dict)
+    feet: Mapping[str, FootAdjustment] = field(default_factory=dict)
 
 
 @runtime_checkable
@@ -57,6 +63,35 @@ class Controller(Protocol):
         ...
 
 
+class Gains:
+    """Base of a controller's gains: a frozen dataclass of floats, every one finite and >= 0.
+
+    Subclasses are ``@dataclass(frozen=True)`` and set ``controller`` (the controller's name,
+    used in the messages).
+    """
+
+    controller: ClassVar[str] = "controller"
+
+    def __post_init__(self) -> None:
+        values = asdict(self)  # type: ignore[call-overload]
+        if not all(isinstance(v, int | float) and math.isfinite(v) and v >= 0 for v in values.values()):
+            raise H5GymError(
+                f"{self.controller}: gains, time constants and bounds must be finite and non-negative, "
+                f"got {values}"
+            )
+
+    @classmethod
+    def from_mapping(cls, gains: Mapping[str, Any]) -> Self:
+        """Gains by name, with a "did you mean" error for an unknown one."""
+        known = list(cls.__dataclass_fields__)  # type: ignore[attr-defined]
+        for key in gains:
+            if key not in known:
+                close = difflib.get_close_matches(key, known, n=1)
+                hint = f"; did you mean {close[0]}?" if close else f" (known: {', '.join(known)})"
+                raise H5GymError(f"{cls.controller}: unknown gain {key!r}{hint}")
+        return cls(**{k: float(v) for k, v in gains.items()})
+
+
 #: Controller factories by name: ``name -> (**gains) -> Controller``.
 _REGISTRY: dict[str, Callable[..., Controller]] = {}
 
@@ -78,8 +113,6 @@ def make_controller(name: str, **gains: Any) -> Controller:
         H5GymError: no controller of that name, or gains it does not take.
     """
     if name not in _REGISTRY:
-        import difflib
-
         close = difflib.get_close_matches(name, list(_REGISTRY), n=1)
         hint = f"; did you mean {close[0]}?" if close else ""
         raise H5GymError(

@@ -33,21 +33,19 @@ in docs/benchmarks.md. With ``k_zmp = 0`` the offset stays exactly zero: bare pl
 
 from __future__ import annotations
 
-import difflib
 import math
 from collections.abc import MutableMapping
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
-from h5gym.controllers.base import Command
+from h5gym.controllers.base import Command, Gains
 from h5gym.dynamics.zmp import GRAVITY
-from h5gym.errors import H5GymError
 
 
 @dataclass(frozen=True)
-class TorsoComplianceGains:
+class TorsoComplianceGains(Gains):
     """The gains of :class:`TorsoComplianceController`.
 
     Attributes:
@@ -62,6 +60,8 @@ class TorsoComplianceGains:
         max_offset_m: bound on the offset per horizontal axis, m (default 0.05).
     """
 
+    controller: ClassVar[str] = "torso_compliance"
+
     k_zmp: float = 0.7
     k_p: float = 1.0
     k_d: float = 0.0
@@ -70,28 +70,75 @@ class TorsoComplianceGains:
     leak_damping: float = 1.0
     max_offset_m: float = 0.05
 
-    def __post_init__(self) -> None:
-        values = asdict(self)
-        if not all(isinstance(v, int | float) and math.isfinite(v) and v >= 0 for v in values.values()):
-            raise H5GymError(
-                "torso_compliance: gains, time constants and bounds must be finite and non-negative, "
-                f"got {values}"
-            )
-
-    @classmethod
-    def from_mapping(cls, gains: MutableMapping[str, Any] | dict[str, Any]) -> TorsoComplianceGains:
-        """Gains by name, with a "did you mean" error for an unknown one."""
-        known = list(cls.__dataclass_fields__)
-        for key in gains:
-            if key not in known:
-                close = difflib.get_close_matches(key, known, n=1)
-                hint = f"; did you mean {close[0]}?" if close else f" (known: {', '.join(known)})"
-                raise H5GymError(f"torso_compliance: unknown gain {key!r}{hint}")
-        return cls(**{k: float(v) for k, v in gains.items()})
-
 
 #: Default gains (see :class:`TorsoComplianceGains` for their meaning and units).
 DEFAULT_GAINS: dict[str, float] = asdict(TorsoComplianceGains())
+
+
+class ZmpTracker:
+    """The torso (COM) admittance: the torso offset δ that makes the measured ZMP track a command.
+
+    Per horizontal axis, with p̄ the measured ZMP low-passed with time constant ``zmp_filter_s``:
+    ``δ̈ = −k_zmp k_cog (g / z_c) (p_cmd − p̄) − 2 ζ ω δ̇ − ω² δ``, semi-implicit Euler at the
+    control rate, δ clipped to ±``max_offset_m`` (its rate zeroed at the bound). The second part of
+    the paper's torso compliance, shared by the controllers that command a ZMP.
+
+    Args:
+        k_zmp, zmp_filter_s, leak_rad_s, leak_damping, max_offset_m: as in
+            :class:`TorsoComplianceGains`.
+    """
+
+    def __init__(
+        self, k_zmp: float, zmp_filter_s: float, leak_rad_s: float, leak_damping: float, max_offset_m: float
+    ) -> None:
+        self.k_zmp = k_zmp
+        self.zmp_filter_s = zmp_filter_s
+        self.leak_rad_s = leak_rad_s
+        self.leak_damping = leak_damping
+        self.max_offset_m = max_offset_m
+        self.dt = 0.0
+        #: Offset δ (m), its rate (m/s) and the filtered ZMP p̄ (world, m), per horizontal axis.
+        self.offset: list[float] = [0.0, 0.0]
+        self.rate: list[float] = [0.0, 0.0]
+        self.zmp: list[float] = [0.0, 0.0]
+
+    def reset(self, info: MutableMapping[str, Any], control_dt_s: float) -> None:
+        """Zero offset and rate; the filter starts at the measured ZMP (the desired one if airborne)."""
+        self.dt = float(control_dt_s)
+        self.offset = [0.0, 0.0]
+        self.rate = [0.0, 0.0]
+        measured = info["zmp_measured"][:2].tolist()
+        self.zmp = measured if all(map(math.isfinite, measured)) else info["zmp_desired"][:2].tolist()
+
+    def filter(self, info: MutableMapping[str, Any]) -> list[float]:
+        """Low-pass the step's measured ZMP (kept while airborne); p̄, world x, y, m."""
+        measured = info["zmp_measured"][:2].tolist()
+        if all(math.isfinite(m) for m in measured):
+            alpha = self.dt / (self.zmp_filter_s + self.dt)
+            self.zmp = [z + alpha * (m - z) for z, m in zip(self.zmp, measured, strict=True)]
+        return self.zmp
+
+    def track(self, command: list[float], info: MutableMapping[str, Any]) -> list[float]:
+        """The next offset δ (world x, y, m) from the commanded ZMP and the filtered one.
+
+        Per axis in floats: on two numbers, numpy's per-call overhead costs more than the law.
+        """
+        dt, w, zeta, bound = self.dt, self.leak_rad_s, self.leak_damping, self.max_offset_m
+        omega0_sq = GRAVITY / max(float(info["cog_height_m"]), 1e-3)
+        offset, rate = [0.0, 0.0], [0.0, 0.0]
+        for axis, k_cog in enumerate(np.asarray(info["k_cog"]).tolist()):
+            error = command[axis] - self.zmp[axis]
+            acc = (
+                -self.k_zmp * k_cog * omega0_sq * error
+                - 2.0 * zeta * w * self.rate[axis]
+                - w * w * self.offset[axis]
+            )
+            r = self.rate[axis] + dt * acc
+            x = self.offset[axis] + dt * r
+            offset[axis] = min(max(x, -bound), bound)
+            rate[axis] = 0.0 if offset[axis] != x else r
+        self.rate, self.offset = rate, offset
+        return offset
 
 
 class TorsoComplianceController:
@@ -106,12 +153,8 @@ class TorsoComplianceController:
     name = "torso_compliance"
 
     def __init__(self, **gains: float) -> None:
-        self.params = TorsoComplianceGains.from_mapping(gains)
-        self.dt = 0.0
-        #: Offset δ (m), its rate (m/s) and the filtered ZMP p̄ (world, m), per horizontal axis.
-        self._offset: list[float] = [0.0, 0.0]
-        self._rate: list[float] = [0.0, 0.0]
-        self._zmp: list[float] = [0.0, 0.0]
+        self.params = g = TorsoComplianceGains.from_mapping(gains)
+        self.tracker = ZmpTracker(g.k_zmp, g.zmp_filter_s, g.leak_rad_s, g.leak_damping, g.max_offset_m)
 
     def gains(self) -> dict[str, float]:
         """The gains by name."""
@@ -119,52 +162,30 @@ class TorsoComplianceController:
 
     def reset(self, info: MutableMapping[str, Any], control_dt_s: float) -> Command:
         """Zero offset and rate; the ZMP filter starts at the measured ZMP (the desired one if airborne)."""
-        self.dt = float(control_dt_s)
-        self._offset = [0.0, 0.0]
-        self._rate = [0.0, 0.0]
-        measured = info["zmp_measured"][:2].tolist()
-        self._zmp = measured if all(map(math.isfinite, measured)) else info["zmp_desired"][:2].tolist()
+        self.tracker.reset(info, control_dt_s)
         return self.command(info)
 
     def command(self, info: MutableMapping[str, Any]) -> Command:
-        """The offset of the next step from a step's ``info``.
-
-        Per axis in floats: on two numbers, numpy's per-call overhead costs more than the law.
-        """
+        """The offset of the next step from a step's ``info``: the pendulum term's ZMP, tracked."""
         g = self.params
-        dt, w, zeta, bound = self.dt, g.leak_rad_s, g.leak_damping, g.max_offset_m
-        measured = info["zmp_measured"][:2].tolist()
-        if all(math.isfinite(m) for m in measured):
-            alpha = dt / (g.zmp_filter_s + dt)
-            self._zmp = [z + alpha * (m - z) for z, m in zip(self._zmp, measured, strict=True)]
-        omega0_sq = GRAVITY / max(float(info["cog_height_m"]), 1e-3)
-        command, offset, rate = [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]
+        zmp = self.tracker.filter(info)
         rows = zip(
             info["zmp_desired"][:2].tolist(),
             info["cog"][:2].tolist(),
             info["cog_desired"][:2].tolist(),
             info["cog_velocity"][:2].tolist(),
             info["cog_velocity_desired"][:2].tolist(),
-            np.asarray(info["k_cog"]).tolist(),
             strict=True,
         )
-        for axis, (zmp_d, cog, cog_d, cog_v, cog_v_d, k_cog) in enumerate(rows):
-            command[axis] = zmp_d + g.k_p * (cog - cog_d) + g.k_d * (cog_v - cog_v_d)
-            error = command[axis] - self._zmp[axis]
-            acc = (
-                -g.k_zmp * k_cog * omega0_sq * error
-                - 2.0 * zeta * w * self._rate[axis]
-                - w * w * self._offset[axis]
-            )
-            r = self._rate[axis] + dt * acc
-            x = self._offset[axis] + dt * r
-            offset[axis] = min(max(x, -bound), bound)
-            rate[axis] = 0.0 if offset[axis] != x else r
-        self._rate, self._offset = rate, offset
+        command = [
+            zmp_d + g.k_p * (cog - cog_d) + g.k_d * (cog_v - cog_v_d)
+            for zmp_d, cog, cog_d, cog_v, cog_v_d in rows
+        ]
+        offset = self.tracker.track(command, info)
         return Command(
             np.array(offset),
             {
-                "zmp_filtered": np.array(self._zmp),
+                "zmp_filtered": np.array(zmp),
                 "zmp_command": np.array(command),
                 "compensation_next_m": np.array(offset),
             },

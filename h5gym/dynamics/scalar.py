@@ -11,6 +11,7 @@ twin                      vectorised original
 :func:`quaternion_product` SciPy's ``Rotation`` composition
 :func:`plane_zmp_sample`  :func:`h5gym.dynamics.zmp.plane_zmp`
 :func:`floor_margin`      :func:`h5gym.dynamics.support.zmp_margin_on_floor`
+:func:`convex_hull`       SciPy's ``ConvexHull`` (Qhull), through :func:`floor_margin`
 ========================= ==========================================================
 """
 
@@ -135,6 +136,30 @@ def plane_zmp_sample(
     return np.asarray(p0 + np.cross(n, moment_p0) / pressing)
 
 
+def convex_hull(points: Iterable[Sequence[float]], degenerate_m: float = 1e-9) -> list[tuple[float, float]]:
+    """Counter-clockwise convex hull of the x, y of ``points`` (Andrew's monotone chain, floats).
+
+    Points closer than ``degenerate_m`` to a hull edge's line are dropped; one or two points come
+    back as they are.
+    """
+    pts = sorted({(float(c[0]), float(c[1])) for c in points})
+    if len(pts) < 3:
+        return pts
+    hull: list[tuple[float, float]] = []
+    for order in (pts, pts[::-1]):
+        start = len(hull)
+        for q in order:
+            while len(hull) >= start + 2:
+                (o0, o1), (a0, a1) = hull[-2], hull[-1]
+                turn = (a0 - o0) * (q[1] - o1) - (a1 - o1) * (q[0] - o0)
+                if turn > 0.0 and turn > degenerate_m * math.hypot(q[0] - o0, q[1] - o1):
+                    break
+                hull.pop()
+            hull.append(q)
+        hull.pop()
+    return hull or pts[:1]
+
+
 def floor_margin(zmp: np.ndarray | Sequence[float], points: Iterable[Sequence[float]]) -> float:
     """Signed distance of one ZMP inside the virtual sole on a flat floor, m: the single-sample
     counterpart of :func:`zmp_margin_on_floor`, for a control loop.
@@ -145,24 +170,10 @@ def floor_margin(zmp: np.ndarray | Sequence[float], points: Iterable[Sequence[fl
     edge), negative outside (minus the distance to the hull), 0 or less for a degenerate
     (collinear) support, -inf without points.
     """
-    pts = sorted({(float(c[0]), float(c[1])) for c in points})
-    if not pts:
+    hull = convex_hull(points, _DEGENERATE_M)
+    if not hull:
         return -math.inf
     x, y = float(zmp[0]), float(zmp[1])
-    hull: list[tuple[float, float]] = []  # counter-clockwise: lower chain, then upper chain
-    for order in (pts, pts[::-1]):
-        start = len(hull)
-        for q in order:
-            while len(hull) >= start + 2:
-                (o0, o1), (a0, a1) = hull[-2], hull[-1]
-                turn = (a0 - o0) * (q[1] - o1) - (a1 - o1) * (q[0] - o0)
-                if turn > 0.0 and turn > _DEGENERATE_M * math.hypot(q[0] - o0, q[1] - o1):
-                    break
-                hull.pop()
-            hull.append(q)
-        hull.pop()  # each chain's last point starts the other one
-    if not hull:
-        hull = pts[:1]
     edges = list(zip(hull, hull[1:] + hull[:1], strict=True)) if len(hull) > 1 else []
     if len(hull) >= 3:
         inside = math.inf

@@ -5,19 +5,21 @@
   as a target offset τ_ff / k_p (the same torque from the PD servo).
 - :class:`TorsoOffsetIK`: the joint-angle change that moves the torso horizontally by an offset
   while the end effectors of the contact limbs stay at their planned poses (the closed-form limb
-  IK of one sample, in floats; every other joint keeps its planned angle).
+  IK of one sample, in floats; every other joint keeps its planned angle), and optionally moves
+  single end effectors: a height offset and a tilt of the sole (:class:`FootAdjustment`).
 
 World frame, z up; m, s, rad, N·m.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 import numpy.typing as npt
 
 from h5gym.dynamics.scalar import limb_ik_sample
+from h5gym.envs.commands import FootAdjustment
 from h5gym.envs.plan import MotionPlan
 from h5gym.sim.playback import JointTargets
 
@@ -70,31 +72,53 @@ class TorsoOffsetIK:
         self._torso: list[list[float]] = plan.torso.tolist()
         self._times: list[float] = plan.t.tolist()
 
-    def correction(self, time_s: float, offset: Sequence[float] | npt.NDArray[np.float64]) -> np.ndarray:
+    @property
+    def limb_names(self) -> tuple[str, ...]:
+        """The IK limbs, in the order :meth:`correction` takes their adjustments."""
+        return tuple(limb.name for limb, *_ in self._limbs)
+
+    def correction(
+        self,
+        time_s: float,
+        offset: Sequence[float] | npt.NDArray[np.float64],
+        feet: Mapping[str, FootAdjustment] | None = None,
+    ) -> np.ndarray:
         """Joint-angle change (n,), rad, that moves the torso by ``offset`` (world x, y, m) at ``time_s``.
+
+        ``feet`` moves single end effectors by limb name (:class:`FootAdjustment`): a limb's IK
+        is solved with its end effector raised by ``height_m`` (the torso lowered by as much for
+        that limb alone), and its tilts are added to its two distal joints.
 
         Raises:
             InfeasibleMotionError: an end effector is out of reach (names the limb and the time).
         """
         out = np.zeros(self.n_joints)
         dx, dy = float(offset[0]), float(offset[1])
-        if dx == 0.0 and dy == 0.0:
+        if dx == 0.0 and dy == 0.0 and not feet:
             return out
-        f = time_s / self.dt
-        i = min(round(f), self.n_samples - 1)
-        samples: tuple[int, ...]
-        weights: tuple[float, ...]
-        if abs(f - i) <= 1e-9:
-            samples, weights = (i,), (1.0,)
-        else:
-            i = min(int(f), self.n_samples - 2)
-            samples, weights = (i, i + 1), (i + 1.0 - f, f - i)
+        feet = feet or {}
+        samples, weights = self._samples(time_s)
         for limb, columns, rows, planned in self._limbs:
+            foot = feet.get(limb.name)
+            dz = foot.height_m if foot is not None else 0.0
             change = [0.0] * 6
             for k, w in zip(samples, weights, strict=True):
                 x, y, z = self._torso[k]
-                angles = limb_ik_sample(limb, rows[k], (x + dx, y + dy, z), self._times[k])
+                angles = limb_ik_sample(limb, rows[k], (x + dx, y + dy, z - dz), self._times[k])
                 for j, (solved, before) in enumerate(zip(angles, planned[k], strict=True)):
                     change[j] += w * (solved - before)
+            if foot is not None:
+                change[4] += foot.pitch_rad
+                change[5] += foot.roll_rad
             out[columns] = change
         return out
+
+    def _samples(self, time_s: float) -> tuple[tuple[int, ...], tuple[float, ...]]:
+        """The samples on either side of ``time_s`` and their interpolation weights (one sample
+        within 1e-9 of it)."""
+        f = time_s / self.dt
+        i = min(round(f), self.n_samples - 1)
+        if abs(f - i) <= 1e-9:
+            return (i,), (1.0,)
+        i = min(int(f), self.n_samples - 2)
+        return (i, i + 1), (i + 1.0 - f, f - i)

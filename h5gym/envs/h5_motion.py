@@ -22,9 +22,11 @@ import numpy as np
 import pinocchio as pin
 from gymnasium import spaces
 
+from h5gym.dynamics.kinematics import frame_poses
 from h5gym.dynamics.scalar import floor_margin
 from h5gym.dynamics.zmp import GRAVITY
 from h5gym.envs.actuation import ServoPlan, TorsoOffsetIK
+from h5gym.envs.commands import FootAdjustment
 from h5gym.envs.config import EnvConfig
 from h5gym.envs.perturbations import (
     PUSH_WINDOW_MARGIN,
@@ -85,8 +87,9 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
     ====== ========================================================== =========================
 
     Besides the action, :attr:`compensation_m` (m, (2,)) is added to the torso offset unclipped
-    and unscaled; the controller (:class:`~h5gym.wrappers.ControlledEnv`) sets it at each step
-    (0 otherwise).
+    and unscaled, and :attr:`foot_adjustment` (by contact name,
+    :class:`~h5gym.envs.commands.FootAdjustment`) raises or tilts single end effectors; the
+    controller (:class:`~h5gym.wrappers.ControlledEnv`) sets both at each step (0 otherwise).
     The offset is applied at the end of the control step and ramped linearly over its physics
     steps (targets and target rates), like the interpolation of the plan itself.
 
@@ -119,15 +122,21 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
     ``truncated`` at the end of the motion, after :attr:`max_episode_steps` steps (the environment
     truncates itself; the registrations add no ``TimeLimit``).
 
-    **Info**: ``time_s`` (motion time, s), ``zmp_measured`` and ``zmp_desired`` (world, m, (3,);
-    measured with the sensor noise, NaN when airborne), ``cog`` and ``cog_velocity`` (the COG the
-    robot's sensors give: Pinocchio model on the measured base pose and joint angles, m, m/s, (3,)),
+    **Info** of ``reset`` only: ``contact_names``, ``contact_limbs`` and ``contact_size_m`` (m, (k, 2)),
+    what does not change during an episode. **Info** of every step: ``time_s`` (motion time, s),
+    ``zmp_measured`` and ``zmp_desired`` (world, m, (3,); measured with the sensor noise, NaN when
+    airborne), ``cog`` and ``cog_velocity`` (the COG the robot's sensors give: Pinocchio model on the
+    measured base pose and joint angles, m, m/s, (3,)),
     ``cog_desired``, ``cog_velocity_desired`` (plan), ``cog_height_m`` (planned COG height above the
     desired ZMP, m), ``k_cog`` (Δtorso/Δcog of the plan, (2,)), ``zmp_margin_m`` (signed distance,
     m, of the true measured ZMP inside the floor support polygon of the loaded contact patches,
     corners from the robot's actual link poses; −inf when airborne), ``torso_position`` (true, m,
     (3,)), ``torso_position_desired``, ``torso_offset_m`` (applied, m, (2,)), ``compensation_m``,
-    ``normal_force`` (N, (k,)), ``fallen``, ``ik_failed`` (the offset put an end effector out of
+    ``normal_force`` (N, (k,)), ``contact_cop`` (each patch's measured centre of pressure, world,
+    m, (k, 3), NaN unloaded), ``contact_active_desired`` (the plan's contact schedule at the
+    nearest sample, bool, (k,)), ``contact_position_desired`` and ``contact_rotation_desired``
+    (the planned patch frames, world, m, (k, 3) and (k, 3, 3)), ``fallen``,
+    ``ik_failed`` (the offset put an end effector out of
     reach, the previous correction was kept) and the four reward terms.
 
     Args:
@@ -236,6 +245,8 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         self.metadata = {**type(self).metadata, "render_fps": self.control_hz}
         #: Torso offset added to the action's each step, world x, y, m; set by a controller.
         self.compensation_m = np.zeros(2)
+        #: End-effector adjustments by contact name (height, tilts); set by a controller.
+        self.foot_adjustment: dict[str, FootAdjustment] = {}
 
         self._servo = ServoPlan(plan, self.physics_hz, feedforward=cfg.feedforward)
         self._ik = TorsoOffsetIK(plan)
@@ -257,6 +268,24 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         )
         self._residual_columns = np.array([robot.joint_names.index(n) for n in self.joint_residual_names])
         self._spots: tuple[TouchdownSpot, ...] | None = None
+        self._limb_of_contact = {name: c.limb for name, c in robot.contacts.items()}
+        # The planned contact patches at every sample (frames of the contacts, schedule), in the
+        # sensing's order (every contact of the robot), for controllers that place forces on them.
+        self.contact_names: tuple[str, ...] = tuple(robot.contacts)
+        #: The limb of each contact (``left_leg``, ``right_arm``...), in :attr:`contact_names` order.
+        self.contact_limbs: tuple[str, ...] = tuple(robot.contacts[n].limb for n in self.contact_names)
+        contact_q = np.concatenate([plan.traj.q[:, :7], plan.joints], axis=1)
+        self._contact_pos, self._contact_rot = frame_poses(
+            robot, contact_q, [robot.contacts[n].frame for n in self.contact_names]
+        )
+        self._contact_pos.flags.writeable = False
+        self._contact_rot.flags.writeable = False
+        self._contact_active = np.zeros((len(plan.t), len(self.contact_names)), dtype=bool)
+        for column, name in enumerate(plan.traj.contact_names):
+            self._contact_active[:, self.contact_names.index(name)] = plan.traj.contacts[:, column]
+        self._contact_active.flags.writeable = False
+        self.contact_size_m = np.array([robot.contacts[n].size for n in self.contact_names], dtype=float)
+        self.contact_size_m.flags.writeable = False
         self._link_names = tuple(f.name for f in self._model.frames if f.type == pin.FrameType.BODY)
         if cfg.floor_height_error_m > 0 and cfg.floor_error_landing is not None:
             self._draw(
@@ -392,8 +421,16 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         self._correction = np.zeros(self._n_joints)
         self._offset = np.zeros(2)
         self.compensation_m = np.zeros(2)
+        self.foot_adjustment = {}
         self._ik_failed = False
-        return self._observe(np.zeros(self._n_actions), *world.state(), fallen=False)
+        obs, info = self._observe(np.zeros(self._n_actions), *world.state(), fallen=False)
+        # What does not change during an episode, for the controllers (in the reset's info only).
+        info.update(
+            contact_names=self.contact_names,
+            contact_limbs=self.contact_limbs,
+            contact_size_m=self.contact_size_m,
+        )
+        return obs, info
 
     # ----------------------------------------------------------------------------------------------
     # stepping
@@ -416,7 +453,12 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         start = self._k * self.substeps
         end = min(start + self.substeps, last)
         try:
-            target = self._ik.correction(self._t_list[end], offset)
+            feet = (
+                {self._limb_of_contact[c]: adj for c, adj in self.foot_adjustment.items()}
+                if self.foot_adjustment
+                else None
+            )
+            target = self._ik.correction(self._t_list[end], offset, feet)
             self._ik_failed = False
         except InfeasibleMotionError:
             target = self._correction.copy()  # keep the last reachable correction
@@ -461,6 +503,7 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         i = min(int(f), len(plan.t) - 2)
         frac = f - i
         row = (1.0 - frac) * self._plan_rows[i] + frac * self._plan_rows[i + 1]
+        nearest = i + 1 if frac > 0.5 else i
         zmp_desired, cog_desired, cog_velocity_desired, torso_desired, k_cog, cog_height = (
             row[a:b] for a, b in self._plan_row_slices
         )
@@ -513,6 +556,10 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
             "torso_offset_m": self._offset.copy(),
             "compensation_m": np.asarray(self.compensation_m, dtype=float).copy(),
             "normal_force": force,
+            "contact_cop": sensing.cop,
+            "contact_active_desired": self._contact_active[nearest],
+            "contact_position_desired": self._contact_pos[nearest],
+            "contact_rotation_desired": self._contact_rot[nearest],
             "fallen": bool(fallen),
             "ik_failed": self._ik_failed,
             **rewards,
