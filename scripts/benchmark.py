@@ -56,6 +56,7 @@ from _report import git_commit, machine, table, update_section
 from h5gym.envs import BUILTIN_ENVS
 from h5gym.eval import (
     CONFIDENCE,
+    DEFAULT_SETUPS,
     NOMINAL,
     SETUPS,
     play_setup,
@@ -76,7 +77,7 @@ DEFAULT_POLICY = ROOT / "policies" / "walk_residual"
 MOTIONS = {motion: env_id for env_id, motion in BUILTIN_ENVS.items()}
 #: Horizontal spacing of the controllers' points at one impulse in the plot, N·s, and their markers.
 PLOT_DODGE_NS = 0.6
-PLOT_MARKERS = ("s", "^", "o", "D")
+PLOT_MARKERS = ("s", "^", "o", "D", "v")
 
 
 # --------------------------------------------------------------------------------------------------
@@ -357,7 +358,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "--controllers",
         nargs="+",
         choices=SETUPS,
-        default=list(SETUPS),
+        default=list(DEFAULT_SETUPS),
         help="the setups compared (h5gym.eval.setups), in this order",
     )
     p.add_argument("--policy", type=Path, default=DEFAULT_POLICY, help="the residual policy's directory")

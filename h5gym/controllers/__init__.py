@@ -4,6 +4,8 @@
 name                      controller
 ========================= ===================================================================
 ``"torso_compliance"``    the paper's online torso-position compliance (section 4.4), default
+``"dcm"``                 a LIPM stabilizer: DCM feedback, ZMP distribution, foot damping,
+                          foot force difference control and the torso admittance
 ``None``                  bare playback: the plan's joint targets (plus the agent's action)
 ========================= ===================================================================
 
@@ -13,6 +15,7 @@ controller is a class with the :class:`Controller` methods, registered with
 """
 
 from h5gym.controllers.base import Command, Controller, controller_names, make_controller, register_controller
+from h5gym.controllers.dcm import DcmGains, DcmStabilizer
 from h5gym.controllers.torso_compliance import (
     DEFAULT_GAINS,
     TorsoComplianceController,
@@ -20,6 +23,7 @@ from h5gym.controllers.torso_compliance import (
 )
 
 register_controller(TorsoComplianceController.name, TorsoComplianceController)
+register_controller(DcmStabilizer.name, DcmStabilizer)
 
 #: The default controller of the registered environments.
 DEFAULT_CONTROLLER = TorsoComplianceController.name
@@ -30,6 +34,8 @@ __all__ = [
     "DEFAULT_GAINS",
     "Command",
     "Controller",
+    "DcmGains",
+    "DcmStabilizer",
     "TorsoComplianceController",
     "TorsoComplianceGains",
     "controller_names",

@@ -16,11 +16,12 @@ Nothing here imports stable-baselines3 until a residual policy is loaded.
 from h5gym.eval.push import bisect_survival, max_push
 from h5gym.eval.rollout import EpisodeRecord, Policy, rollout
 from h5gym.eval.scenarios import NOMINAL, Scenario, push_scenario, scenarios
-from h5gym.eval.setups import SETUPS, play_setup, setup_env, setup_policy
+from h5gym.eval.setups import DEFAULT_SETUPS, SETUPS, play_setup, setup_env, setup_policy
 from h5gym.eval.stats import CONFIDENCE, mean_ci, summarise, wilson
 
 __all__ = [
     "CONFIDENCE",
+    "DEFAULT_SETUPS",
     "NOMINAL",
     "SETUPS",
     "EpisodeRecord",

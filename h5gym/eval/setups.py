@@ -26,12 +26,15 @@ if TYPE_CHECKING:
     from h5gym.rl.policy import ResidualPolicy
 
 #: The setups, in the order of the benchmark's rows.
-SETUPS = ("input", "open_loop", "compensator", "residual")
+SETUPS = ("input", "open_loop", "compensator", "residual", "dcm")
+#: The setups the benchmark compares unless told otherwise.
+DEFAULT_SETUPS = ("input", "open_loop", "compensator", "residual")
 #: Environment kwargs of the setups played by ``gymnasium.make`` (the residual's are its policy's).
 SETUP_KWARGS: dict[str, dict[str, Any]] = {
     "input": {"equilibrate": False, "controller": None},
     "open_loop": {"controller": None},
     "compensator": {"controller": DEFAULT_CONTROLLER},
+    "dcm": {"controller": "dcm"},
 }
 
 _POLICIES: dict[str, ResidualPolicy] = {}

@@ -1,0 +1,224 @@
+"""A LIPM stabilizer: DCM feedback, ZMP distribution between the soles, foot damping, foot force
+difference control and the torso (COM) admittance (Caron et al. 2019, arXiv 1809.07073).
+
+Per control step Δt, from the step's ``info``:
+
+1. **DCM feedback.** With ω = √(g / z_c), the measured DCM ξ = c + ċ/ω (the COG and its velocity
+   as the sensors give them) and the plan's ξ*, the ZMP to command is
+   ``p_cmd = p* + (1 + k_p/ω)(ξ − ξ*) + (k_i/ω) ∫(ξ − ξ*) dt``
+   (:func:`~h5gym.dynamics.stabilizer.dcm_feedback_zmp`): the DCM error decays at rate k_p.
+   p_cmd is kept ``zmp_margin_m`` inside the support polygon of the contacts the plan loads.
+2. **Torso (COM) admittance.** The torso moves so that the measured ZMP tracks p_cmd: the paper's
+   ZMP tracking (:class:`~h5gym.controllers.torso_compliance.ZmpTracker`).
+3. **ZMP distribution.** In double support p_cmd is split into each sole's share of the normal
+   force and its CoP (:func:`~h5gym.dynamics.stabilizer.distribute_zmp`); in single support the
+   stance sole takes all of it and the swing sole none. (While hands or other contacts are loaded
+   by the plan, steps 3-5 are off: the split is over the soles only.)
+4. **Foot damping (CoP admittance).** Each loaded sole is tilted so that its measured CoP tracks
+   its commanded one: with d the CoP error in the sole frame, pitch rate −A d_x and roll rate
+   +A d_y (a toe-loaded sole lifts its toe), each tilt leaking back to zero with time constant
+   ``tilt_leak_s`` and bounded by ``max_tilt_rad``.
+5. **Foot force difference control.** The soles' heights move apart to make the measured force
+   difference f_A − f_B track the commanded one (in single support the swing sole's commanded
+   force is 0, so a swing foot that touches down early is raised):
+   ``ż = k_f (Δf* − Δf) − z / T``, sole A at −z/2 and sole B at +z/2 (bounded by
+   ``max_height_m``).
+
+With ``cop_gain = force_gain = 0`` (the defaults) the stabilizer is DCM feedback with the torso
+admittance only: at the gains tried so far, foot damping and force difference control made the
+walk worse on this rigid-contact simulation (docs/benchmarks.md), so they are off until tuned.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import MutableMapping
+from dataclasses import asdict, dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+from h5gym.controllers.base import Command, Gains
+from h5gym.controllers.torso_compliance import ZmpTracker
+from h5gym.dynamics.scalar import convex_hull
+from h5gym.dynamics.stabilizer import capture_point, clamp_to_polygon, dcm_feedback_zmp, distribute_zmp
+from h5gym.dynamics.zmp import GRAVITY
+from h5gym.envs.commands import FootAdjustment
+from h5gym.errors import H5GymError
+
+#: A sole carrying less normal force than this is not loaded (no damping, no force control), N.
+LOADED_FORCE_N = 15.0
+#: The limbs (robot-file roles) whose contacts are the soles the stabilizer distributes over.
+SOLE_LIMBS = ("left_leg", "right_leg")
+
+
+@dataclass(frozen=True)
+class DcmGains(Gains):
+    """The gains of :class:`DcmStabilizer` (every one finite and non-negative).
+
+    Attributes:
+        k_p: DCM proportional gain, 1/s: the DCM error decays at this rate (default 2).
+        k_i: DCM integral gain, 1/s² (default 0).
+        integral_max_m_s: bound on each axis of ∫(ξ − ξ*) dt, m·s (default 0.05).
+        zmp_margin_m: the commanded ZMP's distance inside the support polygon, m (default 0.005).
+        k_zmp: ZMP-tracking gain of the torso admittance (default 0.7).
+        zmp_filter_s: time constant of the low-pass on the measured ZMP, s (default 0.01).
+        leak_rad_s: natural frequency of the torso offset's leak, rad/s (default 4).
+        leak_damping: damping ratio of that leak (default 1).
+        max_offset_m: bound on the torso offset per axis, m (default 0.05).
+        cop_gain: foot damping admittance A, rad/s per m of CoP error (default 0: off).
+        tilt_leak_s: time constant of the sole tilts' return to zero, s (default 2).
+        max_tilt_rad: bound on each sole tilt, rad (default 0.1).
+        force_gain: foot force difference gain k_f, m/s per N (default 0: off).
+        height_leak_s: time constant of the sole heights' return to zero, s (default 1).
+        max_height_m: bound on the sole height difference z, m (default 0.02).
+    """
+
+    controller: ClassVar[str] = "dcm"
+
+    k_p: float = 2.0
+    k_i: float = 0.0
+    integral_max_m_s: float = 0.05
+    zmp_margin_m: float = 0.005
+    k_zmp: float = 0.7
+    zmp_filter_s: float = 0.01
+    leak_rad_s: float = 4.0
+    leak_damping: float = 1.0
+    max_offset_m: float = 0.05
+    cop_gain: float = 0.0
+    tilt_leak_s: float = 2.0
+    max_tilt_rad: float = 0.1
+    force_gain: float = 0.0
+    height_leak_s: float = 1.0
+    max_height_m: float = 0.02
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.tilt_leak_s == 0 or self.height_leak_s == 0:
+            raise H5GymError("dcm: tilt_leak_s and height_leak_s must be positive")
+
+
+def _clip(x: float, bound: float) -> float:
+    return min(max(x, -bound), bound)
+
+
+class DcmStabilizer:
+    """The LIPM stabilizer of the module docstring as a :class:`~h5gym.controllers.Controller`.
+
+    Reads from ``info`` what the torso compliance reads, plus (at reset) ``contact_names``,
+    ``contact_limbs`` and ``contact_size_m``, and ``contact_active_desired``, ``contact_position_desired``,
+    ``contact_rotation_desired``, ``contact_cop`` and ``normal_force``. Adds ``dcm`` and
+    ``dcm_desired`` (m, (2,)), ``zmp_command`` (m, (2,)), ``zmp_filtered`` (m, (2,)),
+    ``contact_share_command`` (each contact's commanded share of the normal force, (k,)),
+    ``contact_cop_command`` (m, (k, 3), NaN where not commanded) and ``compensation_next_m``.
+    """
+
+    name = "dcm"
+
+    def __init__(self, **gains: float) -> None:
+        self.params = g = DcmGains.from_mapping(gains)
+        self.tracker = ZmpTracker(g.k_zmp, g.zmp_filter_s, g.leak_rad_s, g.leak_damping, g.max_offset_m)
+        self.dt = 0.0
+        self._integral = [0.0, 0.0]
+        self._tilt: dict[str, list[float]] = {}
+        self._height = 0.0
+        #: The contacts, their sizes (m) and which are soles: from the reset's info.
+        self._names: tuple[str, ...] = ()
+        self._sizes = np.zeros((0, 2))
+        self._soles: list[int] = []
+
+    def gains(self) -> dict[str, float]:
+        """The gains by name."""
+        return asdict(self.params)
+
+    def reset(self, info: MutableMapping[str, Any], control_dt_s: float) -> Command:
+        """Zero integral, tilts, heights and torso offset; the first command."""
+        self.dt = float(control_dt_s)
+        self.tracker.reset(info, control_dt_s)
+        self._integral = [0.0, 0.0]
+        self._names = tuple(info["contact_names"])
+        self._sizes = np.asarray(info["contact_size_m"], dtype=float)
+        self._soles = [i for i, limb in enumerate(info["contact_limbs"]) if limb in SOLE_LIMBS]
+        self._tilt = {name: [0.0, 0.0] for name in self._names}
+        self._height = 0.0
+        return self.command(info)
+
+    def command(self, info: MutableMapping[str, Any]) -> Command:
+        """The next step's torso offset and sole adjustments from a step's ``info``."""
+        g, dt = self.params, self.dt
+        zmp_filtered = self.tracker.filter(info)
+        omega = math.sqrt(GRAVITY / max(float(info["cog_height_m"]), 1e-3))
+        dcm = capture_point(info["cog"][:2].tolist(), info["cog_velocity"][:2].tolist(), omega)
+        dcm_d = capture_point(
+            info["cog_desired"][:2].tolist(), info["cog_velocity_desired"][:2].tolist(), omega
+        )
+        bound = g.integral_max_m_s
+        self._integral = [
+            _clip(i + dt * (a - b), bound) for i, a, b in zip(self._integral, dcm, dcm_d, strict=True)
+        ]
+        zmp_cmd = dcm_feedback_zmp(
+            info["zmp_desired"][:2].tolist(), dcm, dcm_d, self._integral, omega, g.k_p, g.k_i
+        )
+        names = self._names
+        active = np.flatnonzero(info["contact_active_desired"])
+        centres = info["contact_position_desired"][active]
+        rotations = info["contact_rotation_desired"][active]
+        sizes = self._sizes[active]
+        if len(active):
+            corners = []
+            for c, r, (sx, sy) in zip(centres, rotations, sizes, strict=True):
+                for u, v in (
+                    (0.5 * sx, 0.5 * sy),
+                    (-0.5 * sx, 0.5 * sy),
+                    (-0.5 * sx, -0.5 * sy),
+                    (0.5 * sx, -0.5 * sy),
+                ):
+                    corners.append((c[0] + r[0, 0] * u + r[0, 1] * v, c[1] + r[1, 0] * u + r[1, 1] * v))
+            zmp_cmd = clamp_to_polygon(zmp_cmd, convex_hull(corners), g.zmp_margin_m)
+        offset = self.tracker.track(list(zmp_cmd), info)
+
+        k = len(names)
+        shares = np.zeros(k)
+        cop_cmd = np.full((k, 3), np.nan)
+        soles = self._soles
+        on_soles = len(active) > 0 and all(i in soles for i in active)
+        if on_soles:
+            split, cops = distribute_zmp(zmp_cmd, centres, rotations, sizes)
+            shares[active], cop_cmd[active] = split, cops
+        force, cop = info["normal_force"], info["contact_cop"]
+        feet: dict[str, list[float]] = {}
+        decay = 1.0 - dt / g.tilt_leak_s
+        for i in soles:
+            tilt = self._tilt.setdefault(names[i], [0.0, 0.0])
+            pitch, roll = tilt[0] * decay, tilt[1] * decay
+            if shares[i] > 0.0 and force[i] > LOADED_FORCE_N and math.isfinite(cop[i, 0]):
+                r = info["contact_rotation_desired"][i]
+                ex, ey = cop[i, 0] - cop_cmd[i, 0], cop[i, 1] - cop_cmd[i, 1]
+                dx, dy = r[0, 0] * ex + r[1, 0] * ey, r[0, 1] * ex + r[1, 1] * ey
+                pitch -= dt * g.cop_gain * dx
+                roll += dt * g.cop_gain * dy
+            tilt[0], tilt[1] = _clip(pitch, g.max_tilt_rad), _clip(roll, g.max_tilt_rad)
+            feet[names[i]] = [0.0, tilt[0], tilt[1]]
+        self._height *= 1.0 - dt / g.height_leak_s
+        if on_soles and len(soles) == 2:
+            a, b = soles
+            total = float(force[a] + force[b])
+            if total > LOADED_FORCE_N:
+                wanted = (shares[a] - shares[b]) * total
+                self._height += dt * g.force_gain * (wanted - float(force[a] - force[b]))
+            self._height = _clip(self._height, g.max_height_m)
+            feet[names[a]][0] = -0.5 * self._height
+            feet[names[b]][0] = 0.5 * self._height
+        return Command(
+            np.array(offset),
+            {
+                "dcm": np.array(dcm),
+                "dcm_desired": np.array(dcm_d),
+                "zmp_command": np.array(zmp_cmd),
+                "zmp_filtered": np.array(zmp_filtered),
+                "contact_share_command": shares,
+                "contact_cop_command": cop_cmd,
+                "compensation_next_m": np.array(offset),
+            },
+            {name: FootAdjustment(*v) for name, v in feet.items() if any(v)},
+        )

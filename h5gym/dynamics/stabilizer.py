@@ -1,0 +1,209 @@
+"""Pure functions of a LIPM balance stabilizer: the DCM, its feedback law, and the ZMP split
+between the soles (Caron et al. 2019, "Stair climbing stabilization of the HRP-4 humanoid robot
+using whole-body admittance control"; Englsberger et al. 2015 for the DCM).
+
+The linear inverted pendulum on a ZMP p has ``c̈ = ω² (c − p)``, ω = √(g / z_c). Its divergent
+component of motion (DCM, the capture point) ``ξ = c + ċ / ω`` obeys ``ξ̇ = ω (ξ − p)``: the
+ZMP pushes the DCM away, and the COG follows the DCM. World frame, horizontal x, y; m, s, N.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from scipy.optimize import linprog
+
+
+def capture_point(cog: Sequence[float], cog_velocity: Sequence[float], omega: float) -> tuple[float, float]:
+    """The DCM ξ = c + ċ / ω (world x, y, m) of a COG c (m), its velocity ċ (m/s), ω (rad/s)."""
+    return (cog[0] + cog_velocity[0] / omega, cog[1] + cog_velocity[1] / omega)
+
+
+def dcm_feedback_zmp(
+    zmp_desired: Sequence[float],
+    dcm: Sequence[float],
+    dcm_desired: Sequence[float],
+    dcm_integral: Sequence[float],
+    omega: float,
+    k_p: float,
+    k_i: float,
+) -> tuple[float, float]:
+    """The ZMP to command so that the DCM error e = ξ − ξ* obeys ``ė = −k_p e − k_i ∫e``.
+
+    ``p = p* + (1 + k_p / ω) e + (k_i / ω) ∫e dt``: from ξ̇ = ω (ξ − p) and the plan's own
+    ξ̇* = ω (ξ* − p*). With ``k_i = 0`` the error decays as exp(−k_p t).
+
+    Args:
+        zmp_desired: the plan's ZMP p*, world x, y, m.
+        dcm, dcm_desired: measured and planned DCM ξ, ξ*, m.
+        dcm_integral: ∫e dt, m·s.
+        omega: ω, rad/s.
+        k_p: proportional gain, 1/s (> 0 for a decaying error).
+        k_i: integral gain, 1/s².
+    """
+    kp = 1.0 + k_p / omega
+    ki = k_i / omega
+    return tuple(  # type: ignore[return-value]
+        zmp_desired[a] + kp * (dcm[a] - dcm_desired[a]) + ki * dcm_integral[a] for a in range(2)
+    )
+
+
+def clamp_to_polygon(
+    point: Sequence[float], hull: Sequence[tuple[float, float]], margin_m: float
+) -> tuple[float, float]:
+    """``point`` (x, y, m) moved into the convex polygon ``hull`` (CCW vertices) shrunk by ``margin_m``.
+
+    A point at least ``margin_m`` inside is returned as it is; otherwise the nearest point of the
+    polygon's boundary, moved ``margin_m`` towards the polygon's centroid (at most to it).
+    """
+    x, y = float(point[0]), float(point[1])
+    if not hull:
+        return (x, y)
+    n = len(hull)
+    if n >= 3:
+        inside = min(
+            ((b[0] - a[0]) * (y - a[1]) - (b[1] - a[1]) * (x - a[0])) / math.hypot(b[0] - a[0], b[1] - a[1])
+            for a, b in zip(hull, [*hull[1:], hull[0]], strict=True)
+        )
+        if inside >= margin_m:
+            return (x, y)
+    best, best_d = hull[0], math.inf
+    for a, b in zip(hull, [*hull[1:], hull[0]], strict=True) if n > 1 else [(hull[0], hull[0])]:
+        e0, e1 = b[0] - a[0], b[1] - a[1]
+        length2 = e0 * e0 + e1 * e1
+        s = 0.0 if length2 == 0.0 else min(max(((x - a[0]) * e0 + (y - a[1]) * e1) / length2, 0.0), 1.0)
+        q = (a[0] + s * e0, a[1] + s * e1)
+        d = math.hypot(x - q[0], y - q[1])
+        if d < best_d:
+            best, best_d = q, d
+    cx, cy = sum(p[0] for p in hull) / n, sum(p[1] for p in hull) / n
+    to_centre = math.hypot(cx - best[0], cy - best[1])
+    step = min(margin_m, to_centre)
+    if to_centre == 0.0:
+        return best
+    return (best[0] + step * (cx - best[0]) / to_centre, best[1] + step * (cy - best[1]) / to_centre)
+
+
+def _local(
+    point: Sequence[float] | np.ndarray, centre: np.ndarray, rotation: np.ndarray
+) -> tuple[float, float]:
+    """x, y of a world point in a sole's frame (the sole's horizontal axes), m."""
+    dx, dy = point[0] - centre[0], point[1] - centre[1]
+    return (
+        rotation[0, 0] * dx + rotation[1, 0] * dy,
+        rotation[0, 1] * dx + rotation[1, 1] * dy,
+    )
+
+
+def _inside(local: tuple[float, float], size: np.ndarray, tol: float = 1e-12) -> bool:
+    return abs(local[0]) <= 0.5 * size[0] + tol and abs(local[1]) <= 0.5 * size[1] + tol
+
+
+def _clamp_into(
+    point: Sequence[float] | np.ndarray, centre: np.ndarray, rotation: np.ndarray, size: np.ndarray
+) -> np.ndarray:
+    """The point of a sole (frame ``centre``, ``rotation``, extents ``size``) nearest to ``point``, x, y."""
+    lx, ly = _local(point, centre, rotation)
+    hx, hy = 0.5 * size[0], 0.5 * size[1]
+    local = np.array([min(max(lx, -hx), hx), min(max(ly, -hy), hy)])
+    return np.asarray(centre[:2] + rotation[:2, :2] @ local)
+
+
+def distribute_zmp(
+    zmp: Sequence[float],
+    centres: np.ndarray,
+    rotations: np.ndarray,
+    sizes: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Split a ZMP between one or two soles: each sole's share of the normal force and its CoP.
+
+    The shares α_k ≥ 0 sum to 1 and the CoPs p_k lie in their soles, with Σ α_k p_k = p exactly
+    (x, y) whenever p lies in the convex hull of the soles. Two soles: the closed form first,
+    α from p's projection on the line of the sole centres and both CoPs moved by the same
+    offset, p_k = c_k + d (Kajita's distribution ratio); if a CoP leaves its sole, the linear
+    program over (α, α p_A, (1 − α) p_B) nearest to that α. One sole: all of it, the CoP at p
+    clamped into the sole. A p outside the hull gives the nearest split (caller clamps p first).
+
+    Args:
+        zmp: the ZMP to realise, world x, y, m.
+        centres: the soles' frame origins, world, m, (k, 3), k = 1 or 2.
+        rotations: their rotations, (k, 3, 3) (the sole's x, y axes horizontal).
+        sizes: their x, y extents, m, (k, 2).
+
+    Returns:
+        The shares (k,) and the CoPs (k, 3) (on each sole's height).
+    """
+    k = len(centres)
+    cops = np.array(centres, dtype=float)
+    if k == 1:
+        cops[0, :2] = _clamp_into(zmp, centres[0], rotations[0], sizes[0])
+        return np.ones(1), cops
+    if k != 2:
+        raise ValueError(f"distribute_zmp splits between one or two soles, got {k}")
+    ca, cb = centres[0][:2], centres[1][:2]
+    axis = ca - cb
+    length2 = float(axis @ axis)
+    alpha = 0.5 if length2 == 0.0 else min(max(float((np.asarray(zmp[:2]) - cb) @ axis) / length2, 0.0), 1.0)
+    d = np.asarray(zmp[:2], dtype=float) - (alpha * ca + (1.0 - alpha) * cb)
+    pa, pb = ca + d, cb + d
+    if _inside(_local(pa, centres[0], rotations[0]), sizes[0]) and _inside(
+        _local(pb, centres[1], rotations[1]), sizes[1]
+    ):
+        cops[0, :2], cops[1, :2] = pa, pb
+        return np.array([alpha, 1.0 - alpha]), cops
+    return _distribute_lp(np.asarray(zmp[:2], dtype=float), alpha, centres, rotations, sizes)
+
+
+def _distribute_lp(
+    zmp: np.ndarray, alpha0: float, centres: np.ndarray, rotations: np.ndarray, sizes: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The split of :func:`distribute_zmp` by a linear program (HiGHS), nearest to ``alpha0``.
+
+    Variables x = (α, u_A (2), u_B (2), t): u_A = α l_A and u_B = (1 − α) l_B, l the CoPs in the
+    sole frames; α (c_A − c_B) + R_A u_A + R_B u_B = p − c_B; |u_A| ≤ α h_A, |u_B| ≤ (1 − α) h_B
+    per axis (h: half-sizes); t ≥ |α − α0|, minimised. Infeasible (p outside the hull): the
+    closed form's shares with each CoP clamped into its sole.
+    """
+    ra, rb = rotations[0][:2, :2], rotations[1][:2, :2]
+    ha, hb = 0.5 * np.asarray(sizes[0], dtype=float), 0.5 * np.asarray(sizes[1], dtype=float)
+    ca, cb = centres[0][:2], centres[1][:2]
+    a_eq = np.zeros((2, 6))
+    a_eq[:, 0] = ca - cb
+    a_eq[:, 1:3] = ra
+    a_eq[:, 3:5] = rb
+    b_eq = zmp - cb
+    rows, rhs = [], []
+    for j in range(2):  # ±u_A,j − α h_A,j ≤ 0 ; ±u_B,j + α h_B,j ≤ h_B,j
+        for sign in (1.0, -1.0):
+            row = np.zeros(6)
+            row[1 + j], row[0] = sign, -ha[j]
+            rows.append(row)
+            rhs.append(0.0)
+            row = np.zeros(6)
+            row[3 + j], row[0] = sign, hb[j]
+            rows.append(row)
+            rhs.append(hb[j])
+    for sign in (1.0, -1.0):  # sign (α − α0) ≤ t
+        row = np.zeros(6)
+        row[0], row[5] = sign, -1.0
+        rows.append(row)
+        rhs.append(sign * alpha0)
+    cost = np.zeros(6)
+    cost[5] = 1.0
+    bounds = [(0.0, 1.0), *[(None, None)] * 4, (0.0, None)]
+    res = linprog(
+        cost, A_ub=np.array(rows), b_ub=np.array(rhs), A_eq=a_eq, b_eq=b_eq, bounds=bounds, method="highs"
+    )
+    cops = np.array(centres, dtype=float)
+    if res.status != 0:
+        for i in range(2):
+            cops[i, :2] = _clamp_into(zmp, centres[i], rotations[i], sizes[i])
+        return np.array([alpha0, 1.0 - alpha0]), cops
+    alpha = float(res.x[0])
+    la = res.x[1:3] / alpha if alpha > 1e-12 else np.zeros(2)
+    lb = res.x[3:5] / (1.0 - alpha) if alpha < 1.0 - 1e-12 else np.zeros(2)
+    cops[0, :2] = ca + ra @ la
+    cops[1, :2] = cb + rb @ lb
+    return np.array([alpha, 1.0 - alpha]), cops

@@ -1,0 +1,173 @@
+"""The DCM stabilizer's pieces: the DCM feedback law on a linear inverted pendulum, the ZMP split
+between the soles, and sole adjustments that really move the sole in PyBullet."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import yaml
+from scipy.spatial.transform import Rotation
+
+from h5gym.controllers import Command
+from h5gym.dynamics.kinematics import frame_poses
+from h5gym.dynamics.scalar import convex_hull, floor_margin
+from h5gym.dynamics.stabilizer import capture_point, clamp_to_polygon, dcm_feedback_zmp, distribute_zmp
+from h5gym.envs.commands import FootAdjustment
+from h5gym.envs.h5_motion import H5MotionEnv
+from h5gym.wrappers import ControlledEnv
+
+SHORT_WALK: dict[str, Any] = {"plugin": "walk", "params": {"steps": 1, "step_time": 0.8, "settle_time": 0.6}}
+
+
+@pytest.mark.parametrize(("k_p", "k_i"), [(2.0, 0.0), (5.0, 0.0), (3.0, 2.0)])
+def test_dcm_error_decays_at_the_designed_rate(k_p: float, k_i: float) -> None:
+    """A LIPM c̈ = ω² (c − p) driven by the feedback ZMP, from a perturbed DCM: the DCM error obeys
+    ė = −k_p e − k_i ∫e (exp(−k_p t) for k_i = 0). With the sign of the feedback flipped it grows."""
+    omega, dt = math.sqrt(9.81 / 0.7), 1e-4
+
+    def simulate(sign: float, t_end: float) -> list[float]:
+        c, v, integral, out = 0.02, 0.0, 0.0, []
+        for _ in range(round(t_end / dt)):
+            xi = capture_point((c, 0.0), (v, 0.0), omega)[0]
+            p = dcm_feedback_zmp((0.0, 0.0), (xi, 0.0), (0.0, 0.0), (integral, 0.0), omega, k_p, k_i)[0]
+            p = sign * p
+            v += dt * omega * omega * (c - p)
+            c += dt * v
+            integral += dt * xi
+            out.append(xi)
+        return out
+
+    t_end = 1.0
+    xi = simulate(1.0, t_end)
+    # the error ODE ė = −k_p e − k_i ∫e from e(0) = ξ0, integrated exactly (2nd order linear)
+    roots = np.roots([1.0, k_p, k_i]) if k_i > 0 else np.array([-k_p])
+    ts = np.arange(1, len(xi) + 1) * dt
+    if k_i == 0:
+        expected = 0.02 * np.exp(-k_p * ts)
+    else:
+        r1, r2 = roots
+        a = 0.02 * (-r2) / (r1 - r2)  # e(0) = ξ0, ė(0) = −k_p ξ0 ⇒ coefficients
+        b = 0.02 - a
+        a, b = (0.02 * (-k_p - r2)) / (r1 - r2), 0.02 * (r1 + k_p) / (r1 - r2)
+        expected = np.real(a * np.exp(r1 * ts) + b * np.exp(r2 * ts))
+    np.testing.assert_allclose(xi, expected, rtol=0, atol=2e-3 * 0.02)
+    assert abs(simulate(-1.0, 0.5)[-1]) > 0.02  # the wrong sign diverges
+
+
+def _sole(x: float, y: float, yaw: float) -> tuple[np.ndarray, np.ndarray]:
+    return np.array([x, y, 0.0]), Rotation.from_euler("z", yaw).as_matrix()
+
+
+def _local(point: np.ndarray, centre: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+    return (rotation.T @ (np.append(point[:2], 0.0) - centre))[:2]
+
+
+def test_distribution_reproduces_the_zmp_inside_the_soles() -> None:
+    """For ZMPs anywhere in the hull of two (rotated) soles: shares ≥ 0 summing to 1, CoPs inside
+    their soles, and Σ α_k p_k equal to the ZMP; one sole takes all of it, at the ZMP."""
+    rng = np.random.default_rng(0)
+    sizes = np.array([[0.22, 0.13], [0.22, 0.13]])
+    lp_cases = 0
+    for _ in range(300):
+        (ca, ra), (cb, rb) = (
+            _sole(0.0, 0.09, rng.uniform(-0.4, 0.4)),
+            _sole(rng.uniform(-0.3, 0.3), rng.uniform(-0.2, -0.05), rng.uniform(-0.4, 0.4)),
+        )
+        corners = [
+            c + r @ np.array([sx * 0.5 * u, sy * 0.5 * v, 0.0])
+            for (c, r), (sx, sy) in zip(((ca, ra), (cb, rb)), sizes, strict=True)
+            for u, v in ((1, 1), (-1, 1), (-1, -1), (1, -1))
+        ]
+        hull = convex_hull(corners)
+        low, high = np.min(corners, axis=0)[:2], np.max(corners, axis=0)[:2]
+        zmp = rng.uniform(low, high)
+        if floor_margin(zmp, corners) < 1e-6:
+            continue
+        shares, cops = distribute_zmp(zmp, np.array([ca, cb]), np.array([ra, rb]), sizes)
+        assert (shares >= -1e-12).all() and shares.sum() == pytest.approx(1.0, abs=1e-12)
+        np.testing.assert_allclose(shares @ cops[:, :2], zmp, rtol=0, atol=1e-9)
+        for cop, c, r, size in zip(cops, (ca, cb), (ra, rb), sizes, strict=True):
+            assert (np.abs(_local(cop, c, r)) <= 0.5 * size + 1e-9).all()
+        lp_cases += not np.allclose(cops[0, :2] - ca[:2], cops[1, :2] - cb[:2])
+        assert floor_margin(clamp_to_polygon(zmp, hull, 0.0), corners) > 0
+    assert lp_cases > 10  # the linear program, not only the closed form, was exercised
+    shares, cops = distribute_zmp(np.array([0.05, 0.1]), np.array([ca]), np.array([ra]), sizes[:1])
+    assert shares.tolist() == [1.0]
+    if (np.abs(_local(np.array([0.05, 0.1]), ca, ra)) <= 0.5 * sizes[0]).all():
+        np.testing.assert_allclose(cops[0, :2], [0.05, 0.1], atol=1e-12)
+
+
+def test_clamp_keeps_the_zmp_inside_by_the_margin() -> None:
+    square = convex_hull([(0.0, 0.0), (0.2, 0.0), (0.2, 0.1), (0.0, 0.1)])
+    assert clamp_to_polygon((0.1, 0.05), square, 0.01) == (0.1, 0.05)
+    x, y = clamp_to_polygon((0.5, 0.05), square, 0.01)
+    assert floor_margin((x, y), square) == pytest.approx(0.01, abs=1e-12) and y == pytest.approx(0.05)
+
+
+class _Fixed:
+    """A controller commanding one fixed sole adjustment (and no torso offset)."""
+
+    name = "fixed"
+
+    def __init__(self, feet: dict[str, FootAdjustment]) -> None:
+        self.feet = feet
+
+    def reset(self, info: Any, control_dt_s: float) -> Command:
+        return self.command(info)
+
+    def command(self, info: Any) -> Command:
+        return Command(np.zeros(2), {}, self.feet)
+
+    def gains(self) -> dict[str, float]:
+        return {}
+
+
+def test_sole_adjustment_moves_the_swing_sole_in_physics(tmp_path: Path) -> None:
+    """A commanded height and pitch of the swinging sole show in PyBullet: mid-swing, in the torso
+    frame, the sole is 2 cm higher than in bare playback and pitched 0.05 rad more (within the
+    servo's error)."""
+    path = tmp_path / "short.yaml"
+    path.write_text(yaml.safe_dump(SHORT_WALK))
+    bare = H5MotionEnv(path)
+    env = ControlledEnv(H5MotionEnv(path), _Fixed({"r_sole": FootAdjustment(0.02, 0.05, 0.0)}))
+    zero = np.zeros(2, dtype=np.float32)
+    bare.reset(seed=0)
+    env.reset(seed=0)
+    plan = bare.plan
+    column = list(plan.traj.contact_names).index("r_sole")
+    swing = np.flatnonzero(~plan.traj.contacts[:, column])
+    mid = float(plan.t[swing[len(swing) // 2]])
+    while bare.step(zero)[4]["time_s"] < mid:
+        env.step(zero)
+    env.step(zero)
+    relative = []
+    for e in (bare, env.unwrapped):
+        assert e.world is not None
+        q = e.world.configuration()
+        (foot,), (rot,) = (x[0] for x in frame_poses(e.plan.robot, q[None], ["r_sole"]))
+        torso = Rotation.from_quat(q[3:7]).as_matrix()
+        relative.append((torso.T @ (foot - q[:3]), torso.T @ rot))
+    (pa, ra), (pb, rb) = relative
+    assert pb[2] - pa[2] == pytest.approx(0.02, abs=3e-3)
+    assert Rotation.from_matrix(ra.T @ rb).as_rotvec()[1] == pytest.approx(0.05, abs=5e-3)
+
+
+@pytest.mark.slow
+def test_dcm_controller_walks_the_nominal_walk() -> None:
+    """controller="dcm" on the built-in walk: no fall, the planned distance, and a ZMP error no larger
+    than the paper's torso compliance on the same episode."""
+    from h5gym.eval import rollout
+
+    records = {}
+    for name in ("torso_compliance", "dcm"):
+        env = gym.make("H5Walk-v0", controller=name)
+        records[name] = rollout(env, seed=0)[0].metrics()
+        env.close()
+    dcm = records["dcm"]
+    assert not dcm["fell"] and dcm["distance_m"] > 0.85
+    assert dcm["zmp_rms_mm"] <= records["torso_compliance"]["zmp_rms_mm"]
