@@ -1,8 +1,8 @@
 """Benchmark: environment steps per second against the ``stepSimulation`` calls inside them.
 
 In one process, for the walk at the default rates (1 kHz physics, 200 Hz control, 5 physics steps
-per environment step), ``H5Walk-v0`` with ``compensator=False`` (bare playback) and with the torso
-compliance, zero action. The baseline is PyBullet itself on the very same states: every
+per environment step), ``H5Walk-v0`` in bare playback, with the torso compliance and with the DCM
+stabilizer, zero action. The baseline is PyBullet itself on the very same states: every
 ``stepSimulation`` call of the episode is timed, so "bare" is what the same steps cost without the
 environment around them. (Stepping the world alone after an episode is no baseline: without the
 servo the robot collapses, and a robot lying on the floor has more contacts and costs more per step.)
@@ -32,10 +32,18 @@ import h5gym  # noqa: F401  (registers the environments)
 DOC = Path(__file__).resolve().parents[1] / "docs" / "benchmarks.md"
 
 
-def env_run(compensator: bool, steps: int) -> tuple[float, float]:
+#: The rows: label -> controller (None: bare playback).
+SETUPS: dict[str, str | None] = {
+    "env, bare playback": None,
+    "env + compensator": "torso_compliance",
+    "env + dcm stabilizer": "dcm",
+}
+
+
+def env_run(controller: str | None, steps: int) -> tuple[float, float]:
     """Wall time of ``steps`` zero-action environment steps after reset, s, and the time spent in
     their ``stepSimulation`` calls, s."""
-    env = gym.make("H5Walk-v0", compensator=compensator)
+    env = gym.make("H5Walk-v0", controller=controller)
     env.reset(seed=0)
     client = env.unwrapped.world.client  # type: ignore[attr-defined]
     step_simulation = client.stepSimulation
@@ -66,10 +74,10 @@ def main() -> int:
     ap.add_argument("--out", default="out/bench_env.json")
     ap.add_argument("--no-doc", action="store_true")
     args = ap.parse_args()
-    runs: dict[str, list[tuple[float, float]]] = {"env, bare playback": [], "env + compensator": []}
+    runs: dict[str, list[tuple[float, float]]] = {key: [] for key in SETUPS}
     for _ in range(args.repeat):
-        for compensator, key in ((False, "env, bare playback"), (True, "env + compensator")):
-            runs[key].append(env_run(compensator, args.steps))
+        for key, controller in SETUPS.items():
+            runs[key].append(env_run(controller, args.steps))
     rows, summary = [], {}
     for key, values in runs.items():
         total = float(np.median([t for t, _ in values]))
@@ -124,7 +132,7 @@ def main() -> int:
                     "The environment's overhead is the time ratio minus 1 (target: at most 25 %). "
                     "It goes to the servo (joint states, PD torques, two motor calls per physics "
                     "step), the sole sensing, the observation and `info`, and the per-step leg IK "
-                    "of the compensator. On this VM the ratio moves by a few hundredths from run "
+                    "and law of the controller. On this VM the ratio moves by a few hundredths from run "
                     "to run (the min-max column): the repeats alternate bare and compensated runs, "
                     "so both see the same drift.",
                 ]
