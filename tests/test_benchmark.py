@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from h5gym.eval import NOMINAL, SETUPS, push_scenario, summarise
+from h5gym.eval import DEFAULT_SETUPS, NOMINAL, push_scenario, summarise
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "scripts" / "benchmark.py"
@@ -46,7 +46,7 @@ def test_quick_files_and_schema(quick: tuple[Path, dict]) -> None:  # type: igno
     out, result = quick
     assert (out / "controllers.md").is_file() and (out / "falls_vs_push.png").stat().st_size > 0
     rows = result["rows"]
-    assert [r["controller"] for r in rows[:4]] == list(SETUPS)
+    assert [r["controller"] for r in rows[:4]] == list(DEFAULT_SETUPS)
     assert {"nominal"} < {r["scenario"] for r in rows if r["motion"] == "walk"}
     for r in rows:
         assert 0 <= r["falls"] <= r["episodes"] and r["episodes"] == len(r["seeds"])

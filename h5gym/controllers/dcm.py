@@ -110,7 +110,7 @@ class DcmStabilizer:
     ``contact_rotation_desired``, ``contact_cop`` and ``normal_force``. Adds ``dcm`` and
     ``dcm_desired`` (m, (2,)), ``zmp_command`` (m, (2,)), ``zmp_filtered`` (m, (2,)),
     ``contact_share_command`` (each contact's commanded share of the normal force, (k,)),
-    ``contact_cop_command`` (m, (k, 3), NaN where not commanded) and ``compensation_next_m``.
+    ``contact_cop_command`` (m, (k, 3), zeros where the share is 0) and ``compensation_next_m``.
     """
 
     name = "dcm"
@@ -179,7 +179,7 @@ class DcmStabilizer:
 
         k = len(names)
         shares = np.zeros(k)
-        cop_cmd = np.full((k, 3), np.nan)
+        cop_cmd = np.zeros((k, 3))
         soles = self._soles
         on_soles = len(active) > 0 and all(i in soles for i in active)
         if on_soles:
@@ -191,7 +191,7 @@ class DcmStabilizer:
         for i in soles:
             tilt = self._tilt.setdefault(names[i], [0.0, 0.0])
             pitch, roll = tilt[0] * decay, tilt[1] * decay
-            if shares[i] > 0.0 and force[i] > LOADED_FORCE_N and math.isfinite(cop[i, 0]):
+            if shares[i] > 0.0 and force[i] > LOADED_FORCE_N:
                 r = info["contact_rotation_desired"][i]
                 ex, ey = cop[i, 0] - cop_cmd[i, 0], cop[i, 1] - cop_cmd[i, 1]
                 dx, dy = r[0, 0] * ex + r[1, 0] * ey, r[0, 1] * ex + r[1, 1] * ey

@@ -132,8 +132,9 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
     m, of the true measured ZMP inside the floor support polygon of the loaded contact patches,
     corners from the robot's actual link poses; −inf when airborne), ``torso_position`` (true, m,
     (3,)), ``torso_position_desired``, ``torso_offset_m`` (applied, m, (2,)), ``compensation_m``,
-    ``normal_force`` (N, (k,)), ``contact_cop`` (each patch's measured centre of pressure, world,
-    m, (k, 3), NaN unloaded), ``contact_active_desired`` (the plan's contact schedule at the
+    ``normal_force`` (N, (k,)), ``contact_cop`` (each patch's measured centre of pressure, world, m, (k,
+    3); zeros where the patch carries less than the sensing threshold, see ``normal_force``),
+    ``contact_active_desired`` (the plan's contact schedule at the
     nearest sample, bool, (k,)), ``contact_position_desired`` and ``contact_rotation_desired``
     (the planned patch frames, world, m, (k, 3) and (k, 3, 3)), ``fallen``,
     ``ik_failed`` (the offset put an end effector out of
@@ -428,7 +429,7 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         info.update(
             contact_names=self.contact_names,
             contact_limbs=self.contact_limbs,
-            contact_size_m=self.contact_size_m,
+            contact_size_m=self.contact_size_m.copy(),
         )
         return obs, info
 
@@ -556,10 +557,10 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
             "torso_offset_m": self._offset.copy(),
             "compensation_m": np.asarray(self.compensation_m, dtype=float).copy(),
             "normal_force": force,
-            "contact_cop": sensing.cop,
-            "contact_active_desired": self._contact_active[nearest],
-            "contact_position_desired": self._contact_pos[nearest],
-            "contact_rotation_desired": self._contact_rot[nearest],
+            "contact_cop": np.nan_to_num(sensing.cop, nan=0.0),
+            "contact_active_desired": self._contact_active[nearest].copy(),
+            "contact_position_desired": self._contact_pos[nearest].copy(),
+            "contact_rotation_desired": self._contact_rot[nearest].copy(),
             "fallen": bool(fallen),
             "ik_failed": self._ik_failed,
             **rewards,
