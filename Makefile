@@ -31,11 +31,11 @@ lint: setup
 	$(BIN)/mypy h5gym
 
 test: lint
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto
 
 # The suite without the tests marked slow (@pytest.mark.slow: more than about 3 s each).
 test-fast: lint
-	$(BIN)/python -m pytest -q -m "not slow"
+	$(BIN)/python -m pytest -q -n auto -m "not slow"
 
 demo: setup
 	$(BIN)/h5gym demo --out out
