@@ -62,6 +62,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         default=DEFAULT_OMEGA_RAD_S,
         help="natural frequency of the residual's smoothing filter, rad/s (h5gym.rl.ResidualFilter)",
     )
+    p.add_argument(
+        "--controller",
+        default=None,
+        help="the base controller the residual adds to, by name (h5gym.controllers.controller_names(), "
+        "or none for bare playback; default: the environment's, torso_compliance)",
+    )
     p.add_argument("--algo", choices=("ppo", "sac"), default="ppo")
     p.add_argument("--timesteps", type=int, default=300_000, help="environment steps (all environments)")
     p.add_argument("--seed", type=int, default=0)
@@ -136,9 +142,21 @@ def main(argv: list[str] | None = None) -> int:
     hyper = training.Hyperparameters(
         **{name: getattr(args, name) for name in training.Hyperparameters.__dataclass_fields__}
     )
+    env_kwargs = dict(args.env_kwargs)
+    if args.controller is not None:
+        from h5gym.controllers import controller_names
+
+        if args.controller not in (*controller_names(), "none"):
+            print(
+                f"train_residual: unknown --controller {args.controller!r} "
+                f"(known: {', '.join(controller_names())}, none)",
+                file=sys.stderr,
+            )
+            return 2
+        env_kwargs["controller"] = None if args.controller == "none" else args.controller
     run = training.TrainingRun(
         env_id=args.env,
-        env_kwargs=args.env_kwargs,
+        env_kwargs=env_kwargs,
         randomization=None if args.no_randomize else Randomization.from_dict(args.randomization),
         out=args.out,
         work=work,

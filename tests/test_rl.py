@@ -263,3 +263,13 @@ def test_committed_policy_acts_within_bounds(sb3) -> None:  # type: ignore[no-un
         obs, *_ = env.step(action)
     env.close()
     assert isinstance(env, CompensatorObservation)
+
+
+def test_train_script_takes_the_base_controller_by_name(tmp_path: Path) -> None:
+    """--controller names the base controller; an unknown name is one line and exit 2, nothing
+    written."""
+    out = tmp_path / "policy"
+    assert (
+        train_script(["--controller", "torso_complience", "--out", str(out)], expect_line="--controller") == 2
+    )
+    assert not out.exists()
