@@ -59,6 +59,7 @@ from h5gym.eval import (
     DEFAULT_SETUPS,
     NOMINAL,
     SETUPS,
+    capture_point_limit,
     play_setup,
     push_scenario,
     scenarios,
@@ -98,7 +99,10 @@ def max_push(task: tuple[str, str, int, str]) -> dict[str, Any]:
         seed,
         setup_policy(controller, policy_dir),
     )
-    return {"controller": controller, "motion": motion, "seed": seed, "max_push_Ns": impulse}
+    limit = capture_point_limit(
+        lambda kwargs: setup_env("open_loop", MOTIONS[motion], kwargs, policy_dir), seed
+    )
+    return {"controller": controller, "motion": motion, "seed": seed, "max_push_Ns": impulse, **limit}
 
 
 def run_logged(
@@ -174,19 +178,43 @@ def markdown_table(rows: list[dict[str, Any]]) -> str:
 def max_push_table(
     results: list[dict[str, Any]], motions: list[str]
 ) -> tuple[str, dict[str, dict[str, float]]]:
-    """Mean (over seeds) maximum survived push per controller and motion, N·s, as Markdown."""
+    """Mean (over seeds) maximum survived push per controller and motion, N·s, as Markdown; and the
+    mean of each survived push over its no-step limit J_max (:func:`h5gym.eval.capture_point_limit`),
+    over the pushes whose J_max is positive (the DCM inside the support polygon at the push)."""
     means: dict[str, dict[str, float]] = {}
     for c in SETUPS:
         for m in motions:
             values = [r["max_push_Ns"] for r in results if r["controller"] == c and r["motion"] == m]
             if values:
                 means.setdefault(c, {})[m] = float(np.mean(values))
-    header = ["controller", *motions, "mean over motions"]
-    body = [
-        [c, *(f"{means[c][m]:.1f}" for m in motions), f"{np.mean(list(means[c].values())):.1f}"]
-        for c in SETUPS
-        if c in means
-    ]
+    header = ["controller", *motions, "mean over motions", "share of the no-step limit J_max"]
+    body = []
+    for c in SETUPS:
+        if c not in means:
+            continue
+        shares = [
+            r["max_push_Ns"] / r["capture_limit_Ns"]
+            for r in results
+            if r["controller"] == c and r.get("capture_limit_Ns", 0.0) > 0.0
+        ]
+        share = f"{np.mean(shares):.2f} ({len(shares)} pushes with J_max > 0)" if shares else "–"
+        body.append(
+            [c, *(f"{means[c][m]:.1f}" for m in motions), f"{np.mean(list(means[c].values())):.1f}", share]
+        )
+    limits = {
+        m: {r["seed"]: r["capture_limit_Ns"] for r in results if r["motion"] == m and "capture_limit_Ns" in r}
+        for m in motions
+    }
+    if all(limits.values()):
+        per_motion = [float(np.mean(list(limits[m].values()))) for m in motions]
+        body.append(
+            [
+                "no-step limit J_max (the plan)",
+                *(f"{v:.1f}" for v in per_motion),
+                f"{np.mean(per_motion):.1f}",
+                "1",
+            ]
+        )
     return table(header, body), means
 
 

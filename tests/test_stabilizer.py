@@ -16,7 +16,13 @@ from scipy.spatial.transform import Rotation
 from h5gym.controllers import Command
 from h5gym.dynamics.kinematics import frame_poses
 from h5gym.dynamics.scalar import convex_hull, floor_margin
-from h5gym.dynamics.stabilizer import capture_point, clamp_to_polygon, dcm_feedback_zmp, distribute_zmp
+from h5gym.dynamics.stabilizer import (
+    capture_point,
+    clamp_to_polygon,
+    dcm_feedback_zmp,
+    distribute_zmp,
+    push_limit_Ns,
+)
 from h5gym.envs.commands import FootAdjustment
 from h5gym.envs.h5_motion import H5MotionEnv
 from h5gym.wrappers import ControlledEnv
@@ -107,6 +113,19 @@ def test_clamp_keeps_the_zmp_inside_by_the_margin() -> None:
     assert clamp_to_polygon((0.1, 0.05), square, 0.01) == (0.1, 0.05)
     x, y = clamp_to_polygon((0.5, 0.05), square, 0.01)
     assert floor_margin((x, y), square) == pytest.approx(0.01, abs=1e-12) and y == pytest.approx(0.05)
+
+
+def test_push_limit_is_m_omega_times_the_distance_to_the_edge() -> None:
+    """J_max = m ω d on a 0.2 m × 0.1 m support: d is the distance along the push from the DCM to
+    the edge (half-widths along the axes, the corner's ray on the diagonal), 0 from outside."""
+    rect = convex_hull([(-0.1, -0.05), (0.1, -0.05), (0.1, 0.05), (-0.1, 0.05)])
+    m, omega = 33.0, 3.8
+    assert push_limit_Ns((0.0, 0.0), (1.0, 0.0), rect, m, omega) == pytest.approx(m * omega * 0.1)
+    assert push_limit_Ns((0.0, 0.0), (0.0, -3.0), rect, m, omega) == pytest.approx(m * omega * 0.05)
+    assert push_limit_Ns((0.05, 0.0), (-1.0, 0.0), rect, m, omega) == pytest.approx(m * omega * 0.15)
+    diagonal = push_limit_Ns((0.0, 0.0), (2.0, 1.0), rect, m, omega)
+    assert diagonal == pytest.approx(m * omega * math.hypot(0.1, 0.05))
+    assert push_limit_Ns((0.2, 0.0), (-1.0, 0.0), rect, m, omega) == 0.0
 
 
 class _Fixed:

@@ -207,3 +207,43 @@ def _distribute_lp(
     cops[0, :2] = ca + ra @ la
     cops[1, :2] = cb + rb @ lb
     return np.array([alpha, 1.0 - alpha]), cops
+
+
+def push_limit_Ns(
+    dcm: Sequence[float] | np.ndarray,
+    direction: Sequence[float] | np.ndarray,
+    hull: Sequence[tuple[float, float]],
+    mass_kg: float,
+    omega: float,
+) -> float:
+    """The largest impulse survivable without a step: J_max = m ω d, N·s.
+
+    An impulse J moves the DCM by J / (m ω) along its direction; without a step the robot
+    recovers only while the DCM stays inside the support polygon. d is the distance from ``dcm``
+    (world x, y, m) to the polygon's boundary along the unit horizontal ``direction``; 0 when the
+    DCM is already outside (or the polygon is degenerate): in walking, the DCM runs ahead of the
+    stance sole between steps, and only the planned next step recovers it.
+
+    Args:
+        dcm: the DCM at the push, m.
+        direction: the push's horizontal direction (normalised here).
+        hull: the support polygon, counter-clockwise vertices (:func:`~h5gym.dynamics.scalar.convex_hull`).
+        mass_kg: the robot's mass m, kg.
+        omega: ω = √(g / z_c), rad/s.
+    """
+    ux, uy = float(direction[0]), float(direction[1])
+    norm = math.hypot(ux, uy)
+    if len(hull) < 3 or norm == 0.0:
+        return 0.0
+    ux, uy = ux / norm, uy / norm
+    x, y = float(dcm[0]), float(dcm[1])
+    distance = math.inf
+    for a, b in zip(hull, [*hull[1:], hull[0]], strict=True):
+        ex, ey = b[0] - a[0], b[1] - a[1]
+        inward = -ey * (x - a[0]) + ex * (y - a[1])  # > 0: left of the CCW edge, inside
+        if inward < 0.0:
+            return 0.0
+        speed = -(-ey * ux + ex * uy)  # how fast the ray approaches the edge's line
+        if speed > 0.0:
+            distance = min(distance, inward / speed)
+    return mass_kg * omega * (0.0 if distance == math.inf else distance)

@@ -357,6 +357,17 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         h = self.config.floor_height_error_m
         return tuple(s.box(h) for s in self.touchdown_spots) if h > 0 else ()
 
+    def planned_support(self, time_s: float) -> tuple[np.ndarray, int]:
+        """The corners (world x, y, m, (4 k, 2)) of the contacts the plan loads at the sample
+        nearest ``time_s`` (motion time, s), and that sample's index."""
+        i = min(max(round(time_s / self.plan.traj.dt), 0), len(self.plan.t) - 1)
+        corners = [
+            self.plan.robot.contacts[name].corners(self._contact_pos[i, k], self._contact_rot[i, k])[:, :2]
+            for k, name in enumerate(self.contact_names)
+            if self._contact_active[i, k]
+        ]
+        return (np.concatenate(corners) if corners else np.zeros((0, 2))), i
+
     def _draw(self, rng: np.random.Generator, options: Mapping[str, Any]) -> Episode:
         return draw_episode(
             self.config,

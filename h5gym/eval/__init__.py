@@ -13,7 +13,7 @@
 Nothing here imports stable-baselines3 until a residual policy is loaded.
 """
 
-from h5gym.eval.push import bisect_survival, max_push
+from h5gym.eval.push import bisect_survival, capture_point_limit, max_push
 from h5gym.eval.rollout import EpisodeRecord, Policy, rollout
 from h5gym.eval.scenarios import NOMINAL, Scenario, push_scenario, scenarios
 from h5gym.eval.setups import DEFAULT_SETUPS, SETUPS, play_setup, setup_env, setup_policy
@@ -28,6 +28,7 @@ __all__ = [
     "Policy",
     "Scenario",
     "bisect_survival",
+    "capture_point_limit",
     "max_push",
     "mean_ci",
     "play_setup",
