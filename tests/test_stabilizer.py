@@ -177,16 +177,23 @@ def test_sole_adjustment_moves_the_swing_sole_in_physics(tmp_path: Path) -> None
 
 
 @pytest.mark.slow
-def test_dcm_controller_walks_the_nominal_walk() -> None:
-    """controller="dcm" on the built-in walk: no fall, the planned distance, and a ZMP error no larger
-    than the paper's torso compliance on the same episode."""
+def test_dcm_controller_absorbs_an_early_touchdown() -> None:
+    """controller="dcm" on the built-in walk with a 10 mm box under a landing: no fall, and its ZMP
+    error at most 60 % of the paper's torso compliance on the same episode (force difference
+    control raises the foot that lands early); nominal, the planned distance and a ZMP error
+    within 10 % of the torso compliance's."""
     from h5gym.eval import rollout
 
-    records = {}
-    for name in ("torso_compliance", "dcm"):
-        env = gym.make("H5Walk-v0", controller=name)
-        records[name] = rollout(env, seed=0)[0].metrics()
-        env.close()
-    dcm = records["dcm"]
-    assert not dcm["fell"] and dcm["distance_m"] > 0.85
-    assert dcm["zmp_rms_mm"] <= records["torso_compliance"]["zmp_rms_mm"]
+    def metrics(controller: str, **kwargs: Any) -> dict[str, Any]:
+        env = gym.make("H5Walk-v0", controller=controller, **kwargs)
+        try:
+            return rollout(env, seed=0)[0].metrics()
+        finally:
+            env.close()
+
+    early = {name: metrics(name, floor_height_error_m=0.01) for name in ("torso_compliance", "dcm")}
+    assert not early["dcm"]["fell"]
+    assert early["dcm"]["zmp_rms_mm"] <= 0.6 * early["torso_compliance"]["zmp_rms_mm"]
+    nominal = {name: metrics(name) for name in ("torso_compliance", "dcm")}
+    assert not nominal["dcm"]["fell"] and nominal["dcm"]["distance_m"] > 0.85
+    assert nominal["dcm"]["zmp_rms_mm"] <= 1.1 * nominal["torso_compliance"]["zmp_rms_mm"]

@@ -19,14 +19,15 @@ Per control step Δt, from the step's ``info``:
    +A d_y (a toe-loaded sole lifts its toe), each tilt leaking back to zero with time constant
    ``tilt_leak_s`` and bounded by ``max_tilt_rad``.
 5. **Foot force difference control.** The soles' heights move apart to make the measured force
-   difference f_A − f_B track the commanded one (in single support the swing sole's commanded
-   force is 0, so a swing foot that touches down early is raised):
+   difference f_A − f_B track the commanded one: the split the plan's feed-forward torques assume
+   (:func:`~h5gym.dynamics.feedforward.contact_split`) at the commanded ZMP. In single support the
+   swing sole's commanded force is 0, so a swing foot that touches down early is raised:
    ``ż = k_f (Δf* − Δf) − z / T``, sole A at −z/2 and sole B at +z/2 (bounded by
    ``max_height_m``).
 
-With ``cop_gain = force_gain = 0`` (the defaults) the stabilizer is DCM feedback with the torso
-admittance only: at the gains tried so far, foot damping and force difference control made the
-walk worse on this rigid-contact simulation (docs/benchmarks.md), so they are off until tuned.
+Foot damping is off by default (``cop_gain = 0``): at every gain tried (0.3 to 3 rad/s per m) it
+made the walk worse on this rigid-contact simulation. The defaults were chosen on the walk, nominal
+and with a 10 mm early touchdown (docs/benchmarks.md gives the figures).
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ import numpy as np
 
 from h5gym.controllers.base import Command, Gains
 from h5gym.controllers.torso_compliance import ZmpTracker
+from h5gym.dynamics.feedforward import contact_split
 from h5gym.dynamics.scalar import convex_hull
 from h5gym.dynamics.stabilizer import capture_point, clamp_to_polygon, dcm_feedback_zmp, distribute_zmp
 from h5gym.dynamics.zmp import GRAVITY
@@ -57,11 +59,11 @@ class DcmGains(Gains):
     """The gains of :class:`DcmStabilizer` (every one finite and non-negative).
 
     Attributes:
-        k_p: DCM proportional gain, 1/s: the DCM error decays at this rate (default 2).
+        k_p: DCM proportional gain, 1/s: the DCM error decays at this rate (default 3).
         k_i: DCM integral gain, 1/s² (default 0).
         integral_max_m_s: bound on each axis of ∫(ξ − ξ*) dt, m·s (default 0.05).
         zmp_margin_m: the commanded ZMP's distance inside the support polygon, m (default 0.005).
-        k_zmp: ZMP-tracking gain of the torso admittance (default 0.7).
+        k_zmp: ZMP-tracking gain of the torso admittance (default 1).
         zmp_filter_s: time constant of the low-pass on the measured ZMP, s (default 0.01).
         leak_rad_s: natural frequency of the torso offset's leak, rad/s (default 4).
         leak_damping: damping ratio of that leak (default 1).
@@ -69,18 +71,18 @@ class DcmGains(Gains):
         cop_gain: foot damping admittance A, rad/s per m of CoP error (default 0: off).
         tilt_leak_s: time constant of the sole tilts' return to zero, s (default 2).
         max_tilt_rad: bound on each sole tilt, rad (default 0.1).
-        force_gain: foot force difference gain k_f, m/s per N (default 0: off).
-        height_leak_s: time constant of the sole heights' return to zero, s (default 1).
-        max_height_m: bound on the sole height difference z, m (default 0.02).
+        force_gain: foot force difference gain k_f, m/s per N (default 0.0002).
+        height_leak_s: time constant of the sole heights' return to zero, s (default 2).
+        max_height_m: bound on the sole height difference z, m (default 0.03).
     """
 
     controller: ClassVar[str] = "dcm"
 
-    k_p: float = 2.0
+    k_p: float = 3.0
     k_i: float = 0.0
     integral_max_m_s: float = 0.05
     zmp_margin_m: float = 0.005
-    k_zmp: float = 0.7
+    k_zmp: float = 1.0
     zmp_filter_s: float = 0.01
     leak_rad_s: float = 4.0
     leak_damping: float = 1.0
@@ -88,9 +90,9 @@ class DcmGains(Gains):
     cop_gain: float = 0.0
     tilt_leak_s: float = 2.0
     max_tilt_rad: float = 0.1
-    force_gain: float = 0.0
-    height_leak_s: float = 1.0
-    max_height_m: float = 0.02
+    force_gain: float = 0.0002
+    height_leak_s: float = 2.0
+    max_height_m: float = 0.03
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -182,9 +184,14 @@ class DcmStabilizer:
         cop_cmd = np.zeros((k, 3))
         soles = self._soles
         on_soles = len(active) > 0 and all(i in soles for i in active)
+        force_shares = np.zeros(k)
         if on_soles:
             split, cops = distribute_zmp(zmp_cmd, centres, rotations, sizes)
             shares[active], cop_cmd[active] = split, cops
+            # The force split the plan's feed-forward assumes, at the commanded ZMP: force control
+            # then acts on what a disturbance changes, not on the two rules' difference.
+            point = np.array([zmp_cmd[0], zmp_cmd[1], float(info["zmp_desired"][2])])
+            force_shares[active] = contact_split(point, list(centres), list(rotations), list(sizes))[1]
         force, cop = info["normal_force"], info["contact_cop"]
         feet: dict[str, list[float]] = {}
         decay = 1.0 - dt / g.tilt_leak_s
@@ -204,7 +211,7 @@ class DcmStabilizer:
             a, b = soles
             total = float(force[a] + force[b])
             if total > LOADED_FORCE_N:
-                wanted = (shares[a] - shares[b]) * total
+                wanted = (force_shares[a] - force_shares[b]) * total
                 self._height += dt * g.force_gain * (wanted - float(force[a] - force[b]))
             self._height = _clip(self._height, g.max_height_m)
             feet[names[a]][0] = -0.5 * self._height

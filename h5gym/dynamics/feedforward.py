@@ -35,6 +35,26 @@ def _nearest_on_patch(
     return np.asarray(position + rotation @ local)
 
 
+def contact_split(
+    zmp: np.ndarray,
+    positions: Sequence[np.ndarray],
+    rotations: Sequence[np.ndarray],
+    sizes: Sequence[np.ndarray],
+) -> tuple[list[np.ndarray], np.ndarray]:
+    """How the plan splits the contact force between loaded patches: each patch's point nearest to
+    the ZMP (world, m, (3,) each) and its share of the force, ∝ 1 / (d_k + ``SPLIT_EPS_M``), d_k
+    that point's distance to ``zmp`` (world, m, (3,)); the shares sum to 1.
+
+    Args:
+        zmp: the ZMP, m.
+        positions, rotations, sizes: the loaded patches' frames (m, (3,); (3, 3)) and extents (m, (2,)).
+    """
+    point = [_nearest_on_patch(zmp, p, r, s) for p, r, s in zip(positions, rotations, sizes, strict=True)]
+    share = 1.0 / (np.array([np.linalg.norm(c - zmp) for c in point]) + SPLIT_EPS_M)
+    share /= share.sum()
+    return point, share
+
+
 def feedforward_torques(
     robot: Robot,
     q: np.ndarray,
@@ -71,9 +91,12 @@ def feedforward_torques(
         total = data.oMi[1].act(pin.Force(pin.rnea(model, data, q[i], v[i], a[i])[:6]))
         pin.forwardKinematics(model, data, q[i])  # rnea may leave data.oMi stale (docs/method.md)
         active = np.flatnonzero(contacts[i])
-        point = [_nearest_on_patch(zmp[i], pos[i, k], frot[i, k], patches[k].size) for k in active]
-        share = 1.0 / (np.array([np.linalg.norm(c - zmp[i]) for c in point]) + SPLIT_EPS_M)
-        share /= share.sum()
+        point, share = contact_split(
+            zmp[i],
+            [pos[i, k] for k in active],
+            [frot[i, k] for k in active],
+            [patches[k].size for k in active],
+        )
         force = total.linear
         couple = total.angular - sum(np.cross(c, s * force) for c, s in zip(point, share, strict=True))
         fext = pin.StdVec_Force()
