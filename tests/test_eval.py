@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -108,6 +109,29 @@ def test_play_json_reports_the_rollout_figures(capsys: pytest.CaptureFixture[str
     assert played["distance_m"] == round(record.distance_m, 4)
     assert played["zmp_rms_error_mm"] == round(record.zmp_rms_mm, 2)
     assert played["fell"] is record.fell is False
+
+
+def test_play_compare_plays_the_other_controller_on_the_same_episode(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    """``h5gym play --controller dcm --compare torso_compliance``: the comparison's figures are those
+    of the torso compliance's own rollout of the same seed, and one figure holds both."""
+    from h5gym.cli import main
+    from h5gym.envs import make_env
+
+    steps = 120
+    args = ["play", "walk", "--json", "--max-steps", str(steps), "--controller", "dcm"]
+    assert main([*args, "--compare", "torso_compliance", "--plots", str(tmp_path)]) == 0
+    played = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    env = make_env("walk", controller="torso_compliance")
+    try:
+        record, _ = rollout(env, seed=0, max_steps=steps)
+    finally:
+        env.close()
+    assert played["compare"]["controller"] == "torso_compliance"
+    assert played["compare"]["zmp_rms_error_mm"] == round(record.zmp_rms_mm, 2)
+    assert played["zmp_rms_error_mm"] != played["compare"]["zmp_rms_error_mm"]
+    assert [Path(f).name for f in played["files"]] == ["walk_play_zmp_dcm_vs_torso_compliance.png"]
 
 
 @pytest.mark.parametrize("threshold", [0.0, 3.3, 17.25, 39.5])

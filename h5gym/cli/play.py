@@ -40,6 +40,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         const=BARE,
         help=f"bare playback (the older name of --controller {BARE})",
     )
+    p.add_argument(
+        "--compare",
+        choices=[*controller_names(), BARE],
+        metavar="CONTROLLER",
+        help="also play the same episode with this controller; --plots draws both on one figure",
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of the episode's perturbations (default 0)")
     p.add_argument("--fps", type=float, default=25.0, help="video frame rate, Hz (default 25)")
     p.add_argument(
@@ -88,6 +94,30 @@ def plot_playback(record: EpisodeRecord, path: str | Path, title: str = "") -> P
     return save_figure(fig, path)
 
 
+def plot_comparison(records: dict[str, EpisodeRecord], path: str | Path, title: str = "") -> Path:
+    """Fig. 6 for several controllers on one episode: the desired ZMP, and each one's real ZMP and
+    torso, x and y against time (world, m)."""
+    import matplotlib.pyplot as plt
+
+    from h5gym.plots import save_figure  # selects the Agg backend before the figure is made
+
+    colours = ("tab:red", "tab:blue", "tab:green", "tab:purple")
+    fig, axes = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
+    first = next(iter(records.values()))
+    for axis, ax in enumerate(axes):
+        ax.plot(first.t, first.zmp_desired[:, axis], color="k", lw=1.2, label="desired ZMP")
+        for (name, record), colour in zip(records.items(), colours, strict=False):
+            rms = f"{record.zmp_rms_mm:.1f} mm RMS" + (", fell" if record.fell else "")
+            ax.plot(record.t, record.zmp[:, axis], color=colour, lw=0.8, label=f"real ZMP, {name} ({rms})")
+            ax.plot(record.t, record.torso[:, axis], color=colour, lw=1.2, ls="--", label=f"torso, {name}")
+        ax.set_ylabel(f"{'xy'[axis]} (m)")
+        ax.grid(alpha=0.3)
+    axes[0].legend(ncol=2, fontsize=7, loc="upper left")
+    axes[-1].set_xlabel("time (s)")
+    axes[0].set_title(title or f"{first.name}: desired and real ZMP, torso, by controller")
+    return save_figure(fig, path)
+
+
 def write_video(frames: Sequence[np.ndarray], path: str | Path, fps: float) -> Path:
     """Write RGB frames to ``path``: H.264 mp4 through imageio-ffmpeg, or an animated gif."""
     import imageio.v2 as imageio
@@ -132,16 +162,38 @@ def run(args: argparse.Namespace) -> int:
         )
     finally:
         env.close()
+    compared: EpisodeRecord | None = None
+    if args.compare:
+        other = make_env(args.motion, controller=None if args.compare == BARE else args.compare, **kwargs)
+        try:
+            compared, _ = rollout(other, seed=args.seed, progress=True, max_steps=args.max_steps)
+        finally:
+            other.close()
     written = []
     if args.video:
         written.append(write_video(frames, args.video, base.control_hz / frame_every))
-    if args.plots:
+    if args.plots and compared is not None:
+        records = {args.controller: record, args.compare: compared}
+        name = f"{record.name}_play_zmp_{args.controller}_vs_{args.compare}.png"
+        written.append(plot_comparison(records, Path(args.plots) / name))
+    elif args.plots:
         written.append(plot_playback(record, Path(args.plots) / f"{record.name}_play_zmp.png"))
     s = record.summary()
     if args.json:
         files = [str(p) for p in written]
+        extra = (
+            {"compare": {"controller": args.compare, **compared.summary()}} if compared is not None else {}
+        )
         print(
-            json.dumps({**s, "controller": controller, "compensator": controller is not None, "files": files})
+            json.dumps(
+                {
+                    **s,
+                    "controller": controller,
+                    "compensator": controller is not None,
+                    **extra,
+                    "files": files,
+                }
+            )
         )
     else:
         fell = f"fell at t = {s['fall_time_s']} s" if s["fell"] else "did not fall"
@@ -152,6 +204,12 @@ def run(args: argparse.Namespace) -> int:
             f"{100 * s['zmp_inside_share']:.1f} % of {s['steps']} steps"
             f"{'' if controller is None else f' ({controller} on)'}"
         )
+        if compared is not None:
+            c = compared.summary()
+            print(
+                f"  {args.compare}: {'fell' if c['fell'] else 'did not fall'}, "
+                f"distance {c['distance_m']:.3f} m, ZMP RMS error {c['zmp_rms_error_mm']:.1f} mm"
+            )
         for path in written:
             print(f"wrote {path}")
     return 0
