@@ -94,6 +94,16 @@ def robot(request: pytest.FixtureRequest) -> Robot:
     return value
 
 
+@pytest.fixture(scope="session")
+def short_walk(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The one-step walk of :data:`short_motions.SHORT_WALK` as a motion file."""
+    from short_motions import SHORT_WALK
+
+    path = tmp_path_factory.mktemp("motions") / "short_walk.yaml"
+    path.write_text(yaml.safe_dump(SHORT_WALK))
+    return path
+
+
 @pytest.fixture(scope="session", autouse=True)
 def _motion_cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
     """Keep the on-disk cache of equilibrated motions out of the user's home during the tests."""

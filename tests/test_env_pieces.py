@@ -14,6 +14,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import yaml
+from short_motions import LONG_STEP
 
 from h5gym.cli import main as cli_main
 from h5gym.controllers import Command, controller_names
@@ -21,15 +22,6 @@ from h5gym.envs.h5_motion import H5MotionEnv
 from h5gym.errors import EnvConfigError, H5GymError
 from h5gym.rl import PerturbationRandomizer, Randomization
 from h5gym.wrappers import ControlledEnv, TorsoCompliance
-
-SHORT_WALK: dict[str, Any] = {"plugin": "walk", "params": {"steps": 1, "step_time": 0.8, "settle_time": 0.6}}
-
-
-@pytest.fixture(scope="module")
-def short_walk(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    path = tmp_path_factory.mktemp("motions") / "short_walk.yaml"
-    path.write_text(yaml.safe_dump(SHORT_WALK))
-    return path
 
 
 def _box_bodies(env: H5MotionEnv) -> list[tuple[int, np.ndarray, np.ndarray]]:
@@ -89,11 +81,7 @@ def test_reset_options_build_a_box_of_any_height_per_episode(short_walk: Path, t
     """A box height given per episode (reset option) is built into the world; the next episode
     without it has no box; an unknown option gets a "did you mean"."""
     long_step = tmp_path / "long_step.yaml"
-    long_step.write_text(
-        yaml.safe_dump(
-            {**SHORT_WALK, "params": {**SHORT_WALK["params"], "step_length": 0.26, "torso_height": 0.66}}
-        )
-    )
+    long_step.write_text(yaml.safe_dump(LONG_STEP))
     env = H5MotionEnv(long_step)  # no floor error in the constructor
     env.reset(seed=0, options={"floor_height_error_m": 0.021, "floor_error_landing": 1})
     ((_, low, high),) = _box_bodies(env)

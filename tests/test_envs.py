@@ -10,13 +10,13 @@ import math
 import os
 from functools import partial
 from pathlib import Path
-from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import pytest
 import yaml
 from gymnasium.utils.env_checker import check_env
+from short_motions import LONG_STEP, SHORT_WALK
 
 import h5gym
 from h5gym.dynamics.kinematics import frame_poses
@@ -29,16 +29,6 @@ from h5gym.errors import H5GymError
 from h5gym.motion.builtin_files import builtin_motion_files
 from h5gym.sim import DisplayUnavailableError, H5World, play
 from h5gym.wrappers import TorsoCompliance
-
-#: A one-step walk (3 s, standing still for the first 0.6 s) for the API tests.
-SHORT_WALK: dict[str, Any] = {"plugin": "walk", "params": {"steps": 1, "step_time": 0.8, "settle_time": 0.6}}
-
-
-@pytest.fixture(scope="module")
-def short_walk(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    path = tmp_path_factory.mktemp("motions") / "short_walk.yaml"
-    path.write_text(yaml.safe_dump(SHORT_WALK))
-    return path
 
 
 def run_episode(env: gym.Env, seed: int = 0) -> dict[str, np.ndarray]:
@@ -262,11 +252,7 @@ def test_perturbations_change_the_world(tmp_path: Path) -> None:
     # both feet of the short walk land near where they stood: no clean touchdown
     assert H5MotionEnv(short, floor_height_error_m=0.01).touchdown_boxes == ()
     long_step = tmp_path / "long_step.yaml"
-    long_step.write_text(
-        yaml.safe_dump(
-            {**SHORT_WALK, "params": {**SHORT_WALK["params"], "step_length": 0.26, "torso_height": 0.66}}
-        )
-    )
+    long_step.write_text(yaml.safe_dump(LONG_STEP))
     env = H5MotionEnv(long_step, link_mass_error=0.1, floor_height_error_m=0.01)
     assert [b.position[:2] for b in env.touchdown_boxes] == [
         pytest.approx((0.26, 0.09), abs=1e-9),

@@ -10,7 +10,6 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import pytest
-import yaml
 from scipy.spatial.transform import Rotation
 
 from h5gym.controllers import Command
@@ -26,8 +25,6 @@ from h5gym.dynamics.stabilizer import (
 from h5gym.envs.commands import FootAdjustment
 from h5gym.envs.h5_motion import H5MotionEnv
 from h5gym.wrappers import ControlledEnv
-
-SHORT_WALK: dict[str, Any] = {"plugin": "walk", "params": {"steps": 1, "step_time": 0.8, "settle_time": 0.6}}
 
 
 @pytest.mark.parametrize(("k_p", "k_i"), [(2.0, 0.0), (5.0, 0.0), (3.0, 2.0)])
@@ -146,14 +143,12 @@ class _Fixed:
         return {}
 
 
-def test_sole_adjustment_moves_the_swing_sole_in_physics(tmp_path: Path) -> None:
+def test_sole_adjustment_moves_the_swing_sole_in_physics(short_walk: Path) -> None:
     """A commanded height and pitch of the swinging sole show in PyBullet: mid-swing, in the torso
     frame, the sole is 2 cm higher than in bare playback and pitched 0.05 rad more (within the
     servo's error)."""
-    path = tmp_path / "short.yaml"
-    path.write_text(yaml.safe_dump(SHORT_WALK))
-    bare = H5MotionEnv(path)
-    env = ControlledEnv(H5MotionEnv(path), _Fixed({"r_sole": FootAdjustment(0.02, 0.05, 0.0)}))
+    bare = H5MotionEnv(short_walk)
+    env = ControlledEnv(H5MotionEnv(short_walk), _Fixed({"r_sole": FootAdjustment(0.02, 0.05, 0.0)}))
     zero = np.zeros(2, dtype=np.float32)
     bare.reset(seed=0)
     env.reset(seed=0)
