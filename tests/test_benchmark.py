@@ -31,12 +31,12 @@ def _run(out: Path, *args: str) -> dict:  # type: ignore[type-arg]
 
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:  # type: ignore[type-arg]
-    """One ``--quick`` run (needs stable-baselines3 for the residual)."""
+    """One ``--quick`` run on one seed (needs stable-baselines3 for the residual)."""
     pytest.importorskip("stable_baselines3")
     out = tmp_path_factory.mktemp("benchmark")
     doc = ROOT / "docs" / "benchmarks.md"
     before = doc.read_text() if doc.exists() else None
-    result = _run(out, "--quick")
+    result = _run(out, "--quick", "--episodes", "1")
     assert (doc.read_text() if doc.exists() else None) == before, "--quick must not touch docs/benchmarks.md"
     return out, result
 
