@@ -520,6 +520,8 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
             row[a:b] for a, b in self._plan_row_slices
         )
         zmp_true = sensing.zmp
+        cop = sensing.cop.copy()  # zeros, not NaN, for unloaded patches (gymnasium compares infos)
+        cop[cop != cop] = 0.0
         zmp, force, q_meas, v_meas = self.sensor_noise.measure(
             self.np_random, zmp_true, sensing.normal_force, q, v
         )
@@ -568,7 +570,7 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
             "torso_offset_m": self._offset.copy(),
             "compensation_m": np.asarray(self.compensation_m, dtype=float).copy(),
             "normal_force": force,
-            "contact_cop": np.nan_to_num(sensing.cop, nan=0.0),
+            "contact_cop": cop,
             "contact_active_desired": self._contact_active[nearest].copy(),
             "contact_position_desired": self._contact_pos[nearest].copy(),
             "contact_rotation_desired": self._contact_rot[nearest].copy(),
