@@ -89,6 +89,8 @@ def test_reset_options_build_a_box_of_any_height_per_episode(short_walk: Path, t
     assert 0.5 * (low[1] + high[1]) == pytest.approx(-0.09, abs=1e-6)  # the second landing: right foot
     env.reset(seed=0)
     assert _box_bodies(env) == []
+    with pytest.raises(AttributeError):  # setting it once did nothing, silently
+        env.floor_height_error_m = 0.01  # type: ignore[misc]
     with pytest.raises(EnvConfigError, match="did you mean floor_height_error_m"):
         env.reset(options={"floor_height_eror_m": 0.01})
     with pytest.raises(EnvConfigError, match="floor_height_error_m"):

@@ -22,7 +22,6 @@ import numpy as np
 import pinocchio as pin
 from gymnasium import spaces
 
-from h5gym.dynamics.kinematics import frame_poses
 from h5gym.dynamics.scalar import floor_margin
 from h5gym.dynamics.zmp import GRAVITY
 from h5gym.envs.actuation import ServoPlan, TorsoOffsetIK
@@ -126,19 +125,17 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
     what does not change during an episode. **Info** of every step: ``time_s`` (motion time, s),
     ``zmp_measured`` and ``zmp_desired`` (world, m, (3,); measured with the sensor noise, NaN when
     airborne), ``cog`` and ``cog_velocity`` (the COG the robot's sensors give: Pinocchio model on the
-    measured base pose and joint angles, m, m/s, (3,)),
-    ``cog_desired``, ``cog_velocity_desired`` (plan), ``cog_height_m`` (planned COG height above the
-    desired ZMP, m), ``k_cog`` (Δtorso/Δcog of the plan, (2,)), ``zmp_margin_m`` (signed distance,
-    m, of the true measured ZMP inside the floor support polygon of the loaded contact patches,
-    corners from the robot's actual link poses; −inf when airborne), ``torso_position`` (true, m,
-    (3,)), ``torso_position_desired``, ``torso_offset_m`` (applied, m, (2,)), ``compensation_m``,
-    ``normal_force`` (N, (k,)), ``contact_cop`` (each patch's measured centre of pressure, world, m, (k,
-    3); zeros where the patch carries less than the sensing threshold, see ``normal_force``),
-    ``contact_active_desired`` (the plan's contact schedule at the
-    nearest sample, bool, (k,)), ``contact_position_desired`` and ``contact_rotation_desired``
-    (the planned patch frames, world, m, (k, 3) and (k, 3, 3)), ``fallen``,
-    ``ik_failed`` (the offset put an end effector out of
-    reach, the previous correction was kept) and the four reward terms.
+    measured base pose and joint angles, m, m/s, (3,)), ``cog_desired``, ``cog_velocity_desired``
+    (plan), ``cog_height_m`` (planned COG height above the desired ZMP, m), ``k_cog`` (Δtorso/Δcog of
+    the plan, (2,)), ``zmp_margin_m`` (signed distance, m, of the true measured ZMP inside the floor
+    support polygon of the loaded contact patches, corners from the robot's actual link poses; −inf when
+    airborne), ``torso_position`` (true, m, (3,)), ``torso_position_desired``, ``torso_offset_m``
+    (applied, m, (2,)), ``compensation_m``, ``normal_force`` (N, (k,)), ``contact_cop`` (each patch's
+    measured centre of pressure, world, m, (k, 3); zeros where the patch carries less than the sensing
+    threshold, see ``normal_force``), ``contact_active_desired`` (the plan's contact schedule at the
+    nearest sample, bool, (k,)), ``contact_position_desired`` and ``contact_rotation_desired`` (the
+    planned patch frames, world, m, (k, 3) and (k, 3, 3)), ``fallen``, ``ik_failed`` (the offset put an
+    end effector out of reach, the previous correction was kept) and the four reward terms.
 
     Args:
         motion: a built-in motion name (``walk``, ``step_down``, ``squat``, ``stand_up_arms``), a
@@ -270,21 +267,10 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         self._residual_columns = np.array([robot.joint_names.index(n) for n in self.joint_residual_names])
         self._spots: tuple[TouchdownSpot, ...] | None = None
         self._limb_of_contact = {name: c.limb for name, c in robot.contacts.items()}
-        # The planned contact patches at every sample (frames of the contacts, schedule), in the
-        # sensing's order (every contact of the robot), for controllers that place forces on them.
+        #: Every contact of the robot, in the sensing's and the plan's contact arrays' order.
         self.contact_names: tuple[str, ...] = tuple(robot.contacts)
         #: The limb of each contact (``left_leg``, ``right_arm``...), in :attr:`contact_names` order.
         self.contact_limbs: tuple[str, ...] = tuple(robot.contacts[n].limb for n in self.contact_names)
-        contact_q = np.concatenate([plan.traj.q[:, :7], plan.joints], axis=1)
-        self._contact_pos, self._contact_rot = frame_poses(
-            robot, contact_q, [robot.contacts[n].frame for n in self.contact_names]
-        )
-        self._contact_pos.flags.writeable = False
-        self._contact_rot.flags.writeable = False
-        self._contact_active = np.zeros((len(plan.t), len(self.contact_names)), dtype=bool)
-        for column, name in enumerate(plan.traj.contact_names):
-            self._contact_active[:, self.contact_names.index(name)] = plan.traj.contacts[:, column]
-        self._contact_active.flags.writeable = False
         self.contact_size_m = np.array([robot.contacts[n].size for n in self.contact_names], dtype=float)
         self.contact_size_m.flags.writeable = False
         self._link_names = tuple(f.name for f in self._model.frames if f.type == pin.FrameType.BODY)
@@ -325,7 +311,10 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
 
     @property
     def floor_height_error_m(self) -> float:
-        """Height of the early-touchdown box of each episode, m (0: none); ``reset`` options override it."""
+        """Height of the early-touchdown box of each episode, m (0: none); ``reset`` options override it.
+
+        A property without a setter, so that assigning it (which once silently did nothing) fails.
+        """
         return self.config.floor_height_error_m
 
     @property
@@ -334,7 +323,7 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         return self.config.link_mass_error
 
     def __getattr__(self, name: str) -> Any:
-        """Every other configuration value by its kwarg name (``env.ctrl_cost_weight``), read-only."""
+        """Any other configuration value by its kwarg name (``env.ctrl_cost_weight``)."""
         if name != "config" and name in EnvConfig.model_fields and "config" in self.__dict__:
             return getattr(self.config, name)
         raise AttributeError(f"{type(self).__name__} has no attribute {name!r}")
@@ -362,9 +351,11 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         nearest ``time_s`` (motion time, s), and that sample's index."""
         i = min(max(round(time_s / self.plan.traj.dt), 0), len(self.plan.t) - 1)
         corners = [
-            self.plan.robot.contacts[name].corners(self._contact_pos[i, k], self._contact_rot[i, k])[:, :2]
+            self.plan.robot.contacts[name].corners(
+                self.plan.contact_position[i, k], self.plan.contact_rotation[i, k]
+            )[:, :2]
             for k, name in enumerate(self.contact_names)
-            if self._contact_active[i, k]
+            if self.plan.contact_active[i, k]
         ]
         return (np.concatenate(corners) if corners else np.zeros((0, 2))), i
 
@@ -571,9 +562,9 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
             "compensation_m": np.asarray(self.compensation_m, dtype=float).copy(),
             "normal_force": force,
             "contact_cop": cop,
-            "contact_active_desired": self._contact_active[nearest].copy(),
-            "contact_position_desired": self._contact_pos[nearest].copy(),
-            "contact_rotation_desired": self._contact_rot[nearest].copy(),
+            "contact_active_desired": self.plan.contact_active[nearest].copy(),
+            "contact_position_desired": self.plan.contact_position[nearest].copy(),
+            "contact_rotation_desired": self.plan.contact_rotation[nearest].copy(),
             "fallen": bool(fallen),
             "ik_failed": self._ik_failed,
             **rewards,

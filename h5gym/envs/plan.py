@@ -91,6 +91,11 @@ class MotionPlan:
         k_cog: Δtorso/Δcog per horizontal axis (x, y), dimensionless, (T, 2), measured on the model
             with the IK limbs' end effectors fixed.
         torque_ff: feed-forward joint torques of the plan, N·m, (T, n) (:func:`feedforward_torques`).
+        contact_position: planned frame origin of every robot contact (``robot.contacts`` order),
+            world, m, (T, k, 3).
+        contact_rotation: their planned rotations, (T, k, 3, 3).
+        contact_active: which of them the plan loads, bool, (T, k) (the trajectory's schedule;
+            contacts it does not name are never loaded).
         equilibrated: whether the trajectory went through the equilibration.
     """
 
@@ -104,6 +109,9 @@ class MotionPlan:
     cog_velocity: np.ndarray
     k_cog: np.ndarray
     torque_ff: np.ndarray
+    contact_position: np.ndarray
+    contact_rotation: np.ndarray
+    contact_active: np.ndarray
     equilibrated: bool
 
     @property
@@ -140,10 +148,15 @@ class MotionPlan:
         joints = joints_of(traj, robot.joint_names)
         q = np.concatenate([traj.q[:, :7], joints], axis=1)
         rot = quaternion_to_rotation(q[:, 3:7])
-        ik_limbs = _ik_limbs(robot, traj, q, rot)
         model = robot.model
         data = model.createData()
         cog = np.array([pin.centerOfMass(model, data, qi, False) for qi in q])
+        names = list(robot.contacts)
+        contact_position, contact_rotation = frame_poses(robot, q, [robot.contacts[n].frame for n in names])
+        contact_active = np.zeros((len(q), len(names)), dtype=bool)
+        for column, name in enumerate(traj.contact_names):
+            contact_active[:, names.index(name)] = traj.contacts[:, column]
+        ik_limbs = _ik_limbs(robot, q, rot, (contact_position, contact_rotation), contact_active)
         plan = cls(
             name=str(traj.meta.get("motion", "motion")),
             traj=traj,
@@ -155,6 +168,9 @@ class MotionPlan:
             cog_velocity=central_difference(cog, traj.dt),
             k_cog=_k_cog(robot, q, ik_limbs, traj.dt),
             torque_ff=feedforward_torques(robot, traj),
+            contact_position=contact_position,
+            contact_rotation=contact_rotation,
+            contact_active=contact_active,
             equilibrated=equilibrated,
         )
         for value in plan.__dict__.values():
@@ -163,13 +179,25 @@ class MotionPlan:
         return plan
 
 
-def _ik_limbs(robot: Robot, traj: TrajectoryFile, q: np.ndarray, rot: np.ndarray) -> tuple[IkLimb, ...]:
-    """IK of every limb whose end effector is in contact at some sample, end effectors as planned."""
-    touching = [name for k, name in enumerate(traj.contact_names) if traj.contacts[:, k].any()]
-    limbs = [robot.limb_of(name) for name in touching]
-    pos, frot = frame_poses(robot, q, [limb.end_effector for limb in limbs])
+def _ik_limbs(
+    robot: Robot,
+    q: np.ndarray,
+    rot: np.ndarray,
+    contact_pose: tuple[np.ndarray, np.ndarray],
+    active: np.ndarray,
+) -> tuple[IkLimb, ...]:
+    """IK of every limb whose end effector is in contact at some sample, end effectors as planned.
+
+    ``contact_pose`` holds the planned frames of every robot contact (``robot.contacts`` order,
+    (T, k, 3) and (T, k, 3, 3)); a contact's frame is its limb's end effector; ``active`` (T, k) the
+    schedule.
+    """
+    pos, frot = contact_pose
     out = []
-    for k, limb in enumerate(limbs):
+    for k, name in enumerate(robot.contacts):
+        if not active[:, k].any():
+            continue
+        limb = robot.limb_of(name)
         targets = LimbTargets.from_poses(limb, rot, pos[:, k], frot[:, k])
         planned = targets.solve(q[:, :3], check_limits=False)
         out.append(IkLimb(limb, targets, np.asarray(limb.q_index) - 7, planned))
