@@ -5,7 +5,15 @@ The command-line interface turns any of them into one line and a non-zero exit c
 
 from __future__ import annotations
 
+import difflib
 from collections.abc import Sequence
+
+
+def unknown_name_hint(name: str, known: Sequence[str]) -> str:
+    """The tail of an "unknown name" message: ``; did you mean X?`` for a close known name, else
+    `` (known: a, b, ...)``."""
+    close = difflib.get_close_matches(name, list(known), n=1)
+    return f"; did you mean {close[0]}?" if close else f" (known: {', '.join(known)})"
 
 
 class H5GymError(Exception):

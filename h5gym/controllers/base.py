@@ -18,7 +18,7 @@ from typing import Any, ClassVar, Protocol, Self, runtime_checkable
 import numpy as np
 
 from h5gym.envs.commands import FootAdjustment
-from h5gym.errors import H5GymError
+from h5gym.errors import H5GymError, unknown_name_hint
 
 
 @dataclass(frozen=True)
@@ -86,9 +86,7 @@ class Gains:
         known = list(cls.__dataclass_fields__)  # type: ignore[attr-defined]
         for key in gains:
             if key not in known:
-                close = difflib.get_close_matches(key, known, n=1)
-                hint = f"; did you mean {close[0]}?" if close else f" (known: {', '.join(known)})"
-                raise H5GymError(f"{cls.controller}: unknown gain {key!r}{hint}")
+                raise H5GymError(f"{cls.controller}: unknown gain {key!r}{unknown_name_hint(key, known)}")
         return cls(**{k: float(v) for k, v in gains.items()})
 
 

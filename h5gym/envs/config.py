@@ -9,13 +9,12 @@ expects (:class:`~h5gym.errors.EnvConfigError`), never a traceback from deep ins
 
 from __future__ import annotations
 
-import difflib
 from collections.abc import Mapping
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from h5gym.errors import EnvConfigError
+from h5gym.errors import EnvConfigError, unknown_name_hint
 
 
 class EnvConfig(BaseModel):
@@ -89,11 +88,9 @@ class EnvConfig(BaseModel):
             EnvConfigError: an unknown name, a wrong type or a value out of range; the message
                 names the field, the value given and what was expected.
         """
-        known = list(cls.model_fields)
         for key in kwargs:
             if key not in cls.model_fields:
-                close = difflib.get_close_matches(key, known, n=1)
-                hint = f"; did you mean {close[0]}?" if close else f" (known: {', '.join(known)})"
+                hint = unknown_name_hint(key, list(cls.model_fields))
                 raise EnvConfigError(f"{where}: unknown keyword argument {key!r}{hint}", field=key)
         try:
             return cls.model_validate(dict(kwargs))

@@ -21,7 +21,7 @@ import pinocchio as pin
 
 from h5gym.dynamics.robot import Robot
 from h5gym.envs.config import EnvConfig
-from h5gym.errors import EnvConfigError, H5GymError
+from h5gym.errors import EnvConfigError, H5GymError, unknown_name_hint
 from h5gym.scene import Box
 
 #: Margin added on each side of the sole for the early-touchdown box, m.
@@ -155,12 +155,9 @@ class Episode:
 
 def check_options(options: Mapping[str, Any]) -> None:
     """Raise EnvConfigError for an unknown reset option (with a "did you mean")."""
-    import difflib
-
     for key in options:
         if key not in RESET_OPTIONS:
-            close = difflib.get_close_matches(key, RESET_OPTIONS, n=1)
-            hint = f"; did you mean {close[0]}?" if close else f" (known: {', '.join(RESET_OPTIONS)})"
+            hint = unknown_name_hint(key, RESET_OPTIONS)
             raise EnvConfigError(f"reset options: unknown key {key!r}{hint}", field=key)
 
 
