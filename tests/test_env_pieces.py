@@ -211,3 +211,20 @@ def test_load_plan_validates_its_generator_overrides(short_walk: Path) -> None:
         load_plan(short_walk, gain=1.5)
     with pytest.raises(H5GymError, match="tol_mm"):
         load_plan(short_walk, tol_mm=-1.0)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"controller": "torso_compliance", "controller_gains": {"k_zpm": 0.5}}, "did you mean k_zmp"),
+        ({"controller": "dcm", "controller_gains": {"force_gian": 1e-4}}, "did you mean force_gain"),
+        ({"controller": "dcm", "controller_gains": {"k_p": -1.0}}, "non-negative"),
+        ({"controller": None, "controller_gains": {"k_zmp": 0.5}}, "bare playback"),
+        ({"compensator": False, "controller": "dcm"}, "contradicts"),
+    ],
+)
+def test_bad_controller_arguments_are_named(kwargs: dict[str, Any], match: str) -> None:
+    """A misspelt gain gets "did you mean", an out-of-range gain and contradicting arguments are
+    one H5GymError each, at gym.make."""
+    with pytest.raises(H5GymError, match=match):
+        gym.make("H5Walk-v0", **kwargs)
