@@ -53,17 +53,23 @@ class EnvConfig(BaseModel):
     ctrl_cost_weight: float = Field(0.1, ge=0, description="weight of ‖a‖²")
     zmp_error_cap_m: float = Field(0.1, gt=0, description="ZMP distance where its cost saturates, m")
     # simulator
+    engine: Literal["pybullet", "mujoco"] = Field(
+        "pybullet", description="physics engine (mujoco: the extra h5gym[mujoco], make setup-mujoco)"
+    )
     settle_s: float = Field(0.5, ge=0, description="time the first posture is held, s")
     kp: float | dict[str, float] | None = Field(None, description="joint PD stiffness, N·m/rad")
     kd: float | dict[str, float] | None = Field(None, description="joint PD damping, N·m·s/rad")
     world_options: dict[str, Any] | None = Field(None, description="further H5World keyword arguments")
     # rendering
-    render_mode: Literal["rgb_array", "human"] | None = None
-    render_width: int = Field(320, gt=0, description="rgb_array width, pixels")
-    render_height: int = Field(240, gt=0, description="rgb_array height, pixels")
-    camera_distance_m: float = Field(2.2, gt=0, description="camera distance from the torso, m")
+    render_mode: Literal["rgb_array", "rgb_array_list", "human"] | None = None
+    render_width: int = Field(640, gt=0, description="rgb_array width, pixels")
+    render_height: int = Field(480, gt=0, description="rgb_array height, pixels")
+    render_fps: float = Field(25.0, gt=0, description="video frame rate, Hz (at most control_hz)")
+    render_overlay: bool = Field(True, description="draw the ZMPs, support polygon and time on frames")
+    camera: Literal["follow", "fixed"] = Field("follow", description="camera following the torso, or fixed")
+    camera_distance_m: float = Field(2.5, gt=0, description="camera distance from the torso, m")
     camera_yaw_deg: float = Field(50.0, description="camera yaw, degrees")
-    camera_pitch_deg: float = Field(-15.0, description="camera pitch, degrees")
+    camera_pitch_deg: float = Field(-25.0, description="camera pitch, degrees")
 
     @model_validator(mode="after")
     def _rates(self) -> EnvConfig:
@@ -73,7 +79,15 @@ class EnvConfig(BaseModel):
                 f"physics_hz ({self.physics_hz}) must be a positive multiple of "
                 f"control_hz ({self.control_hz})"
             )
+        if self.render_fps > self.control_hz:
+            raise ValueError(f"render_fps ({self.render_fps}) must be at most control_hz ({self.control_hz})")
         return self
+
+    @property
+    def frame_every(self) -> int:
+        """Control steps per video frame: the frame rate ``render_fps`` rounded to a divisor of the
+        control rate."""
+        return max(1, round(self.control_hz / self.render_fps))
 
     @property
     def substeps(self) -> int:

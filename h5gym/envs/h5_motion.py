@@ -42,9 +42,10 @@ from h5gym.envs.reward import RewardWeights
 from h5gym.envs.sensors import SensorNoise
 from h5gym.errors import EnvConfigError, H5GymError, InfeasibleMotionError
 from h5gym.scene import Box
+from h5gym.sim.camera import camera_settings, frame_overlay
 from h5gym.sim.exceptions import DisplayUnavailableError
+from h5gym.sim.engine import World, world_class
 from h5gym.sim.playback import FallCriterion
-from h5gym.sim.world import H5World
 
 #: Render modes that work on this machine: "human" needs a display (a PyBullet GUI window).
 _HAS_DISPLAY = not sys.platform.startswith("linux") or bool(os.environ.get("DISPLAY"))
@@ -184,13 +185,25 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         zmp_error_cap_m: ZMP distance at which the ZMP cost saturates, m (default 0.1).
         settle_s: time the first posture is held before the motion starts, s (default 0.5).
         kp, kd: joint PD gains passed to :class:`~h5gym.sim.H5World` (default None: its defaults).
-        world_options: further keyword arguments of :class:`~h5gym.sim.H5World` (e.g.
-            ``floor_friction``, ``solver_iterations``, ``contact_stiffness``), default None.
-        render_mode: ``"rgb_array"`` (PyBullet's CPU TinyRenderer, a camera following the torso)
-            or ``"human"`` (a PyBullet GUI window; needs a display, else
-            :class:`~h5gym.sim.DisplayUnavailableError`), default None.
-        render_width, render_height: image size of ``rgb_array``, pixels (default 320 × 240).
-        camera_distance_m, camera_yaw_deg, camera_pitch_deg: the camera (default 2.2 m, 50°, −15°).
+        engine: the physics engine, ``"pybullet"`` (default, :class:`~h5gym.sim.H5World`) or
+            ``"mujoco"`` (:class:`~h5gym.sim.mujoco_world.MujocoWorld`, the optional extra
+            ``h5gym[mujoco]``): the same robot, servo, perturbations, observation and info.
+        world_options: further keyword arguments of the engine's world (e.g. ``floor_friction``,
+            ``solver_iterations``; PyBullet's ``contact_stiffness``, MuJoCo's ``solref``), default None.
+        render_mode: ``"rgb_array"`` (PyBullet's CPU TinyRenderer: :meth:`render` returns the
+            frame of now), ``"rgb_array_list"`` (the frames taken every
+            ``metadata["render_fps"]``-th of a second since the last :meth:`render`, for
+            ``gymnasium.wrappers.RecordVideo`` at real speed) or ``"human"`` (a PyBullet GUI
+            window; needs a display, else :class:`~h5gym.sim.DisplayUnavailableError`), default None.
+        render_width, render_height: image size of ``rgb_array``, pixels (default 640 × 480).
+        render_fps: video frame rate, Hz (default 25): a frame every ``round(control_hz /
+            render_fps)`` control steps; ``metadata["render_fps"]`` is the resulting real rate.
+        render_overlay: draw the desired ZMP (black), the measured ZMP (red), the support polygon
+            (green) on the floor and the motion time on each frame (default True).
+        camera: ``"follow"`` (looks at the torso, default) or ``"fixed"`` (looks at the middle of
+            the motion's torso path from far enough to see all of it: the forward progress shows).
+        camera_distance_m, camera_yaw_deg, camera_pitch_deg: the camera (default 2.5 m, 50°, −25°);
+            a fixed camera adds the extent of the torso path to the distance.
 
     ``metadata["render_modes"]`` lists ``"human"`` only where a display exists, so that tools which
     try every listed mode (``gymnasium.utils.env_checker.check_env``) stay safe on a headless machine.
@@ -202,8 +215,8 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
     """
 
     metadata: dict[str, Any] = {  # noqa: RUF012 (gymnasium's convention)
-        "render_modes": ["rgb_array", "human"] if _HAS_DISPLAY else ["rgb_array"],
-        "render_fps": 200,
+        "render_modes": ["rgb_array", "rgb_array_list", *(["human"] if _HAS_DISPLAY else [])],
+        "render_fps": 25,
     }
 
     def __init__(
@@ -233,14 +246,19 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         self.joint_residual = bool(cfg.joint_residual)
         self.joint_residual_rad = float(cfg.joint_residual_rad)
         self._world_kwargs: dict[str, Any] = {"kp": cfg.kp, "kd": cfg.kd, **dict(cfg.world_options or {})}
-        self._render = {
-            "width": cfg.render_width,
-            "height": cfg.render_height,
-            "distance_m": float(cfg.camera_distance_m),
-            "yaw_deg": float(cfg.camera_yaw_deg),
-            "pitch_deg": float(cfg.camera_pitch_deg),
-        }
-        self.metadata = {**type(self).metadata, "render_fps": self.control_hz}
+        self._world_type = world_class(cfg.engine)  # a missing extra fails here, in one line
+        self._render = camera_settings(
+            cfg.camera,
+            cfg.render_width,
+            cfg.render_height,
+            cfg.camera_distance_m,
+            cfg.camera_yaw_deg,
+            cfg.camera_pitch_deg,
+            plan.torso,
+        )
+        self._frame_every = cfg.frame_every
+        self._frames: list[np.ndarray] = []
+        self.metadata = {**type(self).metadata, "render_fps": self.control_hz / self._frame_every}
         #: Torso offset added to the action's each step, world x, y, m; set by a controller.
         self.compensation_m = np.zeros(2)
         #: End-effector adjustments by contact name (height, tilts); set by a controller.
@@ -284,9 +302,9 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         n_obs = 2 * len(robot.joint_names) + 4 + 3 + 2 + 2 + len(robot.contacts) + 1
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n_obs,), dtype=np.float32)
 
-        self._world: H5World | None = None
+        self._world: World | None = None
         self._world_key: tuple[Any, ...] | None = None
-        self._settled_state: int | None = None
+        self._settled_state: Any = None
         self._weight = robot.mass * GRAVITY
         # The plan's per-sample quantities side by side, interpolated at once each step.
         columns = [
@@ -369,11 +387,11 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
             spots=lambda: self.touchdown_spots,
         )
 
-    def _build_world(self, episode: Episode) -> H5World:
+    def _build_world(self, episode: Episode) -> World:
         if self._world is not None:
             self._world.close()
         mass = episode.mass
-        world = H5World(
+        world = self._world_type(
             self.plan.robot,
             physics_hz=self.physics_hz,
             scene=[*self.plan.scene, *([episode.box] if episode.box is not None else [])],
@@ -389,11 +407,11 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         hold = targets.q[0] + ff_offset[0]
         for _ in range(round(self.config.settle_s * self.physics_hz)):
             world.step(hold)
-        self._settled_state = world.client.saveState()
+        self._settled_state = world.save_state()
         return world
 
     @property
-    def world(self) -> H5World | None:
+    def world(self) -> World | None:
         """The simulated world of the current episode (None before the first reset)."""
         return self._world
 
@@ -414,7 +432,7 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
             self._world = self._build_world(episode)
             self._world_key = episode.world_key
         else:
-            self._world.client.restoreState(self._settled_state)
+            self._world.restore_state(self._settled_state)
         world = self._world
         world.time_s = 0.0
         world.apply_push(np.zeros(3), 0.0)
@@ -427,6 +445,8 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         self.foot_adjustment = {}
         self._ik_failed = False
         obs, info = self._observe(np.zeros(self._n_actions), *world.state(), fallen=False)
+        if self.render_mode == "rgb_array_list":
+            self._frames = [self._frame()]
         # What does not change during an episode, for the controllers (in the reset's info only).
         info.update(
             contact_names=self.contact_names,
@@ -489,6 +509,8 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         truncated = end >= last and not fallen
         if self.render_mode == "human":
             self.render()
+        elif self.render_mode == "rgb_array_list" and self._k % self._frame_every == 0:
+            self._frames.append(self._frame())
         return obs, float(reward), fallen, truncated, info
 
     # ----------------------------------------------------------------------------------------------
@@ -574,27 +596,48 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
     # ----------------------------------------------------------------------------------------------
     # rendering and lifetime
 
-    def render(self) -> np.ndarray | None:
-        """``rgb_array``: an image (height, width, 3) uint8; ``human``: the GUI camera follows the torso."""
+    def render(self) -> np.ndarray | list[Any] | None:
+        """``rgb_array``: the frame of now, (height, width, 3) uint8; ``rgb_array_list``: the frames
+        taken since the last call (one per ``metadata["render_fps"]`` period of motion time);
+        ``human``: the GUI camera follows the torso (or stays fixed)."""
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array'")
             return None
         if self._world is None:
             raise H5GymError("call reset() before render()")
         if self.render_mode == "rgb_array":
-            return self._world.render(**self._render)  # type: ignore[arg-type]
+            return self._frame()
+        if self.render_mode == "rgb_array_list":
+            frames, self._frames = self._frames, []
+            return frames
         world = self._world
+        target = self._render["target_m"]
         world.client.resetDebugVisualizerCamera(
             self._render["distance_m"],
             self._render["yaw_deg"],
             self._render["pitch_deg"],
-            list(world.configuration()[:3]),
+            list(world.configuration()[:3] if target is None else target),
         )
         delay = 1.0 / self.control_hz - (time.perf_counter() - self._last_frame_time)
         if delay > 0:
             time.sleep(delay)
         self._last_frame_time = time.perf_counter()
         return None
+
+    def _frame(self) -> np.ndarray:
+        """The camera's image of the world now, with the overlay
+        (:func:`~h5gym.sim.camera.frame_overlay`) if ``render_overlay``."""
+        assert self._world is not None
+        world = self._world
+        overlay = None
+        if self.config.render_overlay:
+            t_s = self._t_list[min(self._k * self.substeps, len(self._t_list) - 1)]
+            plan, sensing = self.plan, world.sensing()
+            desired = [np.interp(t_s, plan.t, plan.traj.zmp_ref[:, axis]) for axis in range(3)]
+            overlay = frame_overlay(
+                t_s, np.array(desired), sensing.zmp, sensing.support_corners, world.floor_height, plan.name
+            )
+        return world.render(**self._render, overlay=overlay)
 
     def close(self) -> None:
         """Disconnect the physics client (safe to call twice)."""

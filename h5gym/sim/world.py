@@ -46,6 +46,7 @@ from h5gym.dynamics.zmp import GRAVITY
 from h5gym.robots import load_robot
 from h5gym.scene import Box
 from h5gym.sim._stdout import stdout_to_stderr
+from h5gym.sim.camera import FLOOR_TILE_M, Camera, Overlay, checker_texture, draw_overlay, part_rgb
 from h5gym.sim.exceptions import DisplayUnavailableError, SimulationError
 
 with stdout_to_stderr():  # the import prints a build banner
@@ -66,6 +67,8 @@ KP_STABILITY = 0.5
 CONTACT_ERP = 0.2
 #: Normal force below which a contact patch counts as unloaded, N.
 CONTACT_FORCE_THRESHOLD_N = 1.0
+#: Half side of the visible floor, m (the collision plane is infinite).
+FLOOR_HALF_M = 20.0
 
 
 @dataclass(frozen=True)
@@ -245,6 +248,9 @@ class H5World:
         )
         self._index_links()
         self._add_floor(floor_friction)
+        self._painted = False
+        if gui:
+            self._paint()
         for box in scene:
             self._add_box(box)
         self._set_dynamics(mass_scale)
@@ -320,13 +326,19 @@ class H5World:
     def _add_floor(self, friction: float) -> None:
         c = self._client
         shape = c.createCollisionShape(p.GEOM_PLANE)
+        # The visible floor: a square of FLOOR_HALF_M whose texture (a 2 × 2 checker, set at the
+        # first render) repeats every two tiles.
+        half, repeats = FLOOR_HALF_M, FLOOR_HALF_M / FLOOR_TILE_M
         visual = c.createVisualShape(
-            p.GEOM_BOX,
-            halfExtents=[20.0, 20.0, 0.005],
-            visualFramePosition=[0.0, 0.0, -0.005],
-            rgbaColor=[0.8, 0.8, 0.75, 1],
+            p.GEOM_MESH,
+            vertices=[[-half, -half, 0.0], [half, -half, 0.0], [half, half, 0.0], [-half, half, 0.0]],
+            indices=[0, 1, 2, 0, 2, 3],
+            uvs=[[0.0, 0.0], [repeats, 0.0], [repeats, repeats], [0.0, repeats]],
+            normals=[[0.0, 0.0, 1.0]] * 4,
+            rgbaColor=[1.0, 1.0, 1.0, 1.0],
         )
         floor = c.createMultiBody(0.0, shape, visual, basePosition=[0.0, 0.0, self.floor_height])
+        self._floor = int(floor)
         c.changeDynamics(
             floor,
             -1,
@@ -335,6 +347,26 @@ class H5World:
             spinningFriction=0.0,
             rollingFriction=0.0,
         )
+
+    def _paint(self) -> None:
+        """Colours of the robot's links (soles and hands apart from the body, :func:`part_rgb`) and
+        the floor's checker texture (a PNG PyBullet loads from a temporary folder)."""
+        c, body = self._client, self._body
+        limb_of = {
+            self._collision_link(frame): self.robot.contacts[name].limb
+            for name, frame in zip(self._contact_names, self._contact_frames, strict=True)
+        }
+        for link in self._links:
+            rgb = part_rgb(limb_of.get(link))
+            c.changeVisualShape(body, link, rgbaColor=[v / 255 for v in rgb] + [1.0])
+        from PIL import Image
+
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / "floor.png"
+            Image.fromarray(checker_texture()).save(path)
+            texture = c.loadTexture(str(path))
+        c.changeVisualShape(self._floor, -1, textureUniqueId=texture)
+        self._painted = True
 
     def _add_box(self, box: Box) -> None:
         c = self._client
@@ -451,6 +483,15 @@ class H5World:
         self.time_s = 0.0
         self._push_steps = 0
         self._spring_torque = np.zeros(len(self._joints))
+
+    def save_state(self) -> int:
+        """Save the physics state (PyBullet's ``saveState``, contact points included) in the
+        client; the id is for :meth:`restore_state`."""
+        return int(self._client.saveState())
+
+    def restore_state(self, state: int) -> None:
+        """Go back to a state of :meth:`save_state`; bit-identical stepping from there."""
+        self._client.restoreState(state)
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         """Generalized position q (7+n,) and velocity v (6+n,) of the robot, read together
@@ -661,26 +702,53 @@ class H5World:
 
     def render(
         self,
-        width: int = 320,
-        height: int = 240,
+        width: int = 640,
+        height: int = 480,
         *,
         distance_m: float = 2.2,
         yaw_deg: float = 50.0,
         pitch_deg: float = -15.0,
         fov_deg: float = 50.0,
+        target_m: Sequence[float] | None = None,
+        overlay: Overlay | None = None,
     ) -> np.ndarray:
-        """RGB image (height, width, 3) uint8 from a camera that follows the torso.
+        """RGB image (height, width, 3) uint8 of the robot on its checkered floor.
 
-        The camera looks at the root link from ``distance_m`` away, at ``yaw_deg`` about world z
-        (0: looking along +y) and ``pitch_deg`` (negative: from above); CPU renderer, no display.
+        The camera looks at ``target_m`` (world, m; None: the root link, a camera that follows the
+        torso) from ``distance_m`` away, at ``yaw_deg`` about world z (0: looking along +y) and
+        ``pitch_deg`` (negative: from above); CPU renderer (TinyRenderer), no display. ``overlay``
+        (:class:`~h5gym.sim.camera.Overlay`) is drawn on the frame: its floor marks only where
+        the floor or a contact patch (sole, palm) is seen, so the legs hide what they stand in
+        front of.
         """
-        c = self._client
-        target = self.configuration()[:3]
-        view = c.computeViewMatrixFromYawPitchRoll(list(target), distance_m, yaw_deg, pitch_deg, 0.0, 2)
-        proj = c.computeProjectionMatrixFOV(fov_deg, width / height, 0.05, 50.0)
-        image = c.getCameraImage(width, height, view, proj, renderer=p.ER_TINY_RENDERER)
-        rgba = np.asarray(image[2], dtype=np.uint8).reshape(height, width, 4)
-        return np.ascontiguousarray(rgba[:, :, :3])
+        if not self._painted:
+            self._paint()
+        camera = Camera(
+            width=int(width),
+            height=int(height),
+            target_m=tuple(self.configuration()[:3] if target_m is None else target_m),
+            distance_m=distance_m,
+            yaw_deg=yaw_deg,
+            pitch_deg=pitch_deg,
+            fov_deg=fov_deg,
+        )
+        image = self._client.getCameraImage(
+            camera.width,
+            camera.height,
+            camera.view_matrix().T.ravel().tolist(),  # column-major, as OpenGL
+            camera.projection_matrix().T.ravel().tolist(),
+            renderer=p.ER_TINY_RENDERER,
+            flags=p.ER_SEGMENTATION_MASK_OBJECT_AND_LINKINDEX,
+        )
+        rgba = np.asarray(image[2], dtype=np.uint8).reshape(camera.height, camera.width, 4)
+        rgb = np.ascontiguousarray(rgba[:, :, :3])
+        if overlay is None:
+            return rgb
+        # The floor marks show on the floor and on the contact patches' links (a loaded sole
+        # covers its ZMP): segmentation value = body + (link + 1) << 24.
+        seen = np.asarray(image[4]).reshape(camera.height, camera.width)
+        patches = [self._body + ((self._collision_link(f) + 1) << 24) for f in self._contact_frames]
+        return draw_overlay(rgb, camera, overlay, np.isin(seen, [self._floor, *patches]))
 
     def close(self) -> None:
         """Disconnect the physics client; the world is unusable afterwards."""
