@@ -55,7 +55,7 @@ class Squat(MotionPlugin):
 
     def build(self, params: MotionParams, robot: Robot, scene: Scene, dt: float) -> WholeBodyTrajectory:
         p = cast(SquatParams, params)
-        left, right = robot.limbs["left_leg"], robot.limbs["right_leg"]
+        left, right = robot.limb_for("left_leg"), robot.limb_for("right_leg")
         half_w = 0.5 * p.step_width
         on_left = [0.0, half_w]
         # Keyframes of the desired ZMP (x, y) and of the torso height, and the right foot's swings.

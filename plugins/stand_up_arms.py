@@ -169,8 +169,8 @@ class StandUpArms(MotionPlugin):
 
     def build(self, params: MotionParams, robot: Robot, scene: Scene, dt: float) -> WholeBodyTrajectory:
         p = cast(StandUpArmsParams, params)
-        legs = [robot.limbs["left_leg"], robot.limbs["right_leg"]]
-        arms = [robot.limbs["left_arm"], robot.limbs["right_arm"]]
+        legs = [robot.limb_for("left_leg"), robot.limb_for("right_leg")]
+        arms = [robot.limb_for("left_arm"), robot.limb_for("right_arm")]
         push_start = p.settle_time
         push_end = push_start + p.push_time
         lift = push_end + p.turn_time

@@ -123,7 +123,7 @@ class StepDown(MotionPlugin):
 
     def build(self, params: MotionParams, robot: Robot, scene: Scene, dt: float) -> WholeBodyTrajectory:
         p = cast(StepDownParams, params)
-        left, right = robot.limbs["left_leg"], robot.limbs["right_leg"]
+        left, right = robot.limb_for("left_leg"), robot.limb_for("right_leg")
         h = p.platform_height
         half_len = 0.5 * float(robot.contacts[left.end_effector].size[0])
         edge = _platform_edge(p, half_len, scene)

@@ -50,7 +50,7 @@ class Walk(MotionPlugin):
 
     def build(self, params: MotionParams, robot: Robot, scene: Scene, dt: float) -> WholeBodyTrajectory:
         p = cast(WalkParams, params)
-        left, right = robot.limbs["left_leg"], robot.limbs["right_leg"]
+        left, right = robot.limb_for("left_leg"), robot.limb_for("right_leg")
         n_steps = p.steps + 1  # the last step closes the feet
         duration = 2 * p.settle_time + n_steps * p.step_time + p.double_support_ratio * p.step_time
         t = time_grid(duration, dt)

@@ -229,7 +229,7 @@ def test_yaml_syntax_error_gives_the_line(tmp_path: Path) -> None:
 def test_unknown_robot(tmp_path: Path) -> None:
     path = write(tmp_path, "plugin: pace\nrobot: h6\n")
     assert spec_error(path) == (
-        f"{path}:2: robot: unknown robot 'h6': not a built-in robot (h5) nor a robot file "
+        f"{path}:2: robot: unknown robot 'h6': not a built-in robot ({', '.join(BUILTIN)}) nor a robot file "
         f"(looked for {tmp_path / 'h6'})"
     )
 

@@ -49,7 +49,22 @@ class LimbTargets:
     def from_poses(
         cls, limb: Limb, torso_rot: np.ndarray, end_pos: np.ndarray, end_rot: np.ndarray
     ) -> LimbTargets:
-        """Targets for torso orientations (T, 3, 3) and end-effector poses (T, 3), (T, 3, 3)."""
+        """Targets for torso orientations (T, 3, 3) and end-effector poses (T, 3), (T, 3, 3).
+
+        The closed form where the limb meets its assumptions (``limb.ik == "closed_form"``), else
+        :class:`~h5gym.dynamics.numeric_ik.NumericLimbTargets` (same interface, solved numerically).
+        """
+        if limb.ik == "numeric":
+            from h5gym.dynamics.numeric_ik import NumericLimbTargets
+
+            return NumericLimbTargets.from_poses(limb, torso_rot, end_pos, end_rot)
+        return cls.closed_form_targets(limb, torso_rot, end_pos, end_rot)
+
+    @classmethod
+    def closed_form_targets(
+        cls, limb: Limb, torso_rot: np.ndarray, end_pos: np.ndarray, end_rot: np.ndarray
+    ) -> LimbTargets:
+        """The closed form's targets, whatever ``limb.ik`` says (see :meth:`from_poses`)."""
         distal_rot = end_rot @ limb.end_rotation.T
         distal_pos = end_pos - np.einsum("tij,j->ti", distal_rot, limb.end_position)
         hip_offset = np.einsum("tij,j->ti", torso_rot, limb.root_offset)
@@ -119,6 +134,10 @@ class LimbTargets:
             if check_limits:
                 check_joint_limits(limb, q, t)
         return q
+
+    def subset(self, index: np.ndarray | slice) -> LimbTargets:
+        """The targets of the samples ``index``."""
+        return LimbTargets(self.limb, self.distal_rot_t[index], self.anchor[index], self.rel0[index])
 
     def sample_rows(self) -> list[tuple[float, ...]]:
         """Per sample, R_dᵀ, the anchor and rel0 flattened to 21 floats: :func:`limb_ik_sample`'s input."""
