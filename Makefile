@@ -4,10 +4,11 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 RL_STAMP := $(VENV)/.installed-rl
+MUJOCO_STAMP := $(VENV)/.installed-mujoco
 # The CPU build of PyTorch; installed before stable-baselines3, which would otherwise pull a CUDA build.
 TORCH ?= torch==2.13.0
 
-.PHONY: setup setup-rl lint test test-fast demo clean
+.PHONY: setup setup-rl setup-mujoco lint test test-fast demo clean
 
 setup: $(STAMP)
 
@@ -24,6 +25,12 @@ $(RL_STAMP): $(STAMP)
 	$(BIN)/python -m pip install --quiet '$(TORCH)'
 	$(BIN)/python -m pip install --quiet -e '.[test,rl]'
 	touch $(RL_STAMP)
+
+setup-mujoco: $(MUJOCO_STAMP)
+
+$(MUJOCO_STAMP): $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[test,mujoco]'
+	touch $(MUJOCO_STAMP)
 
 lint: setup
 	$(BIN)/ruff check h5gym plugins scripts tests

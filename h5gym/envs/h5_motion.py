@@ -43,9 +43,10 @@ from h5gym.envs.sensors import SensorNoise
 from h5gym.errors import EnvConfigError, H5GymError, InfeasibleMotionError
 from h5gym.scene import Box
 from h5gym.sim.camera import camera_settings, frame_overlay
-from h5gym.sim.exceptions import DisplayUnavailableError
 from h5gym.sim.engine import World, world_class
+from h5gym.sim.exceptions import DisplayUnavailableError
 from h5gym.sim.playback import FallCriterion
+from h5gym.sim.world import H5World
 
 #: Render modes that work on this machine: "human" needs a display (a PyBullet GUI window).
 _HAS_DISPLAY = not sys.platform.startswith("linux") or bool(os.environ.get("DISPLAY"))
@@ -611,6 +612,7 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
             frames, self._frames = self._frames, []
             return frames
         world = self._world
+        assert isinstance(world, H5World)  # a window is PyBullet's (MuJoCo's world refuses gui=True)
         target = self._render["target_m"]
         world.client.resetDebugVisualizerCamera(
             self._render["distance_m"],

@@ -1,0 +1,583 @@
+"""A simulated humanoid in MuJoCo, behind the same interface as the PyBullet :class:`~h5gym.sim.H5World`.
+
+:class:`MujocoWorld` is a drop-in for :class:`~h5gym.sim.H5World`: the same constructor (the
+PyBullet-only contact knobs aside), the same configuration and velocity conventions (Pinocchio's
+free-flyer ``q = [root xyz, quaternion (x, y, z, w), joints]``, ``v`` with the root terms in the
+root frame, joints in :attr:`MujocoWorld.joint_names` order), the same servo, pushes and
+:class:`~h5gym.sim.ContactSensing`. An environment or a controller cannot tell which engine runs.
+
+The model is compiled from the robot's URDF by MuJoCo's own URDF importer (``mujoco.MjSpec``), with
+the URDF inertias and joint limits, every fixed link kept as a welded body (so that the contact
+frames of the robot file are bodies, as they are links in PyBullet) and a free joint on the root
+link. Then:
+
+- servo: one actuator per joint, τ = clip(k_p (q* − q) + k_d (q̇* − q̇), ±τ_max) with τ_max the URDF
+  effort limit (the force range of the actuator), at every physics step (H5's 1 ms loop). The
+  control is the target term k_p q* + k_d q̇*; the bias −k_p q − k_d q̇ is MuJoCo's, and the
+  ``implicitfast`` integrator resolves its damping implicitly, as PyBullet's velocity motor does
+  (on a light link it stops at q̇* instead of overshooting). The spring is explicit in both.
+- contacts: the floor is the plane z = ``floor_height`` and scene boxes are static box geoms, both
+  with priority over the robot's geoms so that their friction is the contact's (the robot's links
+  have 1 in PyBullet, which multiplies the two, so there too the floor's coefficient is the
+  contact's). Three-dimensional contacts (no torsional or rolling friction, as PyBullet's
+  ``spinningFriction = 0``) on an elliptic friction cone; no self-collision (PyBullet's default for
+  a URDF). MuJoCo's contacts are soft: ``solref`` / ``solimp`` set the softness (docs/benchmarks.md,
+  "MuJoCo backend and sim-to-sim", gives the measured effect).
+- sensing: each contact point's force (``mj_contactForce``) becomes a pressure point of its patch,
+  binned into the sensing cells by :class:`~h5gym.sim.ContactSensing` exactly as in PyBullet; the
+  ZMP is :func:`~h5gym.dynamics.scalar.plane_zmp_sample` of the total contact wrench on the floor.
+
+Conventions (docs/method.md, "Conventions"): world frame z up, x forward, y left; SI units.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from h5gym.dynamics.robot import Robot
+from h5gym.dynamics.scalar import plane_zmp_sample
+from h5gym.dynamics.zmp import GRAVITY
+from h5gym.robots import load_robot
+from h5gym.scene import Box
+from h5gym.sim.exceptions import SimulationError
+from h5gym.sim.world import (
+    CONTACT_FORCE_THRESHOLD_N,
+    KD_PER_EFFORT,
+    KP_PER_EFFORT,
+    KP_STABILITY,
+    ContactSensing,
+    _per_joint,
+    _rotation_rows,
+    effective_inertia,
+)
+
+#: Default contact softness (MuJoCo's solref: time constant, s, and damping ratio). The time
+#: constant is the smallest MuJoCo allows at Δt = 1 ms (2 Δt): the stiffest contact, closest to
+#: PyBullet's rigid one.
+SOLREF = (0.002, 1.0)
+#: Default solimp (d0, d_width, width m, midpoint, power): MuJoCo's defaults.
+SOLIMP = (0.9, 0.95, 0.001, 0.5, 2.0)
+#: Default rotor inertia (armature) per unit of effort limit, kg·m² / (N·m) = s²: the reflected
+#: inertia of a geared servo, larger for the stronger ones (H5's knee: 0.03 kg·m²). MuJoCo's
+#: constraint solver does not see the implicit damping of the servo (k_d Δt, up to 0.3 kg·m² on
+#: H5's legs, against link inertias of 1e-4 to 1e-2), and without armature the standing robot's
+#: soles chatter (docs/benchmarks.md, "MuJoCo backend and sim-to-sim"); PyBullet, whose damper is a
+#: constraint solved with the contacts, needs none.
+ARMATURE_PER_EFFORT = 2e-4
+#: Collision bits: robot geoms collide with the environment's, not with each other.
+_ROBOT_CONTYPE, _SCENE_CONTYPE = 1, 2
+
+
+class MujocoWorld:
+    """A humanoid standing on a floor, in its own MuJoCo model and data.
+
+    Args:
+        robot: the robot (default: H5, ``h5gym.load_robot("h5")``).
+        physics_hz: physics and servo rate, Hz (H5: 1 kHz, a 1 ms servo loop).
+        scene: static boxes resting in the world, each with its friction coefficient.
+        floor_friction: Coulomb friction coefficient of the floor (the contact's).
+        floor_height: height of the floor plane, m.
+        kp: joint stiffness, N·m/rad, given as for :class:`~h5gym.sim.H5World` (same defaults).
+        kd: joint damping, N·m·s/rad, likewise.
+        mass_scale: model error: factor on the mass and inertia of every link (a float) or of the
+            named URDF links (a mapping; others keep 1).
+        sensor_grid: force-sensing cells (nx, ny) per contact patch (default 4 × 3 = 12).
+        armature: rotor inertia of each joint, kg·m², given like ``kp`` (default
+            ``ARMATURE_PER_EFFORT`` × effort limit; 0 for none).
+        solver_iterations: iterations of MuJoCo's constraint solver per step (its Newton solver
+            stops earlier when converged).
+        solref: contact softness, MuJoCo's (time constant, s; damping ratio) (default ``SOLREF``).
+        solimp: contact impedance, MuJoCo's 5 numbers (default ``SOLIMP``).
+        cone: friction cone, ``"elliptic"`` (default) or ``"pyramidal"``.
+        gui: not available with MuJoCo here (raises): use the PyBullet engine for a window.
+
+    Raises:
+        SimulationError: a gain or mass scale names an unknown joint or link or is negative, an
+            option is out of range, or MuJoCo cannot compile the robot.
+    """
+
+    def __init__(
+        self,
+        robot: Robot | None = None,
+        *,
+        physics_hz: float = 1000.0,
+        scene: Sequence[Box] = (),
+        floor_friction: float = 1.0,
+        floor_height: float = 0.0,
+        kp: float | Mapping[str, float] | np.ndarray | None = None,
+        kd: float | Mapping[str, float] | np.ndarray | None = None,
+        mass_scale: float | Mapping[str, float] = 1.0,
+        sensor_grid: tuple[int, int] = (4, 3),
+        armature: float | Mapping[str, float] | np.ndarray | None = None,
+        solver_iterations: int = 50,
+        solref: Sequence[float] = SOLREF,
+        solimp: Sequence[float] = SOLIMP,
+        cone: str = "elliptic",
+        gui: bool = False,
+    ) -> None:
+        if physics_hz <= 0:
+            raise SimulationError(f"physics_hz must be positive, got {physics_hz}")
+        if gui:
+            raise SimulationError("gui=True: the MuJoCo engine has no window here; use engine='pybullet'")
+        if cone not in ("elliptic", "pyramidal"):
+            raise SimulationError(f"cone must be 'elliptic' or 'pyramidal', got {cone!r}")
+        self.robot = robot if robot is not None else load_robot("h5")
+        self.physics_hz = float(physics_hz)
+        self.floor_height = float(floor_height)
+        self.sensor_grid = (int(sensor_grid[0]), int(sensor_grid[1]))
+        self.time_s = 0.0
+        #: Actuated joints in ``q[7:]`` order (the robot's).
+        self.joint_names: tuple[str, ...] = self.robot.joint_names
+        #: Number of ``mj_step`` calls so far (for the benchmarks' overhead figure).
+        self.mj_steps = 0
+        self._effort = self._effort_limits()
+        self._model = self._compile(
+            scene, floor_friction, tuple(solref), tuple(solimp), cone, solver_iterations
+        )
+        self._data = mujoco.MjData(self._model)
+        self._index()
+        #: Rotor inertia of each joint, kg·m², in :attr:`joint_names` order.
+        self.armature = _per_joint(armature, ARMATURE_PER_EFFORT * self._effort, self.joint_names, "armature")
+        self._model.dof_armature[self._vadr] = self.armature
+        self._set_masses(mass_scale)
+        self._set_gains(kp, kd)
+        self._push_force = np.zeros(3)
+        self._push_steps = 0
+        self._renderer: Any = None
+        self._closed = False
+
+    # ----------------------------------------------------------------------------------------------
+    # construction
+
+    def _effort_limits(self) -> np.ndarray:
+        """URDF effort limits τ_max, N·m, in :attr:`joint_names` order (Pinocchio's copy of them)."""
+        model = self.robot.model
+        return np.array(
+            [model.effortLimit[model.joints[model.getJointId(n)].idx_v] for n in self.joint_names]
+        )
+
+    def _compile(
+        self,
+        scene: Sequence[Box],
+        floor_friction: float,
+        solref: tuple[float, ...],
+        solimp: tuple[float, ...],
+        cone: str,
+        solver_iterations: int,
+    ) -> Any:
+        try:
+            spec = mujoco.MjSpec.from_string(self.robot.urdf)
+        except ValueError as exc:
+            raise SimulationError(
+                f"MuJoCo could not read the URDF of robot {self.robot.name!r}: {exc}"
+            ) from None
+        spec.compiler.fusestatic = False  # keep the contact frames' fixed links as bodies
+        spec.compiler.discardvisual = True
+        roots = list(spec.worldbody.bodies)
+        if len(roots) != 1:
+            raise SimulationError(f"robot {self.robot.name!r}: the URDF must have one root link")
+        roots[0].add_freejoint()
+        for geom in spec.geoms:
+            geom.contype, geom.conaffinity = _ROBOT_CONTYPE, _SCENE_CONTYPE
+            geom.condim = 3
+            geom.friction = [1.0, 0.0, 0.0]
+            geom.solref, geom.solimp = solref, solimp
+        world = spec.worldbody
+        floor = world.add_geom(
+            type=mujoco.mjtGeom.mjGEOM_PLANE,
+            name="floor",
+            size=[20.0, 20.0, 0.1],
+            pos=[0.0, 0.0, self.floor_height],
+        )
+        boxes = [
+            world.add_geom(
+                type=mujoco.mjtGeom.mjGEOM_BOX,
+                name=f"scene_{i}_{box.name}",
+                size=[0.5 * s for s in box.size],
+                pos=list(box.position),
+            )
+            for i, box in enumerate(scene)
+        ]
+        for geom, friction in (
+            (floor, floor_friction),
+            *zip(boxes, (b.friction for b in scene), strict=True),
+        ):
+            geom.contype, geom.conaffinity = _SCENE_CONTYPE, _ROBOT_CONTYPE
+            geom.condim, geom.priority = 3, 1
+            geom.friction = [float(friction), 0.0, 0.0]
+            geom.solref, geom.solimp = solref, solimp
+        for name, effort in zip(self.joint_names, self._effort, strict=True):
+            spec.add_actuator(
+                name=name,
+                target=name,
+                trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                gaintype=mujoco.mjtGain.mjGAIN_FIXED,
+                gainprm=[1.0] + [0.0] * 9,
+                biastype=mujoco.mjtBias.mjBIAS_AFFINE,
+                forcelimited=mujoco.mjtLimited.mjLIMITED_TRUE,
+                forcerange=[-float(effort), float(effort)],
+            )
+        option = spec.option
+        option.timestep = self.dt
+        option.gravity = [0.0, 0.0, -GRAVITY]
+        option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+        option.cone = (
+            mujoco.mjtCone.mjCONE_ELLIPTIC if cone == "elliptic" else mujoco.mjtCone.mjCONE_PYRAMIDAL
+        )
+        option.iterations = int(solver_iterations)
+        try:
+            return spec.compile()
+        except ValueError as exc:
+            raise SimulationError(f"MuJoCo could not compile robot {self.robot.name!r}: {exc}") from None
+
+    def _index(self) -> None:
+        m = self._model
+        ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in self.joint_names]
+        missing = [n for n, i in zip(self.joint_names, ids, strict=True) if i < 0]
+        if missing:
+            raise SimulationError(f"MuJoCo model lacks joints {', '.join(missing)}")
+        self._qadr = np.array([m.jnt_qposadr[i] for i in ids])
+        self._vadr = np.array([m.jnt_dofadr[i] for i in ids])
+        self._root = int(m.jnt_bodyid[0])  # the free joint's body: the URDF root link
+        #: Body id by URDF link name.
+        self._body_of = {m.body(b).name: b for b in range(1, m.nbody)}
+        self._contact_names = tuple(self.robot.contacts)
+        self._contact_bodies = [self._body_of[self.robot.contacts[n].frame] for n in self._contact_names]
+        # Patch index of each body (-1: none): the body carrying the collision geoms of the patch's
+        # frame, up its welds (a frame link without geoms, like H5's soles).
+        self._patch_of = np.full(m.nbody, -1)
+        for i, body in enumerate(self._contact_bodies):
+            while m.body_geomnum[body] == 0 and m.body_jntnum[body] == 0 and m.body_parentid[body] > 0:
+                body = int(m.body_parentid[body])
+            self._patch_of[body] = i
+        self._patch_size = [tuple(self.robot.contacts[n].size.tolist()) for n in self._contact_names]
+        self._robot_geom = m.geom_bodyid > 0
+
+    def _set_masses(self, mass_scale: float | Mapping[str, float]) -> None:
+        m = self._model
+        if isinstance(mass_scale, Mapping):
+            unknown = sorted(set(mass_scale) - set(self._body_of))
+            if unknown:
+                raise SimulationError(
+                    f"mass_scale: robot {self.robot.name!r} has no link {', '.join(unknown)}"
+                )
+            scale = np.ones(m.nbody)
+            for name, s in mass_scale.items():
+                scale[self._body_of[name]] = float(s)
+        else:
+            scale = np.full(m.nbody, float(mass_scale))
+            scale[0] = 1.0
+        if (scale <= 0).any():
+            raise SimulationError("mass_scale: factors must be positive")
+        m.body_mass[:] *= scale
+        m.body_inertia[:] *= scale[:, None]
+        mujoco.mj_setConst(m, self._data)
+        #: Link masses, kg, by body id (world first, 0).
+        self._masses = m.body_mass.copy()
+
+    def _set_gains(
+        self,
+        kp: float | Mapping[str, float] | np.ndarray | None,
+        kd: float | Mapping[str, float] | np.ndarray | None,
+    ) -> None:
+        inertia = effective_inertia(self.robot)
+        kp_default = np.minimum(KP_PER_EFFORT * self._effort, KP_STABILITY * inertia / self.dt**2)
+        #: Joint stiffness k_p, N·m/rad, in :attr:`joint_names` order.
+        self.kp = _per_joint(kp, kp_default, self.joint_names, "kp")
+        #: Joint damping k_d, N·m·s/rad, in :attr:`joint_names` order.
+        self.kd = _per_joint(kd, KD_PER_EFFORT * self._effort, self.joint_names, "kd")
+        bias = self._model.actuator_biasprm
+        bias[:, 1] = -self.kp
+        bias[:, 2] = -self.kd
+
+    # ----------------------------------------------------------------------------------------------
+    # state
+
+    @property
+    def dt(self) -> float:
+        """Physics step Δt, s."""
+        return 1.0 / self.physics_hz
+
+    @property
+    def effort_limit(self) -> np.ndarray:
+        """Joint torque limits from the URDF, N·m, (n,)."""
+        return self._effort.copy()
+
+    @property
+    def contact_names(self) -> tuple[str, ...]:
+        """The contact patches :meth:`sensing` reports on, in its order (robot-file contacts)."""
+        return self._contact_names
+
+    @property
+    def model(self) -> Any:
+        """The compiled ``mujoco.MjModel`` (for queries this class does not wrap)."""
+        return self._model
+
+    @property
+    def data(self) -> Any:
+        """The ``mujoco.MjData`` of this world."""
+        return self._data
+
+    def reset(self, q: np.ndarray, v: np.ndarray | None = None) -> None:
+        """Put the robot at configuration ``q`` (7+n,) with velocity ``v`` (6+n,) (default zero).
+
+        Clears the simulation time and any push in progress. The floor is not checked.
+        """
+        n = len(self.joint_names)
+        q = np.asarray(q, dtype=float)
+        v = np.zeros(6 + n) if v is None else np.asarray(v, dtype=float)
+        if q.shape != (7 + n,) or v.shape != (6 + n,):
+            raise SimulationError(
+                f"reset: q must be ({7 + n},) and v ({6 + n},), got {q.shape} and {v.shape}"
+            )
+        m, d = self._model, self._data
+        mujoco.mj_resetData(m, d)
+        quat = q[3:7] / np.linalg.norm(q[3:7])
+        d.qpos[:3] = q[:3]
+        d.qpos[3:7] = (quat[3], quat[0], quat[1], quat[2])
+        d.qpos[self._qadr] = q[7:]
+        rot = _rotation(quat)
+        d.qvel[:3] = rot @ v[:3]  # MuJoCo: the free joint's linear velocity in the world frame
+        d.qvel[3:6] = v[3:6]  # and its angular velocity in the body frame, as Pinocchio's
+        d.qvel[self._vadr] = v[6:]
+        mujoco.mj_forward(m, d)
+        self.time_s = 0.0
+        self._push_steps = 0
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Generalized position q (7+n,) and velocity v (6+n,), Pinocchio's free-flyer convention.
+
+        q: root pose of the URDF root frame (position, m; quaternion x, y, z, w), joint angles, rad.
+        v: root linear and angular velocity in the root frame, m/s and rad/s, then joint rates, rad/s.
+        """
+        d = self._data
+        qpos, qvel = d.qpos, d.qvel
+        w, x, y, z = qpos[3:7]
+        q = np.empty(7 + len(self._qadr))
+        q[:3] = qpos[:3]
+        q[3:7] = (x, y, z, w)
+        q[7:] = qpos[self._qadr]
+        v = np.empty(6 + len(self._vadr))
+        v[:3] = _rotation(q[3:7]).T @ qvel[:3]
+        v[3:6] = qvel[3:6]
+        v[6:] = qvel[self._vadr]
+        return q, v
+
+    def configuration(self) -> np.ndarray:
+        """Generalized position q (7+n,): root pose of the URDF root frame, joint angles, rad."""
+        return self.state()[0]
+
+    def velocity(self) -> np.ndarray:
+        """Generalized velocity v (6+n,), Pinocchio's free-flyer convention."""
+        return self.state()[1]
+
+    def cog(self) -> np.ndarray:
+        """Centre of gravity of the robot, world frame, m, (3,), from MuJoCo's body poses at the
+        current state."""
+        m, d = self._model, self._data
+        mujoco.mj_kinematics(m, d)
+        return np.asarray(self._masses @ d.xipos / self._masses.sum())
+
+    @property
+    def mass(self) -> float:
+        """Total mass of the simulated robot (with the mass scale applied), kg."""
+        return float(self._masses.sum())
+
+    def save_state(self) -> np.ndarray:
+        """The world's full physics state (MuJoCo's integration state), for :meth:`restore_state`."""
+        m, d = self._model, self._data
+        # Contacts of the current state, so that sensing after a restore reads the same forces.
+        mujoco.mj_forward(m, d)
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        state = np.empty(mujoco.mj_stateSize(m, spec))
+        mujoco.mj_getState(m, d, state, spec)
+        return state
+
+    def restore_state(self, state: np.ndarray) -> None:
+        """Go back to a state of :meth:`save_state`; bit-identical stepping from there."""
+        m, d = self._model, self._data
+        mujoco.mj_setState(m, d, state, mujoco.mjtState.mjSTATE_INTEGRATION)
+        mujoco.mj_forward(m, d)
+        self._push_steps = 0
+
+    # ----------------------------------------------------------------------------------------------
+    # stepping
+
+    def step(self, q_target: np.ndarray, v_target: np.ndarray | None = None) -> None:
+        """Advance one physics step Δt with the joint PD servo tracking the targets.
+
+        Args:
+            q_target: joint angle targets, rad, (n,) in :attr:`joint_names` order.
+            v_target: joint rate targets, rad/s, (n,) (default zero).
+        """
+        q_targets = np.asarray(q_target, dtype=float).reshape(1, -1)
+        v_targets = np.zeros_like(q_targets) if v_target is None else np.asarray(v_target, dtype=float)
+        self.run(q_targets, v_targets.reshape(1, -1))
+
+    def run(self, q_targets: np.ndarray, v_targets: np.ndarray) -> None:
+        """Advance ``len(q_targets)`` physics steps, the servo tracking row k of the targets at step k.
+
+        Args:
+            q_targets: joint angle targets, rad, (m, n) in :attr:`joint_names` order.
+            v_targets: joint rate targets, rad/s, (m, n).
+        """
+        m, d = self._model, self._data
+        # The servo's target term k_p q* + k_d q̇* for every step at once; MuJoCo adds the bias.
+        controls = self.kp * np.asarray(q_targets, dtype=float) + self.kd * np.asarray(v_targets, dtype=float)
+        ctrl, xfrc, step, root = d.ctrl, d.xfrc_applied, mujoco.mj_step, self._root
+        for row in controls:
+            ctrl[:] = row
+            if self._push_steps > 0:
+                xfrc[root, :3] = self._push_force  # at the root link's centre of mass
+                self._push_steps -= 1
+            else:
+                xfrc[root, :3] = 0.0
+            step(m, d)
+        self.mj_steps += len(controls)
+        self.time_s += len(controls) * self.dt
+
+    def joint_torque(self) -> np.ndarray:
+        """Joint torques of the last physics step, N·m, (n,): the clipped servo torque."""
+        return np.asarray(self._data.actuator_force.copy())
+
+    def apply_push(self, force_N: np.ndarray, duration_s: float) -> None:
+        """Push the torso with a constant force (world frame, N, (3,)) at its centre of mass for
+        the next ``duration_s`` seconds of :meth:`step` calls (rounded to whole steps)."""
+        self._push_force = np.asarray(force_N, dtype=float).reshape(3)
+        self._push_steps = max(0, round(duration_s * self.physics_hz))
+
+    # ----------------------------------------------------------------------------------------------
+    # sensing
+
+    def sensing(self) -> ContactSensing:
+        """Contact forces of the last physics step: sensor cells, centres of pressure, ZMP.
+
+        Contact points and patch frames are those of the state the step's forces were computed at.
+        """
+        m, d = self._model, self._data
+        k = len(self._contact_names)
+        points: list[tuple[int, float, float, float]] = []
+        normal = np.zeros(k)
+        weighted = np.zeros((k, 3))
+        total = np.zeros(3)
+        moment = np.zeros(3)
+        wrench = np.zeros(6)
+        geom_body, robot_geom, patch_of = m.geom_bodyid, self._robot_geom, self._patch_of
+        for i in range(d.ncon):
+            contact = d.contact[i]
+            g1, g2 = contact.geom
+            if robot_geom[g1] == robot_geom[g2]:
+                continue
+            mujoco.mj_contactForce(m, d, i, wrench)
+            frame = contact.frame.reshape(3, 3)  # rows: normal (geom1 -> geom2), two tangents
+            force = frame.T @ wrench[:3]  # on geom2
+            robot = g2 if robot_geom[g2] else g1
+            if robot == g1:
+                force = -force
+            pos = contact.pos
+            total += force
+            moment += np.cross(pos, force)
+            patch = patch_of[geom_body[robot]]
+            if patch < 0:
+                continue
+            body = self._contact_bodies[patch]
+            rot = d.xmat[body].reshape(3, 3)
+            local = rot.T @ (pos - d.xpos[body])
+            pressure = float(rot[:, 2] @ force)
+            sx, sy = self._patch_size[patch]
+            points.append((int(patch), float(local[0] / sx + 0.5), float(local[1] / sy + 0.5), pressure))
+            normal[patch] += pressure
+            weighted[patch] += pressure * pos
+        cop = np.full((k, 3), math.nan)
+        corners: list[tuple[float, float, float]] = []
+        for i in range(k):
+            if normal[i] >= CONTACT_FORCE_THRESHOLD_N:
+                cop[i] = weighted[i] / normal[i]
+                body = self._contact_bodies[i]
+                contact = self.robot.contacts[self._contact_names[i]]
+                corners.extend(
+                    tuple(c) for c in contact.corners(d.xpos[body], d.xmat[body].reshape(3, 3)).tolist()
+                )
+        zmp = plane_zmp_sample(
+            total, moment, np.array([0.0, 0.0, self.floor_height]), _Z, CONTACT_FORCE_THRESHOLD_N
+        )
+        return ContactSensing(
+            time_s=self.time_s,
+            contact_names=self._contact_names,
+            normal_force=normal,
+            cop=cop,
+            total_force=total,
+            total_moment=moment,
+            zmp=np.asarray(zmp),
+            support_corners=tuple(corners),
+            sensor_grid=self.sensor_grid,
+            pressure_points=tuple(points),
+        )
+
+    # ----------------------------------------------------------------------------------------------
+    # rendering and lifetime
+
+    def render(
+        self,
+        width: int = 320,
+        height: int = 240,
+        *,
+        distance_m: float = 2.2,
+        yaw_deg: float = 50.0,
+        pitch_deg: float = -15.0,
+        fov_deg: float = 50.0,
+        target_m: Sequence[float] | None = None,
+        overlay: object = None,
+    ) -> np.ndarray:
+        """RGB image (height, width, 3) uint8 from a camera looking at ``target_m`` (world, m;
+        None: the root link, a camera that follows the torso), as :meth:`H5World.render
+        <h5gym.sim.H5World.render>` places it; MuJoCo's offscreen renderer, which needs an OpenGL
+        context (``MUJOCO_GL=egl`` without a display). ``overlay`` is accepted for the interface's
+        sake and not drawn: MuJoCo frames carry no overlay.
+
+        Raises:
+            SimulationError: no OpenGL context can be made on this machine.
+        """
+        m, d = self._model, self._data
+        if self._renderer is None or self._renderer.width != width or self._renderer.height != height:
+            try:
+                m.vis.global_.fovy = fov_deg
+                self._renderer = mujoco.Renderer(m, height, width)
+            except Exception as exc:  # every GL back end fails its own way
+                raise SimulationError(
+                    f"MuJoCo rendering needs an OpenGL context (set MUJOCO_GL=egl or osmesa): {exc}"
+                ) from None
+        camera = mujoco.MjvCamera()
+        camera.lookat[:] = d.qpos[:3] if target_m is None else target_m
+        camera.distance = distance_m
+        camera.azimuth = yaw_deg - 90.0  # PyBullet's yaw 0 looks along +y, MuJoCo's azimuth 90
+        camera.elevation = pitch_deg
+        self._renderer.update_scene(d, camera)
+        return np.ascontiguousarray(self._renderer.render())
+
+    def close(self) -> None:
+        """Release the renderer; the world is unusable afterwards."""
+        if not self._closed:
+            self._closed = True
+            if self._renderer is not None:
+                self._renderer.close()
+                self._renderer = None
+
+    def __enter__(self) -> MujocoWorld:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+_Z = np.array([0.0, 0.0, 1.0])
+
+
+def _rotation(quat: np.ndarray) -> np.ndarray:
+    """Rotation matrix (3, 3) of a unit quaternion (x, y, z, w)."""
+    return np.reshape(_rotation_rows(quat.tolist()), (3, 3))
