@@ -44,17 +44,9 @@ from h5gym.dynamics.scalar import plane_zmp_sample
 from h5gym.dynamics.zmp import GRAVITY
 from h5gym.robots import load_robot
 from h5gym.scene import Box
+from h5gym.sim.base import PerJoint, World, per_joint
 from h5gym.sim.exceptions import SimulationError
-from h5gym.sim.world import (
-    CONTACT_FORCE_THRESHOLD_N,
-    KD_PER_EFFORT,
-    KP_PER_EFFORT,
-    KP_STABILITY,
-    ContactSensing,
-    _per_joint,
-    _rotation_rows,
-    effective_inertia,
-)
+from h5gym.sim.world import CONTACT_FORCE_THRESHOLD_N, ContactSensing, _rotation_rows
 
 #: Default contact softness (MuJoCo's solref: time constant, s, and damping ratio). The time
 #: constant is the smallest MuJoCo allows at Δt = 1 ms (2 Δt): the stiffest contact, closest to
@@ -73,7 +65,7 @@ ARMATURE_PER_EFFORT = 2e-4
 _ROBOT_CONTYPE, _SCENE_CONTYPE = 1, 2
 
 
-class MujocoWorld:
+class MujocoWorld(World):
     """A humanoid standing on a floor, in its own MuJoCo model and data.
 
     Args:
@@ -142,7 +134,7 @@ class MujocoWorld:
         self._data = mujoco.MjData(self._model)
         self._index()
         #: Rotor inertia of each joint, kg·m², in :attr:`joint_names` order.
-        self.armature = _per_joint(armature, ARMATURE_PER_EFFORT * self._effort, self.joint_names, "armature")
+        self.armature = per_joint(armature, ARMATURE_PER_EFFORT * self._effort, self.joint_names, "armature")
         self._model.dof_armature[self._vadr] = self.armature
         self._set_masses(mass_scale)
         self._set_gains(kp, kd)
@@ -280,38 +272,14 @@ class MujocoWorld:
         #: Link masses, kg, by body id (world first, 0).
         self._masses = m.body_mass.copy()
 
-    def _set_gains(
-        self,
-        kp: float | Mapping[str, float] | np.ndarray | None,
-        kd: float | Mapping[str, float] | np.ndarray | None,
-    ) -> None:
-        inertia = effective_inertia(self.robot)
-        kp_default = np.minimum(KP_PER_EFFORT * self._effort, KP_STABILITY * inertia / self.dt**2)
-        #: Joint stiffness k_p, N·m/rad, in :attr:`joint_names` order.
-        self.kp = _per_joint(kp, kp_default, self.joint_names, "kp")
-        #: Joint damping k_d, N·m·s/rad, in :attr:`joint_names` order.
-        self.kd = _per_joint(kd, KD_PER_EFFORT * self._effort, self.joint_names, "kd")
+    def _set_gains(self, kp: PerJoint, kd: PerJoint) -> None:
+        super()._set_gains(kp, kd)
         bias = self._model.actuator_biasprm
         bias[:, 1] = -self.kp
         bias[:, 2] = -self.kd
 
     # ----------------------------------------------------------------------------------------------
     # state
-
-    @property
-    def dt(self) -> float:
-        """Physics step Δt, s."""
-        return 1.0 / self.physics_hz
-
-    @property
-    def effort_limit(self) -> np.ndarray:
-        """Joint torque limits from the URDF, N·m, (n,)."""
-        return self._effort.copy()
-
-    @property
-    def contact_names(self) -> tuple[str, ...]:
-        """The contact patches :meth:`sensing` reports on, in its order (robot-file contacts)."""
-        return self._contact_names
 
     @property
     def model(self) -> Any:
@@ -328,13 +296,7 @@ class MujocoWorld:
 
         Clears the simulation time and any push in progress. The floor is not checked.
         """
-        n = len(self.joint_names)
-        q = np.asarray(q, dtype=float)
-        v = np.zeros(6 + n) if v is None else np.asarray(v, dtype=float)
-        if q.shape != (7 + n,) or v.shape != (6 + n,):
-            raise SimulationError(
-                f"reset: q must be ({7 + n},) and v ({6 + n},), got {q.shape} and {v.shape}"
-            )
+        q, v = self._checked_state(q, v)
         m, d = self._model, self._data
         mujoco.mj_resetData(m, d)
         quat = q[3:7] / np.linalg.norm(q[3:7])
@@ -368,14 +330,6 @@ class MujocoWorld:
         v[6:] = qvel[self._vadr]
         return q, v
 
-    def configuration(self) -> np.ndarray:
-        """Generalized position q (7+n,): root pose of the URDF root frame, joint angles, rad."""
-        return self.state()[0]
-
-    def velocity(self) -> np.ndarray:
-        """Generalized velocity v (6+n,), Pinocchio's free-flyer convention."""
-        return self.state()[1]
-
     def cog(self) -> np.ndarray:
         """Centre of gravity of the robot, world frame, m, (3,), from MuJoCo's body poses at the
         current state."""
@@ -408,17 +362,6 @@ class MujocoWorld:
     # ----------------------------------------------------------------------------------------------
     # stepping
 
-    def step(self, q_target: np.ndarray, v_target: np.ndarray | None = None) -> None:
-        """Advance one physics step Δt with the joint PD servo tracking the targets.
-
-        Args:
-            q_target: joint angle targets, rad, (n,) in :attr:`joint_names` order.
-            v_target: joint rate targets, rad/s, (n,) (default zero).
-        """
-        q_targets = np.asarray(q_target, dtype=float).reshape(1, -1)
-        v_targets = np.zeros_like(q_targets) if v_target is None else np.asarray(v_target, dtype=float)
-        self.run(q_targets, v_targets.reshape(1, -1))
-
     def run(self, q_targets: np.ndarray, v_targets: np.ndarray) -> None:
         """Advance ``len(q_targets)`` physics steps, the servo tracking row k of the targets at step k.
 
@@ -444,12 +387,6 @@ class MujocoWorld:
     def joint_torque(self) -> np.ndarray:
         """Joint torques of the last physics step, N·m, (n,): the clipped servo torque."""
         return np.asarray(self._data.actuator_force.copy())
-
-    def apply_push(self, force_N: np.ndarray, duration_s: float) -> None:
-        """Push the torso with a constant force (world frame, N, (3,)) at its centre of mass for
-        the next ``duration_s`` seconds of :meth:`step` calls (rounded to whole steps)."""
-        self._push_force = np.asarray(force_N, dtype=float).reshape(3)
-        self._push_steps = max(0, round(duration_s * self.physics_hz))
 
     # ----------------------------------------------------------------------------------------------
     # sensing
@@ -524,15 +461,15 @@ class MujocoWorld:
 
     def render(
         self,
-        width: int = 320,
-        height: int = 240,
+        width: int = 640,
+        height: int = 480,
         *,
         distance_m: float = 2.2,
         yaw_deg: float = 50.0,
         pitch_deg: float = -15.0,
         fov_deg: float = 50.0,
         target_m: Sequence[float] | None = None,
-        overlay: object = None,
+        overlay: Any = None,
     ) -> np.ndarray:
         """RGB image (height, width, 3) uint8 from a camera looking at ``target_m`` (world, m;
         None: the root link, a camera that follows the torso), as :meth:`H5World.render
@@ -567,12 +504,6 @@ class MujocoWorld:
             if self._renderer is not None:
                 self._renderer.close()
                 self._renderer = None
-
-    def __enter__(self) -> MujocoWorld:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
 
 _Z = np.array([0.0, 0.0, 1.0])

@@ -38,7 +38,6 @@ from functools import cached_property
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 
 from h5gym.dynamics.robot import Robot
 from h5gym.dynamics.scalar import plane_zmp_sample, quaternion_product
@@ -46,6 +45,7 @@ from h5gym.dynamics.zmp import GRAVITY
 from h5gym.robots import load_robot
 from h5gym.scene import Box
 from h5gym.sim._stdout import stdout_to_stderr
+from h5gym.sim.base import KD_PER_EFFORT, KP_PER_EFFORT, KP_STABILITY, World, effective_inertia  # noqa: F401 (old names)
 from h5gym.sim.camera import FLOOR_TILE_M, Camera, Overlay, checker_texture, draw_overlay, part_rgb
 from h5gym.sim.exceptions import DisplayUnavailableError, SimulationError
 
@@ -53,16 +53,6 @@ with stdout_to_stderr():  # the import prints a build banner
     import pybullet as p
     from pybullet_utils.bullet_client import BulletClient
 
-#: Default stiffness per unit of effort limit, (N·m/rad) / (N·m) = 1/rad: a stiff position servo
-#: like H5's, at its torque limit 1/200 rad = 0.29° from its target. A softer servo sags under the
-#: load in single support and the open-loop walk drifts from its plan (docs/benchmarks.md, "Servo
-#: stiffness").
-KP_PER_EFFORT = 200.0
-#: Default damping per unit of effort limit, (N·m·s/rad) / (N·m) = s/rad (k_d / k_p = 10 ms).
-KD_PER_EFFORT = 2.0
-#: Bound on k_p Δt² / I for the default stiffness (I from :func:`effective_inertia`): the explicit
-#: spring diverges beyond 4; only the lightest joints (eyes, grippers, wrists) reach the bound.
-KP_STABILITY = 0.5
 #: Error reduction parameter of rigid contacts: the share of a penetration removed per step.
 CONTACT_ERP = 0.2
 #: Normal force below which a contact patch counts as unloaded, N.
@@ -138,28 +128,7 @@ class ContactSensing:
         return np.asarray(self.normal_force >= CONTACT_FORCE_THRESHOLD_N)
 
 
-def _per_joint(
-    value: float | Mapping[str, float] | np.ndarray | None,
-    default: np.ndarray,
-    names: Sequence[str],
-    what: str,
-) -> np.ndarray:
-    """Expand a gain given as None (default), a scalar, a name -> value mapping or an (n,) array."""
-    if value is None:
-        return default.copy()
-    if isinstance(value, Mapping):
-        unknown = sorted(set(value) - set(names))
-        if unknown:
-            raise SimulationError(f"{what}: no joint named {', '.join(unknown)}")
-        arr = np.array([float(value.get(name, d)) for name, d in zip(names, default, strict=True)])
-    else:
-        arr = np.broadcast_to(np.asarray(value, dtype=float), default.shape).copy()
-    if (arr < 0).any():
-        raise SimulationError(f"{what}: gains must be non-negative")
-    return arr
-
-
-class H5World:
+class H5World(World):
     """A humanoid standing on a floor, in its own PyBullet physics client.
 
     Args:
@@ -417,37 +386,8 @@ class H5World:
         #: Link masses, kg, in ``self._links`` order (base first).
         self._masses = np.array(masses)
 
-    def _set_gains(
-        self,
-        kp: float | Mapping[str, float] | np.ndarray | None,
-        kd: float | Mapping[str, float] | np.ndarray | None,
-    ) -> None:
-        inertia = effective_inertia(self.robot)
-        dt = self.dt
-        kp_default = np.minimum(KP_PER_EFFORT * self._effort, KP_STABILITY * inertia / dt**2)
-        kd_default = KD_PER_EFFORT * self._effort
-        #: Joint stiffness k_p, N·m/rad, in :attr:`joint_names` order.
-        self.kp = _per_joint(kp, kp_default, self.joint_names, "kp")
-        #: Joint damping k_d, N·m·s/rad, in :attr:`joint_names` order.
-        self.kd = _per_joint(kd, kd_default, self.joint_names, "kd")
-
     # ----------------------------------------------------------------------------------------------
     # state
-
-    @property
-    def dt(self) -> float:
-        """Physics step Δt, s."""
-        return 1.0 / self.physics_hz
-
-    @property
-    def effort_limit(self) -> np.ndarray:
-        """Joint torque limits from the URDF, N·m, (n,)."""
-        return self._effort.copy()
-
-    @property
-    def contact_names(self) -> tuple[str, ...]:
-        """The contact patches :meth:`sensing` reports on, in its order (robot-file contacts)."""
-        return self._contact_names
 
     @property
     def body_id(self) -> int:
@@ -466,13 +406,7 @@ class H5World:
         whose soles are below the floor starts in penetration.
         """
         c, body = self._client, self._body
-        q = np.asarray(q, dtype=float)
-        v = np.zeros(6 + len(self._joints)) if v is None else np.asarray(v, dtype=float)
-        if q.shape != (7 + len(self._joints),) or v.shape != (6 + len(self._joints),):
-            raise SimulationError(
-                f"reset: q must be ({7 + len(self._joints)},) and v "
-                f"({6 + len(self._joints)},), got {q.shape} and {v.shape}"
-            )
+        q, v = self._checked_state(q, v)
         quat = q[3:7] / np.linalg.norm(q[3:7])
         rot = np.reshape(_rotation_rows(quat.tolist()), (3, 3))
         lever = rot @ np.array(self._inertial_offset)
@@ -530,15 +464,6 @@ class H5World:
         v[6:] = [s[1] for s in joints]
         return q, v
 
-    def configuration(self) -> np.ndarray:
-        """Generalized position q (7+n,): root pose of the URDF root frame, joint angles, rad."""
-        return self.state()[0]
-
-    def velocity(self) -> np.ndarray:
-        """Generalized velocity v (6+n,): root linear and angular velocity in the root frame, m/s
-        and rad/s (Pinocchio's free-flyer convention), then joint rates, rad/s."""
-        return self.state()[1]
-
     def cog(self) -> np.ndarray:
         """Centre of gravity of the robot, world frame, m, (3,), from PyBullet's link states."""
         c = self._client
@@ -554,18 +479,6 @@ class H5World:
 
     # ----------------------------------------------------------------------------------------------
     # stepping
-
-    def step(self, q_target: np.ndarray, v_target: np.ndarray | None = None) -> None:
-        """Advance one physics step Δt with the joint PD servo tracking the targets.
-
-        Args:
-            q_target: joint angle targets, rad, (n,) in :attr:`joint_names` order (the root is not
-                actuated, so it is not part of the target).
-            v_target: joint rate targets, rad/s, (n,) (default zero).
-        """
-        q_targets = np.asarray(q_target, dtype=float).reshape(1, -1)
-        v_targets = np.zeros_like(q_targets) if v_target is None else np.asarray(v_target, dtype=float)
-        self.run(q_targets, v_targets.reshape(1, -1))
 
     def run(self, q_targets: np.ndarray, v_targets: np.ndarray) -> None:
         """Advance ``len(q_targets)`` physics steps, the servo tracking row k of the targets at step k.
@@ -603,12 +516,6 @@ class H5World:
         """Joint torques of the last physics step, N·m, (n,): the spring term plus the damper's."""
         damper = np.array([s[3] for s in self._client.getJointStates(self._body, self._joints)])
         return np.asarray(self._spring_torque + damper)
-
-    def apply_push(self, force_N: np.ndarray, duration_s: float) -> None:
-        """Push the torso with a constant force (world frame, N, (3,)) at its centre of mass for
-        the next ``duration_s`` seconds of :meth:`step` calls (rounded to whole steps)."""
-        self._push_force = np.asarray(force_N, dtype=float).reshape(3)
-        self._push_steps = max(0, round(duration_s * self.physics_hz))
 
     # ----------------------------------------------------------------------------------------------
     # sensing
@@ -755,26 +662,6 @@ class H5World:
         if not self._closed:
             self._closed = True
             self._client.disconnect()
-
-    def __enter__(self) -> H5World:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-
-def effective_inertia(robot: Robot) -> np.ndarray:
-    """Inertia each joint's torque drives, kg·m², (n,): 1 / (M⁻¹)ᵢᵢ at the neutral posture.
-
-    M is the joint-space mass matrix of the free-floating robot, so the value accounts for the
-    reaction on everything the joint connects (an elbow between a light forearm and a light upper
-    arm drives far less than the forearm's inertia). An explicit spring on that joint is stable
-    only for k_p Δt² / I < 4, whence the bound on the default stiffness.
-    """
-    model = robot.model
-    mass_matrix = pin.crba(model, model.createData(), pin.neutral(model))
-    mass_matrix = np.triu(mass_matrix) + np.triu(mass_matrix, 1).T
-    return np.asarray(1.0 / np.diag(np.linalg.inv(mass_matrix))[6:])
 
 
 def _rotation_rows(quat: Sequence[float]) -> tuple[float, ...]:
