@@ -18,10 +18,6 @@ from h5gym.equilibrium.generator import FALLBACK_GAIN, equilibrate
 from h5gym.motion.registry import get_plugin
 
 MOTIONS = ("walk", "squat", "stand_up_arms", "step_down")
-#: The built-in motions that reach 1 mm in 3 ZMP evaluations on H5; the walk needs a fourth.
-WITHIN_THREE = pytest.mark.xfail(
-    strict=True, reason="the walk is at about 1.4 mm after 2 corrections (docs/benchmarks.md)"
-)
 
 
 def _motion(name: str, robot: Robot, **params: object):  # type: ignore[no-untyped-def]
@@ -45,13 +41,9 @@ def _check_auto(robot: Robot, wbt, max_evaluations: int) -> None:  # type: ignor
     assert _independent_error_mm(robot, result) <= 1.0
 
 
-@pytest.mark.parametrize("name", [pytest.param(m, marks=WITHIN_THREE) if m == "walk" else m for m in MOTIONS])
+@pytest.mark.parametrize("name", MOTIONS)
 def test_auto_gain_reaches_1mm_in_3_evaluations(name: str, h5: Robot) -> None:
     _check_auto(h5, _motion(name, h5), 3)
-
-
-def test_auto_gain_reaches_1mm_on_the_walk_in_4_evaluations(h5: Robot) -> None:
-    _check_auto(h5, _motion("walk", h5), 4)
 
 
 @pytest.mark.parametrize("name", MOTIONS)
@@ -77,8 +69,13 @@ def test_fallback_to_the_fixed_gain_on_a_motion_that_defeats_the_estimate(
     """The squat with its limbs' angular momentum mis-measured (a height added to eq. 12): below
     the COG the correction points the wrong way and is set aside, above it the secant's scale
     leaves its range; either way the fixed gain finishes, and the result says so."""
-    real = generator.measure_momentum_height
-    monkeypatch.setattr(generator, "measure_momentum_height", lambda *a, **k: real(*a, **k) + extra_height_m)
+    real = generator.measure_auto_model
+
+    def mismeasured(*args: object, **kwargs: object) -> tuple[np.ndarray, np.ndarray]:
+        k_cog, extra = real(*args, **kwargs)  # type: ignore[arg-type]
+        return k_cog, extra + extra_height_m
+
+    monkeypatch.setattr(generator, "measure_auto_model", mismeasured)
     wbt = _motion("squat", h5)
     result = equilibrate(wbt, progress=False)
     assert result.gain_mode == "fallback"

@@ -16,7 +16,6 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
-from scipy.spatial.transform import Rotation
 
 from h5gym.dynamics.robot import Limb, Robot
 from h5gym.errors import InfeasibleMotionError
@@ -200,13 +199,71 @@ def check_joint_limits(limb: Limb, q: np.ndarray, t: np.ndarray | None = None) -
 
 
 def rotation_to_quaternion(rot: np.ndarray) -> np.ndarray:
-    """Unit quaternions (x, y, z, w) of rotation matrices (T, 3, 3), shape (T, 4)."""
-    return np.asarray(Rotation.from_matrix(rot).as_quat())
+    """Unit quaternions (x, y, z, w) of rotation matrices (T, 3, 3), shape (T, 4).
+
+    Markley's method, as SciPy's ``Rotation.from_matrix(rot).as_quat()`` computes it (the same
+    arithmetic, so the same quaternions, sign included) without importing SciPy's ``spatial``:
+    per sample, the largest of the diagonal and the trace picks the component computed first.
+    The matrices must be rotations (orthonormal to rounding).
+    """
+    m = np.asarray(rot, dtype=float)
+    trace = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
+    decision = np.stack([m[..., 0, 0], m[..., 1, 1], m[..., 2, 2], trace], axis=-1)
+    choice = np.argmax(decision, axis=-1)
+    quat = np.empty((*m.shape[:-2], 4))
+    for i in range(3):  # a diagonal entry is the largest: the i-th component first
+        rows = choice == i
+        if rows.any():
+            j, k = (i + 1) % 3, (i + 2) % 3
+            sel = m[rows]
+            out = np.empty((len(sel), 4))
+            out[:, i] = 1.0 - trace[rows] + 2.0 * sel[:, i, i]
+            out[:, j] = sel[:, j, i] + sel[:, i, j]
+            out[:, k] = sel[:, k, i] + sel[:, i, k]
+            out[:, 3] = sel[:, k, j] - sel[:, j, k]
+            quat[rows] = out
+    rows = choice == 3
+    if rows.any():  # the trace is the largest: w first
+        sel = m[rows]
+        quat[rows] = np.stack(
+            [
+                sel[:, 2, 1] - sel[:, 1, 2],
+                sel[:, 0, 2] - sel[:, 2, 0],
+                sel[:, 1, 0] - sel[:, 0, 1],
+                1.0 + trace[rows],
+            ],
+            axis=-1,
+        )
+    return _normalised(quat)
+
+
+def _normalised(quat: np.ndarray) -> np.ndarray:
+    """Quaternions (..., 4) divided by their norm, summed in SciPy's order (x², y², z², w²)."""
+    x, y, z, w = quat[..., 0], quat[..., 1], quat[..., 2], quat[..., 3]
+    return quat / np.sqrt(x * x + y * y + z * z + w * w)[..., None]
 
 
 def quaternion_to_rotation(quat: np.ndarray) -> np.ndarray:
-    """Rotation matrices (T, 3, 3) of unit quaternions (x, y, z, w), shape (T, 4)."""
-    return np.asarray(Rotation.from_quat(quat).as_matrix())
+    """Rotation matrices (T, 3, 3) of quaternions (x, y, z, w), shape (T, 4), normalised first.
+
+    SciPy's ``Rotation.from_quat(quat).as_matrix()`` arithmetic, without importing SciPy's ``spatial``.
+    """
+    q = _normalised(np.asarray(quat, dtype=float))
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    x2, y2, z2, w2 = x * x, y * y, z * z, w * w
+    xy, zw, xz, yw, yz, xw = x * y, z * w, x * z, y * w, y * z, x * w
+    rows = [
+        x2 - y2 - z2 + w2,
+        2 * (xy - zw),
+        2 * (xz + yw),
+        2 * (xy + zw),
+        -x2 + y2 - z2 + w2,
+        2 * (yz - xw),
+        2 * (xz - yw),
+        2 * (yz + xw),
+        -x2 - y2 + z2 + w2,
+    ]
+    return np.stack(rows, axis=-1).reshape(*q.shape[:-1], 3, 3)
 
 
 def frame_poses(robot: Robot, q: np.ndarray, frames: list[str]) -> tuple[np.ndarray, np.ndarray]:

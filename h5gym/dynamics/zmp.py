@@ -321,8 +321,11 @@ class ZmpEvaluator:
 
     def cog(self, q: np.ndarray) -> np.ndarray:
         """COG (T', 3), m, of configurations ``q`` (T', nq, full model)."""
-        qr = q[:, self.columns]
-        out = np.empty((len(q), 3))
-        for i in range(len(q)):
+        return self.cog_reduced(q[:, self.columns])
+
+    def cog_reduced(self, qr: np.ndarray) -> np.ndarray:
+        """COG (T', 3), m, of configurations ``qr`` (T', nq of the reduced model: ``q[:, columns]``)."""
+        out = np.empty((len(qr), 3))
+        for i in range(len(qr)):
             out[i] = pin.centerOfMass(self.model, self._data, qr[i], False)
         return out

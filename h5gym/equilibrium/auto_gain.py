@@ -74,15 +74,9 @@ def momentum_height(
     model, cols = evaluator.model, evaluator.columns
     data = model.createData()
     base = sub.configurations()[:, cols]
-    rot_t = np.swapaxes(sub.torso_rot, -1, -2)
     out = np.empty((len(idx), 2))
     for axis, (component, sign) in enumerate(((1, 1.0), (0, -1.0))):  # H_yx, then -H_xy
-        torso = sub.torso_pos.copy()
-        torso[:, axis] += probe_m
-        moved = sub.configurations(torso)[:, cols]
-        dv = np.zeros((len(idx), model.nv))
-        dv[:, :3] = rot_t[:, :, axis]  # unit torso velocity along the world axis, in the root frame
-        dv[:, 6:] = (moved[:, 7:] - base[:, 7:]) / probe_m
+        _, dv = _displaced(sub, base, cols, model.nv, axis, probe_m)
         for i in range(len(idx)):
             out[i, axis] = (
                 sign * pin.computeCentroidalMomentum(model, data, base[i], dv[i]).angular[component]
@@ -90,6 +84,75 @@ def momentum_height(
         out[:, axis] *= k_cog[:, axis] / evaluator.mass
     samples = np.arange(n_samples)
     return np.stack([np.interp(samples, idx, out[:, a]) for a in range(2)], axis=1)
+
+
+def _displaced(
+    sub: WholeBodyTrajectory, base: np.ndarray, cols: np.ndarray, nv: int, axis: int, probe_m: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The torso of ``sub`` displaced by ``probe_m`` along world ``axis``, the IK limbs re-solved.
+
+    Returns the displaced configurations (m, nq of the reduced model: columns ``cols``) and the
+    velocity of that displacement per unit torso speed, Δq / probe, (m, nv): the torso's unit
+    velocity along the axis in the root frame, the joints' rates; ``base`` are the configurations
+    before the displacement (reduced model).
+    """
+    torso = sub.torso_pos.copy()
+    torso[:, axis] += probe_m
+    moved = sub.configurations(torso)[:, cols]
+    dv = np.zeros((len(base), nv))
+    dv[:, :3] = sub.torso_rot[:, axis, :]  # Rᵀ e_axis: the world axis in the root frame
+    dv[:, 6:] = (moved[:, 7:] - base[:, 7:]) / probe_m
+    return moved, dv
+
+
+def probe_model(
+    sub: WholeBodyTrajectory,
+    evaluator: ZmpEvaluator,
+    idx: np.ndarray,
+    n_samples: int,
+    probe_m: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """k_cog and the momentum height of the automatic gain's model from one set of probes, (T, 2) each.
+
+    The quantities of :func:`h5gym.dynamics.k_cog.k_cog_from_probes` and :func:`momentum_height`
+    from the same two displaced torso paths (``probe_m`` along x, then y, the IK limbs re-solved):
+    k_cog = probe / Δcog, and H from ``pin.computeCentroidalMomentum`` at the displaced
+    configuration with the velocity Δq / probe (which also gives the displaced COG, so a sample
+    costs three Pinocchio calls instead of five). Linearly interpolated to the T = ``n_samples``
+    samples.
+
+    Args:
+        sub: the motion at the probed samples, with the torso path the model is taken about.
+        evaluator: the motion's ZMP evaluator (its reduced model).
+        idx: the probed sample indices, increasing, (m,).
+        n_samples: T.
+        probe_m: the torso displacement, m.
+
+    Returns:
+        k_cog (dimensionless) and z_eff - z (m), per sample and horizontal axis (x, y).
+    """
+    model, cols = evaluator.model, evaluator.columns
+    data = model.createData()
+    base = sub.configurations()[:, cols]
+    base_cog = evaluator.cog_reduced(base)
+    k = np.empty((len(idx), 2))
+    extra = np.empty((len(idx), 2))
+    moved_cog = np.empty(len(idx))
+    momentum = np.empty(len(idx))
+    com = data.com  # bound once: the binding hands out views of the same vectors
+    for axis, (component, sign) in enumerate(((4, 1.0), (3, -1.0))):  # H_yx, then -H_xy
+        moved, dv = _displaced(sub, base, cols, model.nv, axis, probe_m)
+        for i in range(len(idx)):
+            momentum[i] = pin.computeCentroidalMomentum(model, data, moved[i], dv[i]).vector[component]
+            moved_cog[i] = com[0][axis]
+        k[:, axis] = probe_m / (moved_cog - base_cog[:, axis])
+        extra[:, axis] = sign * momentum * k[:, axis] / evaluator.mass
+    samples = np.arange(n_samples)
+
+    def spread(x: np.ndarray) -> np.ndarray:
+        return np.stack([np.interp(samples, idx, x[:, a]) for a in range(2)], axis=1)
+
+    return spread(k), spread(extra)
 
 
 #: A correction of the auto model: ZMP error (T, 2), m -> torso step (T, 2), m, at gain 1.

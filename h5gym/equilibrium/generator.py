@@ -28,7 +28,14 @@ from tqdm.auto import tqdm
 from h5gym.dynamics.k_cog import K_COG_PROBE_M, K_COG_STRIDE_S, k_cog_from_probes, stride_index
 from h5gym.dynamics.wbt import EndEffectorTrajectory, WholeBodyTrajectory
 from h5gym.dynamics.zmp import GRAVITY, ContactWrench, ZmpEvaluator, plane_zmp
-from h5gym.equilibrium.auto_gain import AUTO_METHODS, AutoMethod, EstimateRejected, auto_gain, momentum_height
+from h5gym.equilibrium.auto_gain import (
+    AUTO_METHODS,
+    AutoMethod,
+    EstimateRejected,
+    auto_gain,
+    momentum_height,
+    probe_model,
+)
 from h5gym.equilibrium.preview_control import preview_control_cog
 from h5gym.equilibrium.static import static_balance
 from h5gym.equilibrium.tridiagonal import cog_correction
@@ -43,6 +50,10 @@ GainMode = Literal["fixed", "auto", "fallback", "none"]
 DIVERGENCE_FACTOR = 1.5
 #: The fixed gain K the automatic gain falls back to (the paper's 0.5, today's default).
 FALLBACK_GAIN = 0.5
+#: Strides of the automatic gain's model probes, s: the first guess of the first correction
+#: (coarse), and the model itself, taken about that guess's midpoint.
+AUTO_GUESS_STRIDE_S = 0.2
+AUTO_MODEL_STRIDE_S = 0.1
 
 
 @dataclass(frozen=True)
@@ -88,7 +99,9 @@ class EquilibrationResult:
         stop_reason: ``"tolerance"``, ``"stalled"``, ``"max_iter"``, or ``"single_pass"`` for the
             preview-control baseline.
         elapsed_s: wall time of the equilibration, s.
-        k_cog: measured Δtorso/Δcog per sample and horizontal axis, (T, 2).
+        k_cog: measured Δtorso/Δcog per sample and horizontal axis, (T, 2), that the last
+            correction used (the automatic gain's is measured about its first correction's
+            midpoint, the fixed gain's about the input).
         method: ``"kagami"``, ``"preview_control"`` or ``"preview_control2"``.
         gain_mode: ``"fixed"``, ``"auto"``, ``"fallback"`` (see :data:`GainMode`), ``"none"`` for
             the preview-control baselines.
@@ -237,7 +250,8 @@ def equilibrate(
 
     With a float gain this is the paper's iteration with that K. With ``"auto"`` the first
     correction is the full step of eq. 12 with the limbs' angular momentum measured
-    (:mod:`h5gym.equilibrium.auto_gain`), and the later ones scale it from the response measured
+    (:mod:`h5gym.equilibrium.auto_gain`), the model taken about the correction's midpoint
+    (:func:`auto_model`), and the later ones scale it from the response measured
     on the corrections already made; an estimate out of range, or an automatic correction that
     gains less than the stall rule asks, is set aside and the fixed gain ``FALLBACK_GAIN`` goes on
     from the best iterate (``gain_mode == "fallback"``, with the reason).
@@ -278,14 +292,18 @@ def equilibrate(
     evaluator, current = _evaluate_input(wbt, threads)
     input_zmp, cog_height = current.zmp, current.cog_height
     history = [current.mean_error * 1e3]
-    k_cog = measure_k_cog(wbt, evaluator) if max_iter > 0 else np.ones((len(wbt), 2))
+    fixed_k_cog = measure_k_cog(wbt, evaluator) if max_iter > 0 and not auto else None
+    k_cog = np.ones((len(wbt), 2)) if fixed_k_cog is None else fixed_k_cog
     mode: GainMode = "auto" if auto else "fixed"
     fixed_gain = FALLBACK_GAIN if auto else float(gain)
-    estimator = auto_gain(auto_method) if auto else None
+    estimator = auto_gain(auto_method) if auto and max_iter > 0 else None
     fallback_reason: str | None = None
     gains: list[tuple[float, float]] = []
-    if auto and max_iter > 0:
-        height = cog_height[:, None] + measure_momentum_height(wbt, evaluator, k_cog)
+    if estimator is not None and history[0] > tol_mm:
+        try:
+            k_cog, height = auto_model(wbt, evaluator, current)
+        except InfeasibleMotionError as exc:  # a probe left the limbs' reach: the fixed gain goes on
+            estimator, mode, fallback_reason = None, "fallback", f"the automatic gain's model: {exc}"
     best_torso, best = torso.copy(), current
     e_current = history[0]  # E of the iterate the next correction starts from
     reason: StopReason = "max_iter"
@@ -306,7 +324,7 @@ def equilibrate(
             if estimator is not None:
                 zdd = current.cog_height_acc
 
-                def model_step(e: np.ndarray, zdd: np.ndarray = zdd) -> np.ndarray:
+                def model_step(e: np.ndarray, zdd: np.ndarray = zdd, k_cog: np.ndarray = k_cog) -> np.ndarray:
                     return k_cog * cog_correction(e, height, zdd, wbt.dt)
 
                 try:
@@ -315,6 +333,9 @@ def equilibrate(
                 except EstimateRejected as exc:
                     estimator, mode, fallback_reason = None, "fallback", str(exc)
             if step is None:
+                if fixed_k_cog is None:
+                    fixed_k_cog = measure_k_cog(wbt, evaluator)
+                k_cog = fixed_k_cog
                 r_err = cog_correction(
                     current.error[:, :2], current.cog_height, current.cog_height_acc, wbt.dt
                 )
@@ -399,6 +420,52 @@ def measure_momentum_height(
     """
     idx = _stride_index(wbt, stride_s)
     return momentum_height(_subsample(wbt, idx), evaluator, k_cog[idx], idx, len(wbt), probe_m)
+
+
+def measure_auto_model(
+    wbt: WholeBodyTrajectory,
+    evaluator: ZmpEvaluator,
+    torso_pos: np.ndarray | None = None,
+    stride_s: float = AUTO_MODEL_STRIDE_S,
+    probe_m: float = K_COG_PROBE_M,
+) -> tuple[np.ndarray, np.ndarray]:
+    """k_cog and the momentum height of the automatic gain's model about a torso path, (T, 2) each.
+
+    Measured every ``stride_s`` about ``torso_pos`` (T, 3), m (default: ``wbt``'s) by one set of
+    probes (:func:`h5gym.equilibrium.auto_gain.probe_model`).
+    """
+    idx = _stride_index(wbt, stride_s)
+    sub = _subsample(wbt if torso_pos is None else wbt.with_torso(torso_pos), idx)
+    return probe_model(sub, evaluator, idx, len(wbt), probe_m)
+
+
+def auto_model(
+    wbt: WholeBodyTrajectory, evaluator: ZmpEvaluator, evaluation: ZmpEvaluation
+) -> tuple[np.ndarray, np.ndarray]:
+    """The automatic gain's model for the torso path of ``evaluation``: k_cog and heights per axis.
+
+    The first correction moves the torso by several centimetres, over which the legs' geometry,
+    hence k_cog and the momentum height, change: the model is taken about the midpoint of that
+    correction (a midpoint rule for the nonlinear step). A coarse model about the current path
+    gives a first guess of the correction; the model used is measured about the current path plus
+    half that guess.
+
+    Returns:
+        k_cog (T, 2), dimensionless, and the effective COG heights z_eff (T, 2), m, of eq. 12
+        (:mod:`h5gym.equilibrium.auto_gain`).
+
+    Raises:
+        InfeasibleMotionError: a probe leaves a limb's reach.
+    """
+    height = evaluation.cog_height[:, None]
+    k_guess, extra = measure_auto_model(wbt, evaluator, evaluation.q[:, :3], AUTO_GUESS_STRIDE_S)
+    guess = k_guess * cog_correction(
+        evaluation.error[:, :2], height + extra, evaluation.cog_height_acc, wbt.dt
+    )
+    midpoint = evaluation.q[:, :3].copy()
+    midpoint[:, :2] += 0.5 * guess
+    k_cog, extra = measure_auto_model(wbt, evaluator, midpoint)
+    return k_cog, height + extra
 
 
 def equilibrate_preview_control(
