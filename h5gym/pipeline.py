@@ -1,24 +1,27 @@
 """The path of the data: motion file -> plugin -> whole-body trajectory -> equilibration -> file.
 
 One function, :func:`generate`, used by ``h5gym generate``, the environments and the scripts.
+The generator and the motion loader (Pinocchio, SciPy) are imported when :func:`generate` first
+runs, so importing this module, as a command line's parser does, stays cheap.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from pydantic import ValidationError
 
-from h5gym.dynamics.wbt import WholeBodyTrajectory
-from h5gym.equilibrium.generator import EquilibrationResult, equilibrate, equilibrate_preview_control
 from h5gym.errors import SettingError
-from h5gym.motion.loader import LoadedMotion, load_motion
 from h5gym.motion.messages import describe_error, field_name
-from h5gym.motion.registry import build_motion
 from h5gym.motion.spec import GeneratorSettings
-from h5gym.trajfile import TrajectoryFile, from_wbt
+
+if TYPE_CHECKING:
+    from h5gym.dynamics.wbt import WholeBodyTrajectory
+    from h5gym.equilibrium.generator import EquilibrationResult
+    from h5gym.motion.loader import LoadedMotion
+    from h5gym.trajfile import TrajectoryFile
 
 
 @dataclass(frozen=True)
@@ -69,6 +72,11 @@ def generate(
         InfeasibleMotionFileError: the motion cannot be realised (file, parameters, limb, time).
         NotConvergedError: the equilibration diverges (error history).
     """
+    from h5gym.equilibrium.generator import equilibrate, equilibrate_preview_control
+    from h5gym.motion.loader import load_motion
+    from h5gym.motion.registry import build_motion
+    from h5gym.trajfile import from_wbt
+
     motion = load_motion(path, overrides)
     settings = generator_settings(
         motion.generator, {"gain": gain, "tol_mm": tol_mm, "max_iter": max_iter, "method": method}
