@@ -1,17 +1,21 @@
 """Pictures of motions and their equilibration (matplotlib, files only: the Agg backend).
 
 - :func:`plot_zmp_torso`: desired, input and output ZMP and torso, x and y, against time (the
-  paper's figs. 3/4, 8/9, 12);
+  paper's figs. 3/4, 8/9, 12); the panels are scaled to the curves that stay near the support
+  region, a curve that leaves it (the input's ZMP) is clipped and drawn whole in a strip below;
 - :func:`plot_convergence`: mean ZMP error E against iteration (fig. 13);
-- :func:`plot_footprints`: top view of the soles and palms in contact, the desired and output ZMP
-  and the COG (the ZMP path over the support polygons);
-- :func:`plot_key_postures`: stick figures of key postures, side view, over the ZMP path.
+- :func:`plot_footprints`: top view of the soles and palms in contact, each labelled with its side
+  and its time of contact, the desired and output ZMP and the COG;
+- :func:`plot_key_postures`: key postures as stick figures, side and front views, one panel each,
+  with the desired (and multibody) ZMP on the floor.
 
-World frame, m, s.
+Colours of the soles and hands are the video's (:mod:`h5gym.palette`). World frame, m, s.
 """
 
 from __future__ import annotations
 
+import os
+import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -24,37 +28,86 @@ from matplotlib.patches import Polygon
 
 from h5gym.dynamics.kinematics import frame_poses
 from h5gym.dynamics.wbt import WholeBodyTrajectory
+from h5gym.palette import BODY_RGB, HAND_RGB, part_rgb, unit_rgb
+
+#: Margin around the readable curves of :func:`plot_zmp_torso`, m.
+ZMP_PANEL_MARGIN_M = 0.05
+
+
+def side_label(limb: str) -> str:
+    """Short label of a contact's limb: ``left sole``, ``right hand``..."""
+    side = "left" if limb.startswith("left") else "right" if limb.startswith("right") else ""
+    part = "sole" if limb.endswith("leg") else "hand" if limb.endswith("arm") else limb
+    return f"{side} {part}".strip()
 
 
 def plot_zmp_torso(
     t: np.ndarray,
     zmp_ref: np.ndarray,
-    series: Mapping[str, tuple[np.ndarray, np.ndarray]],
+    series: Mapping[str, tuple[np.ndarray | None, np.ndarray]],
     path: str | Path,
     title: str = "",
+    clipped: Sequence[str] = ("input",),
 ) -> Path:
-    """ZMP and torso against time, one panel per horizontal axis.
+    """ZMP and torso against time, one panel per horizontal axis, and a strip of the clipped curves.
+
+    The x and y panels are scaled to the desired ZMP and to every series' torso and to the ZMP of
+    the series not in ``clipped``, plus :data:`ZMP_PANEL_MARGIN_M`; the ZMP of the ``clipped``
+    series (the input's, which swings metres away from the soles) is cut at the panel's edge and
+    drawn whole, x and y, in the strip below, so the desired and output curves stay readable.
 
     Args:
         t: time, s, (T,).
         zmp_ref: desired ZMP, m, (T, 3).
-        series: label -> (ZMP (T, 3), torso position (T, 3)), e.g. ``{"input": ..., "output": ...}``.
+        series: label -> (ZMP (T, 3) or None, torso position (T, 3)), e.g. ``{"input": ...,
+            "output": ...}``.
         path: PNG file to write.
         title: figure title.
+        clipped: labels of the series whose ZMP may leave the panels.
     """
-    fig, axes = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
+    wide = [label for label, (zmp, _) in series.items() if label in clipped and zmp is not None]
+    fig, axes = plt.subplots(
+        3 if wide else 2,
+        1,
+        figsize=(10, 8 if wide else 6.5),
+        sharex=True,
+        gridspec_kw={"height_ratios": [3, 3, 1.6] if wide else [3, 3]},
+    )
     styles = ["--", "-", ":", "-."]
-    for axis, ax in enumerate(axes):
-        ax.plot(t, zmp_ref[:, axis], color="k", lw=1.2, label="desired ZMP")
+    for axis, ax in enumerate(axes[:2]):
+        readable = [zmp_ref[:, axis]]
+        ax.plot(t, zmp_ref[:, axis], color="k", lw=1.4, label="desired ZMP")
         for k, (label, (zmp, torso)) in enumerate(series.items()):
             style = styles[k % len(styles)]
-            ax.plot(t, zmp[:, axis], style, color="tab:red", lw=1.0, alpha=0.8, label=f"{label} ZMP")
             ax.plot(t, torso[:, axis], style, color="tab:blue", lw=1.2, label=f"{label} torso")
+            readable.append(torso[:, axis])
+            if zmp is None:
+                continue
+            alpha = 0.45 if label in wide else 0.9
+            ax.plot(t, zmp[:, axis], style, color="tab:red", lw=1.0, alpha=alpha, label=f"{label} ZMP")
+            if label not in wide:
+                readable.append(zmp[:, axis])
+        values = np.concatenate(readable)
+        ax.set_ylim(np.nanmin(values) - ZMP_PANEL_MARGIN_M, np.nanmax(values) + ZMP_PANEL_MARGIN_M)
         ax.set_ylabel(f"{'xy'[axis]} (m)")
         ax.grid(alpha=0.3)
     axes[0].legend(ncol=3, fontsize=8, loc="upper left")
+    if wide:
+        strip = axes[2]
+        for label in wide:
+            zmp = series[label][0]
+            assert zmp is not None
+            strip.plot(t, zmp[:, 0], color="tab:red", lw=0.8, label=f"{label} ZMP x")
+            strip.plot(t, zmp[:, 1], color="tab:purple", lw=0.8, label=f"{label} ZMP y")
+            reach = np.nanmax(np.abs(zmp[:, :2]))
+            strip.set_title(f"{label} ZMP, whole range (clipped above): up to {reach:.2f} m", fontsize=9)
+        strip.plot(t, zmp_ref[:, 0], color="k", lw=0.8)
+        strip.plot(t, zmp_ref[:, 1], color="k", lw=0.8)
+        strip.set_ylabel("m")
+        strip.grid(alpha=0.3)
+        strip.legend(ncol=2, fontsize=7, loc="upper left")
     axes[-1].set_xlabel("time (s)")
-    axes[0].set_title(title or "ZMP and torso: front (x) and side (y)")
+    axes[0].set_title(title or "ZMP and torso: front (x) and side (y)", fontsize=10)
     return save_figure(fig, path)
 
 
@@ -75,8 +128,14 @@ def plot_convergence(
     ax.set_ylabel("mean ZMP error E_j (mm)")
     ax.grid(alpha=0.3, which="both")
     ax.legend()
-    ax.set_title(title or "Convergence of the equilibration")
+    ax.set_title(title or "Convergence of the equilibration", fontsize=10)
     return save_figure(fig, path)
+
+
+def contact_intervals(on: np.ndarray) -> list[tuple[int, int]]:
+    """The runs of True in ``on`` (T,) as (first, last + 1) sample indices."""
+    edges = np.flatnonzero(np.diff(np.r_[0, np.asarray(on, dtype=int), 0]))
+    return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
 
 
 def plot_footprints(
@@ -87,88 +146,159 @@ def plot_footprints(
     cog: np.ndarray | None = None,
     title: str = "",
 ) -> Path:
-    """Top view: contact patches where they support the body, desired/output ZMP and COG paths."""
-    fig, ax = plt.subplots(figsize=(9, 5))
+    """Top view: each contact patch where it supports the body, coloured and labelled by side
+    (``L``/``R``, hands ``LH``/``RH``) with the time it is loaded, s; desired/output ZMP and COG."""
+    fig, ax = plt.subplots(figsize=(10, 5.5))
     names = [n for n in wbt.contacts if wbt.contacts[n].any()]
     pos, rot = frame_poses(wbt.robot, q, names)
+    seen: set[str] = set()
+    # x, y of the patch centre, its outer edge's y, text, side (+1 left, -1 right)
+    labels: list[tuple[float, float, float, str, float]] = []
     for k, name in enumerate(names):
-        on = wbt.contacts[name]
-        # one patch per contact interval, drawn at the interval's middle sample
-        edges = np.flatnonzero(np.diff(np.r_[0, on.astype(int), 0]))
-        for start, stop in zip(edges[::2], edges[1::2], strict=True):
-            i = (start + stop - 1) // 2
+        contact = wbt.robot.contacts[name]
+        colour = unit_rgb(part_rgb(contact.limb))
+        label = side_label(contact.limb)
+        short = label[0].upper() + ("H" if label.endswith("hand") else "")
+        for start, stop in contact_intervals(wbt.contacts[name]):
+            i = (start + stop - 1) // 2  # the patch drawn at the interval's middle sample
             corners = wbt.robot.contacts[name].corners(pos[i, k], rot[i, k])
             ax.add_patch(
                 Polygon(
-                    corners[:, :2], closed=True, fill=True, alpha=0.15, ec="tab:green", fc="tab:green", lw=1.0
+                    corners[:, :2],
+                    closed=True,
+                    alpha=0.3,
+                    ec=colour,
+                    fc=colour,
+                    lw=1.2,
+                    label=None if label in seen else label,
                 )
             )
-    ax.plot(wbt.zmp_ref[:, 0], wbt.zmp_ref[:, 1], "k-", lw=1.2, label="desired ZMP")
+            seen.add(label)
+            # the side, and when the patch is loaded: from touchdown to lift-off (or the end)
+            until = "end" if stop >= len(wbt.t) else f"{wbt.t[stop - 1]:.1f}"
+            side = 1.0 if label.startswith("left") else -1.0
+            centre = corners[:, :2].mean(axis=0)
+            edge = corners[:, 1].max() if side > 0 else corners[:, 1].min()
+            labels.append((centre[0], centre[1], edge, f"{short} {wbt.t[start]:.1f}–{until} s", side))
+    # Labels beyond the outer edge of each side's patches, in two staggered rows, joined to their
+    # patch by a thin line: neighbouring patches of one side overlap on short steps.
+    row_m = 0.03
+    low, high = np.inf, -np.inf
+    for side in (1.0, -1.0):
+        own = sorted((lab for lab in labels if lab[4] == side), key=lambda lab: lab[0])
+        for n, (x, y, edge, text, _) in enumerate(own):
+            at = (x, edge + side * (0.015 + row_m * (0.5 + n % 2)))
+            low, high = min(low, at[1]), max(high, at[1])
+            ax.annotate(
+                text,
+                (x, y),
+                xytext=at,
+                ha="center",
+                va="center",
+                fontsize=7,
+                color="0.15",
+                arrowprops={"arrowstyle": "-", "color": "0.6", "lw": 0.6},
+            )
+    ax.plot(wbt.zmp_ref[:, 0], wbt.zmp_ref[:, 1], "k-", lw=1.4, label="desired ZMP")
     if zmp is not None:
         ax.plot(zmp[:, 0], zmp[:, 1], "-", color="tab:red", lw=0.9, label="multibody ZMP")
     if cog is not None:
         ax.plot(cog[:, 0], cog[:, 1], "-", color="tab:blue", lw=0.9, label="COG")
     ax.set_aspect("equal")
     ax.autoscale_view()
+    if labels:  # room for the labels
+        ax.set_ylim(min(ax.dataLim.y0, low) - row_m, max(ax.dataLim.y1, high) + row_m)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="best")
-    ax.set_title(title or f"{wbt.name}: support polygons and ZMP (top view)")
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    ax.set_title(title or f"{wbt.name}: support polygons and ZMP (top view)", fontsize=10)
     return save_figure(fig, path)
+
+
+def key_posture_indices(wbt: WholeBodyTrajectory, count: int) -> np.ndarray:
+    """``count`` sample indices evenly spaced in time, first and last included."""
+    return np.linspace(0, len(wbt.t) - 1, count).round().astype(int)
 
 
 def plot_key_postures(
     wbt: WholeBodyTrajectory,
     q: np.ndarray,
-    zmp: np.ndarray,
+    zmp: np.ndarray | None,
     path: str | Path,
-    count: int = 7,
+    count: int = 6,
     title: str = "",
 ) -> Path:
-    """Side view (x-z) of ``count`` postures evenly spaced in time, with desired and multibody ZMP."""
+    """``count`` postures evenly spaced in time, one column each: side view (x-z) above, front view
+    (y-z) below, the desired ZMP (black ×) and, when given, the multibody ZMP (red dot) on the
+    floor, each column titled with its time. Legs are coloured by side as the soles in the video."""
     import pinocchio as pin
 
     model = wbt.robot.model
     data = model.createData()
-    fig, ax = plt.subplots(figsize=(10, 4.5))
-    idx = np.linspace(0, len(q) - 1, count).round().astype(int)
-    colors = plt.cm.viridis(np.linspace(0.0, 0.9, count))
-    for i, color in zip(idx, colors, strict=True):
+    limb_of_joint = {model.getJointId(j): limb.name for limb in wbt.robot.limbs.values() for j in limb.joints}
+    idx = key_posture_indices(wbt, count)
+    fig, axes = plt.subplots(2, count, figsize=(2.0 * count + 1.0, 6.2), sharey=True, squeeze=False)
+    reach = 0.45  # half width of each panel around the torso, m
+    for column, i in enumerate(idx):
         pin.framesForwardKinematics(model, data, q[i])
         joints = np.array([data.oMi[j].translation for j in range(model.njoints)])
-        for j in range(2, model.njoints):
-            parent = model.parents[j]
-            ax.plot(*joints[[parent, j]][:, [0, 2]].T, "-", color=color, lw=1.5)
-        for contact in wbt.robot.contacts.values():
-            placement = data.oMf[model.getFrameId(contact.frame)]
-            ax.plot(*placement.translation[[0, 2]], "s", color=color, ms=3)
-    for k, (i, color) in enumerate(zip(idx, colors, strict=True)):
-        ax.annotate(
-            f"{wbt.t[i]:.1f} s",
-            (q[i, 0], -0.06 - 0.05 * (k % 2)),
-            color=color,
-            fontsize=8,
-            ha="center",
-            annotation_clip=False,
-        )
-    ax.plot(wbt.zmp_ref[:, 0], wbt.zmp_ref[:, 2], "k-", lw=1.2, label="desired ZMP")
-    ax.plot(zmp[:, 0], zmp[:, 2], "-", color="tab:red", lw=0.8, label="multibody ZMP")
-    ax.set_aspect("equal")
-    ax.set_ylim(-0.15, None)
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("z (m)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="upper right")
-    ax.set_title(title or f"{wbt.name}: key postures (side view)")
-    return save_figure(fig, path)
+        for row, (h, name) in enumerate(((0, "x"), (1, "y"))):
+            ax = axes[row, column]
+            for j in range(2, model.njoints):
+                limb = limb_of_joint.get(j)
+                colour = unit_rgb(part_rgb(limb) if limb and limb.endswith("leg") else BODY_RGB)
+                ax.plot(*joints[[model.parents[j], j]][:, [h, 2]].T, "-", color=colour, lw=2.0)
+            for contact in wbt.robot.contacts.values():
+                placement = data.oMf[model.getFrameId(contact.frame)]
+                half = 0.5 * contact.size[h]
+                axis = placement.rotation[:, h]
+                ends = placement.translation[None] + np.outer([-half, half], axis)
+                rgb = part_rgb(contact.limb) if contact.limb.endswith("leg") else HAND_RGB
+                ax.plot(ends[:, h], ends[:, 2], "-", color=unit_rgb(rgb), lw=4.0, solid_capstyle="butt")
+            ax.plot(wbt.zmp_ref[i, h], wbt.zmp_ref[i, 2], "x", color="k", ms=9, mew=2)
+            if zmp is not None:
+                ax.plot(zmp[i, h], zmp[i, 2], "o", color="tab:red", ms=5)
+            ax.axhline(0.0, color="0.6", lw=0.8)
+            centre = q[i, h]
+            ax.set_xlim(centre - reach, centre + reach)
+            ax.set_aspect("equal")
+            ax.grid(alpha=0.3)
+            ax.set_xlabel(f"{name} (m)", fontsize=8)
+            ax.tick_params(labelsize=7)
+            if row == 0:
+                ax.set_title(f"t = {wbt.t[i]:.2f} s", fontsize=9)
+        axes[0, 0].set_ylabel("side view: z (m)", fontsize=8)
+        axes[1, 0].set_ylabel("front view: z (m)", fontsize=8)
+    handles = [
+        plt.Line2D([], [], color="k", marker="x", ls="", mew=2, label="desired ZMP"),
+        plt.Line2D([], [], color=unit_rgb(part_rgb("left_leg")), lw=3, label="left leg"),
+        plt.Line2D([], [], color=unit_rgb(part_rgb("right_leg")), lw=3, label="right leg"),
+    ]
+    if zmp is not None:
+        handles.insert(1, plt.Line2D([], [], color="tab:red", marker="o", ls="", label="multibody ZMP"))
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8)
+    fig.suptitle(title or f"{wbt.name}: key postures", fontsize=10)
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
+    return save_figure(fig, path, layout=False)
 
 
-def save_figure(fig: plt.Figure, path: str | Path) -> Path:
-    """Write ``fig`` to ``path`` (parent folders made, tight layout, 110 dpi), close it, return the path."""
+def save_figure(fig: plt.Figure, path: str | Path, layout: bool = True) -> Path:
+    """Write ``fig`` to the PNG file ``path`` (parent folders made, tight layout unless ``layout``
+    is False, 110 dpi; atomically: a temporary file renamed), close it, return the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    if layout:
+        fig.tight_layout()
+    fd, tmp = tempfile.mkstemp(suffix=".png", prefix=".h5gym-", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fig.savefig(fh, dpi=110, bbox_inches="tight", format="png")
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    finally:
+        plt.close(fig)
     return path

@@ -158,3 +158,54 @@ def from_wbt(
         robot_description=wbt.robot.description,
         meta={"motion": wbt.name, **wbt.meta, **(meta or {})},
     )
+
+
+def save(result: Any, path: str | Path) -> Path:
+    """Write a trajectory file (``h5gym.save``): ``result`` is what :func:`h5gym.equilibrate`
+    returns (an :class:`~h5gym.equilibrium.generator.EquilibrationResult`: its equilibrated
+    whole-body trajectory, configurations and multibody ZMP, and the figures of the run in
+    ``meta``), a :class:`~h5gym.pipeline.Generated` or a :class:`TrajectoryFile`.
+
+    The file is written atomically (see :func:`save_trajectory`); returns its path.
+
+    Raises:
+        TypeError: ``result`` is none of these.
+        OutputPathError: the file cannot be written there.
+    """
+    if isinstance(result, TrajectoryFile):
+        traj = result
+    elif isinstance(getattr(result, "trajectory", None), TrajectoryFile):  # a pipeline.Generated
+        traj = result.trajectory
+    elif all(hasattr(result, name) for name in ("wbt", "q", "zmp", "error_history_mm")):
+        traj = from_wbt(
+            result.wbt,
+            result.q,
+            result.zmp,
+            {
+                "generator": {"method": result.method},
+                "iterations": result.iterations,
+                "stop_reason": result.stop_reason,
+                "error_history_mm": list(result.error_history_mm),
+                "final_error_mm": result.final_error_mm,
+                "elapsed_s": result.elapsed_s,
+                "gain_mode": result.gain_mode,
+                "gains": [list(g) for g in result.gains],
+            },
+        )
+    else:
+        raise TypeError(
+            "h5gym.save: expected the result of h5gym.equilibrate, a Generated or a TrajectoryFile, "
+            f"got {type(result).__name__}"
+        )
+    return save_trajectory(path, traj)
+
+
+def load(path: str | Path) -> TrajectoryFile:
+    """Read a trajectory file (``h5gym.load``): its time grid, configurations, desired and multibody
+    ZMP, contact schedule, robot and ``meta`` (see :class:`TrajectoryFile`; ``.robot()`` rebuilds
+    the robot).
+
+    Raises:
+        H5GymError: not a trajectory file (names the missing key or the bad shape).
+    """
+    return load_trajectory(path)

@@ -1,8 +1,9 @@
 """The ``h5gym`` command: one module per subcommand in this package, each with ``register``.
 
-A subcommand module defines ``register(subparsers) -> None``, which adds its parser and sets
-``func`` (taking the parsed arguments, returning an exit code). Errors of h5gym (user input,
-infeasible motions, divergence) become one line on stderr and exit code 2; no traceback.
+A subcommand module defines ``register(subparsers) -> None``, which adds its parser (with an
+``epilog`` of examples, :func:`~h5gym.cli._help.examples`) and sets ``func`` (taking the parsed
+arguments, returning an exit code). Errors of h5gym (user input, infeasible motions, divergence)
+become one line on stderr and exit code 2; no traceback.
 """
 
 from __future__ import annotations
@@ -12,13 +13,36 @@ import importlib
 import pkgutil
 import sys
 
+from h5gym.cli._help import HelpFormatter, Parser, examples
 from h5gym.errors import H5GymError
+
+#: What ``h5gym --help`` says h5gym is, for someone who has not read the docs.
+DESCRIPTION = """\
+Make humanoid motions dynamically balanced, then watch a simulated robot perform them.
+
+You describe a motion in a small YAML file (a walk, a squat, a step down, your own plugin's).
+h5gym moves the robot's torso so that the zero-moment point (ZMP) follows the one you asked for
+(Kagami et al.'s fast equilibration), writes the result as a trajectory file (.npz), plots it,
+and plays it on a simulated H5 humanoid (PyBullet) with a video, or in your browser."""
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand module of this package registered."""
-    parser = argparse.ArgumentParser(prog="h5gym", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    from h5gym import __version__
+
+    parser = argparse.ArgumentParser(
+        prog="h5gym",
+        description=DESCRIPTION,
+        formatter_class=HelpFormatter,
+        epilog=examples(
+            "h5gym demo                                   # the walk: trajectory, plots, video in out/",
+            "h5gym show motions/walk.yaml -o out/show     # look at a motion file before anything else",
+            "h5gym generate motions/walk.yaml -o out/walk.npz --plots out/plots",
+        )
+        + "\n\n`h5gym COMMAND --help` tells more about each command.",
+    )
+    parser.add_argument("--version", action="version", version=f"h5gym {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=Parser)
     for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
         if not info.name.startswith("_"):
             importlib.import_module(f"{__name__}.{info.name}").register(sub)

@@ -5,14 +5,24 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from h5gym.cli.generate import summary, write_plots
+from h5gym.cli._help import examples
+from h5gym.cli.generate import plot_stem, summary_line, write_plots
 from h5gym.motion.builtin_files import motion_file_path
 from h5gym.pipeline import generate
 from h5gym.trajfile import save_trajectory
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("demo", help="equilibrate the walk, write plots and a video under --out")
+    p = sub.add_parser(
+        "demo",
+        help="equilibrate the walk, write plots and a video under --out",
+        description="Equilibrate a motion (the walk by default), write its trajectory file and plots, "
+        "then play it in PyBullet with the torso compliance and write a video and the measured ZMP.",
+        epilog=examples(
+            "h5gym demo                           # out/walk.npz, out/walk.mp4, out/plots/walk_*.png",
+            "h5gym demo --motion squat --out out/squat --no-video",
+        ),
+    )
     p.add_argument("--out", default="out", help="output folder (default out/)")
     p.add_argument("--motion", default="walk", help="built-in motion name or motion file (default walk)")
     p.add_argument("--no-video", action="store_true", help="skip the simulated playback and its video")
@@ -22,14 +32,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     gen = generate(motion_file_path(args.motion))
-    name = gen.input.name
+    name = plot_stem(gen.motion.path)
     traj = save_trajectory(out / f"{name}.npz", gen.trajectory)
-    s = summary(gen)
-    print(
-        f"{traj}: {name}, {s['duration_s']} s; mean ZMP error {s['input_error_mm']} -> "
-        f"{s['final_error_mm']} mm in {s['iterations']} iterations, {s['elapsed_s']} s "
-        f"({s['realtime_factor']}x real time)"
-    )
+    print(summary_line(gen, traj))
     for path in write_plots(gen, out / "plots"):
         print(f"wrote {path}")
     if args.no_video:

@@ -7,6 +7,7 @@ import json
 import os
 from pathlib import Path
 
+from h5gym.cli._help import examples
 from h5gym.cli._output import check_output_path
 from h5gym.errors import SettingError
 from h5gym.motion.loader import parse_overrides
@@ -42,7 +43,16 @@ def available_cores() -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("generate", help="equilibrate a motion file into a trajectory file")
+    p = sub.add_parser(
+        "generate",
+        help="equilibrate a motion file into a trajectory file",
+        description="Build the motion of a motion file, equilibrate it (its multibody ZMP brought onto "
+        "the desired ZMP) and write the trajectory file (.npz); optionally its plots.",
+        epilog=examples(
+            "h5gym generate motions/walk.yaml -o out/walk.npz --plots out/plots",
+            "h5gym generate motions/walk.yaml -o out/walk10.npz --set steps=10 --gain auto --json",
+        ),
+    )
     p.add_argument("motion", help="motion file (YAML)")
     p.add_argument("-o", "--output", required=True, help="trajectory file to write (.npz)")
     p.add_argument(
@@ -50,12 +60,20 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=_gain,
         help="gain K, 0 < K < 1, or auto (default: the file's, else auto)",
     )
-    p.add_argument("--tol-mm", type=float, help="stop when the mean ZMP error is below this, mm")
-    p.add_argument("--max-iter", type=int, help="at most this many iterations; 0 writes the input")
+    p.add_argument(
+        "--tol-mm",
+        type=float,
+        help="stop when the mean ZMP error is below this, mm (default: the file's, else 1)",
+    )
+    p.add_argument(
+        "--max-iter",
+        type=int,
+        help="at most this many iterations; 0 writes the input (default: the file's, else 50)",
+    )
     p.add_argument(
         "--method",
         choices=["kagami", "preview_control", "preview_control2"],
-        help="generator (default kagami)",
+        help="generator (default: the file's, else kagami)",
     )
     p.add_argument(
         "--threads",
@@ -70,7 +88,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="KEY=VALUE",
         help="override a motion parameter, e.g. --set steps=10 (repeatable)",
     )
-    p.add_argument("--plots", metavar="DIR", help="write ZMP/torso and convergence plots to DIR")
+    p.add_argument(
+        "--plots",
+        metavar="DIR",
+        help="write the ZMP/torso, convergence and footprint plots to DIR, named after the motion file "
+        "(default: no plots)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON line with the figures")
     p.set_defaults(func=run)
 
@@ -98,31 +121,70 @@ def summary(gen: Generated) -> dict[str, object]:
     }
 
 
+def plot_stem(motion_file: str | os.PathLike[str]) -> str:
+    """The first part of the plot file names of a motion file: its name without the suffix, so that
+    two motion files of one plugin never write the same plots."""
+    return Path(motion_file).stem
+
+
+def iterations_text(n: int) -> str:
+    """``1 iteration``, ``6 iterations``."""
+    return f"{n} iteration{'' if n == 1 else 's'}"
+
+
+def run_title(gen: Generated) -> str:
+    """What a plot of a generated motion is of: the motion file, the generator and its gain mode,
+    the mean ZMP error before and after."""
+    r = gen.result
+    return (
+        f"{gen.motion.path.name}: {r.method}, {_curve_label(gen)}; mean ZMP error "
+        f"{r.error_history_mm[0]:.1f} → {r.final_error_mm:.2f} mm in {iterations_text(r.iterations)}"
+    )
+
+
+def summary_line(gen: Generated, output: Path) -> str:
+    """The line ``h5gym generate`` and ``h5gym demo`` print for a written trajectory file."""
+    s = summary(gen)
+    return (
+        f"{output}: {s['motion']} ({s['duration_s']} s, {s['samples']} samples), {s['method']}: "
+        f"mean ZMP error {gen.result.error_history_mm[0]:.1f} -> {gen.result.final_error_mm:.2f} mm in "
+        f"{iterations_text(gen.result.iterations)} ({s['stop_reason']}), {s['elapsed_s']} s "
+        f"({s['realtime_factor']}x real time)"
+    )
+
+
 def write_plots(gen: Generated, folder: Path) -> list[Path]:
-    """ZMP/torso against time, convergence curve and the top view, as PNG files in ``folder``."""
+    """ZMP/torso against time, convergence curve and the top view, as PNG files in ``folder``,
+    named after the motion file (``walk.yaml`` → ``walk_zmp_torso.png``...)."""
     from h5gym.plots import plot_convergence, plot_footprints, plot_zmp_torso
 
-    r, name = gen.result, gen.input.name
+    r, stem, title = gen.result, plot_stem(gen.motion.path), run_title(gen)
     return [
         plot_zmp_torso(
             gen.input.t,
             gen.input.zmp_ref,
             {"input": (r.input_zmp, r.input_torso), "output": (r.zmp, r.wbt.torso_pos)},
-            folder / f"{name}_zmp_torso.png",
-            title=f"{name}: input and output ZMP and torso",
+            folder / f"{stem}_zmp_torso.png",
+            title=f"{title}\ndesired, input and output ZMP and torso",
         ),
         plot_convergence(
             {_curve_label(gen): r.error_history_mm},
-            folder / f"{name}_convergence.png",
-            title=f"{name}: convergence ({r.method})",
+            folder / f"{stem}_convergence.png",
+            title=f"{title}\nconvergence",
         ),
-        plot_footprints(r.wbt, r.q, r.zmp, folder / f"{name}_footprints.png"),
+        plot_footprints(
+            r.wbt,
+            r.q,
+            r.zmp,
+            folder / f"{stem}_footprints.png",
+            title=f"{title}\nsupport polygons and ZMP, top view",
+        ),
     ]
 
 
 def _curve_label(gen: Generated) -> str:
     gain = gen.trajectory.meta["generator"]["gain"]
-    return f"{gain} gain ({gen.result.gain_mode})" if gain == "auto" else f"K = {gain}"
+    return f"{gain} gain ({gen.result.gain_mode})" if gain == "auto" else f"fixed gain K = {gain}"
 
 
 def run(args: argparse.Namespace) -> int:
@@ -148,12 +210,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps({**summary(gen), "output": str(out), "plots": [str(p) for p in plots]}))
     else:
-        s = summary(gen)
-        print(
-            f"{out}: {s['motion']} ({s['duration_s']} s, {s['samples']} samples), {s['method']}: "
-            f"E {s['input_error_mm']} -> {s['final_error_mm']} mm in {s['iterations']} iterations "
-            f"({s['stop_reason']}), {s['elapsed_s']} s"
-        )
+        print(summary_line(gen, out))
         for p in plots:
             print(f"wrote {p}")
     return 0

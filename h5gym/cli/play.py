@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from h5gym.cli._help import examples
 from h5gym.errors import H5GymError
 from h5gym.eval.rollout import EpisodeRecord, rollout
 from h5gym.motion.loader import parse_overrides
@@ -21,10 +22,23 @@ BARE = "none"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("play", help="play a trajectory or motion file on the simulated H5")
+    p = sub.add_parser(
+        "play",
+        help="play a trajectory or motion file on the simulated H5",
+        description="Play a motion on the simulated H5 (PyBullet) with a balance controller; print how "
+        "it went (fall, distance, ZMP error) and write a video and the measured ZMP plot.",
+        epilog=examples(
+            "h5gym play walk --video out/walk.mp4 --camera fixed --plots out/plots",
+            "h5gym play out/walk.npz --controller dcm --compare torso_compliance --plots out/plots",
+        ),
+    )
     p.add_argument("motion", help="trajectory file (.npz), motion file (YAML) or built-in motion name")
-    p.add_argument("--video", metavar="FILE", help="write a video (.mp4, or .gif)")
-    p.add_argument("--plots", metavar="DIR", help="write the measured and desired ZMP plot to DIR")
+    p.add_argument("--video", metavar="FILE", help="write a video (.mp4, or .gif) (default: no video)")
+    p.add_argument(
+        "--plots",
+        metavar="DIR",
+        help="write the measured and desired ZMP plot to DIR, named after the file played (default: none)",
+    )
     from h5gym.controllers import DEFAULT_CONTROLLER, controller_names
 
     p.add_argument(
@@ -44,10 +58,29 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--compare",
         choices=[*controller_names(), BARE],
         metavar="CONTROLLER",
-        help="also play the same episode with this controller; --plots draws both on one figure",
+        help="also play the same episode with this controller; --plots draws both on one figure "
+        "(default: none)",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the episode's perturbations (default 0)")
-    p.add_argument("--fps", type=float, default=25.0, help="video frame rate, Hz (default 25)")
+    p.add_argument(
+        "--fps",
+        type=float,
+        default=25.0,
+        help="video frame rate, Hz: a frame every round(control rate / fps) steps (default 25)",
+    )
+    p.add_argument(
+        "--size",
+        type=_size,
+        default=(640, 480),
+        metavar="WxH",
+        help="video frame size, pixels (default 640x480)",
+    )
+    p.add_argument(
+        "--camera",
+        choices=["follow", "fixed"],
+        default="follow",
+        help="video camera: following the torso, or fixed in the world to show the progress (default follow)",
+    )
     p.add_argument(
         "--max-steps", type=int, metavar="N", help="stop after N control steps (default: the whole motion)"
     )
@@ -61,6 +94,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--json", action="store_true", help="print one JSON line with the figures")
     p.set_defaults(func=run)
+
+
+def _size(text: str) -> tuple[int, int]:
+    """``--size``: ``WIDTHxHEIGHT`` in pixels, each at least 16."""
+    try:
+        width, height = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be WIDTHxHEIGHT, e.g. 640x480, got {text!r}") from None
+    if min(width, height) < 16:
+        raise argparse.ArgumentTypeError(f"width and height must be at least 16 pixels, got {text!r}")
+    return width, height
 
 
 #: The record of one episode and the function that plays it, under their names of before h5gym.eval.
@@ -90,7 +134,8 @@ def plot_playback(record: EpisodeRecord, path: str | Path, title: str = "") -> P
         ax.grid(alpha=0.3)
     axes[0].legend(ncol=4, fontsize=8, loc="upper left")
     axes[-1].set_xlabel("time (s)")
-    axes[0].set_title(title or f"{record.name}: desired ZMP, real ZMP, error and torso position")
+    head = f"{title}\n" if title else f"{record.name}: "
+    axes[0].set_title(f"{head}desired ZMP, real ZMP, error and torso position", fontsize=10)
     return save_figure(fig, path)
 
 
@@ -114,7 +159,8 @@ def plot_comparison(records: dict[str, EpisodeRecord], path: str | Path, title: 
         ax.grid(alpha=0.3)
     axes[0].legend(ncol=2, fontsize=7, loc="upper left")
     axes[-1].set_xlabel("time (s)")
-    axes[0].set_title(title or f"{first.name}: desired and real ZMP, torso, by controller")
+    head = f"{title}\n" if title else f"{first.name}: "
+    axes[0].set_title(f"{head}desired and real ZMP, torso, by controller", fontsize=10)
     return save_figure(fig, path)
 
 
@@ -144,19 +190,25 @@ def run(args: argparse.Namespace) -> int:
         raise H5GymError(f"--max-steps must be at least 1, got {args.max_steps}")
     kwargs = parse_overrides(args.env)
     controller = None if args.controller == BARE else args.controller
+    video = {
+        "render_mode": "rgb_array",
+        "render_fps": args.fps,
+        "render_width": args.size[0],
+        "render_height": args.size[1],
+        "camera": args.camera,
+    }
     try:
         env = make_env(
             args.motion,
             controller=controller,
-            render_mode="rgb_array" if args.video else None,
-            **kwargs,
+            **{**(video if args.video else {}), **kwargs},
         )
     except TypeError as exc:  # an --env key H5MotionEnv does not take
         raise H5GymError(f"--env: {exc}") from exc
     base = env.unwrapped
     assert isinstance(base, H5MotionEnv)
     try:
-        frame_every = max(1, round(base.control_hz / args.fps)) if args.video else 0
+        frame_every = base.config.frame_every if args.video else 0
         record, frames = rollout(
             env, seed=args.seed, frame_every=frame_every, progress=True, max_steps=args.max_steps
         )
@@ -170,14 +222,19 @@ def run(args: argparse.Namespace) -> int:
         finally:
             other.close()
     written = []
+    stem = Path(args.motion).stem  # plots named after the file played, not the plugin
+    title = (
+        f"{Path(args.motion).name}: played in PyBullet, controller {args.controller}; "
+        f"ZMP RMS error {record.zmp_rms_mm:.1f} mm" + (", fell" if record.fell else "")
+    )
     if args.video:
-        written.append(write_video(frames, args.video, base.control_hz / frame_every))
+        written.append(write_video(frames, args.video, base.metadata["render_fps"]))
     if args.plots and compared is not None:
         records = {args.controller: record, args.compare: compared}
-        name = f"{record.name}_play_zmp_{args.controller}_vs_{args.compare}.png"
-        written.append(plot_comparison(records, Path(args.plots) / name))
+        name = f"{stem}_play_zmp_{args.controller}_vs_{args.compare}.png"
+        written.append(plot_comparison(records, Path(args.plots) / name, title=title))
     elif args.plots:
-        written.append(plot_playback(record, Path(args.plots) / f"{record.name}_play_zmp.png"))
+        written.append(plot_playback(record, Path(args.plots) / f"{stem}_play_zmp.png", title=title))
     s = record.summary()
     if args.json:
         files = [str(p) for p in written]

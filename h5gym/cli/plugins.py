@@ -10,6 +10,7 @@ from typing import Any
 from annotated_types import Ge, Gt, Le, Lt
 from pydantic.fields import FieldInfo
 
+from h5gym.cli._help import examples
 from h5gym.motion.messages import bound, show, type_name
 from h5gym.motion.plugin import MotionPlugin
 from h5gym.motion.registry import plugin_sources
@@ -19,7 +20,13 @@ _BOUNDS = ((Gt, "gt", ">"), (Ge, "ge", ">="), (Lt, "lt", "<"), (Le, "le", "<="))
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("plugins", help="list the motion plugins and their parameters")
+    p = sub.add_parser(
+        "plugins",
+        help="list the motion plugins and their parameters",
+        description="List the installed motion plugins (built-in and from other packages), each with "
+        "its parameters: type, bounds, default and meaning.",
+        epilog=examples("h5gym plugins", "h5gym plugins --schema > motion.schema.json  # for your editor"),
+    )
     p.add_argument(
         "--schema",
         action="store_true",

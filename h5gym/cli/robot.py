@@ -9,13 +9,20 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from h5gym.cli._help import examples
 from h5gym.dynamics.kinematics import frame_poses
 from h5gym.dynamics.robot import Robot
 from h5gym.robots import load_robot, urdf_path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("robot", help="print facts about a robot model")
+    p = sub.add_parser(
+        "robot",
+        help="print facts about a robot model",
+        description="Print the robot model's URDF path, mass, degrees of freedom, height, limbs and "
+        "contact patches.",
+        epilog=examples("h5gym robot", "h5gym robot --json"),
+    )
     p.add_argument("--robot", default="h5", help="built-in robot name or robot file (default h5)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)

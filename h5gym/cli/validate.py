@@ -4,12 +4,19 @@ from __future__ import annotations
 
 import argparse
 
+from h5gym.cli._help import examples
 from h5gym.motion.loader import load_motion, parse_overrides
 from h5gym.motion.registry import build_motion
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("validate", help="check a motion file and the trajectory its plugin builds")
+    p = sub.add_parser(
+        "validate",
+        help="check a motion file and the trajectory its plugin builds",
+        description="Check a motion file (fields, types, ranges), build its trajectory and check that "
+        "every limb reaches its poses; one line per problem, with file, line and field.",
+        epilog=examples("h5gym validate motions/walk.yaml", "h5gym validate my_motion.yaml --set steps=10"),
+    )
     p.add_argument("motion", metavar="FILE", help="motion file (YAML)")
     p.add_argument(
         "--set",

@@ -22,30 +22,18 @@ from typing import Any
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-#: Colours of the scene (RGB, 0-255), shared by the video, the plots' legends and the viewer.
-BODY_RGB = (77, 115, 179)
-LEFT_SOLE_RGB = (242, 128, 26)
-RIGHT_SOLE_RGB = (153, 64, 191)
-HAND_RGB = (242, 204, 38)
-FLOOR_LIGHT_RGB = (214, 214, 206)
-FLOOR_DARK_RGB = (150, 150, 142)
-ZMP_DESIRED_RGB = (20, 20, 20)
-ZMP_MEASURED_RGB = (220, 30, 30)
-SUPPORT_RGB = (30, 150, 60)
+from h5gym.palette import (
+    FLOOR_DARK_RGB,
+    FLOOR_LIGHT_RGB,
+    LEFT_SOLE_RGB,
+    RIGHT_SOLE_RGB,
+    SUPPORT_RGB,
+    ZMP_DESIRED_RGB,
+    ZMP_MEASURED_RGB,
+)
+
 #: Side of a floor tile, m.
 FLOOR_TILE_M = 0.25
-
-
-def part_rgb(limb: str | None) -> tuple[int, int, int]:
-    """Colour of a link by the limb of the contact patch it carries: left sole, right sole, hand, or
-    the body's (``limb`` None or another limb)."""
-    if limb is None:
-        return BODY_RGB
-    if limb.endswith("leg"):
-        return LEFT_SOLE_RGB if limb.startswith("left") else RIGHT_SOLE_RGB
-    if limb.endswith("arm"):
-        return HAND_RGB
-    return BODY_RGB
 
 
 def checker_texture(pixels_per_tile: int = 8) -> np.ndarray:
