@@ -24,9 +24,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
-from h5gym.dynamics.kinematics import LimbTargets, check_joint_limits
+from h5gym.dynamics.kinematics import LimbTargets, check_joint_limits, rotation_to_quaternion
 from h5gym.dynamics.robot import Limb
 from h5gym.errors import InfeasibleMotionError
 
@@ -46,6 +45,17 @@ def _axis_rotation(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     k = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
     s, c = np.sin(angle)[:, None, None], np.cos(angle)[:, None, None]
     return np.eye(3) + s * k + (1.0 - c) * (k @ k)
+
+
+def _log3(rot: np.ndarray) -> np.ndarray:
+    """Rotation vectors (T, 3), rad, of rotations (T, 3, 3): axis times angle in [0, π]."""
+    quat = rotation_to_quaternion(rot)
+    quat *= np.where(quat[:, 3:] < 0.0, -1.0, 1.0)
+    sin_half = np.linalg.norm(quat[:, :3], axis=1)
+    angle = 2.0 * np.arctan2(sin_half, quat[:, 3])
+    # angle / sin(angle / 2) -> 2 as the angle -> 0.
+    scale = np.where(sin_half > 1e-12, angle / np.maximum(sin_half, 1e-300), 2.0)
+    return quat[:, :3] * scale[:, None]
 
 
 def chain_fk(
@@ -111,7 +121,7 @@ def numeric_limb_ik(
         p, r, origins, axes = chain_fk(limb, torso_pos[todo], torso_rot[todo], q[todo])
         e = np.empty((len(todo), 6))
         e[:, :3] = end_pos[todo] - p
-        e[:, 3:] = Rotation.from_matrix(end_rot[todo] @ np.swapaxes(r, -1, -2)).as_rotvec()
+        e[:, 3:] = _log3(end_rot[todo] @ np.swapaxes(r, -1, -2))
         norm = np.abs(e).max(axis=1)
         err_norm[todo] = norm
         active = norm > TOL
@@ -130,9 +140,7 @@ def numeric_limb_ik(
     else:
         p, r, _, _ = chain_fk(limb, torso_pos[todo], torso_rot[todo], q[todo])
         pos_err = np.linalg.norm(end_pos[todo] - p, axis=1)
-        rot_err = np.linalg.norm(
-            Rotation.from_matrix(end_rot[todo] @ np.swapaxes(r, -1, -2)).as_rotvec(), axis=1
-        )
+        rot_err = np.linalg.norm(_log3(end_rot[todo] @ np.swapaxes(r, -1, -2)), axis=1)
         bad = (pos_err > TOL) | (rot_err > TOL)
         if bad.any():
             k = int(todo[np.argmax(bad)])

@@ -37,7 +37,10 @@ ROBOT_FILE_FIELDS = (
     "limbs",
     "contacts",
     "standing",
+    "servo_hz",
 )
+#: Joint servo (and physics) rate of a robot file without ``servo_hz``, Hz: H5's 1 ms loop.
+DEFAULT_SERVO_HZ = 1000.0
 _LIMB_FIELDS = ("joints", "end_effector", "bend", "role", "ik")
 
 
@@ -124,6 +127,9 @@ class Robot:
         standing_joints: joint angles of the nominal posture that are not set by the limbs, rad.
         description: the robot-file mapping the robot was built from (stored in trajectory files).
         source: the robot file it was read from (for messages), or ``""``.
+        servo_hz: rate of the joint PD servo loop the simulator runs the robot at, Hz: fast enough
+            for the stiffness its effort limits call for on its lightest links (see
+            :mod:`h5gym.sim.world`).
     """
 
     name: str
@@ -136,6 +142,7 @@ class Robot:
     standing_joints: dict[str, float] = field(default_factory=dict)
     description: dict[str, Any] = field(default_factory=dict, repr=False)
     source: str = ""
+    servo_hz: float = DEFAULT_SERVO_HZ
 
     @property
     def mass(self) -> float:
@@ -385,6 +392,9 @@ def build_robot(urdf: str, description: Mapping[str, Any], source: str = "") -> 
                 f"contacts: {cname}: not the end effector of a limb (end effectors: {', '.join(by_end)})"
             )
         contacts[cname] = Contact(cname, cname, size, by_end[cname])
+    servo_hz = description.get("servo_hz", DEFAULT_SERVO_HZ)
+    if isinstance(servo_hz, bool) or not isinstance(servo_hz, int | float) or servo_hz <= 0:
+        raise RobotDescriptionError(f"servo_hz: expected a positive rate in Hz, got {servo_hz!r}")
     return Robot(
         name=str(description["name"]),
         urdf=urdf,
@@ -396,4 +406,5 @@ def build_robot(urdf: str, description: Mapping[str, Any], source: str = "") -> 
         standing_joints=standing_joints,
         description=dict(description),
         source=source,
+        servo_hz=float(servo_hz),
     )

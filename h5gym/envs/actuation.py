@@ -18,6 +18,8 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import numpy.typing as npt
 
+from h5gym.dynamics.kinematics import LimbTargets
+from h5gym.dynamics.numeric_ik import NumericLimbTargets
 from h5gym.dynamics.scalar import limb_ik_sample
 from h5gym.envs.commands import FootAdjustment
 from h5gym.envs.plan import MotionPlan
@@ -67,7 +69,7 @@ class TorsoOffsetIK:
         # Per IK limb: its joint columns, its IK's torso-independent part and its planned angles,
         # per sample, as floats; the planned torso positions and sample times.
         self._limbs = [
-            (ik.limb, ik.columns, ik.targets.sample_rows(), ik.planned.tolist()) for ik in plan.ik_limbs
+            (ik.limb, ik.columns, _sample_solver(ik.targets), ik.planned.tolist()) for ik in plan.ik_limbs
         ]
         self._torso: list[list[float]] = plan.torso.tolist()
         self._times: list[float] = plan.t.tolist()
@@ -104,7 +106,10 @@ class TorsoOffsetIK:
             change = [0.0] * 6
             for k, w in zip(samples, weights, strict=True):
                 x, y, z = self._torso[k]
-                angles = limb_ik_sample(limb, rows[k], (x + dx, y + dy, z - dz), self._times[k])
+                if isinstance(rows, NumericLimbTargets):  # warm-started at the planned angles
+                    angles = tuple(rows.solve_sample(k, (x + dx, y + dy, z - dz), np.array(planned[k])))
+                else:
+                    angles = limb_ik_sample(limb, rows[k], (x + dx, y + dy, z - dz), self._times[k])
                 for j, (solved, before) in enumerate(zip(angles, planned[k], strict=True)):
                     change[j] += w * (solved - before)
             if foot is not None:
@@ -122,3 +127,9 @@ class TorsoOffsetIK:
             return (i,), (1.0,)
         i = min(int(f), self.n_samples - 2)
         return (i, i + 1), (i + 1.0 - f, f - i)
+
+
+def _sample_solver(targets: LimbTargets) -> list[tuple[float, ...]] | NumericLimbTargets:
+    """What :meth:`TorsoOffsetIK.correction` solves one sample with: the closed form's rows
+    (:func:`limb_ik_sample`), or the numeric targets themselves."""
+    return targets if isinstance(targets, NumericLimbTargets) else targets.sample_rows()

@@ -28,7 +28,9 @@ class EnvConfig(BaseModel):
 
     # rates and the plan
     control_hz: float = Field(200.0, gt=0, description="agent step rate, Hz")
-    physics_hz: float = Field(1000.0, gt=0, description="physics and joint servo rate, Hz")
+    physics_hz: float = Field(
+        1000.0, gt=0, description="physics and joint servo rate, Hz (unset: the robot file's servo_hz)"
+    )
     equilibrate: bool = Field(True, description="play the equilibrated motion (False: the input)")
     gain: float | None = Field(None, gt=0, lt=1, description="generator gain K (None: the file's)")
     tol_mm: float | None = Field(None, gt=0, description="generator tolerance, mm (None: the file's)")

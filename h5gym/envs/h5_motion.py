@@ -237,6 +237,11 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
             motion, equilibrate=cfg.equilibrate, gain=cfg.gain, tol_mm=cfg.tol_mm
         )
         plan, robot = self.plan, self.plan.robot
+        if "physics_hz" not in cfg.model_fields_set and robot.servo_hz != cfg.physics_hz:  # the robot's
+            cfg = EnvConfig.model_validate(
+                {**cfg.model_dump(exclude_unset=True), "physics_hz": robot.servo_hz}
+            )
+            self.config = cfg
         self.control_hz = float(cfg.control_hz)
         self.physics_hz = float(cfg.physics_hz)
         self.substeps = cfg.substeps

@@ -70,9 +70,7 @@ class IkLimb:
         Raises:
             InfeasibleMotionError: an end effector is out of reach from that torso position.
         """
-        t = self.targets
-        sub = LimbTargets(t.limb, t.distal_rot_t[index], t.anchor[index], t.rel0[index])
-        return sub.solve(torso_pos, check_limits=False)
+        return self.targets.subset(index).solve(torso_pos, check_limits=False)
 
 
 @dataclass(frozen=True)

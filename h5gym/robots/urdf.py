@@ -25,6 +25,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from h5gym.errors import RobotDescriptionError
 
 #: Environment variable with extra package folders (``os.pathsep``-separated), searched after the
@@ -123,8 +125,11 @@ def prepared_urdf(urdf_file: Path, dirs: Sequence[Path], frames: object = None) 
             ref = mesh.get("filename", "")
             where = f"{urdf_file}: link {link.get('name')}: mesh"
             mesh.set("filename", str(resolve(ref, urdf_file.parent, dirs, where)))
-        if link.find("inertial") is None:
+        inertial = link.find("inertial")
+        if inertial is None:
             link.insert(0, _inertial())
+        else:
+            _make_physical(inertial)
     _add_frames(root, frames, urdf_file)
     return ET.tostring(root, encoding="unicode") + "\n"
 
@@ -136,6 +141,28 @@ def _inertial() -> ET.Element:
     i = f"{FRAME_INERTIA:g}"
     ET.SubElement(inertial, "inertia", ixx=i, ixy="0", ixz="0", iyy=i, iyz="0", izz=i)
     return inertial
+
+
+def _make_physical(inertial: ET.Element) -> None:
+    """Raise the two smaller principal moments of an inertia that breaks the triangle inequality
+    (I₃ > I₁ + I₂: no rigid body has it) by half the excess each, the nearest valid tensor with the
+    same principal axes; PyBullet would zero such a tensor and Pinocchio keep it."""
+    element = inertial.find("inertia")
+    if element is None:
+        return
+    keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+    try:
+        xx, xy, xz, yy, yz, zz = (float(element.get(k, "0")) for k in keys)
+    except ValueError:
+        return  # Pinocchio's parser reports the malformed number
+    moments, axes = np.linalg.eigh(np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]))
+    excess = moments[2] - moments[0] - moments[1]
+    if excess <= 0.0:
+        return
+    moments[:2] += 0.5 * excess
+    fixed = axes @ np.diag(moments) @ axes.T
+    for key, (i, j) in zip(keys, ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)), strict=True):
+        element.set(key, repr(float(fixed[i, j])))
 
 
 def _add_frames(root: ET.Element, frames: object, urdf_file: Path) -> None:

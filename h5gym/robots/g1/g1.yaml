@@ -9,6 +9,7 @@ package_dirs: [dist:example-robot-data/cmeel.prefix/share]
 frames:
   l_sole: {parent: left_ankle_roll_link, xyz: [0.035, 0.0, -0.035]}
   r_sole: {parent: right_ankle_roll_link, xyz: [0.035, 0.0, -0.035]}
+servo_hz: 4000          # the ankles' light links need a 0.25 ms servo loop for the stiffness their effort limits call for
 torso: pelvis
 limbs:
   left_leg:

@@ -8,8 +8,8 @@ name: romeo
 urdf: package://example-robot-data/robots/romeo_description/urdf/romeo_small.urdf
 package_dirs: [dist:example-robot-data/cmeel.prefix/share]
 frames:
-  l_foot_sole: {parent: l_ankle, xyz: [0.0236, 0.0065, -0.06752]}
-  r_foot_sole: {parent: r_ankle, xyz: [0.0236, -0.0065, -0.06752]}
+  l_foot_sole: {parent: l_ankle, xyz: [0.0, 0.0065, -0.06752]}
+  r_foot_sole: {parent: r_ankle, xyz: [0.0, -0.0065, -0.06752]}
 torso: body
 limbs:
   left_leg:
@@ -21,10 +21,10 @@ limbs:
     end_effector: r_foot_sole
     bend: 1
 contacts:
-  l_foot_sole: {size: [0.19, 0.10]}
-  r_foot_sole: {size: [0.19, 0.10]}
+  l_foot_sole: {size: [0.14, 0.10]}
+  r_foot_sole: {size: [0.14, 0.10]}
 standing:
-  torso_height: 0.85
+  torso_height: 0.845
   joints:
     LHipPitch: -0.3
     LKneePitch: 0.6
