@@ -22,6 +22,7 @@ import numpy as np
 import pinocchio as pin
 
 from h5gym.dynamics.robot import Robot
+from h5gym.scene import Box
 from h5gym.sim.exceptions import SimulationError
 
 if TYPE_CHECKING:
@@ -63,6 +64,27 @@ class World(ABC):
     _contact_names: tuple[str, ...]
     _push_force: np.ndarray
     _push_steps: int
+
+    @abstractmethod
+    def __init__(
+        self,
+        robot: Robot | None = None,
+        *,
+        physics_hz: float = 1000.0,
+        scene: Sequence[Box] = (),
+        floor_friction: float = 1.0,
+        floor_height: float = 0.0,
+        kp: PerJoint = None,
+        kd: PerJoint = None,
+        mass_scale: float | Mapping[str, float] = 1.0,
+        sensor_grid: tuple[int, int] = (4, 3),
+        solver_iterations: int = 50,
+        gui: bool = False,
+        **engine_options: Any,
+    ) -> None:
+        """The robot (default H5) on the floor plane z = ``floor_height`` (m) with the static
+        ``scene`` boxes, its joint PD servo at ``physics_hz`` (Hz); ``engine_options`` are the
+        engine's own contact settings. Each engine documents the arguments."""
 
     def _set_gains(self, kp: PerJoint, kd: PerJoint) -> None:
         """The servo gains: ``KP_PER_EFFORT`` × τ_max bounded by ``KP_STABILITY`` I / Δt² and

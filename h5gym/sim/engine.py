@@ -9,19 +9,15 @@ constructor arguments (each its own contact knobs aside) and offer the same meth
 from __future__ import annotations
 
 import importlib.util
-from typing import TYPE_CHECKING, Literal, TypeAlias
+from typing import Literal
 
+from h5gym.sim.base import World
 from h5gym.sim.exceptions import SimulationError
-
-if TYPE_CHECKING:
-    from h5gym.sim.mujoco_world import MujocoWorld
-    from h5gym.sim.world import H5World
 
 #: The engine names.
 Engine = Literal["pybullet", "mujoco"]
 ENGINES: tuple[str, ...] = ("pybullet", "mujoco")
-#: A simulated world of either engine.
-World: TypeAlias = "H5World | MujocoWorld"
+__all__ = ["ENGINES", "Engine", "EngineUnavailableError", "World", "engine_available", "world_class"]
 
 
 class EngineUnavailableError(SimulationError):
@@ -33,7 +29,7 @@ def engine_available(engine: str) -> bool:
     return engine == "pybullet" or (engine == "mujoco" and importlib.util.find_spec("mujoco") is not None)
 
 
-def world_class(engine: str) -> type[H5World] | type[MujocoWorld]:
+def world_class(engine: str) -> type[World]:
     """The world class of ``engine`` (``"pybullet"`` or ``"mujoco"``).
 
     Raises:

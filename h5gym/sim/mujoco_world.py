@@ -372,7 +372,7 @@ class MujocoWorld(World):
         m, d = self._model, self._data
         # The servo's target term k_p q* + k_d q̇* for every step at once; MuJoCo adds the bias.
         controls = self.kp * np.asarray(q_targets, dtype=float) + self.kd * np.asarray(v_targets, dtype=float)
-        ctrl, xfrc, step, root = d.ctrl, d.xfrc_applied, mujoco.mj_step, self._root
+        ctrl, xfrc, step, root, dt = d.ctrl, d.xfrc_applied, mujoco.mj_step, self._root, self.dt
         for row in controls:
             ctrl[:] = row
             if self._push_steps > 0:
@@ -381,8 +381,8 @@ class MujocoWorld(World):
             else:
                 xfrc[root, :3] = 0.0
             step(m, d)
+            self.time_s += dt
         self.mj_steps += len(controls)
-        self.time_s += len(controls) * self.dt
 
     def joint_torque(self) -> np.ndarray:
         """Joint torques of the last physics step, N·m, (n,): the clipped servo torque."""
