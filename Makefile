@@ -5,10 +5,11 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 RL_STAMP := $(VENV)/.installed-rl
 MUJOCO_STAMP := $(VENV)/.installed-mujoco
+ROBOTS_STAMP := $(VENV)/.installed-robots
 # The CPU build of PyTorch; installed before stable-baselines3, which would otherwise pull a CUDA build.
 TORCH ?= torch==2.13.0
 
-.PHONY: setup setup-rl setup-mujoco lint test test-fast demo clean
+.PHONY: setup setup-rl setup-mujoco setup-robots lint test test-fast demo clean
 
 setup: $(STAMP)
 
@@ -31,6 +32,13 @@ setup-mujoco: $(MUJOCO_STAMP)
 $(MUJOCO_STAMP): $(STAMP)
 	$(BIN)/python -m pip install --quiet -e '.[test,mujoco]'
 	touch $(MUJOCO_STAMP)
+
+# The optional robots extra: Unitree G1's and Romeo's URDFs and meshes (example-robot-data, ~130 MB).
+setup-robots: $(ROBOTS_STAMP)
+
+$(ROBOTS_STAMP): $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[test,robots]'
+	touch $(ROBOTS_STAMP)
 
 lint: setup
 	$(BIN)/ruff check h5gym plugins scripts tests

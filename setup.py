@@ -11,5 +11,5 @@ from setuptools import find_namespace_packages, setup
 setup(
     packages=[*find_namespace_packages(include=["h5gym", "h5gym.*"]), "h5gym_plugins", "h5gym_motions"],
     package_dir={"h5gym_plugins": "plugins", "h5gym_motions": "motions"},
-    package_data={"h5gym_motions": ["*.yaml"]},
+    package_data={"h5gym_motions": ["*.yaml", "robots/*.yaml"]},
 )
