@@ -127,13 +127,23 @@ def plane_zmp_sample(
         normal: unit normal n of the plane, (3,).
         min_force_N: below this pressing force n · f, N, there is no ZMP (NaN, (3,)).
     """
-    p0 = np.asarray(point, dtype=float)
-    n = np.asarray(normal, dtype=float)
-    pressing = float(n @ force)
+    # The cross products written out: np.cross costs ~20 µs on 3-vectors, this whole function less.
+    x, y, z = (float(c) for c in point)
+    n0, n1, n2 = (float(c) for c in normal)
+    f0, f1, f2 = (float(c) for c in force)
+    pressing = n0 * f0 + n1 * f1 + n2 * f2
     if pressing < min_force_N:
         return np.full(3, np.nan)
-    moment_p0 = moment - np.cross(p0, force)
-    return np.asarray(p0 + np.cross(n, moment_p0) / pressing)
+    m0 = float(moment[0]) - (y * f2 - z * f1)  # M_p0 = M_O - p0 × f
+    m1 = float(moment[1]) - (z * f0 - x * f2)
+    m2 = float(moment[2]) - (x * f1 - y * f0)
+    return np.array(
+        [
+            x + (n1 * m2 - n2 * m1) / pressing,
+            y + (n2 * m0 - n0 * m2) / pressing,
+            z + (n0 * m1 - n1 * m0) / pressing,
+        ]
+    )
 
 
 def convex_hull(points: Iterable[Sequence[float]], degenerate_m: float = 1e-9) -> list[tuple[float, float]]:

@@ -248,7 +248,10 @@ class MujocoWorld(World):
                 body = int(m.body_parentid[body])
             self._patch_of[body] = i
         self._patch_size = [tuple(self.robot.contacts[n].size.tolist()) for n in self._contact_names]
-        self._robot_geom = m.geom_bodyid > 0
+        #: Per geom: whether it is the robot's, and its contact patch (-1: none), as lists.
+        self._robot_geom_list: list[bool] = (m.geom_bodyid > 0).tolist()
+        self._patch_of_geom: list[int] = self._patch_of[m.geom_bodyid].tolist()
+        self._wrench = np.zeros(6)
 
     def _set_masses(self, mass_scale: float | Mapping[str, float]) -> None:
         m = self._model
@@ -398,44 +401,56 @@ class MujocoWorld(World):
         """
         m, d = self._model, self._data
         k = len(self._contact_names)
+        contacts = d.contact
+        robot_geom, patch_of, bodies = self._robot_geom_list, self._patch_of_geom, self._contact_bodies
         points: list[tuple[int, float, float, float]] = []
-        normal = np.zeros(k)
-        weighted = np.zeros((k, 3))
-        total = np.zeros(3)
-        moment = np.zeros(3)
-        wrench = np.zeros(6)
-        geom_body, robot_geom, patch_of = m.geom_bodyid, self._robot_geom, self._patch_of
-        for i in range(d.ncon):
-            contact = d.contact[i]
-            g1, g2 = contact.geom
+        normal = [0.0] * k
+        weighted = [[0.0, 0.0, 0.0] for _ in range(k)]
+        fx = fy = fz = mx = my = mz = 0.0
+        poses: list[tuple[list[float], list[float]] | None] = [None] * k
+        wrench = self._wrench
+        # A handful of contacts per step: plain floats cost less than numpy's per-call overhead.
+        for i, ((g1, g2), frame, (x, y, z)) in enumerate(
+            zip(contacts.geom.tolist(), contacts.frame.tolist(), contacts.pos.tolist(), strict=True)
+        ):
             if robot_geom[g1] == robot_geom[g2]:
                 continue
             mujoco.mj_contactForce(m, d, i, wrench)
-            frame = contact.frame.reshape(3, 3)  # rows: normal (geom1 -> geom2), two tangents
-            force = frame.T @ wrench[:3]  # on geom2
-            robot = g2 if robot_geom[g2] else g1
-            if robot == g1:
-                force = -force
-            pos = contact.pos
-            total += force
-            moment += np.cross(pos, force)
-            patch = patch_of[geom_body[robot]]
+            c_n, c_a, c_b = wrench[0], wrench[1], wrench[2]
+            # Frame rows: the normal (geom1 -> geom2) and two tangents; the force acts on geom2.
+            sign = -1.0 if robot_geom[g1] else 1.0
+            f0 = sign * (c_n * frame[0] + c_a * frame[3] + c_b * frame[6])
+            f1 = sign * (c_n * frame[1] + c_a * frame[4] + c_b * frame[7])
+            f2 = sign * (c_n * frame[2] + c_a * frame[5] + c_b * frame[8])
+            fx, fy, fz = fx + f0, fy + f1, fz + f2
+            mx, my, mz = mx + y * f2 - z * f1, my + z * f0 - x * f2, mz + x * f1 - y * f0
+            patch = patch_of[g1 if robot_geom[g1] else g2]
             if patch < 0:
                 continue
-            body = self._contact_bodies[patch]
-            rot = d.xmat[body].reshape(3, 3)
-            local = rot.T @ (pos - d.xpos[body])
-            pressure = float(rot[:, 2] @ force)
+            pose = poses[patch]
+            if pose is None:
+                body = bodies[patch]
+                pose = poses[patch] = (d.xpos[body].tolist(), d.xmat[body].tolist())
+            (o0, o1, o2), r = pose
+            d0, d1, d2 = x - o0, y - o1, z - o2
+            # Patch-frame coordinates Rᵀ (x − o) and the force along the patch normal (R's z axis).
+            local_x = r[0] * d0 + r[3] * d1 + r[6] * d2
+            local_y = r[1] * d0 + r[4] * d1 + r[7] * d2
+            pressure = r[2] * f0 + r[5] * f1 + r[8] * f2
             sx, sy = self._patch_size[patch]
-            points.append((int(patch), float(local[0] / sx + 0.5), float(local[1] / sy + 0.5), pressure))
+            points.append((patch, local_x / sx + 0.5, local_y / sy + 0.5, pressure))
             normal[patch] += pressure
-            weighted[patch] += pressure * pos
+            w = weighted[patch]
+            w[0] += pressure * x
+            w[1] += pressure * y
+            w[2] += pressure * z
+        total, moment = np.array([fx, fy, fz]), np.array([mx, my, mz])
         cop = np.full((k, 3), math.nan)
         corners: list[tuple[float, float, float]] = []
         for i in range(k):
             if normal[i] >= CONTACT_FORCE_THRESHOLD_N:
-                cop[i] = weighted[i] / normal[i]
-                body = self._contact_bodies[i]
+                cop[i] = [w / normal[i] for w in weighted[i]]
+                body = bodies[i]
                 contact = self.robot.contacts[self._contact_names[i]]
                 corners.extend(
                     tuple(c) for c in contact.corners(d.xpos[body], d.xmat[body].reshape(3, 3)).tolist()
@@ -446,7 +461,7 @@ class MujocoWorld(World):
         return ContactSensing(
             time_s=self.time_s,
             contact_names=self._contact_names,
-            normal_force=normal,
+            normal_force=np.array(normal),
             cop=cop,
             total_force=total,
             total_moment=moment,
