@@ -6,10 +6,11 @@ STAMP := $(VENV)/.installed
 RL_STAMP := $(VENV)/.installed-rl
 MUJOCO_STAMP := $(VENV)/.installed-mujoco
 ROBOTS_STAMP := $(VENV)/.installed-robots
+VIEWER_STAMP := $(VENV)/.installed-viewer
 # The CPU build of PyTorch; installed before stable-baselines3, which would otherwise pull a CUDA build.
 TORCH ?= torch==2.13.0
 
-.PHONY: setup setup-rl setup-mujoco setup-robots lint test test-fast demo clean
+.PHONY: setup setup-rl setup-mujoco setup-robots setup-viewer lint test test-fast demo clean
 
 setup: $(STAMP)
 
@@ -32,6 +33,13 @@ setup-mujoco: $(MUJOCO_STAMP)
 $(MUJOCO_STAMP): $(STAMP)
 	$(BIN)/python -m pip install --quiet -e '.[test,mujoco]'
 	touch $(MUJOCO_STAMP)
+
+# The optional browser viewer (h5gym view): viser and yourdfpy.
+setup-viewer: $(VIEWER_STAMP)
+
+$(VIEWER_STAMP): $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[test,viewer]'
+	touch $(VIEWER_STAMP)
 
 # The optional robots extra: Unitree G1's and Romeo's URDFs and meshes (example-robot-data, ~130 MB).
 setup-robots: $(ROBOTS_STAMP)

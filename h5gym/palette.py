@@ -1,5 +1,5 @@
-"""The colours of the pictures (RGB, 0-255): the video, the plots and the browser viewer share them,
-so that the left sole is the same orange everywhere."""
+"""The look of the pictures: colours (RGB, 0-255) and the floor's tiles, shared by the video, the
+plots and the browser viewer, so that the left sole is the same orange everywhere."""
 
 from __future__ import annotations
 
@@ -12,6 +12,8 @@ FLOOR_DARK_RGB = (150, 150, 142)
 ZMP_DESIRED_RGB = (20, 20, 20)
 ZMP_MEASURED_RGB = (220, 30, 30)
 SUPPORT_RGB = (30, 150, 60)
+#: Side of a floor tile, m (the video's checker, the viewer's grid).
+FLOOR_TILE_M = 0.25
 
 
 def part_rgb(limb: str | None) -> tuple[int, int, int]:

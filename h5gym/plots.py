@@ -150,7 +150,7 @@ def plot_footprints(
     (``L``/``R``, hands ``LH``/``RH``) with the time it is loaded, s; desired/output ZMP and COG."""
     fig, ax = plt.subplots(figsize=(10, 5.5))
     names = [n for n in wbt.contacts if wbt.contacts[n].any()]
-    pos, rot = frame_poses(wbt.robot, q, names)
+    pos, rot = frame_poses(wbt.robot, q, [wbt.robot.contacts[n].frame for n in names])
     seen: set[str] = set()
     # x, y of the patch centre, its outer edge's y, text, side (+1 left, -1 right)
     labels: list[tuple[float, float, float, str, float]] = []

@@ -32,9 +32,6 @@ from h5gym.palette import (
     ZMP_MEASURED_RGB,
 )
 
-#: Side of a floor tile, m.
-FLOOR_TILE_M = 0.25
-
 
 def checker_texture(pixels_per_tile: int = 8) -> np.ndarray:
     """A 2 × 2-tile checker image (2p, 2p, 3) uint8, to be repeated across the floor."""

@@ -42,12 +42,12 @@ import numpy as np
 from h5gym.dynamics.robot import Robot
 from h5gym.dynamics.scalar import plane_zmp_sample, quaternion_product
 from h5gym.dynamics.zmp import GRAVITY
-from h5gym.palette import part_rgb
+from h5gym.palette import FLOOR_TILE_M, part_rgb
 from h5gym.robots import load_robot
 from h5gym.scene import Box
 from h5gym.sim._stdout import stdout_to_stderr
 from h5gym.sim.base import KD_PER_EFFORT, KP_PER_EFFORT, KP_STABILITY, World, effective_inertia  # noqa: F401 (old names)
-from h5gym.sim.camera import FLOOR_TILE_M, Camera, Overlay, checker_texture, draw_overlay
+from h5gym.sim.camera import Camera, Overlay, checker_texture, draw_overlay
 from h5gym.sim.exceptions import DisplayUnavailableError, SimulationError
 
 with stdout_to_stderr():  # the import prints a build banner
