@@ -97,7 +97,7 @@ def test_output_path_is_checked_before_the_equilibration(
     def never(*args: object, **kwargs: object) -> None:
         raise AssertionError("generated before checking the output path")
 
-    monkeypatch.setattr("h5gym.cli.generate.generate", never)
+    monkeypatch.setattr("h5gym.pipeline.generate", never)
     _fails(capsys, "generate", str(motion), "-o", str(tmp_path / "x.txt"))
 
 

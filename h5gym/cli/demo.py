@@ -7,9 +7,6 @@ from pathlib import Path
 
 from h5gym.cli._help import examples
 from h5gym.cli.generate import plot_stem, summary_line, write_plots
-from h5gym.motion.builtin_files import motion_file_path
-from h5gym.pipeline import generate
-from h5gym.trajfile import save_trajectory
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -30,6 +27,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from h5gym.motion.builtin_files import motion_file_path
+    from h5gym.pipeline import generate
+    from h5gym.trajfile import save_trajectory
+
     out = Path(args.out)
     gen = generate(motion_file_path(args.motion))
     name = plot_stem(gen.motion.path)

@@ -6,13 +6,14 @@ import argparse
 import json
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from h5gym.cli._help import examples
 from h5gym.cli._output import check_output_path
 from h5gym.errors import SettingError
-from h5gym.motion.loader import parse_overrides
-from h5gym.pipeline import Generated, generate
-from h5gym.trajfile import save_trajectory
+
+if TYPE_CHECKING:  # the pipeline (Pinocchio, SciPy) is imported by run, not by --help
+    from h5gym.pipeline import Generated
 
 #: The flag of each generator setting.
 _FLAGS = {
@@ -189,6 +190,10 @@ def _curve_label(gen: Generated) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Check the output path, generate, write the file atomically; print the figures."""
+    from h5gym.motion.loader import parse_overrides
+    from h5gym.pipeline import generate
+    from h5gym.trajfile import save_trajectory
+
     output = check_output_path(args.output, (".npz",), "-o/--output")
     threads = available_cores() if args.threads is None else args.threads
     if threads < 1:

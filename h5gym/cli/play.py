@@ -3,17 +3,19 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from h5gym.cli._help import examples
 from h5gym.errors import H5GymError
-from h5gym.eval.rollout import EpisodeRecord, rollout
-from h5gym.motion.loader import parse_overrides
+
+if TYPE_CHECKING:  # the rollout (simulator, SciPy's statistics) is imported by run, not by --help
+    from h5gym.eval.rollout import EpisodeRecord
 
 #: Video extensions and how they are written: mp4 by ffmpeg (imageio-ffmpeg), gif by imageio.
 VIDEO_FORMATS = (".mp4", ".gif")
@@ -108,8 +110,14 @@ def _size(text: str) -> tuple[int, int]:
 
 
 #: The record of one episode and the function that plays it, under their names of before h5gym.eval.
-PlaybackRecord = EpisodeRecord
-play_episode = rollout
+_OLD_NAMES = {"PlaybackRecord": "EpisodeRecord", "play_episode": "rollout"}
+
+
+def __getattr__(name: str) -> Any:
+    """The old names ``PlaybackRecord`` and ``play_episode`` (h5gym.eval.rollout, imported on use)."""
+    if name in _OLD_NAMES:
+        return getattr(importlib.import_module("h5gym.eval.rollout"), _OLD_NAMES[name])
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def plot_playback(record: EpisodeRecord, path: str | Path, title: str = "") -> Path:
@@ -181,6 +189,8 @@ def write_video(frames: Sequence[np.ndarray], path: str | Path, fps: float) -> P
 def run(args: argparse.Namespace) -> int:
     from h5gym.envs import make_env
     from h5gym.envs.h5_motion import H5MotionEnv
+    from h5gym.eval.rollout import rollout
+    from h5gym.motion.loader import parse_overrides
 
     if args.video and Path(args.video).suffix.lower() not in VIDEO_FORMATS:
         raise H5GymError(f"--video {args.video}: the file must end in {' or '.join(VIDEO_FORMATS)}")

@@ -5,16 +5,15 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from annotated_types import Ge, Gt, Le, Lt
 from pydantic.fields import FieldInfo
 
 from h5gym.cli._help import examples
-from h5gym.motion.messages import bound, show, type_name
-from h5gym.motion.plugin import MotionPlugin
-from h5gym.motion.registry import plugin_sources
-from h5gym.motion.spec import motion_file_schema
+
+if TYPE_CHECKING:  # h5gym.motion (the loader, Pinocchio) is imported by run, not by --help
+    from h5gym.motion.plugin import MotionPlugin
 
 _BOUNDS = ((Gt, "gt", ">"), (Ge, "ge", ">="), (Lt, "lt", "<"), (Le, "le", "<="))
 
@@ -37,6 +36,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _type(field: FieldInfo) -> str:
     """The field's type with its bounds: ``int >= 1``, ``float > 0, <= 5``."""
+    from h5gym.motion.messages import bound, type_name
+
     name = type_name(field.annotation)
     bounds = [
         f"{sign} {bound(getattr(m, attr))}"
@@ -48,6 +49,8 @@ def _type(field: FieldInfo) -> str:
 
 
 def _default(field: FieldInfo) -> str:
+    from h5gym.motion.messages import show
+
     if field.is_required():
         return "required"
     value: Any = field.get_default(call_default_factory=True)
@@ -74,6 +77,9 @@ def _print_plugin(plugin: type[MotionPlugin], origin: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Print the plugins (or the schema); each plugin that failed to load is an error line."""
+    from h5gym.motion.registry import plugin_sources
+    from h5gym.motion.spec import motion_file_schema
+
     sources = plugin_sources()
     loaded = [(s.plugin, s.origin) for s in sources.values() if s.plugin is not None]
     if args.schema:

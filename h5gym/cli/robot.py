@@ -6,9 +6,6 @@ import argparse
 import json
 
 from h5gym.cli._help import examples
-from h5gym.dynamics.kinematics import frame_poses
-from h5gym.robots import load_robot, urdf_path
-from h5gym.robots.geometry import geometry_model, highest_point
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -27,6 +24,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 def robot_facts(name: str) -> dict[str, object]:
     """URDF path, total mass (kg), DOF, height sole to head top with every joint at zero (m), from
     the collision geometry or else the visual one; limbs with their role and IK method."""
+    from h5gym.dynamics.kinematics import frame_poses
+    from h5gym.robots import load_robot, urdf_path
+    from h5gym.robots.geometry import geometry_model, highest_point
+
     robot = load_robot(name)
     model = robot.model
     q0 = robot.neutral()

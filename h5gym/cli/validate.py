@@ -5,8 +5,6 @@ from __future__ import annotations
 import argparse
 
 from h5gym.cli._help import examples
-from h5gym.motion.loader import load_motion, parse_overrides
-from h5gym.motion.registry import build_motion
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -30,6 +28,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Load the file, build the trajectory, solve its limbs' IK; print ``FILE: ok (...)``."""
+    from h5gym.motion.loader import load_motion, parse_overrides
+    from h5gym.motion.registry import build_motion
+
     motion = load_motion(args.motion, parse_overrides(args.set))
     wbt = build_motion(motion)
     with motion.locating_infeasibility():
