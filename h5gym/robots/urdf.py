@@ -5,7 +5,8 @@ and the URDF names its meshes the same ways. :func:`prepared_urdf` resolves ever
 an absolute path, through the package folders of the robot file (``package_dirs:``) and of the
 environment variable ``H5GYM_PACKAGE_PATH``, so that Pinocchio and PyBullet read the very same
 text. It also gives every link without an ``<inertial>`` a negligible one (PyBullet would give it
-1 kg, Pinocchio none) and adds the robot file's ``frames:`` as massless links on fixed joints
+1 kg, Pinocchio none), makes inertia tensors that no rigid body has valid (PyBullet would zero them,
+Pinocchio keep them) and adds the robot file's ``frames:`` as massless links on fixed joints
 (contact patches need a link in both engines). Each failure is one line naming the file and the
 missing piece.
 
@@ -36,6 +37,8 @@ PACKAGE_PATH_ENV = "H5GYM_PACKAGE_PATH"
 #: the robot file's frames: negligible, and the same in every engine.
 FRAME_MASS_KG = 1e-6
 FRAME_INERTIA = 1e-12
+#: Share of the largest principal moment by which a repaired inertia clears the triangle inequality.
+TRIANGLE_MARGIN = 1e-6
 #: How to install the Python distributions the built-in robot files name.
 INSTALL_HINTS = {"example-robot-data": "make setup-robots (pip install 'h5gym[robots]')"}
 
@@ -145,8 +148,9 @@ def _inertial() -> ET.Element:
 
 def _make_physical(inertial: ET.Element) -> None:
     """Raise the two smaller principal moments of an inertia that breaks the triangle inequality
-    (I₃ > I₁ + I₂: no rigid body has it) by half the excess each, the nearest valid tensor with the
-    same principal axes; PyBullet would zero such a tensor and Pinocchio keep it."""
+    (I₃ > I₁ + I₂: no rigid body has it) by half the excess each (and ``TRIANGLE_MARGIN`` I₃, so that
+    rounding keeps it valid): the nearest valid tensor with the same principal axes. PyBullet would
+    zero such a tensor and Pinocchio keep it."""
     element = inertial.find("inertia")
     if element is None:
         return
@@ -159,7 +163,7 @@ def _make_physical(inertial: ET.Element) -> None:
     excess = moments[2] - moments[0] - moments[1]
     if excess <= 0.0:
         return
-    moments[:2] += 0.5 * excess
+    moments[:2] += 0.5 * excess + TRIANGLE_MARGIN * moments[2]
     fixed = axes @ np.diag(moments) @ axes.T
     for key, (i, j) in zip(keys, ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)), strict=True):
         element.set(key, repr(float(fixed[i, j])))
