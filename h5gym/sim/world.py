@@ -249,9 +249,13 @@ class H5World(World):
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / f"{self.robot.name}.urdf"
             path.write_text(self.robot.urdf)
-            body = self._client.loadURDF(str(path), flags=p.URDF_USE_INERTIA_FROM_FILE)
+            try:  # mesh paths are absolute already (h5gym.robots.urdf): the temporary copy finds them
+                body = self._client.loadURDF(str(path), flags=p.URDF_USE_INERTIA_FROM_FILE)
+            except p.error:
+                body = -1
         if body < 0:
-            raise SimulationError(f"PyBullet could not load the URDF of robot {self.robot.name!r}")
+            where = self.robot.source or f"robot {self.robot.name!r}"
+            raise SimulationError(f"{where}: PyBullet cannot load the URDF (a mesh format it does not read?)")
         return int(body)
 
     def _index_links(self) -> None:
