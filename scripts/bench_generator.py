@@ -40,7 +40,13 @@ from h5gym_plugins.walk import Walk
 from h5gym.cli.generate import available_cores
 from h5gym.dynamics.wbt import WholeBodyTrajectory
 from h5gym.dynamics.zmp import multibody_zmp
-from h5gym.equilibrium.generator import EquilibrationResult, equilibrate, equilibrate_preview_control
+from h5gym.equilibrium.generator import (
+    EquilibrationResult,
+    _evaluate_input,
+    equilibrate,
+    equilibrate_preview_control,
+    evaluate_zmp,
+)
 from h5gym.motion.builtin_files import builtin_motion_files
 from h5gym.motion.loader import load_motion
 from h5gym.motion.registry import build_motion
@@ -82,6 +88,32 @@ def measure(wbt: WholeBodyTrajectory, run: Run, repeat: int) -> dict[str, object
         "E_mm": round(result.final_error_mm, 4),
         "independent_E_mm": round(independent_error_mm(result), 4),
         "history_mm": [round(e, 3) for e in result.error_history_mm],
+    }
+
+
+def evaluation_parts(wbt: WholeBodyTrajectory, repeat: int) -> dict[str, float]:
+    """What one ZMP evaluation of ``wbt`` costs, in passes (best of ``repeat``, each run divided by
+    a pass measured right after it): the contact wrench (the reduced model's batched RNEA with the
+    finite differences and frame rotations), the limbs' IK (the configurations of a torso path), a
+    whole evaluation (IK, wrench, plane ZMP), and the start (reduced model and the input's
+    evaluation, COG height included)."""
+    evaluator, current = _evaluate_input(wbt)
+    q = current.q
+
+    def best(run: Callable[[], object]) -> float:
+        ratios = []
+        for _ in range(repeat):
+            start = time.perf_counter()
+            run()
+            elapsed = time.perf_counter() - start
+            ratios.append(elapsed / rnea_pass_s(wbt.robot, q, wbt.dt))
+        return round(min(ratios), 3)
+
+    return {
+        "wrench": best(lambda: evaluator.wrench(q)),
+        "ik": best(lambda: wbt.configurations(wbt.torso_pos)),
+        "evaluation": best(lambda: evaluate_zmp(wbt, evaluator, wbt.torso_pos, current.cog_height)),
+        "start": best(lambda: _evaluate_input(wbt)),
     }
 
 
@@ -187,6 +219,9 @@ def main() -> int:
         ],
     )
 
+    parts = evaluation_parts(wbt, 3 * args.repeat)
+    print("one evaluation of the walk, passes:", parts, flush=True)
+
     lengths = []
     for steps in args.steps:
         w = plugin.build(plugin.Params(steps=steps), robot, [], 0.005)
@@ -227,6 +262,7 @@ def main() -> int:
                 "cores": cores,
                 "motions": motions,
                 "walk": walk,
+                "evaluation_parts": parts,
                 "lengths": lengths,
                 "startup": start,
             },
@@ -256,6 +292,11 @@ def main() -> int:
                     "estimator and threads:",
                     "",
                     walk_text,
+                    "",
+                    f"One ZMP evaluation of this walk, in passes (best of {3 * args.repeat}): the whole "
+                    f"evaluation {parts['evaluation']}, of which the contact wrench (reduced model's "
+                    f"batched RNEA, finite differences, frame rotations) {parts['wrench']} and the legs' "
+                    f"IK {parts['ik']}; the start (reduced model, the input's evaluation) {parts['start']}.",
                     "",
                     "Walks of several lengths (fig. 14's data, also in [paper.md](paper.md)):",
                     "",

@@ -50,10 +50,8 @@ GainMode = Literal["fixed", "auto", "fallback", "none"]
 DIVERGENCE_FACTOR = 1.5
 #: The fixed gain K the automatic gain falls back to (the paper's 0.5, today's default).
 FALLBACK_GAIN = 0.5
-#: Strides of the automatic gain's model probes, s: the first guess of the first correction
-#: (coarse), and the model itself, taken about that guess's midpoint.
-AUTO_GUESS_STRIDE_S = 0.2
-AUTO_MODEL_STRIDE_S = 0.1
+#: Stride of the automatic gain's model probes, s (the model varies slowly: coarser than k_cog's).
+AUTO_MODEL_STRIDE_S = 0.2
 
 
 @dataclass(frozen=True)
@@ -446,9 +444,9 @@ def auto_model(
 
     The first correction moves the torso by several centimetres, over which the legs' geometry,
     hence k_cog and the momentum height, change: the model is taken about the midpoint of that
-    correction (a midpoint rule for the nonlinear step). A coarse model about the current path
+    correction (a midpoint rule for the nonlinear step). The model about the current path
     gives a first guess of the correction; the model used is measured about the current path plus
-    half that guess.
+    half that guess (both every ``AUTO_MODEL_STRIDE_S``).
 
     Returns:
         k_cog (T, 2), dimensionless, and the effective COG heights z_eff (T, 2), m, of eq. 12
@@ -458,7 +456,7 @@ def auto_model(
         InfeasibleMotionError: a probe leaves a limb's reach.
     """
     height = evaluation.cog_height[:, None]
-    k_guess, extra = measure_auto_model(wbt, evaluator, evaluation.q[:, :3], AUTO_GUESS_STRIDE_S)
+    k_guess, extra = measure_auto_model(wbt, evaluator, evaluation.q[:, :3])
     guess = k_guess * cog_correction(
         evaluation.error[:, :2], height + extra, evaluation.cog_height_acc, wbt.dt
     )

@@ -14,7 +14,7 @@ b = 1, a = c = 0 (eq. 16): the end samples get the static correction r_err = p_e
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import solve_banded
+from scipy.linalg.lapack import dgtsv
 
 from h5gym.dynamics.zmp import GRAVITY
 
@@ -47,12 +47,15 @@ def _solve(
 ) -> np.ndarray:
     """:func:`cog_correction` with one height (T,) for every column of ``zmp_error`` (T,) or (T, k)."""
     coeff = -cog_height / ((cog_height_acc + GRAVITY) * dt * dt)
-    n = len(coeff)
-    banded = np.empty((3, n))
-    banded[1] = 1.0 - 2.0 * coeff
-    banded[0, 1:] = coeff[:-1]  # c_i, upper diagonal
-    banded[2, :-1] = coeff[1:]  # a_i, lower diagonal
-    banded[1, 0] = banded[1, -1] = 1.0
-    banded[0, 1] = 0.0  # c_0
-    banded[2, -2] = 0.0  # a_n
-    return np.asarray(solve_banded((1, 1), banded, zmp_error, check_finite=False))
+    diagonal = 1.0 - 2.0 * coeff
+    diagonal[0] = diagonal[-1] = 1.0
+    upper = coeff[:-1].copy()  # c_i
+    upper[0] = 0.0  # c_0
+    lower = coeff[1:].copy()  # a_i
+    lower[-1] = 0.0  # a_n
+    # LAPACK's tridiagonal solver, the one scipy.linalg.solve_banded calls for one band each side,
+    # without its checks and copies (they cost more than the solve at these sizes).
+    *_, r_err, info = dgtsv(lower, diagonal, upper, zmp_error, 1, 1, 1, 0)
+    if info > 0:
+        raise np.linalg.LinAlgError(f"the tridiagonal system of eqs. 14-16 is singular (row {info})")
+    return np.asarray(r_err)
