@@ -40,7 +40,7 @@ FRAME_INERTIA = 1e-12
 #: Share of the largest principal moment by which a repaired inertia clears the triangle inequality.
 TRIANGLE_MARGIN = 1e-6
 #: How to install the Python distributions the built-in robot files name.
-INSTALL_HINTS = {"example-robot-data": "make setup-robots (pip install 'h5gym[robots]')"}
+INSTALL_HINTS = {"example-robot-data": "make setup-robots, or pip install 'h5gym[robots]'"}
 
 
 def package_dirs(robot_file: Path, entries: object) -> list[Path]:
