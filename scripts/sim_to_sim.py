@@ -1,0 +1,317 @@
+"""Sim-to-sim: every built-in motion, bare and with each controller, in PyBullet and in MuJoCo.
+
+The same episodes in both engines (:mod:`h5gym.eval`: the benchmark's setups, scenarios, seeds and
+rollout): ``open_loop`` (bare playback), ``compensator`` (torso compliance) and ``dcm`` on the four
+built-in motions, nominal and under lateral and sagittal pushes of the benchmark's impulses (time
+and sign from the seed). Per row and engine: falls, ZMP RMS error (mm) and distance walked (m),
+means over the seeds with their t 95 % intervals. A row's engines *disagree* where their falls differ
+beyond their Wilson intervals or a mean differs by more than the two intervals' half-widths together
+(the seed spread); a nominal episode has no randomness, so there any difference above
+``--nominal-tol-mm`` counts. ``--diagnose`` adds the checks that explain the disagreements (the DCM
+without its force-difference control; MuJoCo's contact softness).
+
+    python scripts/sim_to_sim.py                       # the default set (~15 min on one core)
+    python scripts/sim_to_sim.py --quick --no-doc      # walk only, one push level, 2 seeds
+
+Writes ``OUT/sim_to_sim.json``, ``OUT/sim_to_sim.md`` and ``OUT/sim_to_sim.png``; without
+``--no-doc`` also the ``sim_to_sim`` block of docs/benchmarks.md and ``docs/img/sim_to_sim.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import multiprocessing
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _report import git_commit, machine, table, update_section
+
+from h5gym.envs import BUILTIN_ENVS
+from h5gym.eval import NOMINAL, play_setup, push_scenario, summarise
+from h5gym.eval.scenarios import Scenario
+from h5gym.sim import ENGINES, engine_available
+
+ROOT = Path(__file__).resolve().parents[1]
+DOC = ROOT / "docs" / "benchmarks.md"
+DOC_IMG = ROOT / "docs" / "img" / "sim_to_sim.png"
+MOTIONS = {motion: env_id for env_id, motion in BUILTIN_ENVS.items()}
+SETUPS = ("open_loop", "compensator", "dcm")
+#: Metrics compared, with their row keys and digits.
+METRICS = (("zmp_rms_mm", 1), ("distance_m", 3))
+
+
+def run_episode(task: tuple[str, str, str, dict[str, Any], int]) -> dict[str, Any]:
+    """One episode of (engine, setup, motion, scenario kwargs, seed); its metrics."""
+    engine, setup, motion, kwargs, seed = task
+    return play_setup(setup, MOTIONS[motion], {**kwargs, "engine": engine}, seed, "")
+
+
+def disagreement(a: dict[str, Any], b: dict[str, Any], nominal_tol_mm: float) -> list[str]:
+    """What differs between the rows of two engines beyond the seed spread (empty: they agree)."""
+    out = []
+    if a["falls"] != b["falls"]:
+        lo_a, hi_a = a["fall_rate_ci"]
+        lo_b, hi_b = b["fall_rate_ci"]
+        if a["episodes"] == 1 or hi_a < lo_b or hi_b < lo_a:
+            out.append("falls")
+    for key, _ in METRICS:
+        va, vb = a[key], b[key]
+        if va is None or vb is None or not (math.isfinite(va) and math.isfinite(vb)):
+            continue
+        ca, cb = a.get(f"{key}_ci"), b.get(f"{key}_ci")
+        if ca is None or cb is None:  # one episode: no spread
+            tol = nominal_tol_mm if key == "zmp_rms_mm" else nominal_tol_mm / 1000.0
+        else:
+            tol = 0.5 * (ca[1] - ca[0]) + 0.5 * (cb[1] - cb[0])
+        if abs(va - vb) > tol:
+            out.append(key)
+    return out
+
+
+def scenario_list(levels: list[float]) -> list[Scenario]:
+    return [NOMINAL, *(push_scenario(d, j) for d in ("lateral", "sagittal") for j in levels)]
+
+
+def run_rows(
+    pool: Any, motions: list[str], scenarios: list[Scenario], seeds: list[int], extra: dict[str, Any]
+) -> list[dict[str, Any]]:
+    """The rows of both engines for every (motion, setup, scenario), with ``extra`` env kwargs."""
+    keys, tasks = [], []
+    for motion in motions:
+        for setup in SETUPS:
+            for scenario in scenarios:
+                for seed in seeds if scenario.seeded else [0]:
+                    for engine in ENGINES:
+                        keys.append((motion, setup, scenario.name, engine))
+                        tasks.append((engine, setup, motion, {**scenario.kwargs, **extra}, seed))
+    results = pool.map(run_episode, tasks, chunksize=1)
+    rows = []
+    for motion in motions:
+        for setup in SETUPS:
+            for scenario in scenarios:
+                pair = {}
+                for engine in ENGINES:
+                    episodes = [
+                        r
+                        for k, r in zip(keys, results, strict=True)
+                        if k == (motion, setup, scenario.name, engine)
+                    ]
+                    pair[engine] = summarise(
+                        setup, motion, scenario, seeds if scenario.seeded else [0], episodes
+                    )
+                rows.append({"motion": motion, "setup": setup, "scenario": scenario.name, **pair})
+    return rows
+
+
+def _cell(row: dict[str, Any], key: str, digits: int) -> str:
+    value, ci = row[key], row.get(f"{key}_ci")
+    if value is None or not math.isfinite(value):
+        return "–"
+    if ci is None:
+        return f"{value:.{digits}f}"
+    return f"{value:.{digits}f} ± {0.5 * (ci[1] - ci[0]):.{digits}f}"
+
+
+def markdown(rows: list[dict[str, Any]], nominal_tol_mm: float) -> str:
+    header = [
+        "motion",
+        "scenario",
+        "controller",
+        "falls PyBullet",
+        "falls MuJoCo",
+        "ZMP RMS PyBullet, mm",
+        "ZMP RMS MuJoCo, mm",
+        "distance PyBullet, m",
+        "distance MuJoCo, m",
+        "disagree",
+    ]
+    body = []
+    for r in rows:
+        pb, mj = r["pybullet"], r["mujoco"]
+        body.append(
+            [
+                r["motion"],
+                r["scenario"],
+                r["setup"],
+                f"{pb['falls']}/{pb['episodes']}",
+                f"{mj['falls']}/{mj['episodes']}",
+                _cell(pb, "zmp_rms_mm", 1),
+                _cell(mj, "zmp_rms_mm", 1),
+                _cell(pb, "distance_m", 3),
+                _cell(mj, "distance_m", 3),
+                ", ".join(disagreement(pb, mj, nominal_tol_mm)) or "",
+            ]
+        )
+    return table(header, body)
+
+
+def plot(rows: list[dict[str, Any]], path: Path) -> None:
+    """ZMP RMS error, MuJoCo against PyBullet, one point per row (log axes), by controller."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.5, 5.0))
+    markers = {"open_loop": "o", "compensator": "s", "dcm": "^"}
+    for setup, marker in markers.items():
+        xs = [r["pybullet"]["zmp_rms_mm"] for r in rows if r["setup"] == setup]
+        ys = [r["mujoco"]["zmp_rms_mm"] for r in rows if r["setup"] == setup]
+        fell = [r["pybullet"]["falls"] + r["mujoco"]["falls"] > 0 for r in rows if r["setup"] == setup]
+        ax.scatter(
+            xs,
+            ys,
+            marker=marker,
+            label=setup,
+            facecolors=["none" if f else "C0" for f in fell],
+            edgecolors="k",
+        )
+    finite = [v for r in rows for e in ENGINES if math.isfinite(v := r[e]["zmp_rms_mm"])]
+    lo, hi = min(finite) * 0.8, max(finite) * 1.25
+    ax.plot([lo, hi], [lo, hi], "k--", lw=0.8, label="equal")
+    ax.set(xscale="log", yscale="log", xlim=(lo, hi), ylim=(lo, hi))
+    ax.set_xlabel("ZMP RMS error in PyBullet, mm")
+    ax.set_ylabel("ZMP RMS error in MuJoCo, mm")
+    ax.set_title(
+        "Sim-to-sim: the same episodes in both engines\n(hollow: a fall in either engine)", fontsize=10
+    )
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def diagnose(pool: Any, seeds: list[int]) -> tuple[str, list[dict[str, Any]]]:
+    """The checks behind the disagreements, on the walk: the DCM without its force-difference
+    control, and MuJoCo with a softer contact (solref 20 ms, MuJoCo's default) and a 3x stiffer
+    rotor inertia, nominal and under the 10 N·s lateral push."""
+    variants: list[tuple[str, str, dict[str, Any]]] = [
+        ("dcm, force_gain 0", "dcm", {"controller_gains": {"force_gain": 0.0}}),
+        ("compensator, MuJoCo solref 20 ms", "compensator", {"world_options": {"solref": [0.02, 1.0]}}),
+        ("open_loop, MuJoCo solref 20 ms", "open_loop", {"world_options": {"solref": [0.02, 1.0]}}),
+    ]
+    scenarios = [NOMINAL, push_scenario("lateral", 10.0)]
+    keys, tasks = [], []
+    for label, setup, kwargs in variants:
+        engines = ENGINES if "MuJoCo" not in label else ("mujoco",)
+        for scenario in scenarios:
+            for seed in seeds if scenario.seeded else [0]:
+                for engine in engines:
+                    keys.append((label, scenario.name, engine))
+                    tasks.append((engine, setup, "walk", {**scenario.kwargs, **kwargs}, seed))
+    results = pool.map(run_episode, tasks, chunksize=1)
+    rows, body = [], []
+    for label, setup, _ in variants:
+        for scenario in scenarios:
+            row: dict[str, Any] = {"variant": label, "scenario": scenario.name}
+            for engine in ENGINES:
+                episodes = [
+                    r for k, r in zip(keys, results, strict=True) if k == (label, scenario.name, engine)
+                ]
+                if episodes:
+                    row[engine] = summarise(
+                        setup, "walk", scenario, seeds if scenario.seeded else [0], episodes
+                    )
+            rows.append(row)
+            cells = [
+                f"{row[e]['falls']}/{row[e]['episodes']}, {_cell(row[e], 'zmp_rms_mm', 1)}"
+                if e in row
+                else "–"
+                for e in ENGINES
+            ]
+            body.append([label, scenario.name, *cells])
+    return table(
+        ["walk, variant", "scenario", "PyBullet: falls, ZMP RMS mm", "MuJoCo: falls, ZMP RMS mm"], body
+    ), rows
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--motions", nargs="+", choices=list(MOTIONS), default=list(MOTIONS))
+    ap.add_argument("--push-levels", type=float, nargs="+", default=[10.0], help="N·s")
+    ap.add_argument("--seeds", type=int, default=3, help="seeds per pushed scenario")
+    ap.add_argument("--nominal-tol-mm", type=float, default=1.0, help="ZMP RMS tolerance of nominal rows")
+    ap.add_argument("--diagnose", action="store_true", help="add the checks behind the disagreements")
+    ap.add_argument("--quick", action="store_true", help="walk only, one push level (10 N·s), 2 seeds")
+    ap.add_argument("--jobs", type=int, default=1, help="processes (default 1)")
+    ap.add_argument("--out", default="out/sim_to_sim")
+    ap.add_argument("--no-doc", action="store_true")
+    args = ap.parse_args()
+    if not engine_available("mujoco"):
+        print("sim_to_sim needs the mujoco extra: run `make setup-mujoco`", file=sys.stderr)
+        return 2
+    if args.quick:
+        args.motions, args.push_levels, args.seeds = ["walk"], [10.0], 2
+    seeds = list(range(args.seeds))
+    start = time.perf_counter()
+    with multiprocessing.get_context("spawn").Pool(args.jobs) as pool:
+        rows = run_rows(pool, args.motions, scenario_list(args.push_levels), seeds, {})
+        diagnosis = diagnose(pool, seeds) if args.diagnose else None
+    elapsed = time.perf_counter() - start
+    text = markdown(rows, args.nominal_tol_mm)
+    print(text)
+    if diagnosis is not None:
+        print(diagnosis[0])
+    agree = sum(not disagreement(r["pybullet"], r["mujoco"], args.nominal_tol_mm) for r in rows)
+    print(f"{agree}/{len(rows)} rows agree within the seed spread; {elapsed:.0f} s")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    settings = {
+        **vars(args),
+        "seeds": seeds,
+        "machine": machine(),
+        "commit": git_commit(),
+        "elapsed_s": elapsed,
+    }
+    (out / "sim_to_sim.json").write_text(
+        json.dumps(
+            {"rows": rows, "diagnosis": diagnosis[1] if diagnosis else None, "settings": settings}, indent=1
+        )
+    )
+    (out / "sim_to_sim.md").write_text(text + "\n" + (diagnosis[0] + "\n" if diagnosis else ""))
+    plot(rows, out / "sim_to_sim.png")
+    if not args.no_doc:
+        plot(rows, DOC_IMG)
+        command = " ".join(["python scripts/sim_to_sim.py", *sys.argv[1:]])
+        update_section(
+            DOC,
+            "sim_to_sim",
+            "\n".join(
+                [
+                    "### The same episodes in both engines",
+                    "",
+                    f"`{command}` on {machine()}, {elapsed / 60:.0f} min: the four built-in motions, "
+                    f"bare playback (`open_loop`), the torso compliance (`compensator`) and the DCM "
+                    f"stabilizer, nominal and under lateral and sagittal pushes of "
+                    f"{', '.join(f'{j:g}' for j in args.push_levels)} N·s on seeds {seeds} (means ± the "
+                    f"half-width of their t 95 % intervals). 'disagree' names what differs beyond the "
+                    f"seed spread (nominal rows: {args.nominal_tol_mm:g} mm of ZMP RMS, 1 mm of distance). "
+                    f"{agree} of {len(rows)} rows agree.",
+                    "",
+                    text,
+                    "",
+                    "![ZMP RMS error, MuJoCo against PyBullet](img/sim_to_sim.png)",
+                    *(
+                        ["", "The checks behind the disagreements (`--diagnose`):", "", diagnosis[0]]
+                        if diagnosis
+                        else []
+                    ),
+                ]
+            ),
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
