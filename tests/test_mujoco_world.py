@@ -223,3 +223,14 @@ def test_run_is_step_after_step_and_restore_is_exact(h5: Robot) -> None:
 def test_gui_is_refused_in_one_line(h5: Robot) -> None:
     with pytest.raises(SimulationError, match="engine='pybullet'"):
         MujocoWorld(h5, gui=True)
+
+
+def test_render_gives_an_rgb_frame(h5: Robot) -> None:
+    with MujocoWorld(h5) as world:
+        world.reset(standing(h5))
+        try:
+            image = world.render(64, 48)
+        except SimulationError as exc:  # no OpenGL context on this machine
+            pytest.skip(str(exc))
+    assert image.shape == (48, 64, 3) and image.dtype == np.uint8
+    assert image.std() > 5  # the robot and the floor, not a blank frame

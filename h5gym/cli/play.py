@@ -65,6 +65,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the episode's perturbations (default 0)")
     p.add_argument(
+        "--engine",
+        choices=["pybullet", "mujoco"],
+        default="pybullet",
+        help="physics engine (mujoco: the extra h5gym[mujoco], make setup-mujoco; default pybullet)",
+    )
+    p.add_argument(
         "--fps",
         type=float,
         default=25.0,
@@ -198,7 +204,7 @@ def run(args: argparse.Namespace) -> int:
         raise H5GymError(f"--fps must be positive, got {args.fps}")
     if args.max_steps is not None and args.max_steps < 1:
         raise H5GymError(f"--max-steps must be at least 1, got {args.max_steps}")
-    kwargs = parse_overrides(args.env)
+    kwargs = {"engine": args.engine, **parse_overrides(args.env)}
     controller = None if args.controller == BARE else args.controller
     video = {
         "render_mode": "rgb_array",
@@ -233,8 +239,9 @@ def run(args: argparse.Namespace) -> int:
             other.close()
     written = []
     stem = Path(args.motion).stem  # plots named after the file played, not the plugin
+    engine = "MuJoCo" if args.engine == "mujoco" else "PyBullet"
     title = (
-        f"{Path(args.motion).name}: played in PyBullet, controller {args.controller}; "
+        f"{Path(args.motion).name}: played in {engine}, controller {args.controller}; "
         f"ZMP RMS error {record.zmp_rms_mm:.1f} mm" + (", fell" if record.fell else "")
     )
     if args.video:

@@ -33,8 +33,13 @@ Conventions (docs/method.md, "Conventions"): world frame z up, x forward, y left
 from __future__ import annotations
 
 import math
+import os
+import sys
 from collections.abc import Mapping, Sequence
 from typing import Any
+
+if sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
+    os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering without a display
 
 import mujoco
 import numpy as np
@@ -179,7 +184,11 @@ class MujocoWorld(World):
             geom.condim = 3
             geom.friction = [1.0, 0.0, 0.0]
             geom.solref, geom.solimp = solref, solimp
+            geom.rgba = [0.55, 0.6, 0.7, 1.0]
         world = spec.worldbody
+        # For render(): a light from above and the headlight, the floor and boxes in PyBullet's colours.
+        world.add_light(pos=[0.0, 0.0, 4.0], dir=[0.0, 0.0, -1.0], diffuse=[0.6, 0.6, 0.6])
+        spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
         floor = world.add_geom(
             type=mujoco.mjtGeom.mjGEOM_PLANE,
             name="floor",
@@ -201,6 +210,7 @@ class MujocoWorld(World):
         ):
             geom.contype, geom.conaffinity = _SCENE_CONTYPE, _ROBOT_CONTYPE
             geom.condim, geom.priority = 3, 1
+            geom.rgba = [0.8, 0.8, 0.75, 1.0] if geom is floor else [0.55, 0.45, 0.35, 1.0]
             geom.friction = [float(friction), 0.0, 0.0]
             geom.solref, geom.solimp = solref, solimp
         for name, effort in zip(self.joint_names, self._effort, strict=True):
