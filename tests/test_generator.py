@@ -203,3 +203,14 @@ def test_gain_and_threads_out_of_range_raise(walk) -> None:  # type: ignore[no-u
     for kwargs in ({"gain": "fast"}, {"threads": 0}, {"auto_method": "newton"}):
         with pytest.raises(ValueError):
             equilibrate(walk, **kwargs)
+
+
+def test_samples_of_a_trajectory_solve_like_the_whole(walk) -> None:  # type: ignore[no-untyped-def]
+    """``wbt.at(idx)`` (repeats and any order, cached IK targets taken over or not) gives the
+    configurations of the whole trajectory at those samples, to the bit."""
+    idx = np.array([5, 0, 5, 17, len(walk) - 1])
+    moved = walk.torso_pos + np.array([0.01, -0.02, 0.0])
+    whole = walk.configurations(moved)  # caches the targets on ``walk``
+    np.testing.assert_array_equal(walk.at(idx).configurations(moved[idx]), whole[idx])
+    fresh = replace(walk, t=walk.t.copy())  # no cached targets: computed on the samples
+    np.testing.assert_array_equal(fresh.at(idx).configurations(moved[idx]), whole[idx])

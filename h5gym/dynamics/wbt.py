@@ -81,6 +81,33 @@ class WholeBodyTrajectory:
                 out.__dict__[key] = self.__dict__[key]
         return out
 
+    def at(self, index: np.ndarray) -> WholeBodyTrajectory:
+        """The samples ``index`` (integer array, any order, repeats allowed) of this trajectory.
+
+        The result is for solving configurations at those samples (its ``t`` need not be a
+        uniform grid): the limbs' IK targets and the torso quaternions already computed are
+        taken at ``index`` rather than computed again.
+        """
+        out = replace(
+            self,
+            t=self.t[index],
+            torso_pos=self.torso_pos[index],
+            torso_rot=self.torso_rot[index],
+            joints=self.joints[index],
+            end_effectors={
+                n: EndEffectorTrajectory(e.position[index], e.rotation[index])
+                for n, e in self.end_effectors.items()
+            },
+            contacts={n: c[index] for n, c in self.contacts.items()},
+            zmp_ref=self.zmp_ref[index],
+            support_normal=self.support_normal[index],
+        )
+        if "_limb_targets" in self.__dict__:
+            out.__dict__["_limb_targets"] = {n: tg.subset(index) for n, tg in self._limb_targets.items()}
+        if "torso_quat" in self.__dict__:
+            out.__dict__["torso_quat"] = self.torso_quat[index]
+        return out
+
     @cached_property
     def _limb_targets(self) -> dict[str, LimbTargets]:
         return {

@@ -76,7 +76,9 @@ def momentum_height(
     base = sub.configurations()[:, cols]
     out = np.empty((len(idx), 2))
     for axis, (component, sign) in enumerate(((1, 1.0), (0, -1.0))):  # H_yx, then -H_xy
-        _, dv = _displaced(sub, base, cols, model.nv, axis, probe_m)
+        torso = sub.torso_pos.copy()
+        torso[:, axis] += probe_m
+        dv = _probe_velocity(sub, base, sub.configurations(torso)[:, cols], model.nv, axis, probe_m)
         for i in range(len(idx)):
             out[i, axis] = (
                 sign * pin.computeCentroidalMomentum(model, data, base[i], dv[i]).angular[component]
@@ -86,23 +88,19 @@ def momentum_height(
     return np.stack([np.interp(samples, idx, out[:, a]) for a in range(2)], axis=1)
 
 
-def _displaced(
-    sub: WholeBodyTrajectory, base: np.ndarray, cols: np.ndarray, nv: int, axis: int, probe_m: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """The torso of ``sub`` displaced by ``probe_m`` along world ``axis``, the IK limbs re-solved.
+def _probe_velocity(
+    sub: WholeBodyTrajectory, base: np.ndarray, moved: np.ndarray, nv: int, axis: int, probe_m: float
+) -> np.ndarray:
+    """The velocity of a torso probe per unit torso speed, Δq / probe, (m, nv).
 
-    Returns the displaced configurations (m, nq of the reduced model: columns ``cols``) and the
-    velocity of that displacement per unit torso speed, Δq / probe, (m, nv): the torso's unit
-    velocity along the axis in the root frame, the joints' rates; ``base`` are the configurations
-    before the displacement (reduced model).
+    ``base`` and ``moved`` are the configurations (reduced model) before and after displacing the
+    torso of ``sub`` by ``probe_m`` along world ``axis``: the torso's unit velocity along the axis
+    in the root frame, then the joints' rates.
     """
-    torso = sub.torso_pos.copy()
-    torso[:, axis] += probe_m
-    moved = sub.configurations(torso)[:, cols]
     dv = np.zeros((len(base), nv))
     dv[:, :3] = sub.torso_rot[:, axis, :]  # Rᵀ e_axis: the world axis in the root frame
     dv[:, 6:] = (moved[:, 7:] - base[:, 7:]) / probe_m
-    return moved, dv
+    return dv
 
 
 def probe_model(
@@ -118,8 +116,8 @@ def probe_model(
     from the same two displaced torso paths (``probe_m`` along x, then y, the IK limbs re-solved):
     k_cog = probe / Δcog, and H from ``pin.computeCentroidalMomentum`` at the displaced
     configuration with the velocity Δq / probe (which also gives the displaced COG, so a sample
-    costs three Pinocchio calls instead of five). Linearly interpolated to the T = ``n_samples``
-    samples.
+    costs three Pinocchio calls instead of five). The three torso paths are solved in one IK call
+    per limb. Linearly interpolated to the T = ``n_samples`` samples.
 
     Args:
         sub: the motion at the probed samples, with the torso path the model is taken about.
@@ -131,18 +129,23 @@ def probe_model(
     Returns:
         k_cog (dimensionless) and z_eff - z (m), per sample and horizontal axis (x, y).
     """
-    model, cols = evaluator.model, evaluator.columns
-    data = model.createData()
-    base = sub.configurations()[:, cols]
+    model, cols, m = evaluator.model, evaluator.columns, len(idx)
+    torso = np.tile(sub.torso_pos, (3, 1))  # the path, then moved along x, then along y
+    torso[m : 2 * m, 0] += probe_m
+    torso[2 * m :, 1] += probe_m
+    q = sub.at(np.tile(np.arange(m), 3)).configurations(torso)[:, cols]
+    base = q[:m]
     base_cog = evaluator.cog_reduced(base)
-    k = np.empty((len(idx), 2))
-    extra = np.empty((len(idx), 2))
-    moved_cog = np.empty(len(idx))
-    momentum = np.empty(len(idx))
+    data = model.createData()
+    k = np.empty((m, 2))
+    extra = np.empty((m, 2))
+    moved_cog = np.empty(m)
+    momentum = np.empty(m)
     com = data.com  # bound once: the binding hands out views of the same vectors
     for axis, (component, sign) in enumerate(((4, 1.0), (3, -1.0))):  # H_yx, then -H_xy
-        moved, dv = _displaced(sub, base, cols, model.nv, axis, probe_m)
-        for i in range(len(idx)):
+        moved = q[(axis + 1) * m : (axis + 2) * m]
+        dv = _probe_velocity(sub, base, moved, model.nv, axis, probe_m)
+        for i in range(m):
             momentum[i] = pin.computeCentroidalMomentum(model, data, moved[i], dv[i]).vector[component]
             moved_cog[i] = com[0][axis]
         k[:, axis] = probe_m / (moved_cog - base_cog[:, axis])

@@ -18,7 +18,7 @@ on the input, a NaN or an IK failure is an error, never a result.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Literal
 
@@ -26,7 +26,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from h5gym.dynamics.k_cog import K_COG_PROBE_M, K_COG_STRIDE_S, k_cog_from_probes, stride_index
-from h5gym.dynamics.wbt import EndEffectorTrajectory, WholeBodyTrajectory
+from h5gym.dynamics.wbt import WholeBodyTrajectory
 from h5gym.dynamics.zmp import GRAVITY, ContactWrench, ZmpEvaluator, plane_zmp
 from h5gym.equilibrium.auto_gain import (
     AUTO_METHODS,
@@ -219,19 +219,8 @@ def measure_k_cog(
 
 
 def _subsample(wbt: WholeBodyTrajectory, idx: np.ndarray) -> WholeBodyTrajectory:
-    return replace(
-        wbt,
-        t=wbt.t[idx],
-        torso_pos=wbt.torso_pos[idx],
-        torso_rot=wbt.torso_rot[idx],
-        joints=wbt.joints[idx],
-        end_effectors={
-            n: EndEffectorTrajectory(e.position[idx], e.rotation[idx]) for n, e in wbt.end_effectors.items()
-        },
-        contacts={n: c[idx] for n, c in wbt.contacts.items()},
-        zmp_ref=wbt.zmp_ref[idx],
-        support_normal=wbt.support_normal[idx],
-    )
+    """``wbt`` at the samples ``idx`` (:meth:`WholeBodyTrajectory.at`)."""
+    return wbt.at(idx)
 
 
 def equilibrate(
