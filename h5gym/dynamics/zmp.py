@@ -276,7 +276,14 @@ class ZmpEvaluator:
         # velocity and acceleration (root frame) are computed once.
         self._rot = np.ascontiguousarray(root_rot)
         self._rot_t = np.ascontiguousarray(np.swapaxes(root_rot, -1, -2))
-        self._omega = _skew_vee(self._rot_t @ central_difference(root_rot, dt))
+        # A root orientation constant over the motion (the walk's) has zero rates: the
+        # differences below would be exact zeros, not computed then.
+        still = bool(np.all(root_rot == root_rot[:1]))
+        self._omega = (
+            np.zeros((len(root_rot), 3))
+            if still
+            else _skew_vee(self._rot_t @ central_difference(root_rot, dt))
+        )
         # q's columns of the reduced model as runs of consecutive columns: (reduced, full) slices.
         cut = np.r_[0, np.flatnonzero(np.diff(self.columns) != 1) + 1, len(self.columns)]
         self._runs = [
@@ -291,7 +298,7 @@ class ZmpEvaluator:
         self._v = np.empty((n, nv))
         self._a = np.empty((n, nv))
         self._v[:, 3:6] = self._omega
-        self._a[:, 3:6] = _skew_vee(self._rot_t @ second_difference(root_rot, dt))
+        self._a[:, 3:6] = 0.0 if still else _skew_vee(self._rot_t @ second_difference(root_rot, dt))
         self._derivative = np.empty_like(self._qr)
         self._tau = np.empty((nv, n), order="F")
 
