@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import statistics
 import time
+from collections.abc import Callable
 
 import numpy as np
 import pinocchio as pin
@@ -18,8 +19,14 @@ from h5gym.dynamics.robot import Robot
 from h5gym.dynamics.zmp import acceleration, velocity
 
 
-def rnea_pass_s(robot: Robot, q: np.ndarray, dt: float, repeat: int = 9) -> float:
-    """Median wall time, s, of one full-model ``rneaInParallel`` (one thread) over ``q`` (T, nq)."""
+def rnea_pass_s(
+    robot: Robot, q: np.ndarray, dt: float, repeat: int = 9, clock: Callable[[], float] = time.perf_counter
+) -> float:
+    """Median time, s, of one full-model ``rneaInParallel`` (one thread) over ``q`` (T, nq).
+
+    Wall time by default; ``clock=time.process_time`` gives the CPU time, which a machine shared
+    with other jobs inflates less (time spent waiting for a core is not counted).
+    """
     rot = quaternion_to_rotation(q[:, 3:7])
     qf = np.asfortranarray(q.T)
     vf = np.asfortranarray(velocity(q, rot, dt).T)
@@ -28,7 +35,7 @@ def rnea_pass_s(robot: Robot, q: np.ndarray, dt: float, repeat: int = 9) -> floa
     tau = np.empty((robot.model.nv, len(q)), order="F")
     times = []
     for _ in range(repeat):
-        start = time.perf_counter()
+        start = clock()
         pin.rneaInParallel(1, pool, qf, vf, af, tau)
-        times.append(time.perf_counter() - start)
+        times.append(clock() - start)
     return statistics.median(times)

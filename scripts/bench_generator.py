@@ -3,7 +3,8 @@
 Every method runs in one process on the same statically stable built-in motions (same IK, same
 multibody ZMP evaluation). Speed is given in *passes*: the wall time divided by one pass of the
 full model's ``pin.rneaInParallel`` on one thread over the result trajectory, measured in the same
-process (scripts/_rnea_floor.py), beside milliseconds and the real-time factor. The error is the
+process (scripts/_rnea_floor.py), beside milliseconds and the real-time factor; *CPU passes* divide
+the process's CPU time by a pass's, which a machine shared with other jobs inflates less. The error is the
 mean multibody ZMP error of the result, checked by a second, independent Pinocchio path (centroidal
 momentum with finite differences).
 
@@ -56,6 +57,7 @@ DOC = Path(__file__).resolve().parents[1] / "docs" / "benchmarks.md"
 Run = Callable[[WholeBodyTrajectory], EquilibrationResult]
 METHODS: dict[str, Run] = {
     "auto": lambda w: equilibrate(w, gain="auto", progress=False),
+    "auto, 0.1 mm": lambda w: equilibrate(w, gain="auto", tol_mm=0.1, progress=False),
     "fixed K = 0.5": lambda w: equilibrate(w, gain=0.5, progress=False),
     "preview_control": lambda w: equilibrate_preview_control(w),
     "preview_control2": lambda w: equilibrate_preview_control(w, stages=2),
@@ -72,16 +74,20 @@ def independent_error_mm(result: EquilibrationResult) -> float:
 def measure(wbt: WholeBodyTrajectory, run: Run, repeat: int) -> dict[str, object]:
     """Median time of ``repeat`` runs, in ms and in passes (each run divided by a pass measured
     right after it), with the result's figures."""
-    times, ratios = [], []
+    times, ratios, cpu_ratios = [], [], []
     for _ in range(repeat):
+        cpu = time.process_time()
         result = run(wbt)
+        cpu = time.process_time() - cpu
         times.append(result.elapsed_s)
         ratios.append(result.elapsed_s / rnea_pass_s(wbt.robot, result.q, wbt.dt))
+        cpu_ratios.append(cpu / rnea_pass_s(wbt.robot, result.q, wbt.dt, clock=time.process_time))
     return {
         "duration_s": round(wbt.duration, 3),
         "samples": len(wbt),
         "ms": round(statistics.median(times) * 1e3, 2),
         "passes": round(statistics.median(ratios), 3),
+        "cpu_passes": round(statistics.median(cpu_ratios), 3),
         "realtime_factor": round(wbt.duration / statistics.median(times), 1),
         "evaluations": result.evaluations,
         "gain_mode": result.gain_mode,
@@ -164,11 +170,14 @@ def main() -> int:
             m,
             row["ms"],
             row["passes"],
+            row["cpu_passes"],
             row["realtime_factor"],
-            row["evaluations"] if m in ("auto", "fixed K = 0.5") else "—",
+            row["evaluations"] if not m.startswith("preview") else "—",
             row["E_mm"],
             row["independent_E_mm"],
             round(float(row["E_mm"]) / float(by["auto"]["E_mm"]), 1),  # type: ignore[arg-type]
+            round(float(row["E_mm"]) / float(by["auto, 0.1 mm"]["E_mm"]), 1),  # type: ignore[arg-type]
+            round(float(row["passes"]) / float(by["auto, 0.1 mm"]["passes"]), 2),  # type: ignore[arg-type]
         ]
         for name, by in motions.items()
         for m, row in by.items()
@@ -179,11 +188,14 @@ def main() -> int:
             "method",
             "ms",
             "passes",
+            "CPU passes",
             "x real time",
             "ZMP evaluations",
             "E (mm)",
             "independent E (mm)",
             "E / auto's E",
+            "E / auto 0.1 mm's E",
+            "passes / auto 0.1 mm's",
         ],
         motion_rows,
     )
@@ -204,12 +216,22 @@ def main() -> int:
     for v, row in walk.items():
         print(f"walk {v:28s} {row['ms']:8.1f} ms {row['passes']:6.2f} passes E {row['E_mm']} mm", flush=True)
     walk_text = table(
-        ["variant", "ms", "passes", "x real time", "ZMP evaluations", "E (mm)", "E history (mm)"],
+        [
+            "variant",
+            "ms",
+            "passes",
+            "CPU passes",
+            "x real time",
+            "ZMP evaluations",
+            "E (mm)",
+            "E history (mm)",
+        ],
         [
             [
                 v,
                 r["ms"],
                 r["passes"],
+                r["cpu_passes"],
                 r["realtime_factor"],
                 r["evaluations"],
                 r["E_mm"],
@@ -280,7 +302,9 @@ def main() -> int:
                     f"`python scripts/bench_generator.py --steps {' '.join(map(str, args.steps))}` on "
                     f"{machine()}; Δt = 5 ms, tolerance 1 mm, median of {args.repeat}, one thread unless "
                     "said. A *pass* is one `pin.rneaInParallel` on one thread over the result trajectory "
-                    "on the full model, measured in the same process after every run; E is the mean "
+                    "on the full model, measured in the same process after every run (*CPU passes*: the "
+                    "process's CPU time over a pass's, which waiting for a busy core does not inflate; "
+                    "with 2 threads it adds both threads' time); E is the mean "
                     "multibody ZMP error of the result, 'independent' recomputes it through Pinocchio's "
                     "centroidal momentum.",
                     "",
