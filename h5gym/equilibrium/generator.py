@@ -433,9 +433,11 @@ def auto_model(
 
     The first correction moves the torso by several centimetres, over which the legs' geometry,
     hence k_cog and the momentum height, change: the model is taken about the midpoint of that
-    correction (a midpoint rule for the nonlinear step). The model about the current path
-    gives a first guess of the correction; the model used is measured about the current path plus
-    half that guess (both every ``AUTO_MODEL_STRIDE_S``).
+    correction (a midpoint rule for the nonlinear step). The paper's COG correction r_err of eqs.
+    14-16 serves as the guess of the step, and the model is measured, every
+    ``AUTO_MODEL_STRIDE_S``, about the current path plus half of it (the torso's step is about
+    k_cog ≈ 1.2 times r_err, so this is a little before the midpoint; on the built-in motions a
+    measured guess placed it no better).
 
     Returns:
         k_cog (T, 2), dimensionless, and the effective COG heights z_eff (T, 2), m, of eq. 12
@@ -444,15 +446,11 @@ def auto_model(
     Raises:
         InfeasibleMotionError: a probe leaves a limb's reach.
     """
-    height = evaluation.cog_height[:, None]
-    k_guess, extra = measure_auto_model(wbt, evaluator, evaluation.q[:, :3])
-    guess = k_guess * cog_correction(
-        evaluation.error[:, :2], height + extra, evaluation.cog_height_acc, wbt.dt
-    )
+    guess = cog_correction(evaluation.error[:, :2], evaluation.cog_height, evaluation.cog_height_acc, wbt.dt)
     midpoint = evaluation.q[:, :3].copy()
     midpoint[:, :2] += 0.5 * guess
     k_cog, extra = measure_auto_model(wbt, evaluator, midpoint)
-    return k_cog, height + extra
+    return k_cog, evaluation.cog_height[:, None] + extra
 
 
 def equilibrate_preview_control(
