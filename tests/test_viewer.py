@@ -5,12 +5,10 @@ from __future__ import annotations
 
 import importlib.util
 import os
-import shutil
 import signal
 import socket
 import subprocess
 import sys
-import tempfile
 import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -23,6 +21,7 @@ from h5gym.palette import BODY_RGB, LEFT_SOLE_RGB, RIGHT_SOLE_RGB
 from h5gym.pipeline import generate
 from h5gym.trajfile import load_trajectory, save_trajectory
 from h5gym.viewer.scene import viewer_scene
+from h5gym.viewer.screenshot import chromium_path, screenshot
 
 
 @pytest.fixture(scope="module")
@@ -87,10 +86,6 @@ def test_view_without_the_extra_is_one_line_naming_make_setup_viewer(
     assert len(err.splitlines()) == 1 and "make setup-viewer" in err and "viser" in err
 
 
-def _chromium() -> str | None:
-    return shutil.which("chromium") or shutil.which("chromium-browser")
-
-
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -103,7 +98,8 @@ def _free_port() -> int:
     reason="the viewer extra is not installed (make setup-viewer)",
 )
 @pytest.mark.skipif(
-    _chromium() is None, reason="Chromium is not installed (Debian: apt-get install chromium; .ci/run does)"
+    chromium_path() is None,
+    reason="Chromium is not installed (Debian: apt-get install chromium; .ci/run does)",
 )
 def test_page_in_headless_chromium_shows_the_robot(walk_file: Path, tmp_path: Path) -> None:
     from PIL import Image
@@ -129,25 +125,7 @@ def test_page_in_headless_chromium_shows_the_robot(walk_file: Path, tmp_path: Pa
             if line.startswith("h5gym view:"):
                 url = line.split(" at ")[1].split()[0]
         assert url == f"http://127.0.0.1:{port}", url
-        shot = tmp_path / "page.png"
-        with tempfile.TemporaryDirectory() as profile:
-            subprocess.run(
-                [
-                    str(_chromium()),
-                    "--headless=new",
-                    "--no-sandbox",
-                    "--use-angle=swiftshader",
-                    "--enable-unsafe-swiftshader",
-                    f"--user-data-dir={profile}",
-                    "--window-size=1200,800",
-                    "--virtual-time-budget=15000",
-                    f"--screenshot={shot}",
-                    url,
-                ],
-                check=True,
-                capture_output=True,
-                timeout=120,
-            )
+        shot = screenshot(url, tmp_path / "page.png", size=(1200, 800))
         image = np.asarray(Image.open(shot).convert("RGB")).astype(int)
         h, w, _ = image.shape
         middle = image[int(0.25 * h) : int(0.75 * h), int(0.25 * w) : int(0.7 * w)]

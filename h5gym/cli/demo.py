@@ -42,5 +42,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     from h5gym.cli import main
 
-    # Playback in the simulated world with the torso compliance, a video and the fig. 6 plot.
-    return main(["play", str(traj), "--video", str(out / f"{name}.mp4"), "--plots", str(out / "plots")])
+    # Playback in the simulated world with the torso compliance, a video from a camera fixed in the
+    # world (the robot is seen to walk over the floor) and the fig. 6 plot.
+    video = ["--video", str(out / f"{name}.mp4"), "--camera", "fixed"]
+    return main(["play", str(traj), *video, "--plots", str(out / "plots")])
