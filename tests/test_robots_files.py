@@ -242,3 +242,14 @@ def test_frames_are_links_in_both_engines(tmp_path: Path) -> None:
     data["frames"] = {"l_toe": {"parent": "no_link", "xyz": [0.0, 0.0, 0.0]}}
     path = _write(tmp_path / "b", data)
     assert _error(path) == f"{path}: frames: l_toe: parent link 'no_link' is not in h5.urdf"
+
+
+def test_the_height_comes_from_the_visual_geometry_without_collision_shapes(tmp_path: Path) -> None:
+    root = ET.fromstring(urdf_path("h5").read_text())
+    for link in root.iter("link"):
+        for collision in link.findall("collision"):
+            link.remove(collision)
+    path = _write(tmp_path, _h5_file(), ET.tostring(root, encoding="unicode"))
+    facts = robot_facts(str(path))
+    assert facts["height_from"] == "visual"
+    assert facts["height_m"] == pytest.approx(robot_facts("h5")["height_m"], abs=1e-9)  # H5's are the same
