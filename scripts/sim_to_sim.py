@@ -7,14 +7,15 @@ and sign from the seed). Per row and engine: falls, ZMP RMS error (mm) and dista
 means over the seeds with their t 95 % intervals. A row's engines *disagree* where their falls differ
 beyond their Wilson intervals or a mean differs by more than the two intervals' half-widths together
 (the seed spread); a nominal episode has no randomness, so there any difference above
-``--nominal-tol-mm`` counts. ``--diagnose`` adds the checks that explain the disagreements (the DCM
-without its force-difference control; MuJoCo's contact softness).
+``--nominal-tol-mm`` counts. ``--diagnose`` runs instead the checks that explain the disagreements
+(the DCM's force-difference gain in both engines; MuJoCo's contact softness, rotor inertia, cone).
 
     python scripts/sim_to_sim.py                       # the default set (~15 min on one core)
     python scripts/sim_to_sim.py --quick --no-doc      # walk only, one push level, 2 seeds
 
-Writes ``OUT/sim_to_sim.json``, ``OUT/sim_to_sim.md`` and ``OUT/sim_to_sim.png``; without
-``--no-doc`` also the ``sim_to_sim`` block of docs/benchmarks.md and ``docs/img/sim_to_sim.png``.
+Writes ``OUT/sim_to_sim.json``, ``OUT/sim_to_sim.md`` and ``OUT/sim_to_sim.png`` (``--diagnose``:
+``OUT/diagnosis.json``); without ``--no-doc`` also the ``sim_to_sim`` (``sim_to_sim_diagnosis``)
+block of docs/benchmarks.md and ``docs/img/sim_to_sim.png``.
 """
 
 from __future__ import annotations
@@ -46,6 +47,8 @@ DOC = ROOT / "docs" / "benchmarks.md"
 DOC_IMG = ROOT / "docs" / "img" / "sim_to_sim.png"
 MOTIONS = {motion: env_id for env_id, motion in BUILTIN_ENVS.items()}
 SETUPS = ("open_loop", "compensator", "dcm")
+#: CPU time of the episodes by engine, s (the cost on one core, whatever the machine's load).
+CPU_S = dict.fromkeys(ENGINES, 0.0)
 #: Metrics compared, with their row keys and digits.
 METRICS = (("zmp_rms_mm", 1), ("distance_m", 3))
 
@@ -53,7 +56,9 @@ METRICS = (("zmp_rms_mm", 1), ("distance_m", 3))
 def run_episode(task: tuple[str, str, str, dict[str, Any], int]) -> dict[str, Any]:
     """One episode of (engine, setup, motion, scenario kwargs, seed); its metrics."""
     engine, setup, motion, kwargs, seed = task
-    return play_setup(setup, MOTIONS[motion], {**kwargs, "engine": engine}, seed, "")
+    cpu = time.process_time()
+    metrics = play_setup(setup, MOTIONS[motion], {**kwargs, "engine": engine}, seed, "")
+    return {**metrics, "cpu_s": time.process_time() - cpu}
 
 
 def disagreement(a: dict[str, Any], b: dict[str, Any], nominal_tol_mm: float) -> list[str]:
@@ -95,6 +100,8 @@ def run_rows(
                         keys.append((motion, setup, scenario.name, engine))
                         tasks.append((engine, setup, motion, {**scenario.kwargs, **extra}, seed))
     results = pool.map(run_episode, tasks, chunksize=1)
+    for engine in ENGINES:
+        CPU_S[engine] += sum(r["cpu_s"] for k, r in zip(keys, results, strict=True) if k[3] == engine)
     rows = []
     for motion in motions:
         for setup in SETUPS:
@@ -192,48 +199,34 @@ def plot(rows: list[dict[str, Any]], path: Path) -> None:
     plt.close(fig)
 
 
-def diagnose(pool: Any, seeds: list[int]) -> tuple[str, list[dict[str, Any]]]:
-    """The checks behind the disagreements, on the walk: the DCM without its force-difference
-    control, and MuJoCo with a softer contact (solref 20 ms, MuJoCo's default) and a 3x stiffer
-    rotor inertia, nominal and under the 10 N·s lateral push."""
-    variants: list[tuple[str, str, dict[str, Any]]] = [
-        ("dcm, force_gain 0", "dcm", {"controller_gains": {"force_gain": 0.0}}),
-        ("compensator, MuJoCo solref 20 ms", "compensator", {"world_options": {"solref": [0.02, 1.0]}}),
-        ("open_loop, MuJoCo solref 20 ms", "open_loop", {"world_options": {"solref": [0.02, 1.0]}}),
-    ]
-    scenarios = [NOMINAL, push_scenario("lateral", 10.0)]
-    keys, tasks = [], []
-    for label, setup, kwargs in variants:
-        engines = ENGINES if "MuJoCo" not in label else ("mujoco",)
-        for scenario in scenarios:
-            for seed in seeds if scenario.seeded else [0]:
-                for engine in engines:
-                    keys.append((label, scenario.name, engine))
-                    tasks.append((engine, setup, "walk", {**scenario.kwargs, **kwargs}, seed))
-    results = pool.map(run_episode, tasks, chunksize=1)
+#: The checks behind the disagreements (``--diagnose``): label, setup, env kwargs, engines.
+DIAGNOSIS: tuple[tuple[str, str, dict[str, Any], tuple[str, ...]], ...] = (
+    ("dcm, default (force_gain 2e-4 m/s/N)", "dcm", {}, ENGINES),
+    ("dcm, force_gain 0", "dcm", {"controller_gains": {"force_gain": 0.0}}, ENGINES),
+    ("dcm, force_gain 1e-4", "dcm", {"controller_gains": {"force_gain": 1e-4}}, ENGINES),
+    ("dcm, force_gain 4e-4", "dcm", {"controller_gains": {"force_gain": 4e-4}}, ENGINES),
+    ("open_loop, MuJoCo default", "open_loop", {}, ("mujoco",)),
+    ("open_loop, MuJoCo solref 20 ms", "open_loop", {"world_options": {"solref": [0.02, 1.0]}}, ("mujoco",)),
+    ("open_loop, MuJoCo solref 4 ms", "open_loop", {"world_options": {"solref": [0.004, 1.0]}}, ("mujoco",)),
+    ("open_loop, MuJoCo no armature", "open_loop", {"world_options": {"armature": 0.0}}, ("mujoco",)),
+    ("open_loop, MuJoCo pyramidal cone", "open_loop", {"world_options": {"cone": "pyramidal"}}, ("mujoco",)),
+)
+
+
+def diagnose(pool: Any) -> tuple[str, list[dict[str, Any]]]:
+    """The nominal walk under :data:`DIAGNOSIS`'s variants: falls, ZMP RMS, airborne steps."""
+    tasks = [(e, setup, "walk", kwargs, 0) for _, setup, kwargs, engines in DIAGNOSIS for e in engines]
+    results = iter(pool.map(run_episode, tasks, chunksize=1))
     rows, body = [], []
-    for label, setup, _ in variants:
-        for scenario in scenarios:
-            row: dict[str, Any] = {"variant": label, "scenario": scenario.name}
-            for engine in ENGINES:
-                episodes = [
-                    r for k, r in zip(keys, results, strict=True) if k == (label, scenario.name, engine)
-                ]
-                if episodes:
-                    row[engine] = summarise(
-                        setup, "walk", scenario, seeds if scenario.seeded else [0], episodes
-                    )
-            rows.append(row)
-            cells = [
-                f"{row[e]['falls']}/{row[e]['episodes']}, {_cell(row[e], 'zmp_rms_mm', 1)}"
-                if e in row
-                else "–"
-                for e in ENGINES
-            ]
-            body.append([label, scenario.name, *cells])
-    return table(
-        ["walk, variant", "scenario", "PyBullet: falls, ZMP RMS mm", "MuJoCo: falls, ZMP RMS mm"], body
-    ), rows
+    for label, _, _, engines in DIAGNOSIS:
+        row: dict[str, Any] = {"variant": label, **{e: next(results) for e in engines}}
+        rows.append(row)
+        cells = [
+            f"{'fell' if row[e]['fell'] else 'stands'}, {row[e]['zmp_rms_mm']:.1f}" if e in row else "–"
+            for e in ENGINES
+        ]
+        body.append([label, *cells])
+    return table(["nominal walk, variant", "PyBullet: ZMP RMS mm", "MuJoCo: ZMP RMS mm"], body), rows
 
 
 def main() -> int:
@@ -242,7 +235,9 @@ def main() -> int:
     ap.add_argument("--push-levels", type=float, nargs="+", default=[10.0], help="N·s")
     ap.add_argument("--seeds", type=int, default=3, help="seeds per pushed scenario")
     ap.add_argument("--nominal-tol-mm", type=float, default=1.0, help="ZMP RMS tolerance of nominal rows")
-    ap.add_argument("--diagnose", action="store_true", help="add the checks behind the disagreements")
+    ap.add_argument(
+        "--diagnose", action="store_true", help="only the checks behind the disagreements (their own block)"
+    )
     ap.add_argument("--quick", action="store_true", help="walk only, one push level (10 N·s), 2 seeds")
     ap.add_argument("--jobs", type=int, default=1, help="processes (default 1)")
     ap.add_argument("--out", default="out/sim_to_sim")
@@ -255,16 +250,16 @@ def main() -> int:
         args.motions, args.push_levels, args.seeds = ["walk"], [10.0], 2
     seeds = list(range(args.seeds))
     start = time.perf_counter()
+    if args.diagnose:
+        return diagnosis_main(args, start)
     with multiprocessing.get_context("spawn").Pool(args.jobs) as pool:
         rows = run_rows(pool, args.motions, scenario_list(args.push_levels), seeds, {})
-        diagnosis = diagnose(pool, seeds) if args.diagnose else None
     elapsed = time.perf_counter() - start
     text = markdown(rows, args.nominal_tol_mm)
     print(text)
-    if diagnosis is not None:
-        print(diagnosis[0])
     agree = sum(not disagreement(r["pybullet"], r["mujoco"], args.nominal_tol_mm) for r in rows)
-    print(f"{agree}/{len(rows)} rows agree within the seed spread; {elapsed:.0f} s")
+    cpu_s = sum(CPU_S.values())
+    print(f"{agree}/{len(rows)} rows agree within the seed spread; {elapsed:.0f} s, CPU {cpu_s:.0f} s")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     settings = {
@@ -274,12 +269,8 @@ def main() -> int:
         "commit": git_commit(),
         "elapsed_s": elapsed,
     }
-    (out / "sim_to_sim.json").write_text(
-        json.dumps(
-            {"rows": rows, "diagnosis": diagnosis[1] if diagnosis else None, "settings": settings}, indent=1
-        )
-    )
-    (out / "sim_to_sim.md").write_text(text + "\n" + (diagnosis[0] + "\n" if diagnosis else ""))
+    (out / "sim_to_sim.json").write_text(json.dumps({"rows": rows, "settings": settings}, indent=1))
+    (out / "sim_to_sim.md").write_text(text + "\n")
     plot(rows, out / "sim_to_sim.png")
     if not args.no_doc:
         plot(rows, DOC_IMG)
@@ -291,22 +282,46 @@ def main() -> int:
                 [
                     "### The same episodes in both engines",
                     "",
-                    f"`{command}` on {machine()}, {elapsed / 60:.0f} min: the four built-in motions, "
-                    f"bare playback (`open_loop`), the torso compliance (`compensator`) and the DCM "
-                    f"stabilizer, nominal and under lateral and sagittal pushes of "
-                    f"{', '.join(f'{j:g}' for j in args.push_levels)} N·s on seeds {seeds} (means ± the "
-                    f"half-width of their t 95 % intervals). 'disagree' names what differs beyond the "
-                    f"seed spread (nominal rows: {args.nominal_tol_mm:g} mm of ZMP RMS, 1 mm of distance). "
-                    f"{agree} of {len(rows)} rows agree.",
+                    f"`{command}` on {machine()}: {cpu_s / 60:.0f} min of CPU for the episodes "
+                    f"(PyBullet {CPU_S['pybullet'] / 60:.0f}, MuJoCo {CPU_S['mujoco'] / 60:.0f}), the "
+                    f"built-in motions {', '.join(args.motions)}, bare playback (`open_loop`), the torso "
+                    f"compliance (`compensator`) and the DCM stabilizer (`dcm`), nominal and under "
+                    f"lateral and sagittal pushes of {', '.join(f'{j:g}' for j in args.push_levels)} N·s "
+                    f"on seeds {seeds} (means ± the half-width of their t 95 % intervals). 'disagree' "
+                    f"names what differs beyond the seed spread (nominal rows, one episode: "
+                    f"{args.nominal_tol_mm:g} mm of ZMP RMS, 1 mm of distance). {agree} of {len(rows)} "
+                    "rows agree.",
                     "",
                     text,
                     "",
                     "![ZMP RMS error, MuJoCo against PyBullet](img/sim_to_sim.png)",
-                    *(
-                        ["", "The checks behind the disagreements (`--diagnose`):", "", diagnosis[0]]
-                        if diagnosis
-                        else []
-                    ),
+                ]
+            ),
+        )
+    return 0
+
+
+def diagnosis_main(args: argparse.Namespace, start: float) -> int:
+    """``--diagnose``: :data:`DIAGNOSIS` on the nominal walk, into its own block."""
+    with multiprocessing.get_context("spawn").Pool(args.jobs) as pool:
+        text, rows = diagnose(pool)
+    elapsed = time.perf_counter() - start
+    print(text)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "diagnosis.json").write_text(json.dumps({"rows": rows, "machine": machine()}, indent=1))
+    if not args.no_doc:
+        update_section(
+            DOC,
+            "sim_to_sim_diagnosis",
+            "\n".join(
+                [
+                    "### The checks behind the disagreements",
+                    "",
+                    f"`python scripts/sim_to_sim.py --diagnose` on {machine()}, {elapsed / 60:.0f} min: "
+                    "the nominal walk with one setting changed at a time.",
+                    "",
+                    text,
                 ]
             ),
         )
