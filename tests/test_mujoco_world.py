@@ -71,6 +71,27 @@ def test_joint_and_torque_limits_are_the_urdf_ones(robot: Robot) -> None:
         assert m.nq == model.nq and m.nv == model.nv  # the free joint and one hinge per joint
 
 
+def test_sensing_cells_are_sites_at_the_cell_centres(robot: Robot) -> None:
+    """Each contact patch carries its nx × ny cells as sites, centred where ContactSensing's
+    cells are, in the world by Pinocchio's frame poses (12 per sole by default)."""
+    q = bent(robot, 6)
+    model = robot.model
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    with MujocoWorld(robot) as world:
+        world.reset(q)
+        nx, ny = world.sensor_grid
+        assert nx * ny == 12
+        for name, contact in robot.contacts.items():
+            pose = data.oMf[robot.frame_id(contact.frame)]
+            sx, sy = contact.size
+            for i in range(nx):
+                for j in range(ny):
+                    centre = [(i + 0.5) * sx / nx - sx / 2, (j + 0.5) * sy / ny - sy / 2, 0.0]
+                    site = world.data.site(f"{name}_cell_{i}_{j}")
+                    np.testing.assert_allclose(site.xpos, pose.act(np.array(centre)), atol=1e-12)
+
+
 def test_reset_round_trips_configuration_and_velocity(h5: Robot) -> None:
     q = bent(h5, 2)
     v = np.random.default_rng(3).normal(size=h5.model.nv)

@@ -23,7 +23,8 @@ link. Then:
   ``spinningFriction = 0``) on an elliptic friction cone; no self-collision (PyBullet's default for
   a URDF). MuJoCo's contacts are soft: ``solref`` / ``solimp`` set the softness (docs/benchmarks.md,
   "MuJoCo backend and sim-to-sim", gives the measured effect).
-- sensing: each contact point's force (``mj_contactForce``) becomes a pressure point of its patch,
+- sensing: each contact patch's cells are sites of the model (``<contact>_cell_<i>_<j>``, H5's 12
+  sole sensors); each contact point's force (``mj_contactForce``) becomes a pressure point of its patch,
   binned into the sensing cells by :class:`~h5gym.sim.ContactSensing` exactly as in PyBullet; the
   ZMP is :func:`~h5gym.dynamics.scalar.plane_zmp_sample` of the total contact wrench on the floor.
 
@@ -179,6 +180,23 @@ class MujocoWorld(World):
         if len(roots) != 1:
             raise SimulationError(f"robot {self.robot.name!r}: the URDF must have one root link")
         roots[0].add_freejoint()
+        # The force-sensing cells of each contact patch as sites ("<contact>_cell_<i>_<j>", the cell
+        # (i, j) of ContactSensing.cell_forces) on its frame's body: H5's 12 sole sensors, in the
+        # model for viewers and users (site group 4, hidden by default); no physics.
+        nx, ny = self.sensor_grid
+        for name, contact in self.robot.contacts.items():
+            body = spec.body(contact.frame)
+            sx, sy = (float(v) for v in contact.size)
+            for i in range(nx):
+                for j in range(ny):
+                    body.add_site(
+                        name=f"{name}_cell_{i}_{j}",
+                        type=mujoco.mjtGeom.mjGEOM_BOX,
+                        pos=[(i + 0.5) * sx / nx - sx / 2, (j + 0.5) * sy / ny - sy / 2, 0.0],
+                        size=[sx / nx / 2, sy / ny / 2, 0.001],
+                        group=4,
+                        rgba=[0.9, 0.3, 0.2, 0.6],
+                    )
         for geom in spec.geoms:
             geom.contype, geom.conaffinity = _ROBOT_CONTYPE, _SCENE_CONTYPE
             geom.condim = 3
