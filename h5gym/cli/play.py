@@ -192,6 +192,19 @@ def write_video(frames: Sequence[np.ndarray], path: str | Path, fps: float) -> P
     return path
 
 
+def _generated(meta: dict[str, Any]) -> str:
+    """`` (gain 0.5 fixed, mean ZMP error 0.80 mm)``: how the trajectory played was equilibrated, from its file's
+    meta; empty when the file does not say."""
+    gain, mode, final = (
+        meta.get("generator", {}).get("gain"),
+        meta.get("gain_mode"),
+        meta.get("final_error_mm"),
+    )
+    if gain is None or mode is None or final is None:
+        return ""
+    return f" (gain {gain} {mode}, mean ZMP error {final:.2f} mm)"
+
+
 def run(args: argparse.Namespace) -> int:
     from h5gym.envs import make_env
     from h5gym.envs.h5_motion import H5MotionEnv
@@ -241,8 +254,8 @@ def run(args: argparse.Namespace) -> int:
     stem = Path(args.motion).stem  # plots named after the file played, not the plugin
     engine = "MuJoCo" if args.engine == "mujoco" else "PyBullet"
     title = (
-        f"{Path(args.motion).name}: played in {engine}, controller {args.controller}; "
-        f"ZMP RMS error {record.zmp_rms_mm:.1f} mm" + (", fell" if record.fell else "")
+        f"{Path(args.motion).name}{_generated(base.plan.traj.meta)}: played in {engine}, controller "
+        f"{args.controller}; ZMP RMS error {record.zmp_rms_mm:.1f} mm" + (", fell" if record.fell else "")
     )
     if args.video:
         written.append(write_video(frames, args.video, base.metadata["render_fps"]))
