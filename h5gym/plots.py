@@ -17,6 +17,7 @@ from __future__ import annotations
 import os
 import tempfile
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
@@ -39,6 +40,23 @@ def side_label(limb: str) -> str:
     side = "left" if limb.startswith("left") else "right" if limb.startswith("right") else ""
     part = "sole" if limb.endswith("leg") else "hand" if limb.endswith("arm") else limb
     return f"{side} {part}".strip()
+
+
+def readable_limits(
+    zmp_ref: np.ndarray,
+    series: Mapping[str, tuple[np.ndarray | None, np.ndarray]],
+    clipped: Sequence[str],
+    axis: int,
+) -> tuple[float, float]:
+    """The range of a panel of :func:`plot_zmp_torso` on ``axis`` (0: x, 1: y), m: the desired ZMP,
+    every torso and the ZMP of the series not in ``clipped``, plus :data:`ZMP_PANEL_MARGIN_M`."""
+    readable = [zmp_ref[:, axis]]
+    for label, (zmp, torso) in series.items():
+        readable.append(torso[:, axis])
+        if zmp is not None and label not in clipped:
+            readable.append(zmp[:, axis])
+    values = np.concatenate(readable)
+    return float(np.nanmin(values)) - ZMP_PANEL_MARGIN_M, float(np.nanmax(values)) + ZMP_PANEL_MARGIN_M
 
 
 def plot_zmp_torso(
@@ -75,20 +93,14 @@ def plot_zmp_torso(
     )
     styles = ["--", "-", ":", "-."]
     for axis, ax in enumerate(axes[:2]):
-        readable = [zmp_ref[:, axis]]
         ax.plot(t, zmp_ref[:, axis], color="k", lw=1.4, label="desired ZMP")
         for k, (label, (zmp, torso)) in enumerate(series.items()):
             style = styles[k % len(styles)]
             ax.plot(t, torso[:, axis], style, color="tab:blue", lw=1.2, label=f"{label} torso")
-            readable.append(torso[:, axis])
-            if zmp is None:
-                continue
-            alpha = 0.45 if label in wide else 0.9
-            ax.plot(t, zmp[:, axis], style, color="tab:red", lw=1.0, alpha=alpha, label=f"{label} ZMP")
-            if label not in wide:
-                readable.append(zmp[:, axis])
-        values = np.concatenate(readable)
-        ax.set_ylim(np.nanmin(values) - ZMP_PANEL_MARGIN_M, np.nanmax(values) + ZMP_PANEL_MARGIN_M)
+            if zmp is not None:
+                alpha = 0.45 if label in wide else 0.9
+                ax.plot(t, zmp[:, axis], style, color="tab:red", lw=1.0, alpha=alpha, label=f"{label} ZMP")
+        ax.set_ylim(*readable_limits(zmp_ref, series, wide, axis))
         ax.set_ylabel(f"{'xy'[axis]} (m)")
         ax.grid(alpha=0.3)
     axes[0].legend(ncol=3, fontsize=8, loc="upper left")
@@ -138,6 +150,50 @@ def contact_intervals(on: np.ndarray) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
 
 
+@dataclass(frozen=True)
+class Footprint:
+    """A contact patch over one contact interval, as :func:`plot_footprints` draws it.
+
+    Attributes:
+        corners: the patch's corners at the interval's middle sample, world, m, (4, 3).
+        limb: the contact's limb (``left_leg``...).
+        start_s: time of the touchdown (the interval's first sample), s.
+        stop_s: time of the last sample in contact, s; None if in contact to the end.
+        label: ``L 2.0–3.2 s`` (``R`` right, ``LH``/``RH`` hands; ``end`` for the motion's end).
+    """
+
+    corners: np.ndarray
+    limb: str
+    start_s: float
+    stop_s: float | None
+    label: str
+
+
+def footprints(wbt: WholeBodyTrajectory, q: np.ndarray) -> list[Footprint]:
+    """The footprint of every contact interval of ``wbt`` with configurations ``q`` (T, nq)."""
+    names = [n for n in wbt.contacts if wbt.contacts[n].any()]
+    pos, rot = frame_poses(wbt.robot, q, [wbt.robot.contacts[n].frame for n in names])
+    result = []
+    for k, name in enumerate(names):
+        contact = wbt.robot.contacts[name]
+        side = side_label(contact.limb)
+        short = side[0].upper() + ("H" if side.endswith("hand") else "")
+        for start, stop in contact_intervals(wbt.contacts[name]):
+            i = (start + stop - 1) // 2
+            stop_s = None if stop >= len(wbt.t) else float(wbt.t[stop - 1])
+            until = "end" if stop_s is None else f"{stop_s:.1f}"
+            result.append(
+                Footprint(
+                    corners=contact.corners(pos[i, k], rot[i, k]),
+                    limb=contact.limb,
+                    start_s=float(wbt.t[start]),
+                    stop_s=stop_s,
+                    label=f"{short} {wbt.t[start]:.1f}–{until} s",
+                )
+            )
+    return result
+
+
 def plot_footprints(
     wbt: WholeBodyTrajectory,
     q: np.ndarray,
@@ -146,52 +202,43 @@ def plot_footprints(
     cog: np.ndarray | None = None,
     title: str = "",
 ) -> Path:
-    """Top view: each contact patch where it supports the body, coloured and labelled by side
-    (``L``/``R``, hands ``LH``/``RH``) with the time it is loaded, s; desired/output ZMP and COG."""
+    """Top view: each contact patch where it supports the body (:func:`footprints`), coloured by
+    side and labelled with its side and contact times; desired/output ZMP and COG paths."""
     fig, ax = plt.subplots(figsize=(10, 5.5))
-    names = [n for n in wbt.contacts if wbt.contacts[n].any()]
-    pos, rot = frame_poses(wbt.robot, q, [wbt.robot.contacts[n].frame for n in names])
+    prints = footprints(wbt, q)
     seen: set[str] = set()
-    # x, y of the patch centre, its outer edge's y, text, side (+1 left, -1 right)
-    labels: list[tuple[float, float, float, str, float]] = []
-    for k, name in enumerate(names):
-        contact = wbt.robot.contacts[name]
-        colour = unit_rgb(part_rgb(contact.limb))
-        label = side_label(contact.limb)
-        short = label[0].upper() + ("H" if label.endswith("hand") else "")
-        for start, stop in contact_intervals(wbt.contacts[name]):
-            i = (start + stop - 1) // 2  # the patch drawn at the interval's middle sample
-            corners = wbt.robot.contacts[name].corners(pos[i, k], rot[i, k])
-            ax.add_patch(
-                Polygon(
-                    corners[:, :2],
-                    closed=True,
-                    alpha=0.3,
-                    ec=colour,
-                    fc=colour,
-                    lw=1.2,
-                    label=None if label in seen else label,
-                )
+    for fp in prints:
+        colour = unit_rgb(part_rgb(fp.limb))
+        name = side_label(fp.limb)
+        ax.add_patch(
+            Polygon(
+                fp.corners[:, :2],
+                closed=True,
+                alpha=0.3,
+                ec=colour,
+                fc=colour,
+                lw=1.2,
+                label=None if name in seen else name,
             )
-            seen.add(label)
-            # the side, and when the patch is loaded: from touchdown to lift-off (or the end)
-            until = "end" if stop >= len(wbt.t) else f"{wbt.t[stop - 1]:.1f}"
-            side = 1.0 if label.startswith("left") else -1.0
-            centre = corners[:, :2].mean(axis=0)
-            edge = corners[:, 1].max() if side > 0 else corners[:, 1].min()
-            labels.append((centre[0], centre[1], edge, f"{short} {wbt.t[start]:.1f}–{until} s", side))
-    # Labels beyond the outer edge of each side's patches, in two staggered rows, joined to their
-    # patch by a thin line: neighbouring patches of one side overlap on short steps.
+        )
+        seen.add(name)
+    # Labels beyond the outer edge of each side's patches (left: above, right: below), in two
+    # staggered rows, joined to their patch by a thin line: patches of one side overlap on short steps.
     row_m = 0.03
     low, high = np.inf, -np.inf
     for side in (1.0, -1.0):
-        own = sorted((lab for lab in labels if lab[4] == side), key=lambda lab: lab[0])
-        for n, (x, y, edge, text, _) in enumerate(own):
-            at = (x, edge + side * (0.015 + row_m * (0.5 + n % 2)))
+        own = sorted(
+            (fp for fp in prints if fp.limb.startswith("left") == (side > 0)),
+            key=lambda fp: fp.corners[:, 0].mean(),
+        )
+        for n, fp in enumerate(own):
+            centre = fp.corners[:, :2].mean(axis=0)
+            edge = fp.corners[:, 1].max() if side > 0 else fp.corners[:, 1].min()
+            at = (centre[0], edge + side * (0.015 + row_m * (0.5 + n % 2)))
             low, high = min(low, at[1]), max(high, at[1])
             ax.annotate(
-                text,
-                (x, y),
+                fp.label,
+                tuple(centre),
                 xytext=at,
                 ha="center",
                 va="center",
@@ -206,7 +253,7 @@ def plot_footprints(
         ax.plot(cog[:, 0], cog[:, 1], "-", color="tab:blue", lw=0.9, label="COG")
     ax.set_aspect("equal")
     ax.autoscale_view()
-    if labels:  # room for the labels
+    if prints:  # room for the labels
         ax.set_ylim(min(ax.dataLim.y0, low) - row_m, max(ax.dataLim.y1, high) + row_m)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
