@@ -141,8 +141,9 @@ def _font(size: int) -> ImageFont.FreeTypeFont | ImageFont.ImageFont:
     return ImageFont.load_default(size=size)
 
 
-def _disc_radius(camera: Camera) -> int:
-    return max(3, round(camera.height / 80))
+def _disc_radius(height: int) -> int:
+    """Radius of the ZMP discs in a frame ``height`` pixels high, pixels (the legend's too)."""
+    return max(3, round(height / 80))
 
 
 def draw_overlay(
@@ -164,7 +165,7 @@ def draw_overlay(
         if front.all():
             corners = [tuple(p) for p in px.tolist()]
             draw.line([*corners, corners[0]], fill=SUPPORT_RGB, width=width)
-    radius = _disc_radius(camera)
+    radius = _disc_radius(camera.height)
     # the measured ZMP a red disc, the desired one a black ring around it (they often coincide)
     for point, rgb, r, ring in (
         (overlay.zmp_measured, ZMP_MEASURED_RGB, radius, False),
@@ -197,10 +198,20 @@ def _draw_text(image: Image.Image, camera: Camera, overlay: Overlay) -> None:
         draw.text(
             (8, 6 + k * (size + 4)), line, fill=(0, 0, 0), font=font, stroke_width=2, stroke_fill="white"
         )
-    if not overlay.legend:
-        return
+    if overlay.legend:
+        layer = _legend(camera.width, camera.height)
+        image.paste(layer, (0, 0), layer)
+
+
+@cache
+def _legend(width: int, height: int) -> Image.Image:
+    """The legend of the floor marks and the sole colours, bottom left, on a transparent layer
+    (drawn once per frame size: the text is the costly part of a frame's overlay)."""
+    layer = Image.new("RGBA", (width, height), (0, 0, 0, 0))
+    draw = ImageDraw.Draw(layer)
+    size = max(10, round(height / 24))
     small = _font(max(9, round(size * 0.75)))
-    radius = _disc_radius(camera)
+    radius = _disc_radius(height)
     entries: Sequence[tuple[str, tuple[int, int, int], str]] = (
         ("desired ZMP", ZMP_DESIRED_RGB, "ring"),
         ("measured ZMP", ZMP_MEASURED_RGB, "disc"),
@@ -209,7 +220,7 @@ def _draw_text(image: Image.Image, camera: Camera, overlay: Overlay) -> None:
         ("right sole", RIGHT_SOLE_RGB, "box"),
     )
     step = round(size * 0.75) + 6
-    y0 = camera.height - 8 - step * len(entries)
+    y0 = height - 8 - step * len(entries)
     for k, (text, rgb, kind) in enumerate(entries):
         y = y0 + k * step + step // 2
         x = 8 + radius
@@ -230,6 +241,7 @@ def _draw_text(image: Image.Image, camera: Camera, overlay: Overlay) -> None:
             stroke_width=2,
             stroke_fill="white",
         )
+    return layer
 
 
 def floor_polygon(corners_m: Sequence[Sequence[float]], floor_z_m: float) -> np.ndarray | None:
