@@ -221,11 +221,12 @@ def test_render_fps_is_the_real_frame_rate_and_rgb_array_list_subsamples(
         env.close()
 
 
-def test_render_fps_above_the_control_rate_is_a_clear_error(short_walk: Path) -> None:
-    from h5gym.errors import EnvConfigError
-
-    with pytest.raises(EnvConfigError, match="render_fps"):
-        H5MotionEnv(short_walk, render_fps=500.0)
+def test_render_fps_above_the_control_rate_gives_a_frame_per_step(short_walk: Path) -> None:
+    env = H5MotionEnv(short_walk, control_hz=20.0, render_fps=25.0)
+    try:
+        assert env.metadata["render_fps"] == pytest.approx(20.0)
+    finally:
+        env.close()
 
 
 @pytest.mark.slow

@@ -66,7 +66,7 @@ class EnvConfig(BaseModel):
     render_mode: Literal["rgb_array", "rgb_array_list", "human"] | None = None
     render_width: int = Field(640, gt=0, description="rgb_array width, pixels")
     render_height: int = Field(480, gt=0, description="rgb_array height, pixels")
-    render_fps: float = Field(25.0, gt=0, description="video frame rate, Hz (at most control_hz)")
+    render_fps: float = Field(25.0, gt=0, description="video frame rate, Hz (at most control_hz is used)")
     render_overlay: bool = Field(True, description="draw the ZMPs, support polygon and time on frames")
     camera: Literal["follow", "fixed"] = Field("follow", description="camera following the torso, or fixed")
     camera_distance_m: float = Field(2.5, gt=0, description="camera distance from the torso, m")
@@ -81,14 +81,12 @@ class EnvConfig(BaseModel):
                 f"physics_hz ({self.physics_hz}) must be a positive multiple of "
                 f"control_hz ({self.control_hz})"
             )
-        if self.render_fps > self.control_hz:
-            raise ValueError(f"render_fps ({self.render_fps}) must be at most control_hz ({self.control_hz})")
         return self
 
     @property
     def frame_every(self) -> int:
         """Control steps per video frame: the frame rate ``render_fps`` rounded to a divisor of the
-        control rate."""
+        control rate (one frame per step when ``render_fps`` exceeds the control rate)."""
         return max(1, round(self.control_hz / self.render_fps))
 
     @property

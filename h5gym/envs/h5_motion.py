@@ -198,7 +198,8 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
             window; needs a display, else :class:`~h5gym.sim.DisplayUnavailableError`), default None.
         render_width, render_height: image size of ``rgb_array``, pixels (default 640 × 480).
         render_fps: video frame rate, Hz (default 25): a frame every ``round(control_hz /
-            render_fps)`` control steps; ``metadata["render_fps"]`` is the resulting real rate.
+            render_fps)`` control steps (at least one); ``metadata["render_fps"]`` is the resulting
+            real rate.
         render_overlay: draw the desired ZMP (black), the measured ZMP (red), the support polygon
             (green) on the floor and the motion time on each frame (default True).
         camera: ``"follow"`` (looks at the torso, default) or ``"fixed"`` (looks at the middle of
