@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -262,11 +263,15 @@ def main() -> int:
 
 def engines_main(args: argparse.Namespace) -> int:
     """``--engines``: the engines side by side, into the MuJoCo section of docs/benchmarks.md."""
+    load = os.getloadavg()[0]
     text, data = engine_table(args)
+    load = max(load, os.getloadavg()[0])
     print(text)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"machine": machine(), "steps": args.steps, **data}, indent=1))
+    out.write_text(
+        json.dumps({"machine": machine(), "load_average": load, "steps": args.steps, **data}, indent=1)
+    )
     if not args.no_doc:
         command = " ".join(["python scripts/bench_env.py", *sys.argv[1:]])
         update_section(
@@ -276,7 +281,9 @@ def engines_main(args: argparse.Namespace) -> int:
                 [
                     "### Throughput of the two engines",
                     "",
-                    f"`{command}` on {machine()}: H5Walk-v0, 1 kHz physics, 200 Hz control, zero "
+                    f"`{command}` on {machine()} (load average up to {load:.1f} from other work "
+                    "during the run: absolute rates are low, the engines' ratios are from the same "
+                    "minutes): H5Walk-v0, 1 kHz physics, 200 Hz control, zero "
                     "action, medians of the repeats (the engines alternate within each repeat). "
                     "'Engine steps alone' is the time of the episode's own `stepSimulation` or "
                     "`mj_step` calls, timed one by one; 'world run / mj_step' is MuJoCo's servo loop "
