@@ -172,7 +172,7 @@ class MujocoWorld(World):
             spec = mujoco.MjSpec.from_string(self.robot.urdf)
         except ValueError as exc:
             raise SimulationError(
-                f"MuJoCo could not read the URDF of robot {self.robot.name!r}: {exc}"
+                f"MuJoCo could not read the URDF of robot {self.robot.name!r}: {_one_line(exc)}"
             ) from None
         spec.compiler.fusestatic = False  # keep the contact frames' fixed links as bodies
         spec.compiler.discardvisual = True
@@ -253,7 +253,9 @@ class MujocoWorld(World):
         try:
             return spec.compile()
         except ValueError as exc:
-            raise SimulationError(f"MuJoCo could not compile robot {self.robot.name!r}: {exc}") from None
+            raise SimulationError(
+                f"MuJoCo could not compile robot {self.robot.name!r}: {_one_line(exc)}"
+            ) from None
 
     def _index(self) -> None:
         m = self._model
@@ -550,6 +552,11 @@ class MujocoWorld(World):
 
 
 _Z = np.array([0.0, 0.0, 1.0])
+
+
+def _one_line(exc: BaseException) -> str:
+    """MuJoCo's message on one line (its compiler errors span several)."""
+    return "; ".join(line.strip() for line in str(exc).splitlines() if line.strip())
 
 
 def _rotation(quat: np.ndarray) -> np.ndarray:
