@@ -5,6 +5,13 @@ through a websocket, with the robot replaying the trajectory, a time slider and 
 the desired and multibody ZMP and the support polygons. :mod:`h5gym.viewer.scene` prepares what is
 drawn (numpy and the core's kinematics, no viser); :mod:`h5gym.viewer.app` puts it in the page.
 Install the extra with ``make setup-viewer`` (``pip install -e '.[viewer]'``).
+
+Why viser rather than Pinocchio's ``MeshcatVisualizer`` (both were tried on H5 and both render in
+headless Chromium): viser serves the page from this process and gives the page widgets whose
+changes call back into Python (the time slider, play, speed), besides line segments and spheres
+for the ZMPs and polygons, and yourdfpy carries the URDF's material colours to it; meshcat runs a
+separate ZMQ server process, has no Python-side widgets (a time slider only by uploading a recorded
+animation to its own player) and its Python package had its last release in 2021.
 """
 
 from __future__ import annotations
