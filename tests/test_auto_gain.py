@@ -120,3 +120,18 @@ def test_anderson_solves_a_linear_fixed_point_in_two_steps() -> None:
     for _ in range(2):
         x = x + anderson.step(response * (target - x), x, lambda e: e)
     np.testing.assert_allclose(x, target, atol=1e-12)
+
+
+def test_the_model_probes_agree_with_the_separate_measurements(h5: Robot) -> None:
+    """One set of probes (auto_gain.probe_model) gives the k_cog of measure_k_cog and the momentum
+    height of measure_momentum_height, which probe the same displacements with separate calls (the
+    angular momentum at the displaced rather than the base configuration: O(probe) apart)."""
+    wbt = _motion("walk", h5)
+    evaluator, _ = generator._evaluate_input(wbt)
+    stride = generator.AUTO_MODEL_STRIDE_S
+    k_cog, extra = generator.measure_auto_model(wbt, evaluator, stride_s=stride)
+    k_ref = generator.measure_k_cog(wbt, evaluator, stride_s=stride)
+    np.testing.assert_allclose(k_cog, k_ref, rtol=1e-9)
+    extra_ref = generator.measure_momentum_height(wbt, evaluator, k_ref, stride_s=stride)
+    assert np.abs(extra_ref).max() > 0.05  # the limbs' momentum matters: the comparison can fail
+    np.testing.assert_allclose(extra, extra_ref, atol=0.01 * np.abs(extra_ref).max())
