@@ -44,7 +44,11 @@ def test_every_option_shows_its_default_and_the_help_ends_with_examples(command:
     formatter = HelpFormatter(prog=parser.prog)
     for action in parser._actions:
         if action.option_strings and not isinstance(action, argparse._HelpAction):
-            assert "default" in formatter._get_help_string(action), (command, action.option_strings)
+            text = formatter._get_help_string(action)
+            assert "default" in text or (action.required and "required" in text), (
+                command,
+                action.option_strings,
+            )
     text = parser.format_help()
     tail = text[text.index("examples:") :].splitlines()[1:]
     examples = [line for line in tail if line.strip()]

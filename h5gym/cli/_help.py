@@ -12,8 +12,8 @@ DESCRIPTION_WIDTH = 88
 
 class HelpFormatter(argparse.RawDescriptionHelpFormatter):
     """Argparse's help, with ``(default …)`` added to each option whose help does not say it
-    (``off`` for a flag, ``none`` for a repeatable option given no value), and the description
-    and epilog (the examples) kept as written."""
+    (``off`` for a flag, ``none`` for a repeatable option given no value; ``(required)`` for a
+    required one), and the description and epilog (the examples) kept as written."""
 
     def _get_help_string(self, action: argparse.Action) -> str:
         text = action.help or ""
@@ -24,6 +24,8 @@ class HelpFormatter(argparse.RawDescriptionHelpFormatter):
             or action.default is argparse.SUPPRESS
         ):
             return text
+        if action.required:
+            return f"{text} (required)"
         if isinstance(action, argparse._StoreConstAction):  # a flag (store_true is one too)
             return f"{text} (default off)"
         if action.default is None or action.default == []:
