@@ -193,8 +193,8 @@ def write_video(frames: Sequence[np.ndarray], path: str | Path, fps: float) -> P
 
 
 def _generated(meta: dict[str, Any]) -> str:
-    """`` (gain 0.5 fixed, mean ZMP error 0.80 mm)``: how the trajectory played was equilibrated, from its file's
-    meta; empty when the file does not say."""
+    """`` (gain 0.5 fixed, mean ZMP error 0.80 mm)``: how the trajectory played was equilibrated,
+    from its file's meta; empty when the file does not say."""
     gain, mode, final = (
         meta.get("generator", {}).get("gain"),
         meta.get("gain_mode"),
