@@ -105,6 +105,7 @@ def test_walk_equilibrates_to_1_mm_by_an_independent_zmp(name: str) -> None:
 def test_walk_plays_at_zero_action_without_falling(name: str) -> None:
     env = gym.make("H5Motion-v0", motion=str(ROBOT_MOTIONS / f"{name}_walk.yaml"))
     try:
+        assert env.unwrapped.physics_hz == load_robot(name).servo_hz  # the robot file's servo rate
         record, _ = rollout(env)
     finally:
         env.close()
