@@ -209,7 +209,31 @@ DIAGNOSIS: tuple[tuple[str, str, dict[str, Any], tuple[str, ...]], ...] = (
     ("open_loop, MuJoCo solref 20 ms", "open_loop", {"world_options": {"solref": [0.02, 1.0]}}, ("mujoco",)),
     ("open_loop, MuJoCo solref 4 ms", "open_loop", {"world_options": {"solref": [0.004, 1.0]}}, ("mujoco",)),
     ("open_loop, MuJoCo no armature", "open_loop", {"world_options": {"armature": 0.0}}, ("mujoco",)),
+    (
+        "open_loop, MuJoCo armature 0.003 kg·m²",
+        "open_loop",
+        {"world_options": {"armature": 0.003}},
+        ("mujoco",),
+    ),
+    (
+        "open_loop, MuJoCo armature 0.01 kg·m²",
+        "open_loop",
+        {"world_options": {"armature": 0.01}},
+        ("mujoco",),
+    ),
     ("open_loop, MuJoCo pyramidal cone", "open_loop", {"world_options": {"cone": "pyramidal"}}, ("mujoco",)),
+    (
+        "open_loop, MuJoCo solimp d0 0.95",
+        "open_loop",
+        {"world_options": {"solimp": [0.95, 0.99, 0.001, 0.5, 2.0]}},
+        ("mujoco",),
+    ),
+    (
+        "open_loop, MuJoCo 10 solver iterations",
+        "open_loop",
+        {"world_options": {"solver_iterations": 10}},
+        ("mujoco",),
+    ),
 )
 
 
