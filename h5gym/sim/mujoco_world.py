@@ -24,19 +24,18 @@ link. Then:
   a URDF). MuJoCo's contacts are soft: ``solref`` / ``solimp`` set the softness (docs/benchmarks.md,
   "MuJoCo backend and sim-to-sim", gives the measured effect).
 - sensing: each contact patch's cells are sites of the model (``<contact>_cell_<i>_<j>``, H5's 12
-  sole sensors); each contact point's force (``mj_contactForce``) becomes a pressure point of its patch,
-  binned into the sensing cells by :class:`~h5gym.sim.ContactSensing` exactly as in PyBullet; the
-  ZMP is :func:`~h5gym.dynamics.scalar.plane_zmp_sample` of the total contact wrench on the floor.
+  sole sensors); each contact point's force (``mj_contactForce``) goes through
+  :func:`~h5gym.sim.world.sense_contacts`, PyBullet's own: the same pressure points, cells, centres
+  of pressure, support corners and ZMP on the floor.
 
 Conventions (docs/method.md, "Conventions"): world frame z up, x forward, y left; SI units.
 """
 
 from __future__ import annotations
 
-import math
 import os
 import sys
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
 if sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
@@ -46,13 +45,12 @@ import mujoco
 import numpy as np
 
 from h5gym.dynamics.robot import Robot
-from h5gym.dynamics.scalar import plane_zmp_sample
 from h5gym.dynamics.zmp import GRAVITY
 from h5gym.robots import load_robot
 from h5gym.scene import Box
 from h5gym.sim.base import PerJoint, World, per_joint
 from h5gym.sim.exceptions import SimulationError
-from h5gym.sim.world import CONTACT_FORCE_THRESHOLD_N, ContactSensing, _rotation_rows
+from h5gym.sim.world import ContactSensing, _rotation_rows, sense_contacts
 
 #: Default contact softness (MuJoCo's solref: time constant, s, and damping ratio). The time
 #: constant is the smallest MuJoCo allows at Δt = 1 ms (2 Δt): the stiffest contact, closest to
@@ -430,75 +428,42 @@ class MujocoWorld(World):
         Contact points and patch frames are those of the state the step's forces were computed at.
         """
         m, d = self._model, self._data
-        k = len(self._contact_names)
-        contacts = d.contact
         robot_geom, patch_of, bodies = self._robot_geom_list, self._patch_of_geom, self._contact_bodies
-        points: list[tuple[int, float, float, float]] = []
-        normal = [0.0] * k
-        weighted = [[0.0, 0.0, 0.0] for _ in range(k)]
-        fx = fy = fz = mx = my = mz = 0.0
-        poses: list[tuple[list[float], list[float]] | None] = [None] * k
         wrench = self._wrench
-        # A handful of contacts per step: plain floats cost less than numpy's per-call overhead.
-        for i, ((g1, g2), frame, (x, y, z)) in enumerate(
-            zip(contacts.geom.tolist(), contacts.frame.tolist(), contacts.pos.tolist(), strict=True)
-        ):
-            if robot_geom[g1] == robot_geom[g2]:
-                continue
-            mujoco.mj_contactForce(m, d, i, wrench)
-            c_n, c_a, c_b = wrench[0], wrench[1], wrench[2]
-            # Frame rows: the normal (geom1 -> geom2) and two tangents; the force acts on geom2.
-            sign = -1.0 if robot_geom[g1] else 1.0
-            f0 = sign * (c_n * frame[0] + c_a * frame[3] + c_b * frame[6])
-            f1 = sign * (c_n * frame[1] + c_a * frame[4] + c_b * frame[7])
-            f2 = sign * (c_n * frame[2] + c_a * frame[5] + c_b * frame[8])
-            fx, fy, fz = fx + f0, fy + f1, fz + f2
-            mx, my, mz = mx + y * f2 - z * f1, my + z * f0 - x * f2, mz + x * f1 - y * f0
-            patch = patch_of[g1 if robot_geom[g1] else g2]
-            if patch < 0:
-                continue
-            pose = poses[patch]
-            if pose is None:
-                body = bodies[patch]
-                pose = poses[patch] = (d.xpos[body].tolist(), d.xmat[body].tolist())
-            (o0, o1, o2), r = pose
-            d0, d1, d2 = x - o0, y - o1, z - o2
-            # Patch-frame coordinates Rᵀ (x − o) and the force along the patch normal (R's z axis).
-            local_x = r[0] * d0 + r[3] * d1 + r[6] * d2
-            local_y = r[1] * d0 + r[4] * d1 + r[7] * d2
-            pressure = r[2] * f0 + r[5] * f1 + r[8] * f2
-            sx, sy = self._patch_size[patch]
-            points.append((patch, local_x / sx + 0.5, local_y / sy + 0.5, pressure))
-            normal[patch] += pressure
-            w = weighted[patch]
-            w[0] += pressure * x
-            w[1] += pressure * y
-            w[2] += pressure * z
-        total, moment = np.array([fx, fy, fz]), np.array([mx, my, mz])
-        cop = np.full((k, 3), math.nan)
-        corners: list[tuple[float, float, float]] = []
-        for i in range(k):
-            if normal[i] >= CONTACT_FORCE_THRESHOLD_N:
-                cop[i] = [w / normal[i] for w in weighted[i]]
-                body = bodies[i]
-                contact = self.robot.contacts[self._contact_names[i]]
-                corners.extend(
-                    tuple(c) for c in contact.corners(d.xpos[body], d.xmat[body].reshape(3, 3)).tolist()
+
+        def pose_of(patch: int) -> tuple[Sequence[float], Sequence[float]]:
+            body = bodies[patch]
+            return d.xpos[body].tolist(), d.xmat[body].tolist()
+
+        def contacts() -> Iterator[tuple[int, float, float, float, float, float, float]]:
+            contact = d.contact
+            for i, ((g1, g2), frame, (x, y, z)) in enumerate(
+                zip(contact.geom.tolist(), contact.frame.tolist(), contact.pos.tolist(), strict=True)
+            ):
+                if robot_geom[g1] == robot_geom[g2]:
+                    continue
+                mujoco.mj_contactForce(m, d, i, wrench)
+                c_n, c_a, c_b = wrench[0], wrench[1], wrench[2]
+                # Frame rows: the normal (geom1 -> geom2) and two tangents; the force acts on geom2.
+                sign = -1.0 if robot_geom[g1] else 1.0
+                yield (
+                    patch_of[g1 if robot_geom[g1] else g2],
+                    x,
+                    y,
+                    z,
+                    sign * (c_n * frame[0] + c_a * frame[3] + c_b * frame[6]),
+                    sign * (c_n * frame[1] + c_a * frame[4] + c_b * frame[7]),
+                    sign * (c_n * frame[2] + c_a * frame[5] + c_b * frame[8]),
                 )
-        zmp = plane_zmp_sample(
-            total, moment, np.array([0.0, 0.0, self.floor_height]), _Z, CONTACT_FORCE_THRESHOLD_N
-        )
-        return ContactSensing(
+
+        return sense_contacts(
+            contacts(),
+            pose_of,
             time_s=self.time_s,
             contact_names=self._contact_names,
-            normal_force=np.array(normal),
-            cop=cop,
-            total_force=total,
-            total_moment=moment,
-            zmp=np.asarray(zmp),
-            support_corners=tuple(corners),
+            patch_size=self._patch_size,
             sensor_grid=self.sensor_grid,
-            pressure_points=tuple(points),
+            floor_height=self.floor_height,
         )
 
     # ----------------------------------------------------------------------------------------------
@@ -549,9 +514,6 @@ class MujocoWorld(World):
             if self._renderer is not None:
                 self._renderer.close()
                 self._renderer = None
-
-
-_Z = np.array([0.0, 0.0, 1.0])
 
 
 def _one_line(exc: BaseException) -> str:

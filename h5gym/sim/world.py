@@ -32,7 +32,7 @@ import math
 import os
 import sys
 import tempfile
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -127,6 +127,89 @@ class ContactSensing:
     def in_contact(self) -> np.ndarray:
         """Whether each patch carries at least ``CONTACT_FORCE_THRESHOLD_N``, (k,) bool."""
         return np.asarray(self.normal_force >= CONTACT_FORCE_THRESHOLD_N)
+
+
+def sense_contacts(
+    contacts: Iterable[tuple[int, float, float, float, float, float, float]],
+    pose_of: Callable[[int], tuple[Sequence[float], Sequence[float]]],
+    *,
+    time_s: float,
+    contact_names: tuple[str, ...],
+    patch_size: Sequence[tuple[float, float]],
+    sensor_grid: tuple[int, int],
+    floor_height: float,
+) -> ContactSensing:
+    """What the force sensors measure, from the contact points of any engine.
+
+    Args:
+        contacts: per contact point between the robot and its environment (self-contacts left
+            out): the index of the robot's contact patch it is on (-1: another link), the point
+            (world, m) and the force on the robot (world, N).
+        pose_of: a patch's frame pose, (origin (3,), rotation rows (9,)), world; called once per
+            touched patch, at its first contact.
+        time_s, contact_names, sensor_grid: as in :class:`ContactSensing`; patch_size: each patch's
+            (sx, sy), m; floor_height: height of the floor plane the ZMP is on, m.
+    """
+    k = len(contact_names)
+    points: list[tuple[int, float, float, float]] = []
+    normal = [0.0] * k
+    weighted = [[0.0, 0.0, 0.0] for _ in range(k)]
+    fx = fy = fz = mx = my = mz = 0.0
+    poses: list[tuple[Sequence[float], Sequence[float]] | None] = [None] * k
+    # A handful of contact points per step: plain floats cost less than numpy's per-call overhead
+    # on arrays this small.
+    for patch, x, y, z, f0, f1, f2 in contacts:
+        fx, fy, fz = fx + f0, fy + f1, fz + f2
+        mx, my, mz = mx + y * f2 - z * f1, my + z * f0 - x * f2, mz + x * f1 - y * f0
+        if patch < 0:
+            continue
+        pose = poses[patch]
+        if pose is None:
+            pose = poses[patch] = pose_of(patch)
+        (o0, o1, o2), r = pose
+        d0, d1, d2 = x - o0, y - o1, z - o2
+        # Patch-frame coordinates Rᵀ (x - o) and the force along the patch normal (R's z axis).
+        local_x = r[0] * d0 + r[3] * d1 + r[6] * d2
+        local_y = r[1] * d0 + r[4] * d1 + r[7] * d2
+        pressure = r[2] * f0 + r[5] * f1 + r[8] * f2
+        sx, sy = patch_size[patch]
+        points.append((patch, local_x / sx + 0.5, local_y / sy + 0.5, pressure))
+        normal[patch] += pressure
+        w = weighted[patch]
+        w[0] += pressure * x
+        w[1] += pressure * y
+        w[2] += pressure * z
+    nan = math.nan
+    cop = [[nan, nan, nan]] * k
+    corners: list[tuple[float, float, float]] = []
+    for i in range(k):
+        pose = poses[i]
+        if normal[i] >= CONTACT_FORCE_THRESHOLD_N and pose is not None:
+            cop[i] = [w / normal[i] for w in weighted[i]]
+            (o0, o1, o2), r = pose
+            hx, hy = 0.5 * patch_size[i][0], 0.5 * patch_size[i][1]
+            for cx, cy in ((hx, hy), (-hx, hy), (-hx, -hy), (hx, -hy)):
+                corners.append(
+                    (o0 + r[0] * cx + r[1] * cy, o1 + r[3] * cx + r[4] * cy, o2 + r[6] * cx + r[7] * cy)
+                )
+    # plane_zmp_sample on the floor (p0 = (0, 0, h), n = z), written out: p0 + (n × M_p0) / f_z.
+    h = floor_height
+    if fz >= CONTACT_FORCE_THRESHOLD_N:
+        zmp = np.array([(h * fx - my) / fz, (mx + h * fy) / fz, h])
+    else:
+        zmp = np.full(3, np.nan)
+    return ContactSensing(
+        time_s=time_s,
+        contact_names=contact_names,
+        normal_force=np.array(normal),
+        cop=np.array(cop),
+        total_force=np.array([fx, fy, fz]),
+        total_moment=np.array([mx, my, mz]),
+        zmp=zmp,
+        support_corners=tuple(corners),
+        sensor_grid=sensor_grid,
+        pressure_points=tuple(points),
+    )
 
 
 class H5World(World):
@@ -532,81 +615,38 @@ class H5World(World):
         load until the next :meth:`step`.
         """
         body = self._body
-        k = len(self._contact_names)
-        points: list[tuple[int, float, float, float]] = []
-        normal = [0.0] * k
-        weighted = [[0.0, 0.0, 0.0] for _ in range(k)]
-        fx = fy = fz = mx = my = mz = 0.0
-        # Per touched patch: its frame's origin and rotation rows, fetched at the first contact.
-        poses: list[tuple[tuple[float, ...], tuple[float, ...]] | None] = [None] * k
-        frames: list[tuple[tuple[float, ...], tuple[float, ...]]] | None = None
-        # A handful of contact points per step: plain floats cost less than numpy's per-call
-        # overhead on arrays this small.
-        for pt in self._get_contact_points(bodyA=body):
-            if pt[2] == body:  # a self-contact is an internal force
-                continue
-            (x, y, z), (n0, n1, n2), f_n = pt[6], pt[7], pt[9]
-            (a0, a1, a2), (b0, b1, b2), f_a, f_b = pt[11], pt[13], pt[10], pt[12]
-            f0 = f_n * n0 + f_a * a0 + f_b * b0  # force on the robot: normal and two frictions
-            f1 = f_n * n1 + f_a * a1 + f_b * b1
-            f2 = f_n * n2 + f_a * a2 + f_b * b2
-            fx, fy, fz = fx + f0, fy + f1, fz + f2
-            mx, my, mz = mx + y * f2 - z * f1, my + z * f0 - x * f2, mz + x * f1 - y * f0
-            patch = self._patch_of[pt[3] + 1]
-            if patch < 0:
-                continue
-            pose = poses[patch]
-            if pose is None:
-                if frames is None:
-                    frames = [
-                        (f[4], f[5])
-                        for f in self._get_link_states(body, self._contact_frames, computeForwardKinematics=1)
-                    ]
-                origin, quat = frames[patch]
-                pose = poses[patch] = (origin, _rotation_rows(quat))
-            (o0, o1, o2), r = pose
-            d0, d1, d2 = x - o0, y - o1, z - o2
-            # Patch-frame coordinates Rᵀ (x - o) and the force along the patch normal (R's z axis).
-            local_x = r[0] * d0 + r[3] * d1 + r[6] * d2
-            local_y = r[1] * d0 + r[4] * d1 + r[7] * d2
-            pressure = r[2] * f0 + r[5] * f1 + r[8] * f2
-            sx, sy = self._patch_size[patch]
-            points.append((patch, local_x / sx + 0.5, local_y / sy + 0.5, pressure))
-            normal[patch] += pressure
-            w = weighted[patch]
-            w[0] += pressure * x
-            w[1] += pressure * y
-            w[2] += pressure * z
-        nan = math.nan
-        cop = [[nan, nan, nan]] * k
-        corners: list[tuple[float, float, float]] = []
-        for i in range(k):
-            pose = poses[i]
-            if normal[i] >= CONTACT_FORCE_THRESHOLD_N and pose is not None:
-                cop[i] = [w / normal[i] for w in weighted[i]]
-                (o0, o1, o2), r = pose
-                hx, hy = 0.5 * self._patch_size[i][0], 0.5 * self._patch_size[i][1]
-                for cx, cy in ((hx, hy), (-hx, hy), (-hx, -hy), (hx, -hy)):
-                    corners.append(
-                        (o0 + r[0] * cx + r[1] * cy, o1 + r[3] * cx + r[4] * cy, o2 + r[6] * cx + r[7] * cy)
-                    )
-        # plane_zmp_sample on the floor (p0 = (0, 0, h), n = z), written out: p0 + (n × M_p0) / f_z.
-        h = self.floor_height
-        if fz >= CONTACT_FORCE_THRESHOLD_N:
-            zmp = np.array([(h * fx - my) / fz, (mx + h * fy) / fz, h])
-        else:
-            zmp = np.full(3, np.nan)
-        return ContactSensing(
+        frames: list[tuple[tuple[float, ...], tuple[float, ...]]] = []
+
+        def pose_of(patch: int) -> tuple[Sequence[float], Sequence[float]]:
+            if not frames:  # the link states of all patches, fetched at the first touched one
+                states = self._get_link_states(body, self._contact_frames, computeForwardKinematics=1)
+                frames.extend((f[4], _rotation_rows(f[5])) for f in states)
+            return frames[patch]
+
+        def contacts() -> Iterator[tuple[int, float, float, float, float, float, float]]:
+            for pt in self._get_contact_points(bodyA=body):
+                if pt[2] == body:  # a self-contact is an internal force
+                    continue
+                (x, y, z), (n0, n1, n2), f_n = pt[6], pt[7], pt[9]
+                (a0, a1, a2), (b0, b1, b2), f_a, f_b = pt[11], pt[13], pt[10], pt[12]
+                yield (
+                    self._patch_of[pt[3] + 1],
+                    x,
+                    y,
+                    z,
+                    f_n * n0 + f_a * a0 + f_b * b0,  # force on the robot: normal and two frictions
+                    f_n * n1 + f_a * a1 + f_b * b1,
+                    f_n * n2 + f_a * a2 + f_b * b2,
+                )
+
+        return sense_contacts(
+            contacts(),
+            pose_of,
             time_s=self.time_s,
             contact_names=self._contact_names,
-            normal_force=np.array(normal),
-            cop=np.array(cop),
-            total_force=np.array([fx, fy, fz]),
-            total_moment=np.array([mx, my, mz]),
-            zmp=zmp,
-            support_corners=tuple(corners),
+            patch_size=self._patch_size,
             sensor_grid=self.sensor_grid,
-            pressure_points=tuple(points),
+            floor_height=self.floor_height,
         )
 
     # ----------------------------------------------------------------------------------------------
