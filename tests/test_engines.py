@@ -3,6 +3,7 @@ MuJoCo cases skip where the extra is not installed)."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import gymnasium as gym
@@ -12,6 +13,7 @@ from test_sim_world import cog_of, standing
 
 import h5gym
 import h5gym.sim.engine as engine_module
+from h5gym.cli import main
 from h5gym.dynamics.robot import Robot
 from h5gym.dynamics.zmp import GRAVITY
 from h5gym.sim import ENGINES, EngineUnavailableError, FallCriterion, engine_available, world_class
@@ -116,8 +118,23 @@ def test_a_controller_runs_on_either_engine(engine: str, short_walk: Path) -> No
     assert rms["torso_compliance"] < rms[None] and rms["dcm"] < rms[None], rms
 
 
-def test_missing_extra_is_one_line_naming_the_make_target(monkeypatch: pytest.MonkeyPatch) -> None:
+@pytest.mark.parametrize("engine", ENGINE_PARAMS)
+def test_play_runs_on_either_engine(
+    engine: str, short_walk: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``h5gym play --engine`` plays the motion in that engine (a few steps, figures as JSON)."""
+    assert main(["play", str(short_walk), "--engine", engine, "--max-steps", "40", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["steps"] == 40 and not summary["fell"]
+
+
+def test_missing_extra_is_one_line_naming_the_make_target(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], short_walk: Path
+) -> None:
     monkeypatch.setattr(engine_module, "engine_available", lambda engine: engine == "pybullet")
+    assert main(["play", str(short_walk), "--engine", "mujoco", "--max-steps", "2"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "make setup-mujoco" in err and "\n" not in err
     with pytest.raises(EngineUnavailableError, match="make setup-mujoco") as error:
         gym.make("H5Walk-v0", engine="mujoco")
     assert "\n" not in str(error.value)
