@@ -14,6 +14,7 @@ controller is a class with the :class:`Controller` methods, registered with
 :func:`register_controller`.
 """
 
+from h5gym.controllers import dcm, torso_compliance
 from h5gym.controllers.base import Command, Controller, controller_names, make_controller, register_controller
 from h5gym.controllers.dcm import DcmGains, DcmStabilizer
 from h5gym.controllers.torso_compliance import (
@@ -27,11 +28,18 @@ register_controller(DcmStabilizer.name, DcmStabilizer)
 
 #: The default controller of the registered environments.
 DEFAULT_CONTROLLER = TorsoComplianceController.name
+#: Per controller name, the gains ``scripts/tune_controller.py`` searches and their ranges (low,
+#: high), each defined next to its controller's gains.
+TUNABLE_GAINS: dict[str, dict[str, tuple[float, float]]] = {
+    TorsoComplianceController.name: torso_compliance.TUNABLE,
+    DcmStabilizer.name: dcm.TUNABLE,
+}
 
 __all__ = [
     "CONTROLLER_NAMES",
     "DEFAULT_CONTROLLER",
     "DEFAULT_GAINS",
+    "TUNABLE_GAINS",
     "Command",
     "Controller",
     "DcmGains",

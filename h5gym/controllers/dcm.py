@@ -100,6 +100,18 @@ class DcmGains(Gains):
             raise H5GymError("dcm: tilt_leak_s and height_leak_s must be positive")
 
 
+#: The tuning ranges (low, high) of the gains ``scripts/tune_controller.py`` searches, in the units
+#: of :class:`DcmGains` (the others keep their defaults; foot damping stays off, see the module
+#: docstring): around the defaults, by a factor of about 3 on each side.
+TUNABLE: dict[str, tuple[float, float]] = {
+    "k_p": (1.0, 8.0),
+    "k_i": (0.0, 5.0),
+    "k_zmp": (0.3, 1.5),
+    "leak_rad_s": (1.0, 8.0),
+    "force_gain": (0.0, 0.0006),
+}
+
+
 def _clip(x: float, bound: float) -> float:
     return min(max(x, -bound), bound)
 

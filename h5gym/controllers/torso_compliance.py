@@ -73,6 +73,17 @@ class TorsoComplianceGains(Gains):
 
 #: Default gains (see :class:`TorsoComplianceGains` for their meaning and units).
 DEFAULT_GAINS: dict[str, float] = asdict(TorsoComplianceGains())
+#: The tuning ranges (low, high) of the gains ``scripts/tune_controller.py`` searches, in the units
+#: of :class:`TorsoComplianceGains` (the others keep their defaults): around the ranges of
+#: docs/benchmarks.md's "Torso-compliance gains" (k_zmp 0.2-1, ω 1-4 rad/s, k_p up to 1.2, k_d up to
+#: 0.05 s), widened on each side.
+TUNABLE: dict[str, tuple[float, float]] = {
+    "k_zmp": (0.1, 1.5),
+    "k_p": (0.6, 1.5),
+    "k_d": (0.0, 0.1),
+    "leak_rad_s": (1.0, 8.0),
+    "leak_damping": (0.5, 2.0),
+}
 
 
 class ZmpTracker:
