@@ -367,7 +367,7 @@ def test_schema_of_every_plugin() -> None:
     pace = defs[refs["pace"].split("/")[-1]]
     assert pace["properties"]["plugin"]["const"] == "pace"
     assert pace["additionalProperties"] is False
-    assert set(pace["properties"]) == {"plugin", "robot", "params", "generator", "scene"}
+    assert set(pace["properties"]) == {"plugin", "robot", "params", "generator", "scene", "controller"}
     pace_params = defs[pace["properties"]["params"]["$ref"].split("/")[-1]]
     assert pace_params["properties"]["steps"] == {
         "default": 6,

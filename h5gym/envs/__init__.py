@@ -63,7 +63,8 @@ def make_env(
         controller: a controller name (:func:`h5gym.controllers.controller_names`), a controller
             object, or None for bare playback (plus the agent's action). Default
             ``"torso_compliance"``.
-        controller_gains: keyword arguments of the named controller.
+        controller_gains: keyword arguments of the named controller (default: the motion file's
+            ``controller:`` block for that controller, see :func:`motion_controller_gains`).
         compensator: the older switch: False is ``controller=None``, True the default controller.
         compensator_gains: the older name of ``controller_gains``.
         **kwargs: fields of :class:`~h5gym.envs.config.EnvConfig`.
@@ -93,6 +94,14 @@ def make_env(
     env: gym.Env[Any, Any] = H5MotionEnv(motion, **kwargs)
     if controller is None:
         return env
+    if isinstance(controller, str) and controller_gains is None:
+        # The motion file's gains for this controller, checked by the controller with the file named.
+        file_gains = motion_controller_gains(motion, controller)
+        try:
+            make_controller(controller, **file_gains)
+        except H5GymError as exc:
+            raise H5GymError(f"{motion}: controller.{controller}: {exc}") from None
+        controller_gains = file_gains
     if controller == DEFAULT_CONTROLLER:
         return TorsoCompliance(env, **dict(controller_gains or {}))
     if isinstance(controller, str):
@@ -100,6 +109,21 @@ def make_env(
     elif controller_gains:
         raise H5GymError("controller_gains go with a controller name, not a controller object")
     return ControlledEnv(env, controller)
+
+
+def motion_controller_gains(motion: str | Path, controller: str) -> dict[str, float]:
+    """The gains the ``controller:`` block of a motion file gives ``controller`` ({} if none; a
+    trajectory file, .npz, has no such block).
+
+    Raises:
+        MotionSpecError: no such motion or a malformed motion file.
+    """
+    from h5gym.motion.builtin_files import motion_file_path
+    from h5gym.motion.loader import load_motion
+
+    if str(motion).endswith(".npz"):
+        return {}
+    return dict(load_motion(motion_file_path(motion)).file.controller.get(controller, {}))
 
 
 def motion_steps(motion: str | Path, control_hz: float = DEFAULT_CONTROL_HZ) -> int | None:
@@ -126,4 +150,11 @@ def register_envs() -> None:
         gym.register(id=GENERIC_ENV, entry_point="h5gym.envs:make_env")
 
 
-__all__ = ["BUILTIN_ENVS", "GENERIC_ENV", "make_env", "motion_steps", "register_envs"]
+__all__ = [
+    "BUILTIN_ENVS",
+    "GENERIC_ENV",
+    "make_env",
+    "motion_controller_gains",
+    "motion_steps",
+    "register_envs",
+]

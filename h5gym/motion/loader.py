@@ -321,6 +321,7 @@ def load_motion(path: str | Path, overrides: dict[str, Any] | None = None) -> Lo
         params=params.model_dump(mode="json"),
         generator=spec.generator,
         scene=spec.scene,
+        controller=spec.controller,
     )
     return LoadedMotion(
         path=path,

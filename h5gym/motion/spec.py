@@ -7,6 +7,8 @@ A motion file is YAML::
     params: {steps: 6, step_length: 0.15}   # the plugin's parameters (its Params model)
     generator: {gain: 0.5, tol_mm: 1.0}     # equilibration settings, all optional (gain: auto)
     scene: []               # scene objects; when absent, the plugin's default scene
+    controller:             # gains of balance controllers for this motion, all optional
+      torso_compliance: {k_zmp: 0.8}
 
 :class:`MotionFile` is that file with ``params`` as a plain mapping; :func:`plugin_motion_file`
 specialises it to one plugin, ``params`` validated by the plugin's ``Params`` model, and
@@ -74,6 +76,12 @@ class MotionFile(BaseModel):
     )
     scene: Scene | None = Field(
         default=None, description="static scene objects; when absent, the plugin's default scene"
+    )
+    controller: dict[str, dict[str, float]] = Field(
+        default_factory=dict,
+        description="gains of balance controllers for this motion, by controller name (e.g. "
+        "torso_compliance: {k_zmp: 0.8}): gymnasium.make(..., controller=NAME) uses them unless "
+        "controller_gains is given; gains not named keep the controller's defaults",
     )
 
 
