@@ -30,14 +30,15 @@ displacement along the planned one; :class:`h5gym.eval.EpisodeRecord` defines th
 Writes ``OUT/controllers.json`` (``{"rows": [...], "max_push": [...], "settings": {...}}``),
 ``OUT/controllers.md`` and ``OUT/falls_vs_push.png``; the full run also updates the ``controllers``
 section of docs/benchmarks.md and ``docs/img/benchmark_falls_vs_push.png``. Episodes run in
-``--jobs`` processes (default: the CPU count).
+``--jobs`` processes (default: the CPU count), or as the tasks of a Ray cluster with ``--backend
+ray`` (a one-node cluster of ``--jobs`` CPUs, or the one at ``--address``; the same rows,
+docs/scaling.md). A task that fails twice is a failed episode of its row, never dropped.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing
 import os
 import sys
 import time
@@ -68,6 +69,7 @@ from h5gym.eval import (
     summarise,
 )
 from h5gym.eval import max_push as max_push_of
+from h5gym.eval.backends import BACKENDS, Backend, BackendUnavailableError, is_failure, make_backend
 from h5gym.eval.push import MAX_PUSH_NS, MAX_PUSH_TOL_NS
 from h5gym.eval.scenarios import PUSH_LEVELS_NS
 
@@ -106,24 +108,25 @@ def max_push(task: tuple[str, str, int, str]) -> dict[str, Any]:
 
 
 def run_logged(
-    pool: Any, fn: Any, tasks: list[tuple[Any, ...]], log: Path, desc: str
+    backend: Backend, fn: Any, tasks: list[tuple[Any, ...]], log: Path, desc: str
 ) -> tuple[list[dict[str, Any]], int]:
-    """``fn`` over ``tasks`` in ``pool``, results in task order.
+    """``fn`` over ``tasks`` on ``backend`` (:mod:`h5gym.eval.backends`), results in task order.
 
     Each result is appended to ``log`` (JSON lines) as it arrives; tasks whose result is already
-    there (an interrupted run, ``--resume``) are not run again. The policy directory (the last
-    element of a task) is not part of a task's key. Returns the results and how many of them
-    were run now (the others came from the log).
+    there (an interrupted run, ``--resume``) are not run again, except those that had failed. The
+    policy directory (the last element of a task) is not part of a task's key. Returns the
+    results and how many of them were run now (the others came from the log).
     """
     done: dict[str, dict[str, Any]] = {}
     if log.exists():
         for line in log.read_text().splitlines():
             record = json.loads(line)
-            done[record["key"]] = record["result"]
+            if not is_failure(record["result"]):
+                done[record["key"]] = record["result"]
     keys = [json.dumps([fn.__name__, *task[:-1]], sort_keys=True) for task in tasks]
     todo = [(k, t) for k, t in zip(keys, tasks, strict=True) if k not in done]
     with log.open("a") as f:
-        results = pool.imap(fn, [t for _, t in todo])
+        results = backend.imap(fn, [t for _, t in todo])
         for (key, _), result in tqdm(
             zip(todo, results, strict=True), total=len(todo), desc=desc, mininterval=10
         ):
@@ -163,7 +166,7 @@ def markdown_table(rows: list[dict[str, Any]]) -> str:
             r["motion"],
             r["scenario"],
             r["controller"],
-            r["episodes"],
+            r["episodes"] if not r.get("failed") else f"{r['episodes']} (+{r['failed']} failed)",
             r["falls"],
             f"{r['fall_rate']:.2f} [{r['fall_rate_ci'][0]:.2f}, {r['fall_rate_ci'][1]:.2f}]",
             _fmt(r["zmp_rms_mm"], r["zmp_rms_mm_ci"], 1),
@@ -410,7 +413,24 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--mass-error", type=float, default=0.1, help="link-mass error e (masses × U(1 ± e))")
     p.add_argument("--max-push", action="store_true", help="also the maximum survived push, by bisection")
     p.add_argument("--max-push-seeds", type=int, default=3, help="seeds per motion of --max-push")
-    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes")
+    p.add_argument(
+        "--jobs",
+        type=int,
+        default=os.cpu_count() or 1,
+        help="worker processes (ray: CPUs of its local cluster)",
+    )
+    p.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="process",
+        help="where episodes run: local processes, or Ray tasks (make setup-ray; docs/scaling.md)",
+    )
+    p.add_argument(
+        "--address",
+        default=None,
+        help="with --backend ray: an existing cluster (auto, HOST:PORT, ray://HOST:10001); "
+        "default: a one-node cluster on 127.0.0.1",
+    )
     p.add_argument(
         "--resume",
         action="store_true",
@@ -447,9 +467,18 @@ def main(argv: list[str] | None = None) -> int:
                 for seed in seeds if scenario.seeded else seeds[:1]:
                     tasks.append((controller, motion, scenario.kwargs, seed, policy))
                     index.append((controller, motion, scenario.name))
+    if args.address is not None and args.backend != "ray":
+        print("benchmark: --address goes with --backend ray", file=sys.stderr)
+        return 2
+    try:
+        backend = make_backend(args.backend, args.jobs, args.address)
+    except BackendUnavailableError as exc:
+        print(f"benchmark: {exc}", file=sys.stderr)
+        return 2
     started = time.perf_counter()
     commit = git_commit()  # the code the episodes run, not what HEAD is when they end
-    print(f"benchmark: {len(tasks)} episodes on {args.jobs} processes", flush=True)
+    where = "processes" if args.backend == "process" else "Ray CPUs"
+    print(f"benchmark: {len(tasks)} episodes on {backend.workers} {where}", flush=True)
     push_tasks = [
         (c, m, s, policy) for m in motions for c in controllers for s in seeds[: args.max_push_seeds]
     ]
@@ -457,12 +486,16 @@ def main(argv: list[str] | None = None) -> int:
     log = args.out / "episodes.jsonl"
     if not args.resume:
         log.unlink(missing_ok=True)
-    with multiprocessing.Pool(args.jobs) as pool:
-        results, ran = run_logged(pool, run_episode, tasks, log, "episodes")
+    try:
+        results, ran = run_logged(backend, run_episode, tasks, log, "episodes")
         push_results, _ = (
-            run_logged(pool, max_push, push_tasks, log, "max push") if args.max_push else ([], 0)
+            run_logged(backend, max_push, push_tasks, log, "max push") if args.max_push else ([], 0)
         )
+    finally:
+        backend.close()
     wall_s = time.perf_counter() - started
+    failed_pushes = [r for r in push_results if is_failure(r)]
+    push_results = [r for r in push_results if not is_failure(r)]
 
     rows = []
     for motion in motions:
@@ -490,6 +523,7 @@ def main(argv: list[str] | None = None) -> int:
         "wall_time_s": round(wall_s, 1),
         "episodes_run_now": ran,
         "jobs": args.jobs,
+        "backend": args.backend,
         "machine": machine(),
         "git_commit": commit,
         "command": " ".join(["python", "scripts/benchmark.py", *(sys.argv[1:] if argv is None else argv)]),
@@ -509,6 +543,11 @@ def main(argv: list[str] | None = None) -> int:
         "",
         verdict(rows, trained_motion),
     ]
+    failed = [(r, e) for r in rows for e in r.get("errors", [])]
+    if failed or failed_pushes:
+        text += ["", "Failed twice (not in the figures above):"]
+        text += [f"- {r['controller']}/{r['motion']}/{r['scenario']}: {e}" for r, e in failed]
+        text += [f"- max push {f['task'][:3]}: {f['error']}" for f in failed_pushes]
     if push_results:
         push_md, _ = max_push_table(push_results, motions)
         text += [

@@ -52,8 +52,12 @@ def summarise(
     """One row of the benchmark: the episodes (metrics dicts) of one controller, motion and scenario.
 
     Falls with their Wilson interval; for each of :data:`ROW_METRICS` the mean over episodes and its
-    t interval (``None`` where there is no mean or no interval).
+    t interval (``None`` where there is no mean or no interval). Episodes that failed to run
+    (:func:`h5gym.eval.backends.failure` records) are left out of the figures and counted in
+    ``failed``, with their ``errors`` (both keys only when some failed).
     """
+    errors = [str(e["error"]) for e in episodes if e.get("failed")]
+    episodes = [e for e in episodes if not e.get("failed")]
     n = len(episodes)
     falls = sum(bool(e["fell"]) for e in episodes)
     row: dict[str, Any] = {
@@ -72,4 +76,7 @@ def summarise(
         m, lo, hi = mean_ci([e[key] for e in episodes])
         row[key] = None if math.isnan(m) else m
         row[f"{key}_ci"] = None if lo is None else [lo, hi]
+    if errors:
+        row["failed"] = len(errors)
+        row["errors"] = errors
     return row
