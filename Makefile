@@ -7,10 +7,11 @@ RL_STAMP := $(VENV)/.installed-rl
 MUJOCO_STAMP := $(VENV)/.installed-mujoco
 ROBOTS_STAMP := $(VENV)/.installed-robots
 VIEWER_STAMP := $(VENV)/.installed-viewer
+RAY_STAMP := $(VENV)/.installed-ray
 # The CPU build of PyTorch; installed before stable-baselines3, which would otherwise pull a CUDA build.
 TORCH ?= torch==2.13.0
 
-.PHONY: setup setup-rl setup-mujoco setup-robots setup-viewer lint test test-fast demo clean
+.PHONY: setup setup-rl setup-mujoco setup-robots setup-viewer setup-ray lint test test-fast demo clean
 
 setup: $(STAMP)
 
@@ -47,6 +48,13 @@ setup-robots: $(ROBOTS_STAMP)
 $(ROBOTS_STAMP): $(STAMP)
 	$(BIN)/python -m pip install --quiet -e '.[test,robots]'
 	touch $(ROBOTS_STAMP)
+
+# The optional Ray extra: benchmark sweeps on a Ray cluster and gain tuning (Ray Tune + Optuna).
+setup-ray: $(RAY_STAMP)
+
+$(RAY_STAMP): $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[test,ray]'
+	touch $(RAY_STAMP)
 
 lint: setup
 	$(BIN)/ruff check h5gym plugins scripts tests
