@@ -162,9 +162,13 @@ def test_single_sample_margin_matches_the_hull() -> None:
 
 
 def _lp_feasible(
-    force: np.ndarray, moment_o: np.ndarray, corners: dict[str, np.ndarray], normals: dict[str, np.ndarray]
+    force: np.ndarray,
+    moment_o: np.ndarray,
+    corners: dict[str, np.ndarray],
+    normals: dict[str, np.ndarray],
+    mu: float = MU,
 ) -> bool:
-    """Contact forces at the corners, in 8-sided friction pyramids (μ = MU), balancing the wrench."""
+    """Contact forces at the corners, in 8-sided friction pyramids (μ = ``mu``), balancing the wrench."""
     ref = np.concatenate(list(corners.values())).mean(axis=0)  # moments about here: well scaled
     columns = []
     for name, points in corners.items():
@@ -173,7 +177,7 @@ def _lp_feasible(
         t1 /= np.linalg.norm(t1)
         t2 = np.cross(n, t1)
         for phi in 2.0 * np.pi * np.arange(CONE_SIDES) / CONE_SIDES:
-            g = n + MU * (np.cos(phi) * t1 + np.sin(phi) * t2)
+            g = n + mu * (np.cos(phi) * t1 + np.sin(phi) * t2)
             columns += [np.concatenate([g, np.cross(p - ref, g)]) for p in points]
     a_eq = np.array(columns).T
     b_eq = np.concatenate([force, moment_o - np.cross(ref, force)]) / np.linalg.norm(force)

@@ -42,6 +42,9 @@ ROBOT_FILE_FIELDS = (
 #: Joint servo (and physics) rate of a robot file without ``servo_hz``, Hz: H5's 1 ms loop.
 DEFAULT_SERVO_HZ = 1000.0
 _LIMB_FIELDS = ("joints", "end_effector", "bend", "role", "ik")
+#: Fields of a robot-file contact: a limb's end effector needs ``size`` only; a contact on another
+#: link names it and the patch frame's place on it.
+_CONTACT_FIELDS = ("size", "link", "xyz", "rpy")
 
 
 @dataclass(frozen=True)
@@ -97,13 +100,26 @@ class Limb:
 class Contact:
     """A contact patch: a rectangle of ``size`` (x, y extents, m) centred on frame ``frame``.
 
-    Its normal is the frame's z axis; ``limb`` is the limb that ends in that frame.
+    Its normal is the frame's z axis. A limb's contact (a sole, a palm) is that limb's end-effector
+    frame and ``limb`` names the limb. A contact on another link (the pelvis, a thigh's underside)
+    has ``limb`` ``""``: its frame is added to the Pinocchio model on URDF link ``link``, at
+    ``link_position`` (m) and ``link_rotation`` in that link's frame; its pose follows from the
+    configuration alone. For a limb's contact ``link`` is the frame's own URDF link and the
+    placement is the identity.
     """
 
     name: str
     frame: str
     size: np.ndarray
     limb: str
+    link: str = ""
+    link_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    link_rotation: np.ndarray = field(default_factory=lambda: np.eye(3))
+
+    @property
+    def on_limb(self) -> bool:
+        """Whether the patch is a limb's end effector (else it is carried by ``link``)."""
+        return bool(self.limb)
 
     def corners(self, position: np.ndarray, rotation: np.ndarray) -> np.ndarray:
         """World corners of the patch for frame poses (..., 3) and (..., 3, 3): shape (..., 4, 3)."""
@@ -188,8 +204,13 @@ class Robot:
         return int(self.model.getFrameId(frame))
 
     def limb_of(self, contact: str) -> Limb:
-        """The limb whose end effector is contact ``contact``."""
+        """The limb whose end effector is contact ``contact`` (a limb's contact only)."""
         return self.limbs[self.contacts[contact].limb]
+
+    @property
+    def link_contacts(self) -> tuple[str, ...]:
+        """Names of the contacts that are not limb end effectors (pelvis, thighs...)."""
+        return tuple(name for name, c in self.contacts.items() if not c.on_limb)
 
     def neutral(self) -> np.ndarray:
         """``q`` with the torso at the origin and every joint at zero."""
@@ -323,6 +344,11 @@ def _contact_size(name: str, spec: Any) -> np.ndarray:
     where = f"contacts: {name}"
     if not isinstance(spec, Mapping) or "size" not in spec:
         raise RobotDescriptionError(f"{where}: expected a mapping with 'size: [x, y]' (m)")
+    for key in spec:
+        if key not in _CONTACT_FIELDS:
+            raise RobotDescriptionError(
+                f"{where}: unknown field {key!r}{unknown_name_hint(str(key), _CONTACT_FIELDS)}"
+            )
     size = spec["size"]
     if (
         not isinstance(size, list)
@@ -333,6 +359,43 @@ def _contact_size(name: str, spec: Any) -> np.ndarray:
             f"{where}: size: expected two positive lengths [x, y] in m (the patch's extents), got {size!r}"
         )
     return np.asarray(size, dtype=float)
+
+
+def _triple(where: str, key: str, value: Any) -> np.ndarray:
+    """Three finite numbers (a robot-file ``xyz`` or ``rpy``) or a one-line error."""
+    if (
+        not isinstance(value, list)
+        or len(value) != 3
+        or not all(isinstance(v, int | float) and not isinstance(v, bool) and np.isfinite(v) for v in value)
+    ):
+        raise RobotDescriptionError(f"{where}: {key}: expected three numbers, got {value!r}")
+    return np.asarray(value, dtype=float)
+
+
+def _link_contact(
+    model: pin.Model, name: str, spec: Mapping[str, Any], size: np.ndarray, by_end: Mapping[str, str]
+) -> Contact:
+    """A contact on URDF link ``spec['link']``: its frame ``name`` added to ``model`` (an OP_FRAME
+    at ``xyz`` (m) and ``rpy`` (rad, URDF convention) in the link frame)."""
+    where = f"contacts: {name}"
+    link = spec["link"]
+    links = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
+    if not isinstance(link, str) or link not in links:
+        raise RobotDescriptionError(
+            f"{where}: link: no link {link!r} in the URDF{unknown_name_hint(str(link), links)}"
+        )
+    if name in by_end or model.existFrame(name):
+        raise RobotDescriptionError(
+            f"{where}: the name is already a frame of the robot; name the patch on {link} apart from it"
+        )
+    xyz = _triple(where, "xyz", spec.get("xyz", [0.0, 0.0, 0.0]))
+    rpy = _triple(where, "rpy", spec.get("rpy", [0.0, 0.0, 0.0]))
+    body_id = model.getFrameId(link, pin.FrameType.BODY)
+    body = model.frames[body_id]
+    rotation = np.asarray(pin.rpy.rpyToMatrix(rpy), dtype=float)
+    placement = body.placement * pin.SE3(rotation, xyz)
+    model.addFrame(pin.Frame(name, body.parentJoint, body_id, placement, pin.FrameType.OP_FRAME))
+    return Contact(name, name, size, "", link=link, link_position=xyz, link_rotation=rotation)
 
 
 def build_robot(urdf: str, description: Mapping[str, Any], source: str = "") -> Robot:
@@ -387,11 +450,15 @@ def build_robot(urdf: str, description: Mapping[str, Any], source: str = "") -> 
     contacts = {}
     for cname, spec in description["contacts"].items():
         size = _contact_size(cname, spec)
+        if "link" in spec:
+            contacts[cname] = _link_contact(model, cname, spec, size, by_end)
+            continue
         if cname not in by_end:
             raise RobotDescriptionError(
-                f"contacts: {cname}: not the end effector of a limb (end effectors: {', '.join(by_end)})"
+                f"contacts: {cname}: not the end effector of a limb (end effectors: {', '.join(by_end)}); "
+                "a patch on another link needs 'link: LINK' (and its place, xyz: [m] and rpy: [rad])"
             )
-        contacts[cname] = Contact(cname, cname, size, by_end[cname])
+        contacts[cname] = Contact(cname, cname, size, by_end[cname], link=cname)
     servo_hz = description.get("servo_hz", DEFAULT_SERVO_HZ)
     if isinstance(servo_hz, bool) or not isinstance(servo_hz, int | float) or servo_hz <= 0:
         raise RobotDescriptionError(f"servo_hz: expected a positive rate in Hz, got {servo_hz!r}")

@@ -177,7 +177,9 @@ class WholeBodyTrajectory:
                 )
             if np.shape(mask) != (n,):
                 raise H5GymError(f"contacts[{name}] must have shape ({n},)")
-            if self.robot.contacts[name].limb not in self.end_effectors and np.any(mask):
+            contact = self.robot.contacts[name]
+            # A contact on another link (pelvis, thigh) is placed by the configuration alone.
+            if contact.on_limb and contact.limb not in self.end_effectors and np.any(mask):
                 raise H5GymError(f"contact {name} supports the body but its limb has no pose")
         if not np.any(np.stack(list(self.contacts.values())), axis=0).all():
             raise H5GymError("every sample needs at least one supporting contact")

@@ -193,7 +193,7 @@ def _ik_limbs(
     pos, frot = contact_pose
     out = []
     for k, name in enumerate(robot.contacts):
-        if not active[:, k].any():
+        if not active[:, k].any() or not robot.contacts[name].on_limb:
             continue
         limb = robot.limb_of(name)
         targets = LimbTargets.from_poses(limb, rot, pos[:, k], frot[:, k])
