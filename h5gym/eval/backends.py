@@ -66,7 +66,7 @@ def play_task(task: tuple[str, str, dict[str, Any], int, str]) -> dict[str, Any]
     return play_setup(setup, env_id, kwargs, seed, policy_dir)
 
 
-def _attempts(fn: TaskFn, task: Any) -> dict[str, Any]:
+def attempt(fn: TaskFn, task: Any) -> dict[str, Any]:
     """``fn(task)``, tried :data:`ATTEMPTS` times; the last error's :func:`failure` record."""
     error: BaseException | None = None
     for _ in range(ATTEMPTS):
@@ -108,7 +108,7 @@ class ProcessBackend:
         """``fn`` over ``tasks`` in the pool, each task retried once in its worker."""
         if self._pool is None:
             self._pool = multiprocessing.Pool(self.workers)
-        yield from self._pool.imap(functools.partial(_attempts, fn), tasks)
+        yield from self._pool.imap(functools.partial(attempt, fn), tasks)
 
     def close(self) -> None:
         """Stop the worker processes."""

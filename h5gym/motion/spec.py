@@ -77,11 +77,11 @@ class MotionFile(BaseModel):
     scene: Scene | None = Field(
         default=None, description="static scene objects; when absent, the plugin's default scene"
     )
-    controller: dict[str, dict[str, float]] = Field(
+    controller: dict[str, dict[str, Annotated[float, Field(ge=0, allow_inf_nan=False)]]] = Field(
         default_factory=dict,
         description="gains of balance controllers for this motion, by controller name (e.g. "
         "torso_compliance: {k_zmp: 0.8}): gymnasium.make(..., controller=NAME) uses them unless "
-        "controller_gains is given; gains not named keep the controller's defaults",
+        "controller_gains is given; gains not named keep the controller's defaults (each finite, >= 0)",
     )
 
 
