@@ -69,7 +69,7 @@ def _raising(task: int) -> dict[str, Any]:
     return {"task": task}
 
 
-@pytest.mark.parametrize("name", ["process", "ray"])
+@pytest.mark.parametrize("name", ["process", pytest.param("ray", marks=pytest.mark.slow)])
 def test_a_task_that_raises_is_reported(name: str, request: pytest.FixtureRequest, short_walk: Path) -> None:
     if name == "ray":
         if importlib.util.find_spec("ray") is None:
