@@ -5,8 +5,9 @@ Start: the robot sits on the front of a seat (a box whose top is at ``seat_heigh
 floor ``step_width`` apart, torso pitched forward by ``sit_pitch``, palms flat on the seat top
 (palm frame z axis up) ``palm_forward`` ahead of the hip joints and ``palm_width`` apart. The body is
 carried by the feet and the hands, the pelvis just lifting off: the seat holds only the hands, and
-the COG lies behind the heels, between palms and soles. (Sitting, with the seat carrying the pelvis,
-is out of scope: a seat-pelvis contact is not the end effector of a limb.) The sole centres are at
+the COG lies behind the heels, between palms and soles. (Sitting, with the seat carrying the
+thighs, needs patches on the thighs: robot-file contacts on a link, ``link:`` in docs/robots.md,
+which H5's robot file does not have; this motion does not sit.) The sole centres are at
 x = 0, y = ±``step_width``/2; everything else is placed from them.
 
 Motion, after ``settle_time`` at rest:
@@ -35,7 +36,9 @@ the ZMP rests horizontally where the push left it while its plane turns to the f
 descends to z = 0 as the normal turns to vertical (both by the same C2 blend; ``zmp_ref`` lies on
 the plane through it with that normal). With the COG at rest over the feet the ZMP of every plane
 of the turn lies on the vertical through the COG, so the desired ZMP stays the one of the input
-(static) motion. After the turn the ZMP is on the floor.
+(static) motion. After the turn the ZMP is on the floor. The trajectory's meta ``zmp_plane:
+support`` has the environments measure the ZMP on the same plane (``zmp_measured``; the floor ZMP is
+``zmp_floor``).
 
 The torso pitch and height follow C2 keyframes; its horizontal path is placed by
 :func:`~h5gym.equilibrium.static.static_balance` so that the COG lies over the desired ZMP at every
@@ -50,6 +53,7 @@ import numpy as np
 from pydantic import Field
 
 from h5gym.dynamics.robot import Limb, Robot
+from h5gym.dynamics.support import ZMP_ON_SUPPORT_PLANE
 from h5gym.dynamics.wbt import EndEffectorTrajectory, WholeBodyTrajectory
 from h5gym.dynamics.zmp import cog_positions
 from h5gym.equilibrium.static import static_balance
@@ -233,7 +237,8 @@ class StandUpArms(MotionPlugin):
                 support_normal=normal,
                 joints=None if hands else arms_down(robot),
                 name="stand_up_arms",
-                meta={"seat_height_m": p.seat_height, "lift_off_s": lift},
+                # The env measures the ZMP on the slanted plane where the desired one is on it.
+                meta={"seat_height_m": p.seat_height, "lift_off_s": lift, "zmp_plane": ZMP_ON_SUPPORT_PLANE},
             )
             return static_balance(wbt)
 

@@ -23,7 +23,7 @@ from h5gym.dynamics.support import contact_corners, equilibrium_check
 from h5gym.dynamics.zmp import GRAVITY, multibody_zmp
 from h5gym.errors import RobotDescriptionError
 from h5gym.scene import Box
-from h5gym.sim.world import H5World
+from h5gym.sim import ENGINES, engine_available, world_class
 
 UP = np.array([0.0, 0.0, 1.0])
 #: Thigh cylinder radius of H5 (h5_params.yaml), m; the seated patch's centre from the hip, m.
@@ -170,8 +170,9 @@ def test_seated_start_is_statically_stable(seated: Robot) -> None:
     assert max(feet_only) < 0.0, "the feet alone would hold the body: not sitting"
 
 
-def test_pybullet_senses_the_thighs_on_a_seat(seated: Robot) -> None:
-    """Held seated on a box in PyBullet (put 2 mm above it and let down, not dropped), the thigh
+@pytest.mark.parametrize("engine", ENGINES)
+def test_engines_sense_the_thighs_on_a_seat(seated: Robot, engine: str) -> None:
+    """Held seated on a box (put 2 mm above it and let down, not dropped), the thigh
     patches and the soles carry the weight between them, each thigh's centre of pressure is on its
     patch, and the ZMP on the plane of seat and feet is the check's, inside their polygon."""
     q, seat = _on_floor(seated, SIT_PITCH_RAD, math.pi / 2)
@@ -179,7 +180,9 @@ def test_pybullet_senses_the_thighs_on_a_seat(seated: Robot) -> None:
     front = float(hip[0, 0, 0]) + 0.12  # the seat's front edge under the thigh patches' front
     box = Box(name="seat", size=(0.3, 0.28, seat), position=(front - 0.15, 0.0, 0.5 * seat))
     q[2] += 0.002  # settle, not dropped: 2 mm above
-    with H5World(seated, scene=[box]) as world:
+    if not engine_available(engine):
+        pytest.skip(f"{engine} is not installed")
+    with world_class(engine)(seated, scene=[box]) as world:
         world.reset(q)
         targets = np.tile(q[7:], (1000, 1))
         world.run(targets, np.zeros_like(targets))

@@ -53,6 +53,10 @@ COPLANAR_TOL_M = 1e-3
 MIN_NORMAL_Z = 1e-6
 _UP = np.array([0.0, 0.0, 1.0])
 _DEGENERATE_M = 1e-9
+#: Value of a trajectory's meta ``zmp_plane`` asking that its ZMP be measured on the desired ZMP's
+#: plane (``support_normal`` through ``zmp_ref``) where that plane is slanted, not on the floor: the
+#: enhanced ZMP of the contact forces (the environments' ``zmp_measured``).
+ZMP_ON_SUPPORT_PLANE = "support"
 
 
 @dataclass(frozen=True)

@@ -23,6 +23,7 @@ import pinocchio as pin
 from gymnasium import spaces
 
 from h5gym.dynamics.scalar import floor_margin
+from h5gym.dynamics.support import ZMP_ON_SUPPORT_PLANE
 from h5gym.dynamics.zmp import GRAVITY
 from h5gym.envs.actuation import ServoPlan, TorsoOffsetIK
 from h5gym.envs.commands import FootAdjustment
@@ -126,16 +127,20 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
     **Info** of ``reset`` only: ``contact_names``, ``contact_limbs`` and ``contact_size_m`` (m, (k, 2)),
     what does not change during an episode. **Info** of every step: ``time_s`` (motion time, s),
     ``zmp_measured`` and ``zmp_desired`` (world, m, (3,); measured with the sensor noise, NaN when
-    airborne), ``cog`` and ``cog_velocity`` (the COG the robot's sensors give: Pinocchio model on the
-    measured base pose and joint angles, m, m/s, (3,)), ``cog_desired``, ``cog_velocity_desired``
-    (plan), ``cog_height_m`` (planned COG height above the desired ZMP, m), ``k_cog`` (Δtorso/Δcog of
-    the plan, (2,)), ``zmp_margin_m`` (signed distance, m, of the true measured ZMP inside the floor
-    support polygon of the loaded contact patches, corners from the robot's actual link poses; −inf when
-    airborne), ``torso_position`` (true, m, (3,)), ``torso_position_desired``, ``torso_offset_m``
-    (applied, m, (2,)), ``compensation_m``, ``normal_force`` (N, (k,)), ``contact_cop`` (each patch's
-    measured centre of pressure, world, m, (k, 3); zeros where the patch carries less than the sensing
-    threshold, see ``normal_force``), ``contact_active_desired`` (the plan's contact schedule at the
-    nearest sample, bool, (k,)), ``contact_position_desired`` and ``contact_rotation_desired`` (the
+    airborne; for a motion whose trajectory meta has ``zmp_plane: support`` (the stand-up with arms),
+    ``zmp_measured`` is on the desired ZMP's plane: the slanted or plural-plane ZMP of all the contact
+    forces where the plan's ``support_normal`` is not vertical; the floor ZMP elsewhere and for the other
+    motions), ``zmp_floor`` (the floor ZMP, with the same noise; equal to ``zmp_measured`` except on a
+    slanted plane of such a motion), ``cog`` and ``cog_velocity`` (the COG the robot's sensors give:
+    Pinocchio model on the measured base pose and joint angles, m, m/s, (3,)), ``cog_desired``,
+    ``cog_velocity_desired`` (plan), ``cog_height_m`` (planned COG height above the desired ZMP, m),
+    ``k_cog`` (Δtorso/Δcog of the plan, (2,)), ``zmp_margin_m`` (signed distance, m, of the true floor ZMP
+    inside the floor support polygon of the loaded contact patches, corners from the robot's actual link
+    poses; −inf when airborne), ``torso_position`` (true, m, (3,)), ``torso_position_desired``,
+    ``torso_offset_m`` (applied, m, (2,)), ``compensation_m``, ``normal_force`` (N, (k,)), ``contact_cop``
+    (each patch's measured centre of pressure, world, m, (k, 3); zeros where the patch carries less than
+    the sensing threshold, see ``normal_force``), ``contact_active_desired`` (the plan's contact schedule
+    at the nearest sample, bool, (k,)), ``contact_position_desired`` and ``contact_rotation_desired`` (the
     planned patch frames, world, m, (k, 3) and (k, 3, 3)), ``fallen``, ``ik_failed`` (the offset put an
     end effector out of reach, the previous correction was kept) and the four reward terms.
 
@@ -319,6 +324,12 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
             for c in (plan.traj.zmp_ref, plan.cog, plan.cog_velocity, plan.torso, plan.k_cog, plan.cog_height)
         ]
         self._plan_rows = np.hstack(columns)
+        #: Samples whose desired ZMP is on a slanted (or plural-plane) support plane, where the
+        #: measured ZMP is taken on that plane, for motions whose trajectory asks for it
+        #: (meta ``zmp_plane: support``, :data:`ZMP_ON_SUPPORT_PLANE`); elsewhere on the floor.
+        on_plane = plan.traj.meta.get("zmp_plane") == ZMP_ON_SUPPORT_PLANE
+        self._slanted = np.asarray(plan.traj.support_normal[:, 2] < 1.0 - 1e-12) & on_plane
+        self._support_normal = np.asarray(plan.traj.support_normal, dtype=float)
         ends = np.cumsum([c.shape[1] for c in columns])
         self._plan_row_slices = tuple(
             (int(e) - c.shape[1], int(e)) for e, c in zip(ends, columns, strict=True)
@@ -539,7 +550,11 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         zmp_desired, cog_desired, cog_velocity_desired, torso_desired, k_cog, cog_height = (
             row[a:b] for a, b in self._plan_row_slices
         )
-        zmp_true = sensing.zmp
+        # The ZMP on the desired ZMP's plane (the enhanced ZMP of section 3.4) where that plane is
+        # slanted; the floor ZMP, the same thing on the floor, elsewhere.
+        floor_true = sensing.zmp
+        slanted = bool(self._slanted[nearest])
+        zmp_true = sensing.zmp_on(zmp_desired, self._support_normal[nearest]) if slanted else floor_true
         cop = sensing.cop.copy()  # zeros, not NaN, for unloaded patches (gymnasium compares infos)
         cop[cop != cop] = 0.0
         zmp, force, q_meas, v_meas = self.sensor_noise.measure(
@@ -550,8 +565,8 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         # The ZMP is NaN on all axes when airborne, with or without noise.
         airborne = math.isnan(zmp_true[0])
         margin = -math.inf
-        if sensing.support_corners and not airborne:
-            margin = floor_margin(zmp_true, sensing.support_corners)
+        if sensing.support_corners and not math.isnan(floor_true[0]):
+            margin = floor_margin(floor_true, sensing.support_corners)
         torso = q[:3]
         rewards = self.reward_weights.terms(
             zmp.tolist(),
@@ -577,6 +592,7 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         info = {
             "time_s": self._t_list[s],
             "zmp_measured": zmp,
+            "zmp_floor": floor_true + (zmp - zmp_true) if slanted else zmp,
             "zmp_desired": zmp_desired,
             "cog": cog,
             "cog_velocity": cog_vel,

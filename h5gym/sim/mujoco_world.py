@@ -44,13 +44,14 @@ if sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
 import mujoco
 import numpy as np
 
+from h5gym.dynamics.kinematics import rotation_to_quaternion
 from h5gym.dynamics.robot import Robot
 from h5gym.dynamics.zmp import GRAVITY
 from h5gym.robots import load_robot
 from h5gym.scene import Box
 from h5gym.sim.base import PerJoint, World, per_joint
 from h5gym.sim.exceptions import SimulationError
-from h5gym.sim.world import ContactSensing, _rotation_rows, sense_contacts
+from h5gym.sim.world import ContactSensing, _compose, _rotation_rows, sense_contacts
 
 #: Default contact softness (MuJoCo's solref: time constant, s, and damping ratio). The time
 #: constant is the smallest MuJoCo allows at Δt = 1 ms (2 Δt): the stiffest contact, closest to
@@ -183,17 +184,23 @@ class MujocoWorld(World):
         # model for viewers and users (site group 4, hidden by default); no physics.
         nx, ny = self.sensor_grid
         for name, contact in self.robot.contacts.items():
-            body = spec.body(contact.frame)
+            body = spec.body(contact.link)
             sx, sy = (float(v) for v in contact.size)
+            # A contact on a link (pelvis, thigh): its cells placed on the link by the patch frame.
+            placed = {} if contact.on_limb else {"quat": _quaternion_wxyz(contact.link_rotation)}
             for i in range(nx):
                 for j in range(ny):
+                    cell = [(i + 0.5) * sx / nx - sx / 2, (j + 0.5) * sy / ny - sy / 2, 0.0]
+                    if not contact.on_limb:
+                        cell = (contact.link_position + contact.link_rotation @ cell).tolist()
                     body.add_site(
                         name=f"{name}_cell_{i}_{j}",
                         type=mujoco.mjtGeom.mjGEOM_BOX,
-                        pos=[(i + 0.5) * sx / nx - sx / 2, (j + 0.5) * sy / ny - sy / 2, 0.0],
+                        pos=cell,
                         size=[sx / nx / 2, sy / ny / 2, 0.001],
                         group=4,
                         rgba=[0.9, 0.3, 0.2, 0.6],
+                        **placed,
                     )
         for geom in spec.geoms:
             geom.contype, geom.conaffinity = _ROBOT_CONTYPE, _SCENE_CONTYPE
@@ -267,7 +274,13 @@ class MujocoWorld(World):
         #: Body id by URDF link name.
         self._body_of = {m.body(b).name: b for b in range(1, m.nbody)}
         self._contact_names = tuple(self.robot.contacts)
-        self._contact_bodies = [self._body_of[self.robot.contacts[n].frame] for n in self._contact_names]
+        self._contact_bodies = [self._body_of[self.robot.contacts[n].link] for n in self._contact_names]
+        #: Patch frame in its body's frame (position, rotation rows) of the contacts on a link that
+        #: is not their own frame (pelvis, thighs); None for a limb's contact.
+        self._patch_placement = [
+            None if c.on_limb else (c.link_position.tolist(), c.link_rotation.reshape(9).tolist())
+            for c in (self.robot.contacts[n] for n in self._contact_names)
+        ]
         # Patch index of each body (-1: none): the body carrying the collision geoms of the patch's
         # frame, up its welds (a frame link without geoms, like H5's soles).
         self._patch_of = np.full(m.nbody, -1)
@@ -433,6 +446,9 @@ class MujocoWorld(World):
 
         def pose_of(patch: int) -> tuple[Sequence[float], Sequence[float]]:
             body = bodies[patch]
+            placement = self._patch_placement[patch]
+            if placement is not None:
+                return _compose(d.xpos[body].tolist(), d.xmat[body].tolist(), *placement)
             return d.xpos[body].tolist(), d.xmat[body].tolist()
 
         def contacts() -> Iterator[tuple[int, float, float, float, float, float, float]]:
@@ -524,3 +540,9 @@ def _one_line(exc: BaseException) -> str:
 def _rotation(quat: np.ndarray) -> np.ndarray:
     """Rotation matrix (3, 3) of a unit quaternion (x, y, z, w)."""
     return np.reshape(_rotation_rows(quat.tolist()), (3, 3))
+
+
+def _quaternion_wxyz(rotation: np.ndarray) -> list[float]:
+    """MuJoCo's quaternion (w, x, y, z) of a rotation matrix (3, 3)."""
+    x, y, z, w = rotation_to_quaternion(np.asarray(rotation, dtype=float)[None])[0]
+    return [float(w), float(x), float(y), float(z)]

@@ -366,12 +366,39 @@ class H5World(World):
         x, y, z, w = base[4]
         self._inertial_quat_inv = (-x, -y, -z, w)
         self._contact_names = tuple(self.robot.contacts)
-        self._contact_frames = [self._link_index[self.robot.contacts[n].frame] for n in self._contact_names]
+        self._contact_frames = [self._link_index[self.robot.contacts[n].link] for n in self._contact_names]
+        #: Patch frame in its link's frame (position, rotation rows) of the contacts on a link that
+        #: is not their own frame (pelvis, thighs); None for a limb's contact.
+        self._patch_placement = [
+            None if c.on_limb else (c.link_position.tolist(), c.link_rotation.reshape(9).tolist())
+            for c in (self.robot.contacts[n] for n in self._contact_names)
+        ]
         # Patch index of each PyBullet link (-1: not a contact patch), indexed by link + 1.
         self._patch_of = [-1] * (len(info) + 1)
         for i, frame in enumerate(self._contact_frames):
             self._patch_of[self._collision_link(frame) + 1] = i
         self._patch_size = [tuple(self.robot.contacts[n].size.tolist()) for n in self._contact_names]
+
+    def _placed_patch_frames(self) -> list[tuple[tuple[float, ...], tuple[float, ...]]]:
+        """Every patch frame's world pose (origin, m; rotation rows), contacts on a link placed on it.
+
+        The root link's frame (index -1, the pelvis) is the base pose less its inertial offset.
+        """
+        body = self._body
+        links = [f for f in self._contact_frames if f >= 0]
+        states = dict(zip(links, self._get_link_states(body, links, computeForwardKinematics=1), strict=True))
+        out = []
+        for link, placement in zip(self._contact_frames, self._patch_placement, strict=True):
+            if link >= 0:
+                pos, rows = tuple(states[link][4]), _rotation_rows(states[link][5])
+            else:
+                centre, orn = self._get_base_pose(body)
+                rows = _rotation_rows(quaternion_product(orn, self._inertial_quat_inv))
+                pos = tuple(np.asarray(centre) - np.reshape(rows, (3, 3)) @ self._inertial_offset)
+            if placement is not None:
+                pos, rows = _compose(pos, rows, *placement)
+            out.append((pos, rows))
+        return out
 
     def _collision_link(self, link: int) -> int:
         """The link carrying the collision shapes of frame link ``link`` (up its fixed joints)."""
@@ -619,8 +646,11 @@ class H5World(World):
 
         def pose_of(patch: int) -> tuple[Sequence[float], Sequence[float]]:
             if not frames:  # the link states of all patches, fetched at the first touched one
-                states = self._get_link_states(body, self._contact_frames, computeForwardKinematics=1)
-                frames.extend((f[4], _rotation_rows(f[5])) for f in states)
+                if any(self._patch_placement):
+                    frames.extend(self._placed_patch_frames())
+                else:
+                    states = self._get_link_states(body, self._contact_frames, computeForwardKinematics=1)
+                    frames.extend((f[4], _rotation_rows(f[5])) for f in states)
             return frames[patch]
 
         def contacts() -> Iterator[tuple[int, float, float, float, float, float, float]]:
@@ -707,6 +737,17 @@ class H5World(World):
         if not self._closed:
             self._closed = True
             self._client.disconnect()
+
+
+def _compose(
+    position: Sequence[float], rows: Sequence[float], offset: Sequence[float], offset_rows: Sequence[float]
+) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """World pose (origin, m; rotation rows) of a frame at ``offset`` (m) with rotation rows
+    ``offset_rows`` in a link frame whose world pose is ``position`` and ``rows``."""
+    r = np.reshape(rows, (3, 3))
+    pos = np.asarray(position, dtype=float) + r @ np.asarray(offset, dtype=float)
+    rot = r @ np.reshape(offset_rows, (3, 3))
+    return tuple(pos.tolist()), tuple(rot.reshape(9).tolist())
 
 
 def _rotation_rows(quat: Sequence[float]) -> tuple[float, ...]:
