@@ -188,7 +188,17 @@ def test_engines_sense_the_thighs_on_a_seat(seated: Robot, engine: str) -> None:
         world.run(targets, np.zeros_like(targets))
         sensing = world.sensing()
         q_end, _ = world.state()
+        if engine == "pybullet":  # the pelvis's patch frame, from the base pose, as Pinocchio's
+            pelvis = world._placed_patch_frames()[list(seated.contacts).index("pelvis")]  # type: ignore[attr-defined]
+            pos, rot = frame_poses(seated, q_end[None], ["pelvis"])
+            np.testing.assert_allclose(pelvis[0], pos[0, 0], atol=1e-6)
+            np.testing.assert_allclose(np.reshape(pelvis[1], (3, 3)), rot[0, 0], atol=1e-6)
     k = {n: i for i, n in enumerate(sensing.contact_names)}
+    # The thighs' contact points lie on their patches (patch coordinates 0-1: the placed frames).
+    on_thighs = [
+        (u, w) for patch, u, w, _ in sensing.pressure_points if patch in (k["l_thigh"], k["r_thigh"])
+    ]
+    assert on_thighs and all(-0.01 <= u <= 1.01 and abs(w - 0.5) < 0.1 for u, w in on_thighs), on_thighs
     force = sensing.normal_force
     weight = seated.mass * GRAVITY
     assert force[k["l_thigh"]] > 0.15 * weight and force[k["r_thigh"]] > 0.15 * weight, force
