@@ -25,7 +25,9 @@ class ControlledEnv(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray])
     """An H5 environment with a balance controller: the agent's action adds to the controller's command.
 
     ``info`` gains the controller's entries (see each controller) and ``controller`` (its name);
-    ``info["compensation_m"]`` is the controller's torso offset applied during the step.
+    ``info["compensation_m"]`` is the controller's torso offset applied during the step. A
+    controller with a ``bind(plan)`` method (one that re-plans, like ``"online"``) gets the
+    environment's :class:`~h5gym.envs.plan.MotionPlan` once, here.
 
     Args:
         env: an :class:`~h5gym.envs.h5_motion.H5MotionEnv`, possibly wrapped.
@@ -44,6 +46,9 @@ class ControlledEnv(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray])
         self.controller = controller
         self._base: H5MotionEnv = env.unwrapped
         self.dt = 1.0 / self._base.control_hz
+        bind = getattr(controller, "bind", None)
+        if callable(bind):
+            bind(self._base.plan)
 
     def _apply(self, command: Command, info: dict[str, Any]) -> None:
         info.update(command.entries)

@@ -9,6 +9,7 @@ input torso path is statically balanced: the COG lies over the desired ZMP at ev
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import cast
 
 import numpy as np
@@ -18,7 +19,8 @@ from h5gym.dynamics.robot import Robot
 from h5gym.dynamics.wbt import WholeBodyTrajectory
 from h5gym.equilibrium.static import static_balance
 from h5gym.motion.authoring import arms_down, assemble, bump, flat, keyframes, smoothstep, time_grid
-from h5gym.motion.plugin import MotionParams, MotionPlugin
+from h5gym.errors import H5GymError
+from h5gym.motion.plugin import Foothold, MotionParams, MotionPlugin
 from h5gym.scene import Scene
 
 
@@ -49,61 +51,80 @@ class Walk(MotionPlugin):
     pose_params = ("step_length", "step_width", "step_height", "torso_height")
 
     def build(self, params: MotionParams, robot: Robot, scene: Scene, dt: float) -> WholeBodyTrajectory:
+        return self.with_footholds(params, robot, scene, dt, self.footholds(params, robot, scene))
+
+    def footholds(self, params: MotionParams, robot: Robot, scene: Scene) -> tuple[Foothold, ...]:
+        """The steps: the left foot first, each ``step_length`` ahead of the other foot, then the
+        closing step; sole centres at ±``step_width``/2."""
         p = cast(WalkParams, params)
-        left, right = robot.limbs["left_leg"], robot.limbs["right_leg"]
-        n_steps = p.steps + 1  # the last step closes the feet
-        duration = 2 * p.settle_time + n_steps * p.step_time + p.double_support_ratio * p.step_time
-        t = time_grid(duration, dt)
+        left, right = robot.limbs["left_leg"].name, robot.limbs["right_leg"].name
         ds = p.double_support_ratio * p.step_time
+        out = []
+        for k in range(1, p.steps + 2):  # the last step closes the feet
+            swing = left if k % 2 == 1 else right
+            start = p.settle_time + (k - 1) * p.step_time
+            y = 0.5 * p.step_width if swing == left else -0.5 * p.step_width
+            out.append(Foothold(swing, start + ds, start + p.step_time, (min(k, p.steps) * p.step_length, y)))
+        return tuple(out)
+
+    def with_footholds(
+        self,
+        params: MotionParams,
+        robot: Robot,
+        scene: Scene,
+        dt: float,
+        footholds: Sequence[Foothold],
+        *,
+        balance: bool = True,
+    ) -> WholeBodyTrajectory:
+        p = cast(WalkParams, params)
+        planned = self.footholds(params, robot, scene)
+        if [(f.limb, f.lift_s, f.land_s) for f in footholds] != [(f.limb, f.lift_s, f.land_s) for f in planned]:
+            raise H5GymError(
+                f"walk: the footholds must keep the planned steps' limbs and times "
+                f"({len(planned)} steps, {planned[0].limb} first)"
+            )
+        left, right = robot.limbs["left_leg"].name, robot.limbs["right_leg"].name
         half_w = 0.5 * p.step_width
-        # Sole centres: x of each foot after each step; the left foot swings first.
-        feet = {left.name: [0.0], right.name: [0.0]}
-        swings = []
-        for k in range(1, n_steps + 1):
-            swing = left.name if k % 2 == 1 else right.name
-            x_new = min(k, p.steps) * p.step_length
-            swings.append(swing)
-            feet[swing].append(x_new)
-        sole_y = {left.name: half_w, right.name: -half_w}
-        pos = {name: np.zeros((len(t), 3)) for name in feet}
-        contact = {name: np.ones(len(t), dtype=bool) for name in feet}
+        duration = 2 * p.settle_time + len(planned) * p.step_time + p.double_support_ratio * p.step_time
+        t = time_grid(duration, dt)
+        # Where each foot stands: its start, then each of its landings.
+        stand = {left: (0.0, half_w), right: (0.0, -half_w)}
+        pos = {name: np.zeros((len(t), 3)) for name in stand}
+        contact = {name: np.ones(len(t), dtype=bool) for name in stand}
+        for name, (x, y) in stand.items():
+            pos[name][:, :2] = x, y
         zmp_times, zmp_vals = [0.0, p.settle_time], [[0.0, 0.0], [0.0, 0.0]]
-        index = {name: 0 for name in feet}
-        for name in feet:
-            pos[name][:, 1] = sole_y[name]
-        for k, swing in enumerate(swings):
-            support = right.name if swing == left.name else left.name
-            start = p.settle_time + k * p.step_time
-            lift, land = start + ds, start + p.step_time
-            x_old, x_new = feet[swing][index[swing]], feet[swing][index[swing] + 1]
-            index[swing] += 1
-            sel = t >= lift
-            tau = (t[sel] - lift) / (land - lift)
-            pos[swing][sel, 0] = x_old + smoothstep(tau) * (x_new - x_old)
-            pos[swing][sel, 2] = p.step_height * bump(tau)
-            contact[swing] &= ~((t > lift) & (t < land))
-            support_xy = [feet[support][index[support]], sole_y[support]]
-            zmp_times += [lift, land]
-            zmp_vals += [support_xy, support_xy]
-        end = p.settle_time + n_steps * p.step_time
-        final = [p.steps * p.step_length, 0.0]
-        zmp_times += [end + ds, duration]
+        for step in footholds:
+            support = right if step.limb == left else left
+            old = np.array(stand[step.limb])
+            new = np.array(step.position, dtype=float)
+            sel = t >= step.lift_s
+            tau = (t[sel] - step.lift_s) / (step.land_s - step.lift_s)
+            pos[step.limb][sel, :2] = old + smoothstep(tau)[:, None] * (new - old)
+            pos[step.limb][sel, 2] = p.step_height * bump(tau)
+            contact[step.limb] &= ~((t > step.lift_s) & (t < step.land_s))
+            stand[step.limb] = (float(new[0]), float(new[1]))
+            zmp_times += [step.lift_s, step.land_s]
+            zmp_vals += [list(stand[support]), list(stand[support])]
+        end = planned[-1].land_s
+        final = [0.5 * (stand[left][0] + stand[right][0]), 0.5 * (stand[left][1] + stand[right][1])]
+        zmp_times += [end + p.double_support_ratio * p.step_time, duration]
         zmp_vals += [final, final]
         zmp = np.zeros((len(t), 3))
         zmp[:, :2] = keyframes(t, zmp_times, zmp_vals)
         torso = np.zeros((len(t), 3))
         torso[:, :2] = zmp[:, :2]
         torso[:, 2] = robot.standing_torso_height if p.torso_height is None else p.torso_height
-        arms = arms_down(robot)
         wbt = assemble(
             robot,
             t,
             torso_pos=torso,
-            end_effectors={name: flat(pos[name]) for name in feet},
-            contacts={robot.limbs[name].end_effector: contact[name] for name in feet},
+            end_effectors={name: flat(pos[name]) for name in stand},
+            contacts={robot.limbs[name].end_effector: contact[name] for name in stand},
             zmp_ref=zmp,
-            joints=arms,
+            joints=arms_down(robot),
             name="walk",
             meta={"distance_m": p.steps * p.step_length},
         )
-        return static_balance(wbt)
+        return static_balance(wbt) if balance else wbt

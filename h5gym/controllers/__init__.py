@@ -6,6 +6,8 @@ name                      controller
 ``"torso_compliance"``    the paper's online torso-position compliance (section 4.4), default
 ``"dcm"``                 a LIPM stabilizer: DCM feedback, ZMP distribution, foot damping,
                           foot force difference control and the torso admittance
+``"online"``              the generator re-run over a receding horizon from the measured
+                          state, with step adjustment, over a base controller (``"dcm"``)
 ``None``                  bare playback: the plan's joint targets (plus the agent's action)
 ========================= ===================================================================
 
@@ -16,6 +18,7 @@ controller is a class with the :class:`Controller` methods, registered with
 
 from h5gym.controllers.base import Command, Controller, controller_names, make_controller, register_controller
 from h5gym.controllers.dcm import DcmGains, DcmStabilizer
+from h5gym.controllers.online import OnlineGains, OnlineReequilibration
 from h5gym.controllers.torso_compliance import (
     DEFAULT_GAINS,
     TorsoComplianceController,
@@ -24,6 +27,7 @@ from h5gym.controllers.torso_compliance import (
 
 register_controller(TorsoComplianceController.name, TorsoComplianceController)
 register_controller(DcmStabilizer.name, DcmStabilizer)
+register_controller(OnlineReequilibration.name, OnlineReequilibration)
 
 #: The default controller of the registered environments.
 DEFAULT_CONTROLLER = TorsoComplianceController.name
@@ -36,6 +40,8 @@ __all__ = [
     "Controller",
     "DcmGains",
     "DcmStabilizer",
+    "OnlineGains",
+    "OnlineReequilibration",
     "TorsoComplianceController",
     "TorsoComplianceGains",
     "controller_names",

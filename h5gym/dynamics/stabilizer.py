@@ -50,6 +50,32 @@ def dcm_feedback_zmp(
     )
 
 
+def ray_fraction(
+    origin: Sequence[float], direction: Sequence[float], hull: Sequence[tuple[float, float]], margin_m: float
+) -> float:
+    """The largest λ in [0, 1] with ``origin + λ direction`` (x, y, m) in the convex polygon ``hull``
+    (CCW vertices) shrunk by ``margin_m``: how far along a wanted ZMP shift the support allows.
+
+    0 when ``origin`` itself is not that far inside, or the polygon has fewer than 3 vertices.
+    """
+    if len(hull) < 3:
+        return 0.0
+    ox, oy = float(origin[0]), float(origin[1])
+    dx, dy = float(direction[0]), float(direction[1])
+    fraction = 1.0
+    for a, b in zip(hull, [*hull[1:], hull[0]], strict=True):
+        ex, ey = b[0] - a[0], b[1] - a[1]
+        length = math.hypot(ex, ey)
+        # Signed distance inside this edge (left of it, CCW), and its rate along the direction.
+        inside = (ex * (oy - a[1]) - ey * (ox - a[0])) / length - margin_m
+        rate = (ex * dy - ey * dx) / length
+        if inside < 0.0:
+            return 0.0
+        if rate < 0.0:
+            fraction = min(fraction, inside / -rate)
+    return fraction
+
+
 def clamp_to_polygon(
     point: Sequence[float], hull: Sequence[tuple[float, float]], margin_m: float
 ) -> tuple[float, float]:

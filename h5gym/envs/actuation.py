@@ -86,8 +86,9 @@ class TorsoOffsetIK:
         """Joint-angle change (n,), rad, that moves the torso by ``offset`` (world x, y, m) at ``time_s``.
 
         ``feet`` moves single end effectors by limb name (:class:`FootAdjustment`): a limb's IK
-        is solved with its end effector raised by ``height_m`` (the torso lowered by as much for
-        that limb alone), and its tilts are added to its two distal joints.
+        is solved with its end effector moved by (``x_m``, ``y_m``, ``height_m``) (the torso
+        moved the other way for that limb alone), and its tilts are added to its two distal
+        joints.
 
         Raises:
             InfeasibleMotionError: an end effector is out of reach (names the limb and the time).
@@ -100,11 +101,11 @@ class TorsoOffsetIK:
         samples, weights = self._samples(time_s)
         for limb, columns, rows, planned in self._limbs:
             foot = feet.get(limb.name)
-            dz = foot.height_m if foot is not None else 0.0
+            fx, fy, fz = (foot.x_m, foot.y_m, foot.height_m) if foot is not None else (0.0, 0.0, 0.0)
             change = [0.0] * 6
             for k, w in zip(samples, weights, strict=True):
                 x, y, z = self._torso[k]
-                angles = limb_ik_sample(limb, rows[k], (x + dx, y + dy, z - dz), self._times[k])
+                angles = limb_ik_sample(limb, rows[k], (x + dx - fx, y + dy - fy, z - fz), self._times[k])
                 for j, (solved, before) in enumerate(zip(angles, planned[k], strict=True)):
                     change[j] += w * (solved - before)
             if foot is not None:

@@ -18,6 +18,8 @@ class FootAdjustment:
             distal pitch joint.
         roll_rad: tilt about the patch's x axis, rad (positive: the +y edge up), added to the
             limb's distal roll joint.
+        x_m: offset along the world x axis, m (a moved foothold, a rebuilt swing path).
+        y_m: offset along the world y axis, m.
 
     The tilts assume what the closed-form limb IK assumes: the two distal joints' axes are the
     patch frame's y and x axes (unrotated joint frames), so that a joint change is that tilt.
@@ -26,3 +28,5 @@ class FootAdjustment:
     height_m: float = 0.0
     pitch_rad: float = 0.0
     roll_rad: float = 0.0
+    x_m: float = 0.0
+    y_m: float = 0.0

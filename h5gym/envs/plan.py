@@ -24,6 +24,7 @@ import threading
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +35,7 @@ from h5gym.dynamics.feedforward import feedforward_torques as core_feedforward
 from h5gym.dynamics.k_cog import K_COG_PROBE_M, k_cog_from_probes, stride_index
 from h5gym.dynamics.kinematics import LimbTargets, frame_poses, quaternion_to_rotation
 from h5gym.dynamics.robot import Limb, Robot
+from h5gym.dynamics.wbt import EndEffectorTrajectory, WholeBodyTrajectory
 from h5gym.dynamics.zmp import central_difference
 from h5gym.envs.cache import cache_dir, motion_key, sha256
 from h5gym.errors import H5GymError
@@ -133,6 +135,44 @@ class MotionPlan:
     def distance_m(self) -> float:
         """Planned horizontal travel of the torso from the first to the last sample, m."""
         return float(np.linalg.norm(self.traj.q[-1, :2] - self.traj.q[0, :2]))
+
+    @cached_property
+    def wbt(self) -> WholeBodyTrajectory:
+        """The plan as a whole-body trajectory: its torso path, the IK limbs' end effectors at their
+        planned poses, the other joints as planned, its contact schedule and desired ZMP.
+
+        ``wbt.configurations()`` gives the plan's configurations back (the same closed-form IK).
+        """
+        names = list(self.robot.contacts)
+        end_effectors = {}
+        for ik in self.ik_limbs:
+            k = next(
+                i
+                for i, name in enumerate(names)
+                if self.robot.contacts[name].limb == ik.limb.name and self.contact_active[:, i].any()
+            )
+            end_effectors[ik.limb.name] = EndEffectorTrajectory(
+                self.contact_position[:, k], self.contact_rotation[:, k]
+            )
+        traj = self.traj
+        return WholeBodyTrajectory(
+            robot=self.robot,
+            t=traj.t,
+            torso_pos=self.torso,
+            torso_rot=quaternion_to_rotation(traj.q[:, 3:7]),
+            joints=self.joints,
+            end_effectors=end_effectors,
+            contacts={name: traj.contacts[:, i] for i, name in enumerate(traj.contact_names)},
+            zmp_ref=traj.zmp_ref,
+            support_normal=traj.support_normal,
+            name=self.name,
+            meta=dict(traj.meta),
+        )
+
+    @property
+    def zmp_residual(self) -> np.ndarray:
+        """What the offline generator left of the ZMP error, p* − p (multibody), world, m, (T, 3)."""
+        return np.asarray(self.traj.zmp_ref - self.traj.zmp)
 
     @property
     def cog_height(self) -> np.ndarray:

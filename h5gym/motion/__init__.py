@@ -10,11 +10,12 @@ The built-in motion files are found by name with :func:`motion_file_path` (:mod:
 from h5gym.motion.builtin_files import builtin_motion_files, motion_file_path
 from h5gym.motion.exceptions import PluginError
 from h5gym.motion.loader import LoadedMotion, load_motion, parse_overrides
-from h5gym.motion.plugin import MotionParams, MotionPlugin
+from h5gym.motion.plugin import Foothold, MotionParams, MotionPlugin
 from h5gym.motion.registry import available_plugins, build_motion, get_plugin
 from h5gym.motion.spec import GeneratorSettings, MotionFile
 
 __all__ = [
+    "Foothold",
     "GeneratorSettings",
     "LoadedMotion",
     "MotionFile",

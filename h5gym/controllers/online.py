@@ -1,0 +1,545 @@
+"""Online re-equilibration: the paper's generator re-run over a receding horizon, with step adjustment.
+
+The paper closes with "this algorithm can be applied for a realtime walking pattern generation".
+This controller does it. At ``rate_hz`` (default 10 Hz), from the step's ``info``:
+
+1. **Step adjustment** (motions whose plugin steps, :meth:`~h5gym.motion.MotionPlugin.footholds`):
+   the measured DCM error Δξ = ξ − ξ* is propagated to the next touchdown, τ s away, with the ZMP
+   pushed as far towards it as the current support polygon allows (Δp):
+   ``Δξ(τ) = e^{ωτ} (Δξ − Δp) + Δp``. When the landing sole would not contain that capture point
+   ``capture_margin_m`` inside its edges, the foothold (and every later one) moves just far enough
+   that it does, within ``max_step_shift_m`` per axis and with the soles at least
+   ``min_step_width_m`` apart sideways (they never cross); the plugin
+   rebuilds the swing path and the desired ZMP of the remaining steps
+   (:meth:`~h5gym.motion.MotionPlugin.with_footholds`). A foothold is not moved in the last
+   ``min_adjust_time_s`` before its touchdown. Timing is not adjusted.
+2. **Re-equilibration** of the next ``horizon_s`` of the plan from the measured COG position and
+   velocity (:func:`h5gym.equilibrium.horizon.reequilibrate_horizon`): the recovery path that
+   starts at the measured state and ends on the (re-footed) plan, then the paper's multibody
+   iteration on it with the first rows held.
+3. **Blend**: the new torso path replaces the running one over ``blend_s`` (smoothstep weights),
+   without a jump.
+
+Between replans, the **base** controller (default ``"dcm"``, :class:`~h5gym.controllers.dcm.DcmStabilizer`)
+runs at the control rate on the re-planned references: its ``info`` has the horizon's COG,
+COG velocity, desired ZMP and footholds in place of the plan's. The command is the base's plus the
+horizon's torso offset from the plan and the moved soles' offsets.
+
+``info`` gains the base's entries and, per replan (constant until the next): ``replan_time_s``,
+``replan_error_before_mm`` (the horizon's multibody ZMP error after the linear recovery step),
+``replan_error_after_mm`` (after the multibody iterations), ``replan_iterations``,
+``replan_elapsed_ms``, ``replan_ok`` (False: the replan failed and the previous path is kept;
+``replan_status`` says why), ``replans`` (count), ``footholds_moved`` (count) and
+``foothold_shift_m`` (the last move, world x, y, m).
+
+The controller needs the motion plan: :class:`~h5gym.wrappers.ControlledEnv` hands it over
+(:meth:`OnlineReequilibration.bind`) before the first reset.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping, MutableMapping
+from dataclasses import asdict, dataclass, replace
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import numpy as np
+
+from h5gym.controllers.base import Command, Controller, Gains, make_controller
+from h5gym.dynamics.scalar import convex_hull
+from h5gym.dynamics.stabilizer import capture_point, ray_fraction
+from h5gym.dynamics.wbt import EndEffectorTrajectory
+from h5gym.dynamics.zmp import GRAVITY, central_difference
+from h5gym.envs.commands import FootAdjustment
+from h5gym.equilibrium.horizon import HorizonPlan, horizon_segment, recovery_path, reequilibrate_horizon
+from h5gym.errors import H5GymError
+
+if TYPE_CHECKING:
+    from h5gym.envs.plan import MotionPlan
+    from h5gym.motion.plugin import Foothold, MotionParams, MotionPlugin
+
+#: Fewest samples a horizon may have (the recovery's boundary rows need six).
+MIN_HORIZON_SAMPLES = 6
+#: How many times a replan halves a pending foothold move the legs cannot follow before it keeps
+#: the previous path.
+MAX_SHRINKS = 3
+
+
+@dataclass(frozen=True)
+class OnlineGains(Gains):
+    """The settings of :class:`OnlineReequilibration` (every one finite and non-negative).
+
+    Attributes:
+        rate_hz: replanning rate R, Hz; must divide the control rate (default 10).
+        horizon_s: horizon H re-equilibrated at each replan, s; at least one step of a stepping
+            motion (default 1.6).
+        blend_s: time over which a new path replaces the running one, s (default 0.05).
+        tol_mm: the horizon's multibody ZMP tolerance, mm (default 1).
+        max_iter: multibody corrections per replan at most (default 2).
+        step_adjustment: 1 to move footholds, 0 not to (default 1).
+        capture_margin_m: a foothold moves when the capture point predicted at its touchdown is
+            not this far inside its sole, and just far enough to put it there, m (default 0.02).
+        max_step_shift_m: bound on a foothold's move per horizontal axis, m (default 0.15).
+        min_step_width_m: least lateral distance between the soles' centres, m (default 0.12).
+        min_adjust_time_s: no foothold moves in this last time before its touchdown, s
+            (default 0.15).
+        zmp_margin_m: the predicted ZMP's distance inside the support polygon, m (default 0.01).
+    """
+
+    controller: ClassVar[str] = "online"
+
+    rate_hz: float = 10.0
+    horizon_s: float = 1.6
+    blend_s: float = 0.05
+    tol_mm: float = 1.0
+    max_iter: float = 2.0
+    step_adjustment: float = 1.0
+    capture_margin_m: float = 0.02
+    max_step_shift_m: float = 0.15
+    min_step_width_m: float = 0.12
+    min_adjust_time_s: float = 0.15
+    zmp_margin_m: float = 0.01
+    torso_feedforward: float = 1.0
+    state_weight: float = 1.0
+    shift_later: float = 1.0
+    recovery_stiffness: float = 0.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.rate_hz == 0 or self.horizon_s == 0:
+            raise H5GymError("online: rate_hz and horizon_s must be positive")
+
+
+@dataclass(frozen=True)
+class _Path:
+    """A re-planned horizon: from plan sample ``start``, per sample: the torso's offset from the
+    plan (m, (N, 2)), the COG's and its rate's (m, m/s, (N, 2)) and the desired ZMP (m, (N, 3))."""
+
+    start: int
+    torso_offset: np.ndarray
+    cog_offset: np.ndarray
+    cog_rate_offset: np.ndarray
+    zmp_desired: np.ndarray
+
+    def at(self, f: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The four quantities at plan sample ``f`` (fractional), held beyond the horizon's end."""
+        x = min(max(f - self.start, 0.0), len(self.torso_offset) - 1.0)
+        i = min(int(x), len(self.torso_offset) - 2)
+        w = x - i
+        return tuple(  # type: ignore[return-value]
+            (1.0 - w) * a[i] + w * a[i + 1]
+            for a in (self.torso_offset, self.cog_offset, self.cog_rate_offset, self.zmp_desired)
+        )
+
+
+def _smoothstep(x: float) -> float:
+    x = min(max(x, 0.0), 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+class OnlineReequilibration:
+    """The receding-horizon controller of the module docstring as a
+    :class:`~h5gym.controllers.Controller`.
+
+    Args:
+        base: the controller run underneath at the control rate, by name (default ``"dcm"``).
+        base_gains: its gains.
+        **gains: :class:`OnlineGains`.
+    """
+
+    name = "online"
+
+    def __init__(self, base: str = "dcm", base_gains: Mapping[str, float] | None = None, **gains: float) -> None:
+        self.params = OnlineGains.from_mapping(gains)
+        if base == self.name:
+            raise H5GymError("online: the base controller cannot be 'online' itself")
+        self.base: Controller = make_controller(base, **dict(base_gains or {}))
+        self._plan: MotionPlan | None = None
+        self._stepping: tuple[MotionPlugin, MotionParams] | None = None
+        self._planned_steps: tuple[Foothold, ...] = ()
+
+    def gains(self) -> dict[str, float]:
+        """The settings by name, and the base's gains as ``base.<name>``."""
+        return {**asdict(self.params), **{f"base.{k}": v for k, v in self.base.gains().items()}}
+
+    def bind(self, plan: MotionPlan) -> None:
+        """Take the motion plan the environment plays (called by :class:`~h5gym.wrappers.ControlledEnv`)."""
+        from h5gym.motion.registry import get_plugin
+
+        self._plan = plan
+        self._stepping = None
+        self._planned_steps = ()
+        meta = plan.traj.meta
+        try:
+            plugin = get_plugin(str(meta["plugin"]))()
+            params = plugin.Params.model_validate(meta.get("params", {}))
+        except (KeyError, H5GymError, ValueError):
+            return  # a trajectory without its plugin: re-equilibration without stepping
+        steps = plugin.footholds(params, plan.robot, list(plan.scene))
+        if steps:
+            self._stepping, self._planned_steps = (plugin, params), steps
+
+    # ----------------------------------------------------------------------------------------------
+
+    def reset(self, info: MutableMapping[str, Any], control_dt_s: float) -> Command:
+        """Check the settings against the plan and the control rate; the first command.
+
+        Raises:
+            H5GymError: no plan bound, a rate the control rate cannot divide, or a horizon shorter
+                than one step.
+        """
+        g, plan = self.params, self._plan
+        if plan is None:
+            raise H5GymError("online: no motion plan; run the controller through h5gym's ControlledEnv")
+        control_hz = 1.0 / control_dt_s
+        ratio = control_hz / g.rate_hz
+        if g.rate_hz > control_hz or abs(ratio - round(ratio)) > 1e-9:
+            raise H5GymError(
+                f"online: rate_hz = {g.rate_hz:g} Hz must divide the control rate {control_hz:g} Hz "
+                f"(e.g. {control_hz / max(1, math.ceil(ratio)):g} Hz)"
+            )
+        step_s = max((b.land_s - a.land_s for a, b in zip(self._planned_steps, self._planned_steps[1:])), default=0.0)
+        if g.horizon_s < step_s:
+            raise H5GymError(f"online: horizon_s = {g.horizon_s:g} s is shorter than one step ({step_s:g} s)")
+        self._samples = round(g.horizon_s / plan.traj.dt) + 1
+        if self._samples < MIN_HORIZON_SAMPLES:
+            raise H5GymError(
+                f"online: horizon_s = {g.horizon_s:g} s holds fewer than {MIN_HORIZON_SAMPLES} samples of "
+                f"the plan (Δt = {plan.traj.dt:g} s)"
+            )
+        self.dt = float(control_dt_s)
+        self._every = round(ratio)
+        self._k = 0
+        self._steps = list(self._planned_steps)
+        n = len(plan.t)
+        self._feet = {ik.limb.name: np.zeros((n, 2)) for ik in plan.ik_limbs}
+        self._feet_before, self._feet_since, self._feet_until = self._feet, -math.inf, -math.inf
+        self._names = list(info["contact_names"])
+        self._sizes = np.asarray(info["contact_size_m"], dtype=float)
+        self._zmp_change = np.zeros((n, 2))
+        self._foot_cog = np.zeros((n, 2))
+        self._foot_cog_rate = np.zeros((n, 2))
+        self._own_moves: dict[int, np.ndarray] = {}
+        self._contacts = {plan.robot.limbs[name].end_effector: name for name in self._feet}
+        self._path: _Path | None = None
+        self._previous: _Path | None = None
+        self._since = 0.0
+        self._report: dict[str, Any] = {
+            "replan_time_s": -1.0,
+            "replan_error_before_mm": 0.0,
+            "replan_error_after_mm": 0.0,
+            "replan_iterations": 0,
+            "replan_elapsed_ms": 0.0,
+            "replan_ok": True,
+            "replan_status": "no replan yet",
+            "replans": 0,
+            "footholds_moved": 0,
+            "foothold_shift_m": np.zeros(2),
+        }
+        base_command = self.base.reset(self._base_info(info), control_dt_s)
+        return self._compose(info, base_command)
+
+    def command(self, info: MutableMapping[str, Any]) -> Command:
+        """The next step's command: replan when due, then the base on the re-planned references."""
+        self._k += 1
+        if self._k % self._every == 0:
+            self._replan(info)
+        return self._compose(info, self.base.command(self._base_info(info)))
+
+    # ----------------------------------------------------------------------------------------------
+
+    def _sample(self, time_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+        """Torso, COG and COG-rate offsets from the plan and the desired ZMP (None: the plan's) at a time."""
+        assert self._plan is not None
+        zero = np.zeros(2)
+        if self._path is None:
+            return zero, zero, zero, None
+        f = time_s / self._plan.traj.dt
+        new = self._path.at(f)
+        w = _smoothstep((time_s - self._since) / self.params.blend_s) if self.params.blend_s > 0 else 1.0
+        if w < 1.0:
+            if self._previous is not None:
+                old = self._previous.at(f)
+            else:
+                plan_zmp = self._plan_row(f, self._plan.traj.zmp_ref)
+                old = (zero, zero, zero, plan_zmp)
+            new = tuple(w * a + (1.0 - w) * b for a, b in zip(new, old, strict=True))  # type: ignore[assignment]
+        return new
+
+    @staticmethod
+    def _plan_row(f: float, array: np.ndarray) -> np.ndarray:
+        i = min(int(f), len(array) - 2)
+        w = min(max(f - i, 0.0), 1.0)
+        return np.asarray((1.0 - w) * array[i] + w * array[i + 1])
+
+    def _foot_offsets(self, time_s: float) -> dict[str, np.ndarray]:
+        """The moved soles' horizontal offsets from their planned poses at a time, by contact name
+        (a new foothold's path replaces the previous one over ``blend_s``)."""
+        assert self._plan is not None
+        f = time_s / self._plan.traj.dt
+        w = self._feet_weight(time_s)
+        out = {}
+        for contact, limb in self._contacts.items():
+            offset = self._plan_row(f, self._feet[limb])
+            if w < 1.0:
+                offset = w * offset + (1.0 - w) * self._plan_row(f, self._feet_before[limb])
+            if offset.any():
+                out[contact] = offset
+        return out
+
+    def _base_info(self, info: MutableMapping[str, Any]) -> MutableMapping[str, Any]:
+        """``info`` with the re-planned references in place of the plan's (a shallow copy)."""
+        torso, cog, rate, zmp = self._sample(float(info["time_s"]))
+        feet = self._foot_offsets(float(info["time_s"]))
+        if zmp is None and not feet:
+            return info
+        out = dict(info)
+        out["cog_desired"] = info["cog_desired"] + np.r_[cog, 0.0]
+        out["cog_velocity_desired"] = info["cog_velocity_desired"] + np.r_[rate, 0.0]
+        if zmp is not None:
+            out["zmp_desired"] = zmp
+        if feet:
+            position = info["contact_position_desired"].copy()
+            for contact, offset in feet.items():
+                position[self._names.index(contact), :2] += offset
+            out["contact_position_desired"] = position
+        return out
+
+    def _compose(self, info: MutableMapping[str, Any], base: Command) -> Command:
+        torso, *_ = self._sample(float(info["time_s"]))
+        feet = dict(base.feet)
+        for contact, offset in self._foot_offsets(float(info["time_s"])).items():
+            adj = feet.get(contact, FootAdjustment())
+            feet[contact] = replace(adj, x_m=float(offset[0]), y_m=float(offset[1]))
+        entries = {**base.entries, **self._report}
+        entries["foothold_shift_m"] = np.array(self._report["foothold_shift_m"])
+        offset = np.asarray(base.torso_offset_m, dtype=float) + self.params.torso_feedforward * torso
+        entries["compensation_next_m"] = offset.copy()
+        return Command(offset, entries, feet)
+
+    # ----------------------------------------------------------------------------------------------
+
+    def _replan(self, info: MutableMapping[str, Any]) -> None:
+        """Move the next foothold if the capture point needs it, re-equilibrate the horizon, blend."""
+        plan, g = self._plan, self.params
+        assert plan is not None
+        time_s = float(info["time_s"])
+        i0 = min(round(time_s / plan.traj.dt), len(plan.t) - 1)
+        i1 = min(i0 + self._samples, len(plan.t))
+        if i1 - i0 < MIN_HORIZON_SAMPLES:
+            return  # the motion ends within the horizon's least length: the last path stays
+        e0 = np.asarray(info["cog"][:2]) - plan.cog[i0, :2]
+        v0 = np.asarray(info["cog_velocity"][:2]) - plan.cog_velocity[i0, :2]
+        start = time.perf_counter()
+        status = "ok"
+        kept = (
+            list(self._steps),
+            self._feet,
+            self._feet_before,
+            self._feet_since,
+            self._feet_until,
+            self._zmp_change,
+            self._foot_cog,
+            self._foot_cog_rate,
+        )
+        kept_report = (self._report["footholds_moved"], self._report["foothold_shift_m"])
+        moved = False
+        if self._stepping is not None and g.step_adjustment > 0:
+            try:
+                moved = self._adjust_step(info, time_s, e0, v0)
+            except H5GymError as exc:
+                status = f"foothold kept: {exc}"
+        b = g.state_weight
+        horizon: HorizonPlan | None = None
+        for attempt in range(MAX_SHRINKS + 1):
+            try:
+                horizon = self._reequilibrate(i0, i1, b * e0, b * v0)
+                break
+            except H5GymError as exc:
+                failure = str(exc)
+            if moved:
+                # The footholds just moved cannot be followed: back to the previous ones.
+                moved = False
+                (
+                    self._steps,
+                    self._feet,
+                    self._feet_before,
+                    self._feet_since,
+                    self._feet_until,
+                    self._zmp_change,
+                    self._foot_cog,
+                    self._foot_cog_rate,
+                ) = kept
+                self._report["footholds_moved"], self._report["foothold_shift_m"] = kept_report
+                status = f"foothold kept: {failure}"
+                continue
+            # A foothold moved earlier, not landed yet, that the legs cannot follow from the
+            # measured state: halve its move.
+            pending = [
+                j for j, own in self._own_moves.items() if own.any() and self._steps[j].land_s > time_s
+            ]
+            if not pending or attempt == MAX_SHRINKS:
+                self._report.update(
+                    replan_time_s=time_s, replan_ok=False, replan_status=f"previous path kept: {failure}"
+                )
+                return
+            j = pending[-1]
+            half = -0.5 * self._own_moves[j]
+            self._own_moves[j] = self._own_moves[j] + half
+            self.move_footholds(j, (float(half[0]), float(half[1])), time_s)
+            status = f"foothold {j} move halved: {failure}"
+        assert horizon is not None
+        path = _Path(
+            start=i0,
+            torso_offset=horizon.torso_pos[:, :2] - plan.torso[i0:i1, :2],
+            cog_offset=horizon.cog_offset,
+            cog_rate_offset=central_difference(horizon.cog_offset, plan.traj.dt),
+            zmp_desired=horizon.zmp_desired,
+        )
+        self._previous, self._path, self._since = self._path, path, time_s
+        self._report.update(
+            replan_time_s=time_s,
+            replan_error_before_mm=horizon.error_before_mm,
+            replan_error_after_mm=horizon.error_after_mm,
+            replan_iterations=horizon.iterations,
+            replan_elapsed_ms=(time.perf_counter() - start) * 1e3,
+            replan_ok=True,
+            replan_status=status if horizon.converged else f"{status}; tolerance not reached",
+            replans=int(self._report["replans"]) + 1,
+        )
+
+    def _reequilibrate(self, i0: int, i1: int, e0: np.ndarray, v0: np.ndarray) -> HorizonPlan:
+        """Plan samples ``i0:i1`` re-equilibrated from the COG deviation (e0, m; v0, m/s), feet moved."""
+        plan, g = self._plan, self.params
+        assert plan is not None
+        seg = horizon_segment(plan.wbt, i0, i1)
+        moved = {
+            limb: EndEffectorTrajectory(
+                ee.position + np.c_[self._feet[limb][i0:i1], np.zeros(i1 - i0)], ee.rotation
+            )
+            for limb, ee in seg.end_effectors.items()
+        }
+        return reequilibrate_horizon(
+            replace(seg, end_effectors=moved),
+            plan.k_cog[i0:i1],
+            plan.cog_height[i0:i1],
+            e0,
+            v0,
+            self._zmp_change[i0:i1],
+            plan.zmp_residual[i0:i1],
+            stiffness=g.recovery_stiffness,
+            tol_mm=g.tol_mm,
+            max_iter=int(g.max_iter),
+        )
+
+    def _support_polygon(self, info: MutableMapping[str, Any]) -> list[tuple[float, float]]:
+        """The convex hull of the soles and palms the plan loads now, world x, y, m ([] if none)."""
+        corners = []
+        for k in np.flatnonzero(info["contact_active_desired"]):
+            c, r = info["contact_position_desired"][k], info["contact_rotation_desired"][k]
+            sx, sy = 0.5 * self._sizes[k]
+            for u, v in ((sx, sy), (-sx, sy), (-sx, -sy), (sx, -sy)):
+                corners.append((c[0] + r[0, 0] * u + r[0, 1] * v, c[1] + r[1, 0] * u + r[1, 1] * v))
+        return convex_hull(corners) if corners else []
+
+    def _foot_path(self, limb: str, time_s: float) -> np.ndarray:
+        """A limb's offset path (T, 2) as it runs now (mid-blend: the blend frozen at ``time_s``)."""
+        w = self._feet_weight(time_s)
+        return w * self._feet[limb] + (1.0 - w) * self._feet_before[limb] if w < 1.0 else self._feet[limb]
+
+    def _feet_weight(self, time_s: float) -> float:
+        """Weight of the latest footholds' paths against the previous ones: a smoothstep from the
+        move to the moved step's touchdown (the swing foot reaches its new path as it lands)."""
+        span = self._feet_until - self._feet_since
+        return _smoothstep((time_s - self._feet_since) / span) if span > 0 else 1.0
+
+    def _adjust_step(self, info: MutableMapping[str, Any], time_s: float, e0: np.ndarray, v0: np.ndarray) -> bool:
+        """Move the next foothold to the capture point predicted at its touchdown, and every later
+        foothold by as much (see the module docstring); whether footholds moved."""
+        plan, g = self._plan, self.params
+        assert plan is not None and self._stepping is not None
+        j = next((k for k, s in enumerate(self._steps) if s.land_s - time_s >= g.min_adjust_time_s), None)
+        if j is None:
+            return False
+        step, planned = self._steps[j], self._planned_steps[j]
+        omega = math.sqrt(GRAVITY / max(float(info["cog_height_m"]), 1e-3))
+        # The DCM error against the reference of the footholds as they are now (the plan's COG
+        # plus what the moved footholds ask of it).
+        f = time_s / plan.traj.dt
+        e = e0 - self._plan_row(f, self._foot_cog)
+        v = v0 - self._plan_row(f, self._foot_cog_rate)
+        error = np.array(capture_point(e.tolist(), v.tolist(), omega))
+        growth = math.exp(omega * (step.land_s - time_s))
+        # The ZMP shift that would bring the DCM error to zero at the touchdown, as far along it
+        # as the support polygon (footholds as they are now) allows; what it leaves grows until then.
+        zmp_d = np.asarray(info["zmp_desired"][:2], dtype=float) + self._plan_row(f, self._zmp_change)
+        wanted = error * growth / (growth - 1.0)
+        polygon = self._support_polygon(self._base_info(info))
+        reach = wanted * ray_fraction(zmp_d, wanted, polygon, g.zmp_margin_m)
+        predicted = growth * (error - reach) + reach  # the DCM error at the touchdown, m
+        # Move the foothold only as far as it takes for its sole to contain the predicted capture
+        # point, ``capture_margin_m`` inside its edges (world axes: the walk's soles are not turned).
+        before = np.array(step.position) - np.array(planned.position)
+        contact = plan.robot.limbs[step.limb].end_effector
+        half = 0.5 * self._sizes[self._names.index(contact)] - g.capture_margin_m
+        move = np.sign(predicted) * np.maximum(np.abs(predicted) - np.maximum(half, 0.0), 0.0)
+        if not move.any():
+            return False
+        # A step already moved moves further the same way only: the measured DCM is noisy while a
+        # sole tips, and a swing foot sent back and forth pushes the body more than it saves.
+        own = self._own_moves.setdefault(j, np.zeros(2))
+        move[own * move < 0.0] = 0.0
+        wanted = np.clip(before + move, -g.max_step_shift_m, g.max_step_shift_m)
+        # The other sole, where it stands at this touchdown: the soles never come closer sideways.
+        other = next((s for s in reversed(self._steps[:j]) if s.limb != step.limb), None)
+        other_y = other.position[1] if other is not None else -planned.position[1]
+        side = 1.0 if planned.position[1] > other_y else -1.0
+        if side * (planned.position[1] + wanted[1] - other_y) < g.min_step_width_m:
+            wanted[1] = other_y + side * g.min_step_width_m - planned.position[1]
+        move = wanted - before
+        if not np.abs(move).max() > 1e-4:
+            return False
+        own += move
+        self.move_footholds(j, (float(move[0]), float(move[1])), time_s)
+        return True
+
+    def move_footholds(self, first: int, move: tuple[float, float], time_s: float) -> None:
+        """Move foothold ``first`` (an index of the plugin's steps) by ``move`` (world x, y, m) at
+        ``time_s``, and every later one too unless ``shift_later`` is 0; rebuild the soles' paths
+        and the desired ZMP (the next replan re-equilibrates them).
+
+        Raises:
+            H5GymError: the motion does not step, or its plugin cannot rebuild these footholds.
+        """
+        plan, g = self._plan, self.params
+        if plan is None or self._stepping is None:
+            raise H5GymError("online: this motion does not step: no footholds to move")
+        later = len(self._steps) if g.shift_later > 0 else first + 1
+        self._steps[first:later] = [
+            replace(s, position=(s.position[0] + move[0], s.position[1] + move[1])) for s in self._steps[first:later]
+        ]
+        planned, target = self._planned_steps[first], self._steps[first].position
+        self._feet_before = {limb: self._foot_path(limb, time_s) for limb in self._feet}
+        self._feet_since, self._feet_until = time_s, self._steps[first].land_s
+        plugin, params = self._stepping
+        rebuilt = plugin.with_footholds(
+            params, plan.robot, list(plan.scene), plan.traj.dt, self._steps, balance=False
+        )
+        n = len(plan.t)
+        for limb, ee in rebuilt.end_effectors.items():
+            if limb in self._feet:
+                self._feet[limb] = ee.position[:n, :2] - plan.wbt.end_effectors[limb].position[:, :2]
+        self._zmp_change = rebuilt.zmp_ref[:n, :2] - plan.traj.zmp_ref[:, :2]
+        # The COG path the moved footholds ask for (the linear recovery from the plan's state at the
+        # move): the reference the next decisions measure the DCM error against.
+        i = min(round(time_s / plan.traj.dt), n - MIN_HORIZON_SAMPLES)
+        self._foot_cog = np.zeros((n, 2))
+        self._foot_cog[i:] = recovery_path(
+            np.zeros(2), np.zeros(2), self._zmp_change[i:], plan.cog_height[i:], np.zeros(n - i), plan.traj.dt
+        )
+        self._foot_cog_rate = central_difference(self._foot_cog, plan.traj.dt)
+        self._report.update(
+            footholds_moved=int(self._report["footholds_moved"]) + 1,
+            foothold_shift_m=np.array([target[0] - planned.position[0], target[1] - planned.position[1]]),
+        )

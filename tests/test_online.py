@@ -1,0 +1,267 @@
+"""Online re-equilibration (``controller="online"``): the horizon core, step adjustment, the
+plugin's footholds, the soles' horizontal offsets and the controller's bad input."""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from h5gym.controllers import OnlineReequilibration, make_controller
+from h5gym.dynamics.kinematics import frame_poses
+from h5gym.dynamics.stabilizer import ray_fraction
+from h5gym.dynamics.zmp import GRAVITY, multibody_zmp
+from h5gym.envs import make_env
+from h5gym.envs.actuation import TorsoOffsetIK
+from h5gym.envs.commands import FootAdjustment
+from h5gym.envs.plan import load_plan
+from h5gym.equilibrium.horizon import (
+    EDGE_SAMPLES,
+    anchored_correction,
+    horizon_segment,
+    recovery_path,
+    reequilibrate_horizon,
+    zmp_change,
+)
+from h5gym.errors import H5GymError
+from h5gym.motion import get_plugin, load_motion, motion_file_path
+from h5gym.wrappers import ControlledEnv
+
+HORIZON = 320  # 1.6 s at the plan's 5 ms
+
+
+def _horizon(motion: str, start: int) -> tuple:
+    plan = load_plan(motion)
+    stop = start + HORIZON
+    seg = horizon_segment(plan.wbt, start, stop)
+    s = slice(start, stop)
+    return plan, seg, plan.k_cog[s], plan.cog_height[s], plan.zmp_residual[s]
+
+
+def test_plan_as_trajectory_gives_the_plan_back() -> None:
+    """The plan's whole-body trajectory solves the same IK: its configurations are the plan's."""
+    plan = load_plan("walk")
+    q = plan.wbt.configurations()
+    assert np.abs(q[:, 7:] - plan.joints).max() < 1e-9
+    assert np.abs(q[:, :3] - plan.torso).max() == 0.0
+
+
+@pytest.mark.parametrize("motion", ["walk", "squat"])
+def test_reequilibration_from_the_planned_state_leaves_the_plan_unchanged(motion: str) -> None:
+    _, seg, k_cog, height, residual = _horizon(motion, 600)
+    out = reequilibrate_horizon(seg, k_cog, height, np.zeros(2), np.zeros(2), zmp_residual=residual)
+    assert np.abs(out.torso_pos - seg.torso_pos).max() < 1e-9
+    assert np.abs(out.zmp_desired - seg.zmp_ref).max() < 1e-9
+    assert out.iterations == 0
+
+
+def test_recovery_path_starts_at_the_measured_state_ends_on_the_target_and_is_least_squares() -> None:
+    n, dt = 200, 0.005
+    rng = np.random.default_rng(3)
+    height = 0.6 + 0.02 * np.sin(np.linspace(0, 3, n))
+    target = np.zeros((n, 2))
+    target[120:, 0] = 0.05  # a foothold moved forward
+    e0, v0 = np.array([0.01, -0.004]), np.array([0.12, 0.05])
+    r = recovery_path(e0, v0, target, height, np.zeros(n), dt)
+    assert np.allclose(r[0], e0, atol=1e-15)
+    assert np.allclose((r[1] - r[0]) / dt, v0, atol=1e-12)
+    assert np.allclose(r[-2:], target[-2:], atol=1e-15)
+
+    def cost(path: np.ndarray) -> float:
+        return float(np.sum((zmp_change(path, height, np.zeros(n), dt) - target)[1:-1] ** 2))
+
+    best = cost(r)
+    for _ in range(20):  # any change of the free samples costs more
+        trial = r.copy()
+        trial[2:-2] += 1e-4 * rng.standard_normal((n - 4, 2))
+        assert cost(trial) > best
+
+
+def test_zmp_change_is_the_cart_table_zmp_of_the_cog_change() -> None:
+    """(A r)_i = r_i − z r̈_i / g, checked against np.gradient's second difference."""
+    n, dt, z = 300, 0.005, 0.6
+    t = np.arange(n) * dt
+    r = np.c_[0.03 * np.sin(2.0 * t), 0.01 * np.cos(3.0 * t)]
+    acc = np.gradient(np.gradient(r, dt, axis=0), dt, axis=0)
+    expected = r - z / GRAVITY * acc
+    got = zmp_change(r, np.full(n, z), np.zeros(n), dt)
+    assert np.abs(got[5:-5] - expected[5:-5]).max() < 1e-5
+
+
+def test_anchored_correction_holds_the_start_and_moves_the_zmp_by_the_error() -> None:
+    n, dt = 150, 0.005
+    height = np.full(n, 0.62)
+    error = np.c_[0.01 * np.sin(np.linspace(0, 4, n)), 0.004 * np.ones(n)]
+    r = anchored_correction(error, height, np.zeros(n), dt)
+    assert np.abs(r[:2]).max() < 1e-12
+    assert np.allclose(zmp_change(r, height, np.zeros(n), dt)[2:-1], error[2:-1], atol=1e-12)
+    assert np.allclose(r[-1], error[-1])
+
+
+def test_reequilibration_from_a_perturbed_state_meets_the_tolerance_and_starts_there(h5: object) -> None:
+    """The new torso path's COG (Pinocchio, independently) starts at the measured deviation, and its
+    multibody ZMP (full model, independently of the generator's reduced one) follows the new desired
+    ZMP within the tolerance beyond what the plan itself left."""
+    plan, seg, k_cog, height, residual = _horizon("walk", 600)
+    e0, v0 = np.array([0.008, -0.005]), np.array([0.06, 0.03])
+    out = reequilibrate_horizon(seg, k_cog, height, e0, v0, zmp_residual=residual, tol_mm=1.0)
+    assert out.converged and out.error_after_mm <= 1.0
+    q = seg.configurations(out.torso_pos)
+    model, data = plan.robot.model, plan.robot.model.createData()
+    cog = np.array([pin.centerOfMass(model, data, qi, False) for qi in q[:3]])
+    assert np.abs(cog[0, :2] - (plan.cog[600, :2] + e0)).max() < 5e-4
+    assert np.abs((cog[1, :2] - cog[0, :2]) / plan.traj.dt - (plan.cog_velocity[600, :2] + v0)).max() < 0.02
+    zmp, _ = multibody_zmp(plan.robot, q, seg.dt, seg.zmp_ref, seg.support_normal)
+    inner = slice(EDGE_SAMPLES + 2, -EDGE_SAMPLES - 2)
+    beyond = (out.zmp_desired - zmp - residual)[inner, :2]
+    assert np.linalg.norm(beyond, axis=1).mean() < 1.5e-3
+
+
+def test_ray_fraction_is_how_far_along_a_shift_the_polygon_allows() -> None:
+    square = [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)]
+    assert ray_fraction((0.5, 0.5), (1.0, 0.0), square, 0.0) == pytest.approx(0.5)
+    assert ray_fraction((0.5, 0.5), (0.2, 0.0), square, 0.0) == 1.0
+    assert ray_fraction((0.5, 0.5), (-1.0, -1.0), square, 0.1) == pytest.approx(0.4)
+    assert ray_fraction((0.05, 0.5), (1.0, 0.0), square, 0.1) == 0.0
+
+
+def test_walk_footholds_rebuild_the_walk_and_move_its_steps() -> None:
+    loaded = load_motion(motion_file_path("walk"))
+    plugin = get_plugin("walk")()
+    robot, dt = loaded.robot, 0.005
+    steps = plugin.footholds(loaded.params, robot, loaded.scene)
+    assert [s.limb for s in steps[:2]] == ["left_leg", "right_leg"]
+    built = plugin.build(loaded.params, robot, loaded.scene, dt)
+    same = plugin.with_footholds(loaded.params, robot, loaded.scene, dt, steps)
+    assert np.array_equal(built.torso_pos, same.torso_pos) and np.array_equal(built.zmp_ref, same.zmp_ref)
+    moved = list(steps)
+    moved[2] = replace(steps[2], position=(steps[2].position[0] + 0.04, steps[2].position[1] + 0.03))
+    out = plugin.with_footholds(loaded.params, robot, loaded.scene, dt, moved, balance=False)
+    land = int(round(steps[2].land_s / dt)) + 1
+    foot = out.end_effectors[steps[2].limb].position
+    assert np.allclose(foot[land, :2], moved[2].position)
+    # The desired ZMP sits on the moved sole while it supports (the next swing, of the other foot).
+    mid = int(round(0.5 * (steps[3].lift_s + steps[3].land_s) / dt))
+    assert np.allclose(out.zmp_ref[mid, :2], moved[2].position)
+    with pytest.raises(H5GymError, match="limbs and times"):
+        plugin.with_footholds(loaded.params, robot, loaded.scene, dt, moved[:-1])
+    squat = get_plugin("squat")()
+    assert squat.footholds(load_motion(motion_file_path("squat")).params, robot, []) == ()
+    with pytest.raises(H5GymError, match="does not step"):
+        squat.with_footholds(load_motion(motion_file_path("squat")).params, robot, [], dt, [])
+
+
+def test_foot_offset_moves_the_end_effector_by_forward_kinematics() -> None:
+    """A FootAdjustment's x, y move the sole by that much in the world (Pinocchio FK of the IK)."""
+    plan = load_plan("walk")
+    ik = TorsoOffsetIK(plan)
+    k = 700
+    time_s = float(plan.t[k])
+    change = ik.correction(time_s, (0.01, 0.0), {"right_leg": FootAdjustment(x_m=0.03, y_m=-0.02)})
+    q = np.concatenate([plan.traj.q[k, :7], plan.joints[k] + change])
+    q[0] += 0.01
+    position, _ = frame_poses(plan.robot, q[None], ["l_sole", "r_sole"])
+    i_l, i_r = list(plan.robot.contacts).index("l_sole"), list(plan.robot.contacts).index("r_sole")
+    assert np.allclose(position[0, 0], plan.contact_position[k, i_l], atol=1e-9)
+    assert np.allclose(position[0, 1], plan.contact_position[k, i_r] + [0.03, -0.02, 0.0], atol=1e-9)
+
+
+def _online_env(**gains: float) -> ControlledEnv:
+    env = make_env("walk", controller="online", controller_gains=gains)
+    assert isinstance(env, ControlledEnv)
+    return env
+
+
+@pytest.mark.slow
+def test_step_adjustment_puts_the_capture_point_inside_the_moved_sole() -> None:
+    """For a DCM error the stance sole cannot absorb, the next foothold moves so that its sole holds
+    the capture point predicted at the touchdown (LIPM, ZMP at the stance sole's edge), or to the
+    shift bound; the soles never come closer sideways than the bound."""
+    env = _online_env(max_step_shift_m=0.15, step_adjustment=0.0)
+    zero = np.zeros(env.action_space.shape)
+    env.reset(seed=0)
+    while True:  # right foot swinging (lift 4.2, land 5.0), left foot loaded
+        obs, _, _, _, info = env.step(zero)
+        if info["time_s"] >= 4.5:
+            break
+    running = env.controller
+    assert isinstance(running, OnlineReequilibration)
+    for velocity, axis in (((0.45, 0.0), 0), ((0.0, -0.25), 1), ((0.9, 0.0), 0)):
+        controller = copy.copy(running)  # each case from the same state
+        controller._steps, controller._own_moves = list(running._steps), {}
+        controller._report = dict(running._report)
+        j = next(k for k, s in enumerate(controller._steps) if s.land_s > 4.5 + 0.15)
+        step = controller._steps[j]
+        assert step.limb == "right_leg"
+        omega = np.sqrt(GRAVITY / info["cog_height_m"])
+        error = np.array(velocity) / omega
+        moved = controller._adjust_step(info, info["time_s"], np.zeros(2), np.array(velocity))
+        assert moved
+        new = controller._steps[j]
+        shift = np.array(new.position) - np.array(controller._planned_steps[j].position)
+        # Independently: the stance sole's edge along the error, then the LIPM to the touchdown.
+        tau = step.land_s - info["time_s"]
+        growth = np.exp(omega * tau)
+        stance = info["contact_position_desired"][controller._names.index("l_sole"), :2]
+        half = 0.5 * np.array([0.22, 0.13]) - controller.params.zmp_margin_m
+        edge = stance[axis] + np.sign(error[axis]) * half[axis] - info["zmp_desired"][axis]
+        predicted = growth * (error[axis] - edge) + edge
+        sole_half = 0.5 * [0.22, 0.13][axis] - controller.params.capture_margin_m
+        assert abs(predicted - shift[axis]) <= sole_half + 1e-6 or abs(shift[axis]) == pytest.approx(0.15)
+        widths = [
+            abs(a.position[1] - b.position[1]) for a, b in zip(controller._steps, controller._steps[1:], strict=False)
+        ]
+        assert min(widths) >= controller.params.min_step_width_m - 1e-9
+
+
+def test_online_bad_settings_are_one_clear_error() -> None:
+    with pytest.raises(H5GymError, match="shorter than one step"):
+        _online_env(horizon_s=0.5).reset(seed=0)
+    with pytest.raises(H5GymError, match="must divide the control rate"):
+        _online_env(rate_hz=30.0).reset(seed=0)
+    with pytest.raises(H5GymError, match="unknown gain"):
+        make_controller("online", horizon=1.6)
+    with pytest.raises(H5GymError, match="no motion plan"):
+        make_controller("online").reset({"contact_names": (), "contact_size_m": np.zeros((0, 2))}, 0.005)
+
+
+def test_a_replan_that_fails_keeps_the_previous_path_and_says_so() -> None:
+    """A measured state no leg can follow (the COG 40 cm off) fails the replan's IK: the episode goes
+    on with the previous path, and info says why."""
+    env = _online_env()
+    obs, info = env.reset(seed=0)
+    zero = np.zeros(env.action_space.shape)
+    for _ in range(25):
+        obs, _, _, _, info = env.step(zero)
+    controller = env.controller
+    far = dict(info)
+    far["cog"] = info["cog"] + np.array([0.4, 0.0, 0.0])
+    path = controller._path
+    controller._replan(far)
+    assert controller._path is path
+    assert controller._report["replan_ok"] is False
+    assert "previous path kept" in controller._report["replan_status"]
+
+
+@pytest.mark.slow
+def test_online_controller_walks_at_zero_action(short_walk: Path) -> None:
+    """Physics: the online controller plays a walk without a fall, replanning at its rate, and its
+    horizons meet the tolerance."""
+    env = make_env(short_walk, controller="online")
+    obs, info = env.reset(seed=0)
+    zero = np.zeros(env.action_space.shape)
+    errors, replans = [], set()
+    terminated = truncated = False
+    while not (terminated or truncated):
+        obs, _, terminated, truncated, info = env.step(zero)
+        errors.append(np.linalg.norm(info["zmp_measured"][:2] - info["zmp_desired"][:2]))
+        replans.add(info["replan_time_s"])
+        assert info["replan_ok"], info["replan_status"]
+        assert info["replan_error_after_mm"] <= 1.0 + 1e-9
+    assert not terminated
+    assert np.sqrt(np.nanmean(np.square(errors))) < 0.015
+    assert len(replans) >= int(info["time_s"] * 10) - 1
