@@ -3,7 +3,8 @@
 The paper closes with "this algorithm can be applied for a realtime walking pattern generation".
 This controller does it. At ``rate_hz`` (default 10 Hz), from the step's ``info``:
 
-1. **Step adjustment** (motions whose plugin steps, :meth:`~h5gym.motion.MotionPlugin.footholds`):
+1. **Step adjustment** (``step_adjustment=1``; off by default, see below; motions whose plugin
+   steps, :meth:`~h5gym.motion.MotionPlugin.footholds`):
    the measured DCM error Δξ = ξ − ξ* is propagated to the next touchdown, τ s away, with the ZMP
    pushed as far towards it as the current support polygon allows (Δp):
    ``Δξ(τ) = e^{ωτ} (Δξ − Δp) + Δp``. When the landing sole would not contain that capture point
@@ -17,13 +18,22 @@ This controller does it. At ``rate_hz`` (default 10 Hz), from the step's ``info`
    velocity (:func:`h5gym.equilibrium.horizon.reequilibrate_horizon`): the recovery path that
    starts at the measured state and ends on the (re-footed) plan, then the paper's multibody
    iteration on it with the first rows held.
-3. **Blend**: the new torso path replaces the running one over ``blend_s`` (smoothstep weights),
-   without a jump.
+3. **Continue**: the torso moves by the new path's increments from where the running path has it
+   (the measured deviation at the first sample is where the robot is, not where to send the torso:
+   on a stiff servo it is mostly the whole body tipping over a sole edge, and commanding it again
+   doubles it); the new COG, COG-rate and ZMP references replace the running ones over ``blend_s``
+   (smoothstep weights), without a jump.
 
 Between replans, the **base** controller (default ``"dcm"``, :class:`~h5gym.controllers.dcm.DcmStabilizer`)
 runs at the control rate on the re-planned references: its ``info`` has the horizon's COG,
 COG velocity, desired ZMP and footholds in place of the plan's. The command is the base's plus the
 horizon's torso offset from the plan and the moved soles' offsets.
+
+What it achieves on H5, measured (docs/benchmarks.md, "Online re-equilibration"): the horizons
+meet their tolerance within ~5 ms, but neither the re-planning from the measured state nor the step
+adjustment beats the DCM stabilizer alone on the benchmark's pushes; stepping made falls more
+frequent (a late foothold move swings the leg hard, and the walk's straight legs leave a few
+centimetres of reach), so it is off by default.
 
 ``info`` gains the base's entries and, per replan (constant until the next): ``replan_time_s``,
 ``replan_error_before_mm`` (the horizon's multibody ZMP error after the linear recovery step),
@@ -77,7 +87,8 @@ class OnlineGains(Gains):
         blend_s: time over which a new path replaces the running one, s (default 0.05).
         tol_mm: the horizon's multibody ZMP tolerance, mm (default 1).
         max_iter: multibody corrections per replan at most (default 2).
-        step_adjustment: 1 to move footholds, 0 not to (default 1).
+        step_adjustment: 1 to move footholds, 0 not to (default 0: on H5's walk it made falls
+            more frequent, docs/benchmarks.md).
         capture_margin_m: a foothold moves when the capture point predicted at its touchdown is
             not this far inside its sole, and just far enough to put it there, m (default 0.02).
         max_step_shift_m: bound on a foothold's move per horizontal axis, m (default 0.15).
@@ -85,6 +96,12 @@ class OnlineGains(Gains):
         min_adjust_time_s: no foothold moves in this last time before its touchdown, s
             (default 0.15).
         zmp_margin_m: the predicted ZMP's distance inside the support polygon, m (default 0.01).
+        torso_feedforward: share of the horizon's torso path added to the base's command
+            (default 1; 0: the horizon only sets the base's references).
+        state_weight: share of the measured COG deviation the horizon's initial rows take
+            (default 1; 0: every horizon starts on the re-footed plan).
+        shift_later: 1 to move every later foothold with a moved one (the walk goes on from
+            there), 0 to move that one step only (default 1).
     """
 
     controller: ClassVar[str] = "online"
@@ -94,7 +111,7 @@ class OnlineGains(Gains):
     blend_s: float = 0.05
     tol_mm: float = 1.0
     max_iter: float = 2.0
-    step_adjustment: float = 1.0
+    step_adjustment: float = 0.0
     capture_margin_m: float = 0.02
     max_step_shift_m: float = 0.15
     min_step_width_m: float = 0.12
@@ -103,7 +120,6 @@ class OnlineGains(Gains):
     torso_feedforward: float = 1.0
     state_weight: float = 1.0
     shift_later: float = 1.0
-    recovery_stiffness: float = 0.0
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -390,9 +406,14 @@ class OnlineReequilibration:
             self.move_footholds(j, (float(half[0]), float(half[1])), time_s)
             status = f"foothold {j} move halved: {failure}"
         assert horizon is not None
+        # The torso moves by the recovery's increments from where the running path has it: the
+        # measured deviation at the first sample is where the robot is, not a place to go to (on a
+        # stiff servo it is mostly the whole body tipping over a sole edge).
+        offset = horizon.torso_pos[:, :2] - plan.torso[i0:i1, :2]
+        running = self._sample(time_s)[0]
         path = _Path(
             start=i0,
-            torso_offset=horizon.torso_pos[:, :2] - plan.torso[i0:i1, :2],
+            torso_offset=offset - offset[0] + running,
             cog_offset=horizon.cog_offset,
             cog_rate_offset=central_difference(horizon.cog_offset, plan.traj.dt),
             zmp_desired=horizon.zmp_desired,
@@ -428,7 +449,6 @@ class OnlineReequilibration:
             v0,
             self._zmp_change[i0:i1],
             plan.zmp_residual[i0:i1],
-            stiffness=g.recovery_stiffness,
             tol_mm=g.tol_mm,
             max_iter=int(g.max_iter),
         )

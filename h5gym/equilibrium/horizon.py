@@ -64,13 +64,8 @@ def recovery_path(
     cog_height: np.ndarray,
     cog_height_acc: np.ndarray,
     dt: float,
-    stiffness: float = 0.0,
 ) -> np.ndarray:
     """The COG correction r (N, k) of step 1 of the module docstring, m.
-
-    With ``stiffness`` s > 0 the cost also weighs the COG's distance from the target,
-    ``Σᵢ (A r − d)ᵢ² + s² Σᵢ (rᵢ − dᵢ)²``: the larger s, the sooner the COG returns (and the larger
-    the ZMP change it asks for).
 
     Args:
         start_offset: measured COG minus planned COG at the first sample, e₀, m, (k,).
@@ -80,7 +75,6 @@ def recovery_path(
         cog_height: COG height above the support plane, m, (N,).
         cog_height_acc: its second time derivative, m/s², (N,).
         dt: sample period Δt, s.
-        stiffness: s of the cost, dimensionless (0: the least ZMP change).
 
     Raises:
         H5GymError: fewer than 6 samples.
@@ -99,8 +93,8 @@ def recovery_path(
     free = np.arange(2, n - 2)
     r_fixed = np.stack([start_offset, start_offset + dt * np.asarray(start_velocity), d[-2], d[-1]])
     op_free = op[:, free]
-    rhs = op_free.T @ (d[rows] - op[:, fixed] @ r_fixed) + stiffness**2 * d[free]
-    normal = (op_free.T @ op_free + stiffness**2 * sparse.identity(len(free))).todia()
+    rhs = op_free.T @ (d[rows] - op[:, fixed] @ r_fixed)
+    normal = (op_free.T @ op_free).todia()
     m = len(free)
     bands = np.zeros((3, m))  # upper form of solveh_banded: bands[2 + i − j, j] = N[i, j]
     for offset, values in zip(normal.offsets, normal.data, strict=True):
@@ -199,7 +193,6 @@ def reequilibrate_horizon(
     target_change: np.ndarray | None = None,
     zmp_residual: np.ndarray | None = None,
     *,
-    stiffness: float = 0.0,
     tol_mm: float = 1.0,
     max_iter: int = 3,
     evaluator: ZmpEvaluator | None = None,
@@ -217,7 +210,6 @@ def reequilibrate_horizon(
         zmp_residual: the plan's own error p* − p over the horizon, m, (N, 3) (what the offline
             generator left, within its tolerance; default zeros). Only the error beyond it is
             corrected, so that a state equal to the plan's leaves the plan as it is.
-        stiffness: how soon the recovery returns to the target (:func:`recovery_path`).
         tol_mm: stop the multibody iterations at this mean interior error, mm.
         max_iter: at most this many multibody corrections.
         evaluator: the multibody ZMP of the segment (default: built for it).
@@ -233,7 +225,7 @@ def reequilibrate_horizon(
         movable = [int(i) for name in segment.end_effectors for i in segment.robot.limbs[name].q_index]
         evaluator = ZmpEvaluator(segment.robot, segment.configurations(), segment.torso_rot, dt, movable=movable)
     height_acc = np.zeros(n)  # the planned height's acceleration, refined by the first evaluation
-    r = recovery_path(start_offset, start_velocity, d, cog_height, height_acc, dt, stiffness)
+    r = recovery_path(start_offset, start_velocity, d, cog_height, height_acc, dt)
     desired = segment.zmp_ref.copy()
     desired[:, :2] += zmp_change(r, cog_height, height_acc, dt)
     target = replace(segment, zmp_ref=desired)

@@ -26,7 +26,7 @@ if TYPE_CHECKING:
     from h5gym.rl.policy import ResidualPolicy
 
 #: The setups, in the order of the benchmark's rows.
-SETUPS = ("input", "open_loop", "compensator", "residual", "dcm")
+SETUPS = ("input", "open_loop", "compensator", "residual", "dcm", "online", "online_step")
 #: The setups the benchmark compares unless told otherwise.
 DEFAULT_SETUPS = ("input", "open_loop", "compensator", "residual")
 #: Environment kwargs of the setups played by ``gymnasium.make`` (the residual's are its policy's).
@@ -35,6 +35,8 @@ SETUP_KWARGS: dict[str, dict[str, Any]] = {
     "open_loop": {"controller": None},
     "compensator": {"controller": DEFAULT_CONTROLLER},
     "dcm": {"controller": "dcm"},
+    "online": {"controller": "online"},
+    "online_step": {"controller": "online", "controller_gains": {"step_adjustment": 1.0}},
 }
 
 _POLICIES: dict[str, ResidualPolicy] = {}
