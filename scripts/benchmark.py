@@ -78,7 +78,7 @@ DEFAULT_POLICY = ROOT / "policies" / "walk_residual"
 MOTIONS = {motion: env_id for env_id, motion in BUILTIN_ENVS.items()}
 #: Horizontal spacing of the controllers' points at one impulse in the plot, N·s, and their markers.
 PLOT_DODGE_NS = 0.6
-PLOT_MARKERS = ("s", "^", "o", "D", "v")
+PLOT_MARKERS = ("s", "^", "o", "D", "v", "P", "X")
 
 
 # --------------------------------------------------------------------------------------------------
