@@ -57,7 +57,7 @@ class Walk(MotionPlugin):
         """The steps: the left foot first, each ``step_length`` ahead of the other foot, then the
         closing step; sole centres at ±``step_width``/2."""
         p = cast(WalkParams, params)
-        left, right = robot.limbs["left_leg"].name, robot.limbs["right_leg"].name
+        left, right = robot.limb_for("left_leg").name, robot.limb_for("right_leg").name
         ds = p.double_support_ratio * p.step_time
         out = []
         for k in range(1, p.steps + 2):  # the last step closes the feet
@@ -84,7 +84,7 @@ class Walk(MotionPlugin):
                 f"walk: the footholds must keep the planned steps' limbs and times "
                 f"({len(planned)} steps, {planned[0].limb} first)"
             )
-        left, right = robot.limbs["left_leg"].name, robot.limbs["right_leg"].name
+        left, right = robot.limb_for("left_leg").name, robot.limb_for("right_leg").name
         half_w = 0.5 * p.step_width
         duration = 2 * p.settle_time + len(planned) * p.step_time + p.double_support_ratio * p.step_time
         t = time_grid(duration, dt)

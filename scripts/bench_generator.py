@@ -3,7 +3,8 @@
 Every method runs in one process on the same statically stable built-in motions (same IK, same
 multibody ZMP evaluation). Speed is given in *passes*: the wall time divided by one pass of the
 full model's ``pin.rneaInParallel`` on one thread over the result trajectory, measured in the same
-process (scripts/_rnea_floor.py), beside milliseconds and the real-time factor. The error is the
+process (scripts/_rnea_floor.py), beside milliseconds and the real-time factor; *CPU passes* divide
+the process's CPU time by a pass's, which a machine shared with other jobs inflates less. The error is the
 mean multibody ZMP error of the result, checked by a second, independent Pinocchio path (centroidal
 momentum with finite differences).
 
@@ -40,7 +41,13 @@ from h5gym_plugins.walk import Walk
 from h5gym.cli.generate import available_cores
 from h5gym.dynamics.wbt import WholeBodyTrajectory
 from h5gym.dynamics.zmp import multibody_zmp
-from h5gym.equilibrium.generator import EquilibrationResult, equilibrate, equilibrate_preview_control
+from h5gym.equilibrium.generator import (
+    EquilibrationResult,
+    _evaluate_input,
+    equilibrate,
+    equilibrate_preview_control,
+    evaluate_zmp,
+)
 from h5gym.motion.builtin_files import builtin_motion_files
 from h5gym.motion.loader import load_motion
 from h5gym.motion.registry import build_motion
@@ -50,6 +57,7 @@ DOC = Path(__file__).resolve().parents[1] / "docs" / "benchmarks.md"
 Run = Callable[[WholeBodyTrajectory], EquilibrationResult]
 METHODS: dict[str, Run] = {
     "auto": lambda w: equilibrate(w, gain="auto", progress=False),
+    "auto, 0.1 mm": lambda w: equilibrate(w, gain="auto", tol_mm=0.1, progress=False),
     "fixed K = 0.5": lambda w: equilibrate(w, gain=0.5, progress=False),
     "preview_control": lambda w: equilibrate_preview_control(w),
     "preview_control2": lambda w: equilibrate_preview_control(w, stages=2),
@@ -66,22 +74,52 @@ def independent_error_mm(result: EquilibrationResult) -> float:
 def measure(wbt: WholeBodyTrajectory, run: Run, repeat: int) -> dict[str, object]:
     """Median time of ``repeat`` runs, in ms and in passes (each run divided by a pass measured
     right after it), with the result's figures."""
-    times, ratios = [], []
+    times, ratios, cpu_ratios = [], [], []
     for _ in range(repeat):
+        cpu = time.process_time()
         result = run(wbt)
+        cpu = time.process_time() - cpu
         times.append(result.elapsed_s)
         ratios.append(result.elapsed_s / rnea_pass_s(wbt.robot, result.q, wbt.dt))
+        cpu_ratios.append(cpu / rnea_pass_s(wbt.robot, result.q, wbt.dt, clock=time.process_time))
     return {
         "duration_s": round(wbt.duration, 3),
         "samples": len(wbt),
         "ms": round(statistics.median(times) * 1e3, 2),
         "passes": round(statistics.median(ratios), 3),
+        "cpu_passes": round(statistics.median(cpu_ratios), 3),
         "realtime_factor": round(wbt.duration / statistics.median(times), 1),
         "evaluations": result.evaluations,
         "gain_mode": result.gain_mode,
         "E_mm": round(result.final_error_mm, 4),
         "independent_E_mm": round(independent_error_mm(result), 4),
         "history_mm": [round(e, 3) for e in result.error_history_mm],
+    }
+
+
+def evaluation_parts(wbt: WholeBodyTrajectory, repeat: int) -> dict[str, float]:
+    """What one ZMP evaluation of ``wbt`` costs, in passes (best of ``repeat``, each run divided by
+    a pass measured right after it): the contact wrench (the reduced model's batched RNEA with the
+    finite differences and frame rotations), the limbs' IK (the configurations of a torso path), a
+    whole evaluation (IK, wrench, plane ZMP), and the start (reduced model and the input's
+    evaluation, COG height included)."""
+    evaluator, current = _evaluate_input(wbt)
+    q = current.q
+
+    def best(run: Callable[[], object]) -> float:
+        ratios = []
+        for _ in range(repeat):
+            start = time.perf_counter()
+            run()
+            elapsed = time.perf_counter() - start
+            ratios.append(elapsed / rnea_pass_s(wbt.robot, q, wbt.dt))
+        return round(min(ratios), 3)
+
+    return {
+        "wrench": best(lambda: evaluator.wrench(q)),
+        "ik": best(lambda: wbt.configurations(wbt.torso_pos)),
+        "evaluation": best(lambda: evaluate_zmp(wbt, evaluator, wbt.torso_pos, current.cog_height)),
+        "start": best(lambda: _evaluate_input(wbt)),
     }
 
 
@@ -132,11 +170,14 @@ def main() -> int:
             m,
             row["ms"],
             row["passes"],
+            row["cpu_passes"],
             row["realtime_factor"],
-            row["evaluations"] if m in ("auto", "fixed K = 0.5") else "—",
+            row["evaluations"] if not m.startswith("preview") else "—",
             row["E_mm"],
             row["independent_E_mm"],
             round(float(row["E_mm"]) / float(by["auto"]["E_mm"]), 1),  # type: ignore[arg-type]
+            round(float(row["E_mm"]) / float(by["auto, 0.1 mm"]["E_mm"]), 1),  # type: ignore[arg-type]
+            round(float(row["passes"]) / float(by["auto, 0.1 mm"]["passes"]), 2),  # type: ignore[arg-type]
         ]
         for name, by in motions.items()
         for m, row in by.items()
@@ -147,11 +188,14 @@ def main() -> int:
             "method",
             "ms",
             "passes",
+            "CPU passes",
             "x real time",
             "ZMP evaluations",
             "E (mm)",
             "independent E (mm)",
             "E / auto's E",
+            "E / auto 0.1 mm's E",
+            "passes / auto 0.1 mm's",
         ],
         motion_rows,
     )
@@ -172,12 +216,22 @@ def main() -> int:
     for v, row in walk.items():
         print(f"walk {v:28s} {row['ms']:8.1f} ms {row['passes']:6.2f} passes E {row['E_mm']} mm", flush=True)
     walk_text = table(
-        ["variant", "ms", "passes", "x real time", "ZMP evaluations", "E (mm)", "E history (mm)"],
+        [
+            "variant",
+            "ms",
+            "passes",
+            "CPU passes",
+            "x real time",
+            "ZMP evaluations",
+            "E (mm)",
+            "E history (mm)",
+        ],
         [
             [
                 v,
                 r["ms"],
                 r["passes"],
+                r["cpu_passes"],
                 r["realtime_factor"],
                 r["evaluations"],
                 r["E_mm"],
@@ -186,6 +240,9 @@ def main() -> int:
             for v, r in walk.items()
         ],
     )
+
+    parts = evaluation_parts(wbt, 3 * args.repeat)
+    print("one evaluation of the walk, passes:", parts, flush=True)
 
     lengths = []
     for steps in args.steps:
@@ -227,6 +284,7 @@ def main() -> int:
                 "cores": cores,
                 "motions": motions,
                 "walk": walk,
+                "evaluation_parts": parts,
                 "lengths": lengths,
                 "startup": start,
             },
@@ -244,7 +302,9 @@ def main() -> int:
                     f"`python scripts/bench_generator.py --steps {' '.join(map(str, args.steps))}` on "
                     f"{machine()}; Δt = 5 ms, tolerance 1 mm, median of {args.repeat}, one thread unless "
                     "said. A *pass* is one `pin.rneaInParallel` on one thread over the result trajectory "
-                    "on the full model, measured in the same process after every run; E is the mean "
+                    "on the full model, measured in the same process after every run (*CPU passes*: the "
+                    "process's CPU time over a pass's, which waiting for a busy core does not inflate; "
+                    "with 2 threads it adds both threads' time); E is the mean "
                     "multibody ZMP error of the result, 'independent' recomputes it through Pinocchio's "
                     "centroidal momentum.",
                     "",
@@ -256,6 +316,11 @@ def main() -> int:
                     "estimator and threads:",
                     "",
                     walk_text,
+                    "",
+                    f"One ZMP evaluation of this walk, in passes (best of {3 * args.repeat}): the whole "
+                    f"evaluation {parts['evaluation']}, of which the contact wrench (reduced model's "
+                    f"batched RNEA, finite differences, frame rotations) {parts['wrench']} and the legs' "
+                    f"IK {parts['ik']}; the start (reduced model, the input's evaluation) {parts['start']}.",
                     "",
                     "Walks of several lengths (fig. 14's data, also in [paper.md](paper.md)):",
                     "",

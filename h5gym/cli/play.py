@@ -3,16 +3,19 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from h5gym.cli._help import examples
 from h5gym.errors import H5GymError
-from h5gym.eval.rollout import EpisodeRecord, rollout
-from h5gym.motion.loader import parse_overrides
+
+if TYPE_CHECKING:  # the rollout (simulator, SciPy's statistics) is imported by run, not by --help
+    from h5gym.eval.rollout import EpisodeRecord
 
 #: Video extensions and how they are written: mp4 by ffmpeg (imageio-ffmpeg), gif by imageio.
 VIDEO_FORMATS = (".mp4", ".gif")
@@ -21,10 +24,23 @@ BARE = "none"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("play", help="play a trajectory or motion file on the simulated H5")
+    p = sub.add_parser(
+        "play",
+        help="play a trajectory or motion file on the simulated H5",
+        description="Play a motion on the simulated H5 (PyBullet) with a balance controller; print how "
+        "it went (fall, distance, ZMP error) and write a video and the measured ZMP plot.",
+        epilog=examples(
+            "h5gym play walk --video out/walk.mp4 --camera fixed --plots out/plots",
+            "h5gym play out/walk.npz --controller dcm --compare torso_compliance --plots out/plots",
+        ),
+    )
     p.add_argument("motion", help="trajectory file (.npz), motion file (YAML) or built-in motion name")
-    p.add_argument("--video", metavar="FILE", help="write a video (.mp4, or .gif)")
-    p.add_argument("--plots", metavar="DIR", help="write the measured and desired ZMP plot to DIR")
+    p.add_argument("--video", metavar="FILE", help="write a video (.mp4, or .gif) (default: no video)")
+    p.add_argument(
+        "--plots",
+        metavar="DIR",
+        help="write the measured and desired ZMP plot to DIR, named after the file played (default: none)",
+    )
     from h5gym.controllers import DEFAULT_CONTROLLER, controller_names
 
     p.add_argument(
@@ -44,10 +60,35 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--compare",
         choices=[*controller_names(), BARE],
         metavar="CONTROLLER",
-        help="also play the same episode with this controller; --plots draws both on one figure",
+        help="also play the same episode with this controller; --plots draws both on one figure "
+        "(default: none)",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the episode's perturbations (default 0)")
-    p.add_argument("--fps", type=float, default=25.0, help="video frame rate, Hz (default 25)")
+    p.add_argument(
+        "--engine",
+        choices=["pybullet", "mujoco"],
+        default="pybullet",
+        help="physics engine (mujoco: the extra h5gym[mujoco], make setup-mujoco; default pybullet)",
+    )
+    p.add_argument(
+        "--fps",
+        type=float,
+        default=25.0,
+        help="video frame rate, Hz: a frame every round(control rate / fps) steps (default 25)",
+    )
+    p.add_argument(
+        "--size",
+        type=_size,
+        default=(640, 480),
+        metavar="WxH",
+        help="video frame size, pixels (default 640x480)",
+    )
+    p.add_argument(
+        "--camera",
+        choices=["follow", "fixed"],
+        default="follow",
+        help="video camera: following the torso, or fixed in the world to show the progress (default follow)",
+    )
     p.add_argument(
         "--max-steps", type=int, metavar="N", help="stop after N control steps (default: the whole motion)"
     )
@@ -63,9 +104,26 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def _size(text: str) -> tuple[int, int]:
+    """``--size``: ``WIDTHxHEIGHT`` in pixels, each at least 16."""
+    try:
+        width, height = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be WIDTHxHEIGHT, e.g. 640x480, got {text!r}") from None
+    if min(width, height) < 16:
+        raise argparse.ArgumentTypeError(f"width and height must be at least 16 pixels, got {text!r}")
+    return width, height
+
+
 #: The record of one episode and the function that plays it, under their names of before h5gym.eval.
-PlaybackRecord = EpisodeRecord
-play_episode = rollout
+_OLD_NAMES = {"PlaybackRecord": "EpisodeRecord", "play_episode": "rollout"}
+
+
+def __getattr__(name: str) -> Any:
+    """The old names ``PlaybackRecord`` and ``play_episode`` (h5gym.eval.rollout, imported on use)."""
+    if name in _OLD_NAMES:
+        return getattr(importlib.import_module("h5gym.eval.rollout"), _OLD_NAMES[name])
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def plot_playback(record: EpisodeRecord, path: str | Path, title: str = "") -> Path:
@@ -90,7 +148,8 @@ def plot_playback(record: EpisodeRecord, path: str | Path, title: str = "") -> P
         ax.grid(alpha=0.3)
     axes[0].legend(ncol=4, fontsize=8, loc="upper left")
     axes[-1].set_xlabel("time (s)")
-    axes[0].set_title(title or f"{record.name}: desired ZMP, real ZMP, error and torso position")
+    head = f"{title}\n" if title else f"{record.name}: "
+    axes[0].set_title(f"{head}desired ZMP, real ZMP, error and torso position", fontsize=10)
     return save_figure(fig, path)
 
 
@@ -114,7 +173,8 @@ def plot_comparison(records: dict[str, EpisodeRecord], path: str | Path, title: 
         ax.grid(alpha=0.3)
     axes[0].legend(ncol=2, fontsize=7, loc="upper left")
     axes[-1].set_xlabel("time (s)")
-    axes[0].set_title(title or f"{first.name}: desired and real ZMP, torso, by controller")
+    head = f"{title}\n" if title else f"{first.name}: "
+    axes[0].set_title(f"{head}desired and real ZMP, torso, by controller", fontsize=10)
     return save_figure(fig, path)
 
 
@@ -132,9 +192,24 @@ def write_video(frames: Sequence[np.ndarray], path: str | Path, fps: float) -> P
     return path
 
 
+def _generated(meta: dict[str, Any]) -> str:
+    """`` (gain 0.5 fixed, mean ZMP error 0.80 mm)``: how the trajectory played was equilibrated,
+    from its file's meta; empty when the file does not say."""
+    gain, mode, final = (
+        meta.get("generator", {}).get("gain"),
+        meta.get("gain_mode"),
+        meta.get("final_error_mm"),
+    )
+    if gain is None or mode is None or final is None:
+        return ""
+    return f" (gain {gain} {mode}, mean ZMP error {final:.2f} mm)"
+
+
 def run(args: argparse.Namespace) -> int:
     from h5gym.envs import make_env
     from h5gym.envs.h5_motion import H5MotionEnv
+    from h5gym.eval.rollout import rollout
+    from h5gym.motion.loader import parse_overrides
 
     if args.video and Path(args.video).suffix.lower() not in VIDEO_FORMATS:
         raise H5GymError(f"--video {args.video}: the file must end in {' or '.join(VIDEO_FORMATS)}")
@@ -142,21 +217,27 @@ def run(args: argparse.Namespace) -> int:
         raise H5GymError(f"--fps must be positive, got {args.fps}")
     if args.max_steps is not None and args.max_steps < 1:
         raise H5GymError(f"--max-steps must be at least 1, got {args.max_steps}")
-    kwargs = parse_overrides(args.env)
+    kwargs = {"engine": args.engine, **parse_overrides(args.env)}
     controller = None if args.controller == BARE else args.controller
+    video = {
+        "render_mode": "rgb_array",
+        "render_fps": args.fps,
+        "render_width": args.size[0],
+        "render_height": args.size[1],
+        "camera": args.camera,
+    }
     try:
         env = make_env(
             args.motion,
             controller=controller,
-            render_mode="rgb_array" if args.video else None,
-            **kwargs,
+            **{**(video if args.video else {}), **kwargs},
         )
     except TypeError as exc:  # an --env key H5MotionEnv does not take
         raise H5GymError(f"--env: {exc}") from exc
     base = env.unwrapped
     assert isinstance(base, H5MotionEnv)
     try:
-        frame_every = max(1, round(base.control_hz / args.fps)) if args.video else 0
+        frame_every = base.config.frame_every if args.video else 0
         record, frames = rollout(
             env, seed=args.seed, frame_every=frame_every, progress=True, max_steps=args.max_steps
         )
@@ -170,14 +251,20 @@ def run(args: argparse.Namespace) -> int:
         finally:
             other.close()
     written = []
+    stem = Path(args.motion).stem  # plots named after the file played, not the plugin
+    engine = "MuJoCo" if args.engine == "mujoco" else "PyBullet"
+    title = (
+        f"{Path(args.motion).name}{_generated(base.plan.traj.meta)}: played in {engine}, controller "
+        f"{args.controller}; ZMP RMS error {record.zmp_rms_mm:.1f} mm" + (", fell" if record.fell else "")
+    )
     if args.video:
-        written.append(write_video(frames, args.video, base.control_hz / frame_every))
+        written.append(write_video(frames, args.video, base.metadata["render_fps"]))
     if args.plots and compared is not None:
         records = {args.controller: record, args.compare: compared}
-        name = f"{record.name}_play_zmp_{args.controller}_vs_{args.compare}.png"
-        written.append(plot_comparison(records, Path(args.plots) / name))
+        name = f"{stem}_play_zmp_{args.controller}_vs_{args.compare}.png"
+        written.append(plot_comparison(records, Path(args.plots) / name, title=title))
     elif args.plots:
-        written.append(plot_playback(record, Path(args.plots) / f"{record.name}_play_zmp.png"))
+        written.append(plot_playback(record, Path(args.plots) / f"{stem}_play_zmp.png", title=title))
     s = record.summary()
     if args.json:
         files = [str(p) for p in written]

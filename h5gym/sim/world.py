@@ -38,34 +38,28 @@ from functools import cached_property
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 
 from h5gym.dynamics.robot import Robot
 from h5gym.dynamics.scalar import plane_zmp_sample, quaternion_product
 from h5gym.dynamics.zmp import GRAVITY
+from h5gym.palette import FLOOR_TILE_M, part_rgb
 from h5gym.robots import load_robot
 from h5gym.scene import Box
 from h5gym.sim._stdout import stdout_to_stderr
+from h5gym.sim.base import KD_PER_EFFORT, KP_PER_EFFORT, KP_STABILITY, World, effective_inertia  # noqa: F401 (old names)
+from h5gym.sim.camera import Camera, Overlay, checker_texture, draw_overlay
 from h5gym.sim.exceptions import DisplayUnavailableError, SimulationError
 
 with stdout_to_stderr():  # the import prints a build banner
     import pybullet as p
     from pybullet_utils.bullet_client import BulletClient
 
-#: Default stiffness per unit of effort limit, (N·m/rad) / (N·m) = 1/rad: a stiff position servo
-#: like H5's, at its torque limit 1/200 rad = 0.29° from its target. A softer servo sags under the
-#: load in single support and the open-loop walk drifts from its plan (docs/benchmarks.md, "Servo
-#: stiffness").
-KP_PER_EFFORT = 200.0
-#: Default damping per unit of effort limit, (N·m·s/rad) / (N·m) = s/rad (k_d / k_p = 10 ms).
-KD_PER_EFFORT = 2.0
-#: Bound on k_p Δt² / I for the default stiffness (I from :func:`effective_inertia`): the explicit
-#: spring diverges beyond 4; only the lightest joints (eyes, grippers, wrists) reach the bound.
-KP_STABILITY = 0.5
 #: Error reduction parameter of rigid contacts: the share of a penetration removed per step.
 CONTACT_ERP = 0.2
 #: Normal force below which a contact patch counts as unloaded, N.
 CONTACT_FORCE_THRESHOLD_N = 1.0
+#: Half side of the visible floor, m (the collision plane is infinite).
+FLOOR_HALF_M = 20.0
 
 
 @dataclass(frozen=True)
@@ -135,28 +129,7 @@ class ContactSensing:
         return np.asarray(self.normal_force >= CONTACT_FORCE_THRESHOLD_N)
 
 
-def _per_joint(
-    value: float | Mapping[str, float] | np.ndarray | None,
-    default: np.ndarray,
-    names: Sequence[str],
-    what: str,
-) -> np.ndarray:
-    """Expand a gain given as None (default), a scalar, a name -> value mapping or an (n,) array."""
-    if value is None:
-        return default.copy()
-    if isinstance(value, Mapping):
-        unknown = sorted(set(value) - set(names))
-        if unknown:
-            raise SimulationError(f"{what}: no joint named {', '.join(unknown)}")
-        arr = np.array([float(value.get(name, d)) for name, d in zip(names, default, strict=True)])
-    else:
-        arr = np.broadcast_to(np.asarray(value, dtype=float), default.shape).copy()
-    if (arr < 0).any():
-        raise SimulationError(f"{what}: gains must be non-negative")
-    return arr
-
-
-class H5World:
+class H5World(World):
     """A humanoid standing on a floor, in its own PyBullet physics client.
 
     Args:
@@ -245,6 +218,9 @@ class H5World:
         )
         self._index_links()
         self._add_floor(floor_friction)
+        self._painted = False
+        if gui:
+            self._paint()
         for box in scene:
             self._add_box(box)
         self._set_dynamics(mass_scale)
@@ -273,9 +249,13 @@ class H5World:
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / f"{self.robot.name}.urdf"
             path.write_text(self.robot.urdf)
-            body = self._client.loadURDF(str(path), flags=p.URDF_USE_INERTIA_FROM_FILE)
+            try:  # mesh paths are absolute already (h5gym.robots.urdf): the temporary copy finds them
+                body = self._client.loadURDF(str(path), flags=p.URDF_USE_INERTIA_FROM_FILE)
+            except p.error:
+                body = -1
         if body < 0:
-            raise SimulationError(f"PyBullet could not load the URDF of robot {self.robot.name!r}")
+            where = self.robot.source or f"robot {self.robot.name!r}"
+            raise SimulationError(f"{where}: PyBullet cannot load the URDF (a mesh format it does not read?)")
         return int(body)
 
     def _index_links(self) -> None:
@@ -320,13 +300,19 @@ class H5World:
     def _add_floor(self, friction: float) -> None:
         c = self._client
         shape = c.createCollisionShape(p.GEOM_PLANE)
+        # The visible floor: a square of FLOOR_HALF_M whose texture (a 2 × 2 checker, set at the
+        # first render) repeats every two tiles.
+        half, repeats = FLOOR_HALF_M, FLOOR_HALF_M / FLOOR_TILE_M
         visual = c.createVisualShape(
-            p.GEOM_BOX,
-            halfExtents=[20.0, 20.0, 0.005],
-            visualFramePosition=[0.0, 0.0, -0.005],
-            rgbaColor=[0.8, 0.8, 0.75, 1],
+            p.GEOM_MESH,
+            vertices=[[-half, -half, 0.0], [half, -half, 0.0], [half, half, 0.0], [-half, half, 0.0]],
+            indices=[0, 1, 2, 0, 2, 3],
+            uvs=[[0.0, 0.0], [repeats, 0.0], [repeats, repeats], [0.0, repeats]],
+            normals=[[0.0, 0.0, 1.0]] * 4,
+            rgbaColor=[1.0, 1.0, 1.0, 1.0],
         )
         floor = c.createMultiBody(0.0, shape, visual, basePosition=[0.0, 0.0, self.floor_height])
+        self._floor = int(floor)
         c.changeDynamics(
             floor,
             -1,
@@ -335,6 +321,26 @@ class H5World:
             spinningFriction=0.0,
             rollingFriction=0.0,
         )
+
+    def _paint(self) -> None:
+        """Colours of the robot's links (soles and hands apart from the body, :func:`part_rgb`) and
+        the floor's checker texture (a PNG PyBullet loads from a temporary folder)."""
+        c, body = self._client, self._body
+        limb_of = {
+            self._collision_link(frame): self.robot.contacts[name].limb
+            for name, frame in zip(self._contact_names, self._contact_frames, strict=True)
+        }
+        for link in self._links:
+            rgb = part_rgb(limb_of.get(link))
+            c.changeVisualShape(body, link, rgbaColor=[v / 255 for v in rgb] + [1.0])
+        from PIL import Image
+
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / "floor.png"
+            Image.fromarray(checker_texture()).save(path)
+            texture = c.loadTexture(str(path))
+        c.changeVisualShape(self._floor, -1, textureUniqueId=texture)
+        self._painted = True
 
     def _add_box(self, box: Box) -> None:
         c = self._client
@@ -385,37 +391,8 @@ class H5World:
         #: Link masses, kg, in ``self._links`` order (base first).
         self._masses = np.array(masses)
 
-    def _set_gains(
-        self,
-        kp: float | Mapping[str, float] | np.ndarray | None,
-        kd: float | Mapping[str, float] | np.ndarray | None,
-    ) -> None:
-        inertia = effective_inertia(self.robot)
-        dt = self.dt
-        kp_default = np.minimum(KP_PER_EFFORT * self._effort, KP_STABILITY * inertia / dt**2)
-        kd_default = KD_PER_EFFORT * self._effort
-        #: Joint stiffness k_p, N·m/rad, in :attr:`joint_names` order.
-        self.kp = _per_joint(kp, kp_default, self.joint_names, "kp")
-        #: Joint damping k_d, N·m·s/rad, in :attr:`joint_names` order.
-        self.kd = _per_joint(kd, kd_default, self.joint_names, "kd")
-
     # ----------------------------------------------------------------------------------------------
     # state
-
-    @property
-    def dt(self) -> float:
-        """Physics step Δt, s."""
-        return 1.0 / self.physics_hz
-
-    @property
-    def effort_limit(self) -> np.ndarray:
-        """Joint torque limits from the URDF, N·m, (n,)."""
-        return self._effort.copy()
-
-    @property
-    def contact_names(self) -> tuple[str, ...]:
-        """The contact patches :meth:`sensing` reports on, in its order (robot-file contacts)."""
-        return self._contact_names
 
     @property
     def body_id(self) -> int:
@@ -434,13 +411,7 @@ class H5World:
         whose soles are below the floor starts in penetration.
         """
         c, body = self._client, self._body
-        q = np.asarray(q, dtype=float)
-        v = np.zeros(6 + len(self._joints)) if v is None else np.asarray(v, dtype=float)
-        if q.shape != (7 + len(self._joints),) or v.shape != (6 + len(self._joints),):
-            raise SimulationError(
-                f"reset: q must be ({7 + len(self._joints)},) and v "
-                f"({6 + len(self._joints)},), got {q.shape} and {v.shape}"
-            )
+        q, v = self._checked_state(q, v)
         quat = q[3:7] / np.linalg.norm(q[3:7])
         rot = np.reshape(_rotation_rows(quat.tolist()), (3, 3))
         lever = rot @ np.array(self._inertial_offset)
@@ -451,6 +422,15 @@ class H5World:
         self.time_s = 0.0
         self._push_steps = 0
         self._spring_torque = np.zeros(len(self._joints))
+
+    def save_state(self) -> int:
+        """Save the physics state (PyBullet's ``saveState``, contact points included) in the
+        client; the id is for :meth:`restore_state`."""
+        return int(self._client.saveState())
+
+    def restore_state(self, state: int) -> None:
+        """Go back to a state of :meth:`save_state`; bit-identical stepping from there."""
+        self._client.restoreState(state)
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         """Generalized position q (7+n,) and velocity v (6+n,) of the robot, read together
@@ -489,15 +469,6 @@ class H5World:
         v[6:] = [s[1] for s in joints]
         return q, v
 
-    def configuration(self) -> np.ndarray:
-        """Generalized position q (7+n,): root pose of the URDF root frame, joint angles, rad."""
-        return self.state()[0]
-
-    def velocity(self) -> np.ndarray:
-        """Generalized velocity v (6+n,): root linear and angular velocity in the root frame, m/s
-        and rad/s (Pinocchio's free-flyer convention), then joint rates, rad/s."""
-        return self.state()[1]
-
     def cog(self) -> np.ndarray:
         """Centre of gravity of the robot, world frame, m, (3,), from PyBullet's link states."""
         c = self._client
@@ -513,18 +484,6 @@ class H5World:
 
     # ----------------------------------------------------------------------------------------------
     # stepping
-
-    def step(self, q_target: np.ndarray, v_target: np.ndarray | None = None) -> None:
-        """Advance one physics step Δt with the joint PD servo tracking the targets.
-
-        Args:
-            q_target: joint angle targets, rad, (n,) in :attr:`joint_names` order (the root is not
-                actuated, so it is not part of the target).
-            v_target: joint rate targets, rad/s, (n,) (default zero).
-        """
-        q_targets = np.asarray(q_target, dtype=float).reshape(1, -1)
-        v_targets = np.zeros_like(q_targets) if v_target is None else np.asarray(v_target, dtype=float)
-        self.run(q_targets, v_targets.reshape(1, -1))
 
     def run(self, q_targets: np.ndarray, v_targets: np.ndarray) -> None:
         """Advance ``len(q_targets)`` physics steps, the servo tracking row k of the targets at step k.
@@ -562,12 +521,6 @@ class H5World:
         """Joint torques of the last physics step, N·m, (n,): the spring term plus the damper's."""
         damper = np.array([s[3] for s in self._client.getJointStates(self._body, self._joints)])
         return np.asarray(self._spring_torque + damper)
-
-    def apply_push(self, force_N: np.ndarray, duration_s: float) -> None:
-        """Push the torso with a constant force (world frame, N, (3,)) at its centre of mass for
-        the next ``duration_s`` seconds of :meth:`step` calls (rounded to whole steps)."""
-        self._push_force = np.asarray(force_N, dtype=float).reshape(3)
-        self._push_steps = max(0, round(duration_s * self.physics_hz))
 
     # ----------------------------------------------------------------------------------------------
     # sensing
@@ -661,52 +614,59 @@ class H5World:
 
     def render(
         self,
-        width: int = 320,
-        height: int = 240,
+        width: int = 640,
+        height: int = 480,
         *,
         distance_m: float = 2.2,
         yaw_deg: float = 50.0,
         pitch_deg: float = -15.0,
         fov_deg: float = 50.0,
+        target_m: Sequence[float] | None = None,
+        overlay: Overlay | None = None,
     ) -> np.ndarray:
-        """RGB image (height, width, 3) uint8 from a camera that follows the torso.
+        """RGB image (height, width, 3) uint8 of the robot on its checkered floor.
 
-        The camera looks at the root link from ``distance_m`` away, at ``yaw_deg`` about world z
-        (0: looking along +y) and ``pitch_deg`` (negative: from above); CPU renderer, no display.
+        The camera looks at ``target_m`` (world, m; None: the root link, a camera that follows the
+        torso) from ``distance_m`` away, at ``yaw_deg`` about world z (0: looking along +y) and
+        ``pitch_deg`` (negative: from above); CPU renderer (TinyRenderer), no display. ``overlay``
+        (:class:`~h5gym.sim.camera.Overlay`) is drawn on the frame: its floor marks only where
+        the floor or a contact patch (sole, palm) is seen, so the legs hide what they stand in
+        front of.
         """
-        c = self._client
-        target = self.configuration()[:3]
-        view = c.computeViewMatrixFromYawPitchRoll(list(target), distance_m, yaw_deg, pitch_deg, 0.0, 2)
-        proj = c.computeProjectionMatrixFOV(fov_deg, width / height, 0.05, 50.0)
-        image = c.getCameraImage(width, height, view, proj, renderer=p.ER_TINY_RENDERER)
-        rgba = np.asarray(image[2], dtype=np.uint8).reshape(height, width, 4)
-        return np.ascontiguousarray(rgba[:, :, :3])
+        if not self._painted:
+            self._paint()
+        camera = Camera(
+            width=int(width),
+            height=int(height),
+            target_m=tuple(self.configuration()[:3] if target_m is None else target_m),
+            distance_m=distance_m,
+            yaw_deg=yaw_deg,
+            pitch_deg=pitch_deg,
+            fov_deg=fov_deg,
+        )
+        image = self._client.getCameraImage(
+            camera.width,
+            camera.height,
+            camera.view_matrix().T.ravel().tolist(),  # column-major, as OpenGL
+            camera.projection_matrix().T.ravel().tolist(),
+            renderer=p.ER_TINY_RENDERER,
+            flags=p.ER_SEGMENTATION_MASK_OBJECT_AND_LINKINDEX,
+        )
+        rgba = np.asarray(image[2], dtype=np.uint8).reshape(camera.height, camera.width, 4)
+        rgb = np.ascontiguousarray(rgba[:, :, :3])
+        if overlay is None:
+            return rgb
+        # The floor marks show on the floor and on the contact patches' links (a loaded sole
+        # covers its ZMP): segmentation value = body + (link + 1) << 24.
+        seen = np.asarray(image[4]).reshape(camera.height, camera.width)
+        patches = [self._body + ((self._collision_link(f) + 1) << 24) for f in self._contact_frames]
+        return draw_overlay(rgb, camera, overlay, np.isin(seen, [self._floor, *patches]))
 
     def close(self) -> None:
         """Disconnect the physics client; the world is unusable afterwards."""
         if not self._closed:
             self._closed = True
             self._client.disconnect()
-
-    def __enter__(self) -> H5World:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-
-def effective_inertia(robot: Robot) -> np.ndarray:
-    """Inertia each joint's torque drives, kg·m², (n,): 1 / (M⁻¹)ᵢᵢ at the neutral posture.
-
-    M is the joint-space mass matrix of the free-floating robot, so the value accounts for the
-    reaction on everything the joint connects (an elbow between a light forearm and a light upper
-    arm drives far less than the forearm's inertia). An explicit spring on that joint is stable
-    only for k_p Δt² / I < 4, whence the bound on the default stiffness.
-    """
-    model = robot.model
-    mass_matrix = pin.crba(model, model.createData(), pin.neutral(model))
-    mass_matrix = np.triu(mass_matrix) + np.triu(mass_matrix, 1).T
-    return np.asarray(1.0 / np.diag(np.linalg.inv(mass_matrix))[6:])
 
 
 def _rotation_rows(quat: Sequence[float]) -> tuple[float, ...]:
