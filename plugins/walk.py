@@ -18,8 +18,8 @@ from pydantic import Field
 from h5gym.dynamics.robot import Robot
 from h5gym.dynamics.wbt import WholeBodyTrajectory
 from h5gym.equilibrium.static import static_balance
-from h5gym.motion.authoring import arms_down, assemble, bump, flat, keyframes, smoothstep, time_grid
 from h5gym.errors import H5GymError
+from h5gym.motion.authoring import arms_down, assemble, bump, flat, keyframes, smoothstep, time_grid
 from h5gym.motion.plugin import Foothold, MotionParams, MotionPlugin
 from h5gym.scene import Scene
 
@@ -79,7 +79,9 @@ class Walk(MotionPlugin):
     ) -> WholeBodyTrajectory:
         p = cast(WalkParams, params)
         planned = self.footholds(params, robot, scene)
-        if [(f.limb, f.lift_s, f.land_s) for f in footholds] != [(f.limb, f.lift_s, f.land_s) for f in planned]:
+        if [(f.limb, f.lift_s, f.land_s) for f in footholds] != [
+            (f.limb, f.lift_s, f.land_s) for f in planned
+        ]:
             raise H5GymError(
                 f"walk: the footholds must keep the planned steps' limbs and times "
                 f"({len(planned)} steps, {planned[0].limb} first)"

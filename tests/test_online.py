@@ -22,7 +22,6 @@ from h5gym.envs.plan import load_plan
 from h5gym.equilibrium.horizon import (
     EDGE_SAMPLES,
     anchored_correction,
-    horizon_segment,
     recovery_path,
     reequilibrate_horizon,
     zmp_change,
@@ -37,7 +36,7 @@ HORIZON = 320  # 1.6 s at the plan's 5 ms
 def _horizon(motion: str, start: int) -> tuple:
     plan = load_plan(motion)
     stop = start + HORIZON
-    seg = horizon_segment(plan.wbt, start, stop)
+    seg = plan.wbt.at(np.arange(start, stop))
     s = slice(start, stop)
     return plan, seg, plan.k_cog[s], plan.cog_height[s], plan.zmp_residual[s]
 
@@ -141,11 +140,11 @@ def test_walk_footholds_rebuild_the_walk_and_move_its_steps() -> None:
     moved = list(steps)
     moved[2] = replace(steps[2], position=(steps[2].position[0] + 0.04, steps[2].position[1] + 0.03))
     out = plugin.with_footholds(loaded.params, robot, loaded.scene, dt, moved, balance=False)
-    land = int(round(steps[2].land_s / dt)) + 1
+    land = round(steps[2].land_s / dt) + 1
     foot = out.end_effectors[steps[2].limb].position
     assert np.allclose(foot[land, :2], moved[2].position)
     # The desired ZMP sits on the moved sole while it supports (the next swing, of the other foot).
-    mid = int(round(0.5 * (steps[3].lift_s + steps[3].land_s) / dt))
+    mid = round(0.5 * (steps[3].lift_s + steps[3].land_s) / dt)
     assert np.allclose(out.zmp_ref[mid, :2], moved[2].position)
     with pytest.raises(H5GymError, match="limbs and times"):
         plugin.with_footholds(loaded.params, robot, loaded.scene, dt, moved[:-1])
@@ -185,7 +184,7 @@ def test_step_adjustment_puts_the_capture_point_inside_the_moved_sole() -> None:
     zero = np.zeros(env.action_space.shape)
     env.reset(seed=0)
     while True:  # right foot swinging (lift 4.2, land 5.0), left foot loaded
-        obs, _, _, _, info = env.step(zero)
+        info = env.step(zero)[4]
         if info["time_s"] >= 4.5:
             break
     running = env.controller
@@ -213,7 +212,8 @@ def test_step_adjustment_puts_the_capture_point_inside_the_moved_sole() -> None:
         sole_half = 0.5 * [0.22, 0.13][axis] - controller.params.capture_margin_m
         assert abs(predicted - shift[axis]) <= sole_half + 1e-6 or abs(shift[axis]) == pytest.approx(0.15)
         widths = [
-            abs(a.position[1] - b.position[1]) for a, b in zip(controller._steps, controller._steps[1:], strict=False)
+            abs(a.position[1] - b.position[1])
+            for a, b in zip(controller._steps, controller._steps[1:], strict=False)
         ]
         assert min(widths) >= controller.params.min_step_width_m - 1e-9
 
@@ -233,10 +233,10 @@ def test_a_replan_that_fails_keeps_the_previous_path_and_says_so() -> None:
     """A measured state no leg can follow (the COG 40 cm off) fails the replan's IK: the episode goes
     on with the previous path, and info says why."""
     env = _online_env()
-    obs, info = env.reset(seed=0)
+    env.reset(seed=0)
     zero = np.zeros(env.action_space.shape)
     for _ in range(25):
-        obs, _, _, _, info = env.step(zero)
+        info = env.step(zero)[4]
     controller = env.controller
     far = dict(info)
     far["cog"] = info["cog"] + np.array([0.4, 0.0, 0.0])
@@ -252,12 +252,12 @@ def test_online_controller_walks_at_zero_action(short_walk: Path) -> None:
     """Physics: the online controller plays a walk without a fall, replanning at its rate, and its
     horizons meet the tolerance."""
     env = make_env(short_walk, controller="online")
-    obs, info = env.reset(seed=0)
+    env.reset(seed=0)
     zero = np.zeros(env.action_space.shape)
     errors, replans = [], set()
     terminated = truncated = False
     while not (terminated or truncated):
-        obs, _, terminated, truncated, info = env.step(zero)
+        _, _, terminated, truncated, info = env.step(zero)
         errors.append(np.linalg.norm(info["zmp_measured"][:2] - info["zmp_desired"][:2]))
         replans.add(info["replan_time_s"])
         assert info["replan_ok"], info["replan_status"]

@@ -62,7 +62,7 @@ from h5gym.dynamics.stabilizer import capture_point, ray_fraction
 from h5gym.dynamics.wbt import EndEffectorTrajectory
 from h5gym.dynamics.zmp import GRAVITY, central_difference
 from h5gym.envs.commands import FootAdjustment
-from h5gym.equilibrium.horizon import HorizonPlan, horizon_segment, recovery_path, reequilibrate_horizon
+from h5gym.equilibrium.horizon import HorizonPlan, recovery_path, reequilibrate_horizon
 from h5gym.errors import H5GymError
 
 if TYPE_CHECKING:
@@ -71,6 +71,18 @@ if TYPE_CHECKING:
 
 #: Fewest samples a horizon may have (the recovery's boundary rows need six).
 MIN_HORIZON_SAMPLES = 6
+#: The attributes that hold the footholds as they are and what they ask of the motion (a replan
+#: whose moved footholds the legs cannot follow puts them back).
+_FOOTING = (
+    "_steps",
+    "_feet",
+    "_feet_before",
+    "_feet_since",
+    "_feet_until",
+    "_zmp_change",
+    "_foot_cog",
+    "_foot_cog_rate",
+)
 #: How many times a replan halves a pending foothold move the legs cannot follow before it keeps
 #: the previous path.
 MAX_SHRINKS = 3
@@ -143,10 +155,11 @@ class _Path:
         x = min(max(f - self.start, 0.0), len(self.torso_offset) - 1.0)
         i = min(int(x), len(self.torso_offset) - 2)
         w = x - i
-        return tuple(  # type: ignore[return-value]
+        torso, cog, rate, zmp = (
             (1.0 - w) * a[i] + w * a[i + 1]
             for a in (self.torso_offset, self.cog_offset, self.cog_rate_offset, self.zmp_desired)
         )
+        return torso, cog, rate, zmp
 
 
 def _smoothstep(x: float) -> float:
@@ -166,7 +179,9 @@ class OnlineReequilibration:
 
     name = "online"
 
-    def __init__(self, base: str = "dcm", base_gains: Mapping[str, float] | None = None, **gains: float) -> None:
+    def __init__(
+        self, base: str = "dcm", base_gains: Mapping[str, float] | None = None, **gains: float
+    ) -> None:
         self.params = OnlineGains.from_mapping(gains)
         if base == self.name:
             raise H5GymError("online: the base controller cannot be 'online' itself")
@@ -215,7 +230,10 @@ class OnlineReequilibration:
                 f"online: rate_hz = {g.rate_hz:g} Hz must divide the control rate {control_hz:g} Hz "
                 f"(e.g. {control_hz / max(1, math.ceil(ratio)):g} Hz)"
             )
-        step_s = max((b.land_s - a.land_s for a, b in zip(self._planned_steps, self._planned_steps[1:])), default=0.0)
+        step_s = max(
+            (b.land_s - a.land_s for a, b in zip(self._planned_steps, self._planned_steps[1:], strict=False)),
+            default=0.0,
+        )
         if g.horizon_s < step_s:
             raise H5GymError(f"online: horizon_s = {g.horizon_s:g} s is shorter than one step ({step_s:g} s)")
         self._samples = round(g.horizon_s / plan.traj.dt) + 1
@@ -306,7 +324,7 @@ class OnlineReequilibration:
 
     def _base_info(self, info: MutableMapping[str, Any]) -> MutableMapping[str, Any]:
         """``info`` with the re-planned references in place of the plan's (a shallow copy)."""
-        torso, cog, rate, zmp = self._sample(float(info["time_s"]))
+        _, cog, rate, zmp = self._sample(float(info["time_s"]))
         feet = self._foot_offsets(float(info["time_s"]))
         if zmp is None and not feet:
             return info
@@ -349,16 +367,8 @@ class OnlineReequilibration:
         v0 = np.asarray(info["cog_velocity"][:2]) - plan.cog_velocity[i0, :2]
         start = time.perf_counter()
         status = "ok"
-        kept = (
-            list(self._steps),
-            self._feet,
-            self._feet_before,
-            self._feet_since,
-            self._feet_until,
-            self._zmp_change,
-            self._foot_cog,
-            self._foot_cog_rate,
-        )
+        kept = {name: getattr(self, name) for name in _FOOTING}
+        kept["_steps"] = list(self._steps)
         kept_report = (self._report["footholds_moved"], self._report["foothold_shift_m"])
         moved = False
         if self._stepping is not None and g.step_adjustment > 0:
@@ -377,16 +387,8 @@ class OnlineReequilibration:
             if moved:
                 # The footholds just moved cannot be followed: back to the previous ones.
                 moved = False
-                (
-                    self._steps,
-                    self._feet,
-                    self._feet_before,
-                    self._feet_since,
-                    self._feet_until,
-                    self._zmp_change,
-                    self._foot_cog,
-                    self._foot_cog_rate,
-                ) = kept
+                for name, value in kept.items():
+                    setattr(self, name, value)
                 self._report["footholds_moved"], self._report["foothold_shift_m"] = kept_report
                 status = f"foothold kept: {failure}"
                 continue
@@ -434,15 +436,17 @@ class OnlineReequilibration:
         """Plan samples ``i0:i1`` re-equilibrated from the COG deviation (e0, m; v0, m/s), feet moved."""
         plan, g = self._plan, self.params
         assert plan is not None
-        seg = horizon_segment(plan.wbt, i0, i1)
-        moved = {
-            limb: EndEffectorTrajectory(
-                ee.position + np.c_[self._feet[limb][i0:i1], np.zeros(i1 - i0)], ee.rotation
-            )
-            for limb, ee in seg.end_effectors.items()
-        }
+        seg = plan.wbt.at(np.arange(i0, i1))
+        if any(self._feet[limb][i0:i1].any() for limb in seg.end_effectors):
+            moved = {
+                limb: EndEffectorTrajectory(
+                    ee.position + np.c_[self._feet[limb][i0:i1], np.zeros(i1 - i0)], ee.rotation
+                )
+                for limb, ee in seg.end_effectors.items()
+            }
+            seg = replace(seg, end_effectors=moved)
         return reequilibrate_horizon(
-            replace(seg, end_effectors=moved),
+            seg,
             plan.k_cog[i0:i1],
             plan.cog_height[i0:i1],
             e0,
@@ -474,7 +478,9 @@ class OnlineReequilibration:
         span = self._feet_until - self._feet_since
         return _smoothstep((time_s - self._feet_since) / span) if span > 0 else 1.0
 
-    def _adjust_step(self, info: MutableMapping[str, Any], time_s: float, e0: np.ndarray, v0: np.ndarray) -> bool:
+    def _adjust_step(
+        self, info: MutableMapping[str, Any], time_s: float, e0: np.ndarray, v0: np.ndarray
+    ) -> bool:
         """Move the next foothold to the capture point predicted at its touchdown, and every later
         foothold by as much (see the module docstring); whether footholds moved."""
         plan, g = self._plan, self.params
@@ -496,7 +502,7 @@ class OnlineReequilibration:
         zmp_d = np.asarray(info["zmp_desired"][:2], dtype=float) + self._plan_row(f, self._zmp_change)
         wanted = error * growth / (growth - 1.0)
         polygon = self._support_polygon(self._base_info(info))
-        reach = wanted * ray_fraction(zmp_d, wanted, polygon, g.zmp_margin_m)
+        reach = wanted * ray_fraction(zmp_d.tolist(), wanted.tolist(), polygon, g.zmp_margin_m)
         predicted = growth * (error - reach) + reach  # the DCM error at the touchdown, m
         # Move the foothold only as far as it takes for its sole to contain the predicted capture
         # point, ``capture_margin_m`` inside its edges (world axes: the walk's soles are not turned).
@@ -537,7 +543,8 @@ class OnlineReequilibration:
             raise H5GymError("online: this motion does not step: no footholds to move")
         later = len(self._steps) if g.shift_later > 0 else first + 1
         self._steps[first:later] = [
-            replace(s, position=(s.position[0] + move[0], s.position[1] + move[1])) for s in self._steps[first:later]
+            replace(s, position=(s.position[0] + move[0], s.position[1] + move[1]))
+            for s in self._steps[first:later]
         ]
         planned, target = self._planned_steps[first], self._steps[first].position
         self._feet_before = {limb: self._foot_path(limb, time_s) for limb in self._feet}

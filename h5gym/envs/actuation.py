@@ -108,7 +108,9 @@ class TorsoOffsetIK:
             for k, w in zip(samples, weights, strict=True):
                 x, y, z = self._torso[k]
                 if isinstance(rows, NumericLimbTargets):  # warm-started at the planned angles
-                    angles = tuple(rows.solve_sample(k, (x + dx - fx, y + dy - fy, z - fz), np.array(planned[k])))
+                    angles = tuple(
+                        rows.solve_sample(k, (x + dx - fx, y + dy - fy, z - fz), np.array(planned[k]))
+                    )
                 else:
                     angles = limb_ik_sample(limb, rows[k], (x + dx - fx, y + dy - fy, z - fz), self._times[k])
                 for j, (solved, before) in enumerate(zip(angles, planned[k], strict=True)):

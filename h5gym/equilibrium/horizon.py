@@ -31,7 +31,7 @@ import numpy as np
 from scipy import sparse
 from scipy.linalg import solve_banded, solveh_banded
 
-from h5gym.dynamics.wbt import EndEffectorTrajectory, WholeBodyTrajectory
+from h5gym.dynamics.wbt import WholeBodyTrajectory
 from h5gym.dynamics.zmp import GRAVITY, ZmpEvaluator
 from h5gym.equilibrium.generator import evaluate_zmp
 from h5gym.errors import H5GymError
@@ -86,9 +86,7 @@ def recovery_path(
     a = _stiffness(cog_height, cog_height_acc, dt)
     rows = np.arange(1, n - 1)
     # A restricted to the interior rows, (n−2, n): a r_{i−1} + (1 − 2a) r_i + a r_{i+1}.
-    op = sparse.diags(
-        [a[rows], 1.0 - 2.0 * a[rows], a[rows]], [0, 1, 2], shape=(n - 2, n), format="csc"
-    )
+    op = sparse.diags([a[rows], 1.0 - 2.0 * a[rows], a[rows]], [0, 1, 2], shape=(n - 2, n), format="csc")
     fixed = np.array([0, 1, n - 2, n - 1])
     free = np.arange(2, n - 2)
     r_fixed = np.stack([start_offset, start_offset + dt * np.asarray(start_velocity), d[-2], d[-1]])
@@ -127,24 +125,6 @@ def anchored_correction(
     rhs = np.array(zmp_error, dtype=float, copy=True)
     rhs[:2] = 0.0
     return np.asarray(solve_banded((1, 1), banded, rhs, check_finite=False))
-
-
-def horizon_segment(wbt: WholeBodyTrajectory, start: int, stop: int) -> WholeBodyTrajectory:
-    """Samples ``start:stop`` of ``wbt`` as a trajectory of their own (times kept)."""
-    s = slice(start, stop)
-    return replace(
-        wbt,
-        t=wbt.t[s],
-        torso_pos=wbt.torso_pos[s],
-        torso_rot=wbt.torso_rot[s],
-        joints=wbt.joints[s],
-        end_effectors={
-            name: EndEffectorTrajectory(ee.position[s], ee.rotation[s]) for name, ee in wbt.end_effectors.items()
-        },
-        contacts={name: mask[s] for name, mask in wbt.contacts.items()},
-        zmp_ref=wbt.zmp_ref[s],
-        support_normal=wbt.support_normal[s],
-    )
 
 
 @dataclass(frozen=True)
@@ -200,8 +180,9 @@ def reequilibrate_horizon(
     """Re-equilibrate ``segment`` (an equilibrated horizon) from a measured COG deviation.
 
     Args:
-        segment: the horizon of the plan (:func:`horizon_segment`), its torso equilibrated for
-            ``segment.zmp_ref``; a moved foothold is already in its end effectors.
+        segment: the horizon of the plan (``WholeBodyTrajectory.at``), its torso equilibrated for
+            ``segment.zmp_ref`` (``wbt.at(np.arange(start, stop))``); a moved foothold is
+            already in its end effectors.
         k_cog: Δtorso/Δcog per sample and horizontal axis, (N, 2).
         cog_height: the plan's COG height above the support plane, m, (N,).
         start_offset: measured minus planned COG, horizontal, m, (2,).
@@ -223,12 +204,17 @@ def reequilibrate_horizon(
     dt = segment.dt
     if evaluator is None:
         movable = [int(i) for name in segment.end_effectors for i in segment.robot.limbs[name].q_index]
-        evaluator = ZmpEvaluator(segment.robot, segment.configurations(), segment.torso_rot, dt, movable=movable)
+        evaluator = ZmpEvaluator(
+            segment.robot, segment.configurations(), segment.torso_rot, dt, movable=movable
+        )
     height_acc = np.zeros(n)  # the planned height's acceleration, refined by the first evaluation
     r = recovery_path(start_offset, start_velocity, d, cog_height, height_acc, dt)
     desired = segment.zmp_ref.copy()
     desired[:, :2] += zmp_change(r, cog_height, height_acc, dt)
     target = replace(segment, zmp_ref=desired)
+    for key in ("_limb_targets", "torso_quat"):  # they do not depend on the desired ZMP
+        if key in segment.__dict__:
+            target.__dict__[key] = segment.__dict__[key]
     torso = segment.torso_pos.copy()
     torso[:, :2] += k_cog * r
     residual = np.zeros((n, 3)) if zmp_residual is None else np.asarray(zmp_residual, dtype=float)
