@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import math
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -21,7 +22,8 @@ from h5gym.dynamics.kinematics import frame_poses, rotation_to_quaternion
 from h5gym.dynamics.robot import Robot, build_robot
 from h5gym.dynamics.support import contact_corners, equilibrium_check
 from h5gym.dynamics.zmp import GRAVITY, multibody_zmp
-from h5gym.errors import RobotDescriptionError
+from h5gym.errors import MotionSpecError, RobotDescriptionError
+from h5gym.motion.loader import load_motion
 from h5gym.scene import Box
 from h5gym.sim import ENGINES, engine_available, world_class
 
@@ -282,3 +284,15 @@ def test_env_measures_the_zmp_on_the_slanted_plane() -> None:
     assert rms < float(np.sqrt(np.mean(floor_error**2)))
     # On the floor the measured ZMP is the floor ZMP.
     np.testing.assert_array_equal(measured[~slanted & (t > 3.0)], floor[~slanted & (t > 3.0)])
+
+
+def test_a_seat_too_low_is_one_line(tmp_path: Path) -> None:
+    """A seat below the stand-up's range is one line naming the field; nothing is built. (Below
+    0.32 m the hips would flex past l_hip_pitch's limit, -2.3 rad, while rising: the build of a
+    0.30 m seat, bypassing the range, fails at t = 2.02 s.)"""
+    path = tmp_path / "low_seat.yaml"
+    path.write_text("plugin: stand_up_arms\nrobot: h5\nparams: {seat_height: 0.25}\n")
+    with pytest.raises(MotionSpecError) as err:
+        load_motion(path)
+    message = str(err.value)
+    assert message == f"{path}:3: params.seat_height: must be >= 0.32, got 0.25", message
