@@ -308,17 +308,21 @@ def verdict(rows: list[dict[str, Any]], trained_motion: str | None) -> str:
 
 
 def gains_note(residual_gains: dict[str, float] | None, policy_settings: dict[str, Any]) -> str:
-    """Which policy the residual rows play, and whether its compensator is the default one."""
+    """Which policy the residual rows play, and whether its compensator is the one of the
+    ``compensator`` rows of its motion (the defaults, or the motion file's ``controller:`` block)."""
+    from h5gym.envs import motion_controller_gains
     from h5gym.wrappers import DEFAULT_GAINS
 
-    same = residual_gains is None or residual_gains == DEFAULT_GAINS
+    motion = BUILTIN_ENVS.get(policy_settings.get("env_id", ""), "walk")
+    compensator = {**DEFAULT_GAINS, **motion_controller_gains(motion, "torso_compliance")}
+    same = residual_gains is None or residual_gains == compensator
     return (
         f"Residual: `{policy_settings.get('command')}` ({policy_settings.get('timesteps')} steps), "
         "deterministic, on the compensator gains it was trained with"
         + (
-            ", which are the defaults of the `compensator` rows."
+            ", which are those of the `compensator` rows."
             if same
-            else f" ({residual_gains}); the `compensator` rows use the current defaults ({DEFAULT_GAINS})."
+            else f" ({residual_gains}); the `compensator` rows of {motion} use {compensator}."
         )
     )
 
