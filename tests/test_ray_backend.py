@@ -103,3 +103,23 @@ def test_a_failed_episode_is_counted_in_its_row() -> None:
     assert row["zmp_rms_mm"] == 10.0
     clean = summarise("compensator", "walk", NOMINAL, [0], episodes[:1])
     assert "failed" not in clean and "errors" not in clean
+
+
+def test_without_ray_the_backend_is_one_line_naming_the_target(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from h5gym.eval.backends import BackendUnavailableError, make_backend
+
+    monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` raises ImportError
+    with pytest.raises(BackendUnavailableError, match=r"make setup-ray"):
+        make_backend("ray", 1)
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "scripts"))
+    import benchmark
+
+    args = ["--backend", "ray", "--controllers", "input", "--motions", "walk", "--out", str(tmp_path)]
+    assert benchmark.main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        "benchmark: the ray backend needs Ray: install it with `make setup-ray` (the extra h5gym[ray])"
+    ]
+    assert list(tmp_path.iterdir()) == []
