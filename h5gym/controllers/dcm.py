@@ -42,8 +42,13 @@ import numpy as np
 from h5gym.controllers.base import Command, Gains
 from h5gym.controllers.torso_compliance import ZmpTracker
 from h5gym.dynamics.feedforward import contact_split
-from h5gym.dynamics.scalar import convex_hull
-from h5gym.dynamics.stabilizer import capture_point, clamp_to_polygon, dcm_feedback_zmp, distribute_zmp
+from h5gym.dynamics.stabilizer import (
+    capture_point,
+    clamp_to_polygon,
+    dcm_feedback_zmp,
+    distribute_zmp,
+    patch_hull,
+)
 from h5gym.dynamics.zmp import GRAVITY
 from h5gym.envs.commands import FootAdjustment
 from h5gym.errors import H5GymError
@@ -179,16 +184,7 @@ class DcmStabilizer:
         rotations = info["contact_rotation_desired"][active]
         sizes = self._sizes[active]
         if len(active):
-            corners = []
-            for c, r, (sx, sy) in zip(centres, rotations, sizes, strict=True):
-                for u, v in (
-                    (0.5 * sx, 0.5 * sy),
-                    (-0.5 * sx, 0.5 * sy),
-                    (-0.5 * sx, -0.5 * sy),
-                    (0.5 * sx, -0.5 * sy),
-                ):
-                    corners.append((c[0] + r[0, 0] * u + r[0, 1] * v, c[1] + r[1, 0] * u + r[1, 1] * v))
-            zmp_cmd = clamp_to_polygon(zmp_cmd, convex_hull(corners), g.zmp_margin_m)
+            zmp_cmd = clamp_to_polygon(zmp_cmd, patch_hull(centres, rotations, sizes), g.zmp_margin_m)
         offset = self.tracker.track(list(zmp_cmd), info)
 
         k = len(names)

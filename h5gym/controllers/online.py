@@ -52,13 +52,12 @@ import math
 import time
 from collections.abc import Mapping, MutableMapping
 from dataclasses import asdict, dataclass, replace
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple
 
 import numpy as np
 
 from h5gym.controllers.base import Command, Controller, Gains, make_controller
-from h5gym.dynamics.scalar import convex_hull
-from h5gym.dynamics.stabilizer import capture_point, ray_fraction
+from h5gym.dynamics.stabilizer import capture_point, patch_hull, ray_fraction
 from h5gym.dynamics.wbt import EndEffectorTrajectory
 from h5gym.dynamics.zmp import GRAVITY, central_difference
 from h5gym.envs.commands import FootAdjustment
@@ -160,6 +159,18 @@ class _Path:
             for a in (self.torso_offset, self.cog_offset, self.cog_rate_offset, self.zmp_desired)
         )
         return torso, cog, rate, zmp
+
+
+class _References(NamedTuple):
+    """What the base controller and the command take from the running path at one time: the
+    torso's, COG's and COG rate's offsets from the plan (m, m/s, (2,)), the desired ZMP (m, (3,);
+    None: the plan's) and the moved soles' horizontal offsets by contact name (m, (2,))."""
+
+    torso_offset: np.ndarray
+    cog_offset: np.ndarray
+    cog_rate_offset: np.ndarray
+    zmp_desired: np.ndarray | None
+    feet: dict[str, np.ndarray]
 
 
 def _smoothstep(x: float) -> float:
@@ -271,15 +282,16 @@ class OnlineReequilibration:
             "footholds_moved": 0,
             "foothold_shift_m": np.zeros(2),
         }
-        base_command = self.base.reset(self._base_info(info), control_dt_s)
-        return self._compose(info, base_command)
+        refs = self._references(float(info["time_s"]))
+        return self._compose(info, self.base.reset(self._base_info(info, refs), control_dt_s), refs)
 
     def command(self, info: MutableMapping[str, Any]) -> Command:
         """The next step's command: replan when due, then the base on the re-planned references."""
         self._k += 1
         if self._k % self._every == 0:
             self._replan(info)
-        return self._compose(info, self.base.command(self._base_info(info)))
+        refs = self._references(float(info["time_s"]))
+        return self._compose(info, self.base.command(self._base_info(info, refs)), refs)
 
     # ----------------------------------------------------------------------------------------------
 
@@ -322,10 +334,13 @@ class OnlineReequilibration:
                 out[contact] = offset
         return out
 
-    def _base_info(self, info: MutableMapping[str, Any]) -> MutableMapping[str, Any]:
+    def _references(self, time_s: float) -> _References:
+        """The running path's offsets and desired ZMP, and the moved soles' offsets, at a time."""
+        return _References(*self._sample(time_s), self._foot_offsets(time_s))
+
+    def _base_info(self, info: MutableMapping[str, Any], refs: _References) -> MutableMapping[str, Any]:
         """``info`` with the re-planned references in place of the plan's (a shallow copy)."""
-        _, cog, rate, zmp = self._sample(float(info["time_s"]))
-        feet = self._foot_offsets(float(info["time_s"]))
+        _, cog, rate, zmp, feet = refs
         if zmp is None and not feet:
             return info
         out = dict(info)
@@ -340,10 +355,10 @@ class OnlineReequilibration:
             out["contact_position_desired"] = position
         return out
 
-    def _compose(self, info: MutableMapping[str, Any], base: Command) -> Command:
-        torso, *_ = self._sample(float(info["time_s"]))
+    def _compose(self, info: MutableMapping[str, Any], base: Command, refs: _References) -> Command:
+        torso = refs.torso_offset
         feet = dict(base.feet)
-        for contact, offset in self._foot_offsets(float(info["time_s"])).items():
+        for contact, offset in refs.feet.items():
             adj = feet.get(contact, FootAdjustment())
             feet[contact] = replace(adj, x_m=float(offset[0]), y_m=float(offset[1]))
         entries = {**base.entries, **self._report}
@@ -459,13 +474,12 @@ class OnlineReequilibration:
 
     def _support_polygon(self, info: MutableMapping[str, Any]) -> list[tuple[float, float]]:
         """The convex hull of the soles and palms the plan loads now, world x, y, m ([] if none)."""
-        corners = []
-        for k in np.flatnonzero(info["contact_active_desired"]):
-            c, r = info["contact_position_desired"][k], info["contact_rotation_desired"][k]
-            sx, sy = 0.5 * self._sizes[k]
-            for u, v in ((sx, sy), (-sx, sy), (-sx, -sy), (sx, -sy)):
-                corners.append((c[0] + r[0, 0] * u + r[0, 1] * v, c[1] + r[1, 0] * u + r[1, 1] * v))
-        return convex_hull(corners) if corners else []
+        active = np.flatnonzero(info["contact_active_desired"])
+        return patch_hull(
+            info["contact_position_desired"][active],
+            info["contact_rotation_desired"][active],
+            self._sizes[active],
+        )
 
     def _foot_path(self, limb: str, time_s: float) -> np.ndarray:
         """A limb's offset path (T, 2) as it runs now (mid-blend: the blend frozen at ``time_s``)."""
@@ -501,7 +515,7 @@ class OnlineReequilibration:
         # as the support polygon (footholds as they are now) allows; what it leaves grows until then.
         zmp_d = np.asarray(info["zmp_desired"][:2], dtype=float) + self._plan_row(f, self._zmp_change)
         wanted = error * growth / (growth - 1.0)
-        polygon = self._support_polygon(self._base_info(info))
+        polygon = self._support_polygon(self._base_info(info, self._references(time_s)))
         reach = wanted * ray_fraction(zmp_d.tolist(), wanted.tolist(), polygon, g.zmp_margin_m)
         predicted = growth * (error - reach) + reach  # the DCM error at the touchdown, m
         # Move the foothold only as far as it takes for its sole to contain the predicted capture

@@ -15,6 +15,8 @@ from collections.abc import Sequence
 import numpy as np
 from scipy.optimize import linprog
 
+from h5gym.dynamics.scalar import convex_hull
+
 
 def capture_point(cog: Sequence[float], cog_velocity: Sequence[float], omega: float) -> tuple[float, float]:
     """The DCM ξ = c + ċ / ω (world x, y, m) of a COG c (m), its velocity ċ (m/s), ω (rad/s)."""
@@ -48,6 +50,22 @@ def dcm_feedback_zmp(
     return tuple(  # type: ignore[return-value]
         zmp_desired[a] + kp * (dcm[a] - dcm_desired[a]) + ki * dcm_integral[a] for a in range(2)
     )
+
+
+def patch_hull(centres: np.ndarray, rotations: np.ndarray, sizes: np.ndarray) -> list[tuple[float, float]]:
+    """Counter-clockwise convex hull (world x, y, m) of rectangular contact patches: centres (k, 3),
+    m; rotations (k, 3, 3), the patch frames in the world; sizes (k, 2), length along the patch's x
+    and width along its y, m. [] for no patch."""
+    corners = []
+    for c, r, (sx, sy) in zip(centres, rotations, sizes, strict=True):
+        for u, v in (
+            (0.5 * sx, 0.5 * sy),
+            (-0.5 * sx, 0.5 * sy),
+            (-0.5 * sx, -0.5 * sy),
+            (0.5 * sx, -0.5 * sy),
+        ):
+            corners.append((c[0] + r[0, 0] * u + r[0, 1] * v, c[1] + r[1, 0] * u + r[1, 1] * v))
+    return convex_hull(corners) if corners else []
 
 
 def ray_fraction(
