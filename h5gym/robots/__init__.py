@@ -1,6 +1,8 @@
 """Robot files: a URDF plus a small YAML robot file (frames, limbs, contacts, standing posture).
 
-H5 ships as the built-in robot ``h5``; Unitree G1 (``g1``) and Romeo (``romeo``) ship as robot files
+H5 ships as the built-in robot ``h5`` and, with a seat patch under each thigh for the seated
+motions, ``h5_seated`` (the same URDF; its extra contacts add to an environment's observation, so
+``h5``'s stay as they were); Unitree G1 (``g1``) and Romeo (``romeo``) ship as robot files
 whose URDF and meshes come from the optional ``example-robot-data`` package (``make setup-robots``).
 Any other robot is named by the path of its robot file, whose ``urdf`` field is relative to that
 file or a ``package://`` URL resolved through its ``package_dirs:`` (:mod:`h5gym.robots.urdf`).
@@ -21,6 +23,7 @@ from h5gym.robots.urdf import package_dirs, prepared_urdf, resolve
 ROBOTS_DIR = Path(__file__).resolve().parent
 BUILTIN = {
     "h5": ROBOTS_DIR / "h5" / "h5.yaml",
+    "h5_seated": ROBOTS_DIR / "h5" / "h5_seated.yaml",
     "g1": ROBOTS_DIR / "g1" / "g1.yaml",
     "romeo": ROBOTS_DIR / "romeo" / "romeo.yaml",
 }

@@ -84,6 +84,11 @@ class HumanoidParams(BaseModel):
     eye_offset: Vec3 = (0.0, 0.0, 0.0)
     eye_limit: JointLimit | None = None
     standing_knee_rad: float = Field(description="knee flexion of the nominal standing posture")
+    seat_patch: tuple[float, float] | None = Field(
+        None,
+        description="seat patch under each thigh, length from the thigh's top and width, m: "
+        "written into a second robot file NAME_seated.yaml (None: none)",
+    )
     names: dict[str, str] = Field(
         default_factory=dict,
         description="optional renaming of the canonical link and joint names (canonical -> new)",
@@ -298,3 +303,32 @@ def build_robot_file(params: HumanoidParams, urdf_file: str) -> dict[str, object
             "joints": {k: round(float(v), 9) for k, v in posture.items()},
         },
     }
+
+
+def seated_robot_file(params: HumanoidParams, urdf_file: str) -> dict[str, object] | None:
+    """:func:`build_robot_file`'s robot file plus a seat patch under each thigh (``l_thigh``,
+    ``r_thigh``), named ``NAME_seated``; None without ``seat_patch``.
+
+    Each patch lies on the thigh link (the link after the hip pitch joint) at the bottom of its
+    shape (half its x extent behind the axis, the side a level thigh sits on), from the shape's top
+    ``seat_patch[0]`` along the thigh; its x axis points along the thigh to the knee, its z axis
+    (the normal) out of the seat when the thigh is level.
+    """
+    if params.seat_patch is None:
+        return None
+    n = params.names.get
+    thigh = params.leg.links[2]
+    length, width = params.seat_patch
+    top = thigh.center[2] + 0.5 * thigh.size[2]
+    out = build_robot_file(params, urdf_file)
+    out["name"] = f"{params.name}_seated"
+    contacts = dict(out["contacts"])  # type: ignore[call-overload]
+    for side in ("l", "r"):
+        contacts[f"{side}_thigh"] = {
+            "size": [length, width],
+            "link": n(f"{side}_leg3_link", f"{side}_leg3_link"),
+            "xyz": [round(-0.5 * thigh.size[0], 9), 0.0, round(top - 0.5 * length, 9)],
+            "rpy": [0.0, round(float(np.pi / 2), 9), 0.0],
+        }
+    out["contacts"] = contacts
+    return out
