@@ -54,6 +54,7 @@ from tqdm import tqdm
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _report import git_commit, machine, table, update_section
 
+from h5gym.controllers import OnlineGains
 from h5gym.envs import BUILTIN_ENVS
 from h5gym.eval import (
     CONFIDENCE,
@@ -204,20 +205,16 @@ def max_push_table(
         body.append(
             [c, *(f"{means[c][m]:.1f}" for m in motions), f"{np.mean(list(means[c].values())):.1f}", share]
         )
-    limits = {
-        m: {r["seed"]: r["capture_limit_Ns"] for r in results if r["motion"] == m and "capture_limit_Ns" in r}
-        for m in motions
-    }
-    if all(limits.values()):
-        per_motion = [float(np.mean(list(limits[m].values()))) for m in motions]
-        body.append(
-            [
-                "no-step limit J_max (the plan)",
-                *(f"{v:.1f}" for v in per_motion),
-                f"{np.mean(per_motion):.1f}",
-                "1",
-            ]
-        )
+    # Figures of the plan (LIPM, h5gym.eval.push): the same for every controller of a seed.
+    for key, label in (
+        ("capture_limit_Ns", "no-step limit J_max (the plan)"),
+        ("one_step_limit_Ns", "one-step limit, the plan's step"),
+        ("step_limit_Ns", f"one-step limit, foothold moved ≤ {OnlineGains().max_step_shift_m:g} m"),
+    ):
+        limits = {m: {r["seed"]: r[key] for r in results if r["motion"] == m and key in r} for m in motions}
+        if all(limits.values()):
+            per_motion = [float(np.mean(list(limits[m].values()))) for m in motions]
+            body.append([label, *(f"{v:.1f}" for v in per_motion), f"{np.mean(per_motion):.1f}", ""])
     return table(header, body), means
 
 

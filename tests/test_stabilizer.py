@@ -20,10 +20,13 @@ from h5gym.dynamics.stabilizer import (
     clamp_to_polygon,
     dcm_feedback_zmp,
     distribute_zmp,
+    one_step_dcm_limit_m,
     push_limit_Ns,
 )
 from h5gym.envs.commands import FootAdjustment
 from h5gym.envs.h5_motion import H5MotionEnv
+from h5gym.envs.plan import load_plan
+from h5gym.eval.push import step_capture_limits
 from h5gym.wrappers import ControlledEnv
 
 
@@ -123,6 +126,65 @@ def test_push_limit_is_m_omega_times_the_distance_to_the_edge() -> None:
     diagonal = push_limit_Ns((0.0, 0.0), (2.0, 1.0), rect, m, omega)
     assert diagonal == pytest.approx(m * omega * math.hypot(0.1, 0.05))
     assert push_limit_Ns((0.2, 0.0), (-1.0, 0.0), rect, m, omega) == 0.0
+
+
+def test_one_step_limit_is_the_largest_deviation_an_integrated_lipm_captures() -> None:
+    """The closed form against an independent integration: a LIPM DCM deviation ė = ω (e − d(t)),
+    the ZMP held at a reserve d(t) that varies per sample, integrated with RK4 on 50 sub-steps per
+    sample; bisection on e₀ for e(τ) = R gives the same limit to 1e-6 m. Fixed points: with d = R
+    the limit is d at any τ; for a long τ it tends to the reserve."""
+    omega, dt, touchdown = 3.9, 0.005, 0.06
+    reserve = 0.03 + 0.02 * np.sin(np.linspace(0.0, 3.0, 80))
+
+    def deviation_at_touchdown(e0: float) -> float:
+        e, h = e0, dt / 50
+        for d in reserve:
+            for _ in range(50):
+                k1 = omega * (e - d)
+                k2 = omega * (e + 0.5 * h * k1 - d)
+                k3 = omega * (e + 0.5 * h * k2 - d)
+                k4 = omega * (e + h * k3 - d)
+                e += h * (k1 + 2 * k2 + 2 * k3 + k4) / 6
+        return e
+
+    lo, hi = 0.0, 1.0
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if deviation_at_touchdown(mid) <= touchdown else (lo, mid)
+    assert one_step_dcm_limit_m(reserve, dt, omega, touchdown) == pytest.approx(lo, abs=1e-6)
+    assert one_step_dcm_limit_m(np.full(40, 0.05), dt, omega, 0.05) == pytest.approx(0.05, abs=1e-12)
+    assert one_step_dcm_limit_m(np.full(2000, 0.05), dt, omega, 0.3) == pytest.approx(0.05, abs=1e-6)
+    assert one_step_dcm_limit_m([], dt, omega, 0.07) == pytest.approx(0.07)
+
+
+def test_one_step_limits_of_the_walk_grow_with_the_foothold_bound_and_respect_the_other_foot() -> None:
+    """On the built-in walk: without a foothold move the two limits agree; a larger move bound
+    never lowers the limit and raises it for a forward push in single support, by at most
+    m ω × shift × e^{−ωτ} (the move enters only through the touchdown's reserve); a sideways push
+    towards the stance sole cannot be helped by a landing foot that may not cross it."""
+    plan = load_plan("walk")
+    single = np.flatnonzero(plan.contact_active.sum(axis=1) == 1)
+    t = float(plan.t[single[len(single) // 2]])
+    limits = {
+        shift: step_capture_limits(plan, t, (1.0, 0.0), max_shift_m=shift, min_width_m=0.12)
+        for shift in (0.0, 0.1, 0.2)
+    }
+    assert limits[0.0]["step_limit_Ns"] == pytest.approx(limits[0.0]["one_step_limit_Ns"], abs=1e-12)
+    gains = [limits[s]["step_limit_Ns"] - limits[0.0]["one_step_limit_Ns"] for s in (0.1, 0.2)]
+    omega = math.sqrt(9.81 / float(plan.cog_height[single[len(single) // 2]]))
+    tau = limits[0.0]["touchdown_in_s"]
+    assert 0.0 < gains[0] < gains[1] <= plan.robot.mass * omega * 0.2 * math.exp(-omega * tau) + 1e-9
+    i = single[len(single) // 2]
+    stance = int(np.flatnonzero(plan.contact_active[i])[0])
+    landing = plan.contact_active[i + 1 :] & ~plan.contact_active[i:-1]
+    swing = int(np.flatnonzero(landing[np.flatnonzero(landing.any(axis=1))[0]])[0])
+    lateral = plan.contact_rotation[i, stance][:2, 1]
+    swing_side = float(
+        np.sign((plan.contact_position[i, swing, :2] - plan.contact_position[i, stance, :2]) @ lateral)
+    )
+    towards_stance = -swing_side * lateral
+    crossing = step_capture_limits(plan, t, towards_stance, max_shift_m=0.2, min_width_m=0.12)
+    assert crossing["step_limit_Ns"] == pytest.approx(crossing["one_step_limit_Ns"], abs=1e-9)
 
 
 class _Fixed:

@@ -253,6 +253,35 @@ def _distribute_lp(
     return np.array([alpha, 1.0 - alpha]), cops
 
 
+def ray_distance(
+    point: Sequence[float] | np.ndarray,
+    direction: Sequence[float] | np.ndarray,
+    hull: Sequence[tuple[float, float]],
+) -> float:
+    """Distance (m) from ``point`` (world x, y, m) to the boundary of the convex polygon ``hull``
+    (CCW vertices) along the horizontal ``direction`` (normalised here).
+
+    0 when the point is outside the polygon, the polygon has fewer than 3 vertices or the direction
+    is zero; the distance to the far side when the ray leaves through an edge.
+    """
+    ux, uy = float(direction[0]), float(direction[1])
+    norm = math.hypot(ux, uy)
+    if len(hull) < 3 or norm == 0.0:
+        return 0.0
+    ux, uy = ux / norm, uy / norm
+    x, y = float(point[0]), float(point[1])
+    distance = math.inf
+    for a, b in zip(hull, [*hull[1:], hull[0]], strict=True):
+        ex, ey = b[0] - a[0], b[1] - a[1]
+        inward = -ey * (x - a[0]) + ex * (y - a[1])  # > 0: left of the CCW edge, inside
+        if inward < 0.0:
+            return 0.0
+        speed = -(-ey * ux + ex * uy)  # how fast the ray approaches the edge's line
+        if speed > 0.0:
+            distance = min(distance, inward / speed)
+    return 0.0 if distance == math.inf else distance
+
+
 def push_limit_Ns(
     dcm: Sequence[float] | np.ndarray,
     direction: Sequence[float] | np.ndarray,
@@ -264,9 +293,10 @@ def push_limit_Ns(
 
     An impulse J moves the DCM by J / (m ω) along its direction; without a step the robot
     recovers only while the DCM stays inside the support polygon. d is the distance from ``dcm``
-    (world x, y, m) to the polygon's boundary along the unit horizontal ``direction``; 0 when the
-    DCM is already outside (or the polygon is degenerate): in walking, the DCM runs ahead of the
-    stance sole between steps, and only the planned next step recovers it.
+    (world x, y, m) to the polygon's boundary along the unit horizontal ``direction``
+    (:func:`ray_distance`); 0 when the DCM is already outside (or the polygon is degenerate): in
+    walking, the DCM runs ahead of the stance sole between steps, and only the planned next step
+    recovers it.
 
     Args:
         dcm: the DCM at the push, m.
@@ -275,19 +305,39 @@ def push_limit_Ns(
         mass_kg: the robot's mass m, kg.
         omega: ω = √(g / z_c), rad/s.
     """
-    ux, uy = float(direction[0]), float(direction[1])
-    norm = math.hypot(ux, uy)
-    if len(hull) < 3 or norm == 0.0:
-        return 0.0
-    ux, uy = ux / norm, uy / norm
-    x, y = float(dcm[0]), float(dcm[1])
-    distance = math.inf
-    for a, b in zip(hull, [*hull[1:], hull[0]], strict=True):
-        ex, ey = b[0] - a[0], b[1] - a[1]
-        inward = -ey * (x - a[0]) + ex * (y - a[1])  # > 0: left of the CCW edge, inside
-        if inward < 0.0:
-            return 0.0
-        speed = -(-ey * ux + ex * uy)  # how fast the ray approaches the edge's line
-        if speed > 0.0:
-            distance = min(distance, inward / speed)
-    return mass_kg * omega * (0.0 if distance == math.inf else distance)
+    return mass_kg * omega * ray_distance(dcm, direction, hull)
+
+
+def one_step_dcm_limit_m(
+    zmp_reserve_m: Sequence[float] | np.ndarray, dt: float, omega: float, touchdown_reserve_m: float
+) -> float:
+    """The largest DCM deviation (m, along a push's direction u) that one step can still capture.
+
+    LIPM bound of one-step capturability (Koolen et al. 2012, "Capturability-based analysis and
+    control of legged locomotion", with a time-varying support). A deviation e₀ = J / (m ω) of the
+    DCM from the plan's grows as ė = ω (e − δp), where δp ≤ d(s) is how far the ZMP can be moved
+    along u from the plan's ZMP inside the support of the instant. With the ZMP held at that edge
+    (the best an ankle strategy can do), the deviation at the touchdown, τ = n dt after the push, is
+
+        e(τ) = e₀ e^{ωτ} − Σᵢ dᵢ (e^{ω(τ − sᵢ)} − e^{ω(τ − sᵢ₊₁)}),  sᵢ = i dt,
+
+    exactly, for a reserve dᵢ constant over each sample. The step captures it when
+    e(τ) ≤ R, R the distance from the plan's DCM at the touchdown to the edge, along u, of the
+    support polygon with the landed sole. Hence
+
+        e₀ ≤ R e^{−ωτ} + Σᵢ dᵢ (e^{−ω sᵢ} − e^{−ω sᵢ₊₁}),
+
+    clipped at 0. A foothold moved by a step adjustment enters through R only, scaled by
+    e^{−ωτ}: on a slow step a moved foothold buys little.
+
+    Args:
+        zmp_reserve_m: dᵢ, m, one per sample from the push to the touchdown (n ≥ 0 samples;
+            negative where the plan's ZMP lies outside the support along u).
+        dt: the sample period, s.
+        omega: ω = √(g / z_c), rad/s.
+        touchdown_reserve_m: R, m.
+    """
+    d = np.asarray(zmp_reserve_m, dtype=float)
+    s = np.arange(len(d) + 1) * dt
+    decay = np.exp(-omega * s)
+    return max(0.0, touchdown_reserve_m * float(decay[-1]) + float(d @ (decay[:-1] - decay[1:])))
