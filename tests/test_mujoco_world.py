@@ -178,6 +178,34 @@ def test_contact_forces_and_push_balance_the_momentum(h5: Robot) -> None:
     assert np.abs(impulse[:2]).max() < 0.5 * np.abs(push[:2] * 400 * dt).max()  # friction resists
 
 
+@pytest.mark.parametrize("cone", ["elliptic", "pyramidal"])
+def test_sensed_forces_are_mujocos_contact_forces(h5: Robot, cone: str) -> None:
+    """Standing with the torso 2 cm forward: the total sensed force and its moment are those of
+    ``mj_contactForce`` on every robot-floor contact (its frame to the world, on the robot), and
+    the floor carries the weight; the elliptic cone's forces are read from ``efc_force`` directly,
+    the pyramidal one's decoded."""
+    import mujoco
+
+    q = standing(h5, 0.02)
+    with MujocoWorld(h5, cone=cone) as world:
+        hold(world, q, 0.5)
+        sensing = world.sensing()
+        m, d = world.model, world.data
+        force, moment, wrench = np.zeros(3), np.zeros(3), np.zeros(6)
+        for i in range(d.ncon):
+            contact = d.contact[i]
+            if (m.geom_bodyid[contact.geom] > 0).tolist() != [False, True]:
+                continue  # the floor is geom1 (its priority), the robot geom2
+            mujoco.mj_contactForce(m, d, i, wrench)
+            f = contact.frame.reshape(3, 3).T @ wrench[:3]  # on geom2: the robot
+            force += f
+            moment += np.cross(contact.pos, f)
+        assert d.ncon >= 8  # four corners per sole box
+    np.testing.assert_allclose(sensing.total_force, force, rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(sensing.total_moment, moment, rtol=1e-12, atol=1e-9)
+    assert sensing.total_force[2] == pytest.approx(h5.mass * GRAVITY, rel=0.005)
+
+
 def test_mass_scale_changes_the_measured_weight(h5: Robot) -> None:
     torso_mass = h5.model.inertias[1].mass
     with MujocoWorld(h5, mass_scale=1.2) as world:
