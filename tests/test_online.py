@@ -13,12 +13,12 @@ import pytest
 
 from h5gym.controllers import OnlineReequilibration, make_controller
 from h5gym.dynamics.kinematics import frame_poses
-from h5gym.dynamics.stabilizer import ray_fraction
+from h5gym.dynamics.stabilizer import capture_point, patch_hull, ray_distance, ray_fraction
 from h5gym.dynamics.zmp import GRAVITY, multibody_zmp
 from h5gym.envs import make_env
 from h5gym.envs.actuation import TorsoOffsetIK
 from h5gym.envs.commands import FootAdjustment
-from h5gym.envs.plan import load_plan
+from h5gym.envs.plan import MotionPlan, load_plan
 from h5gym.equilibrium.horizon import (
     EDGE_SAMPLES,
     anchored_correction,
@@ -175,11 +175,25 @@ def _online_env(**gains: float) -> ControlledEnv:
     return env
 
 
+def _touchdown_reserve(
+    plan: MotionPlan, i: int, offset: np.ndarray, dcm: tuple[float, float], direction: np.ndarray
+) -> float:
+    """Distance from ``dcm`` along ``direction`` to the edge of the support the plan loads at sample
+    ``i``, the right sole moved by ``offset`` (world x, y, m)."""
+    active = list(np.flatnonzero(plan.contact_active[i]))
+    centres = plan.contact_position[i, active].copy()
+    centres[active.index(list(plan.robot.contacts).index("r_sole")), :2] += offset
+    sizes = np.array([plan.robot.contacts[n].size for n in plan.robot.contacts])[active]
+    return ray_distance(dcm, direction, patch_hull(centres, plan.contact_rotation[i, active], sizes))
+
+
 @pytest.mark.slow
-def test_step_adjustment_puts_the_capture_point_inside_the_moved_sole() -> None:
-    """For a DCM error the stance sole cannot absorb, the next foothold moves so that its sole holds
-    the capture point predicted at the touchdown (LIPM, ZMP at the stance sole's edge), or to the
-    shift bound; the soles never come closer sideways than the bound."""
+def test_step_adjustment_moves_the_foothold_just_enough_for_the_support_to_hold_the_capture_point() -> None:
+    """For a DCM error the planned step cannot capture, the next foothold moves so that the support
+    polygon at the touchdown (stance sole and landed sole) holds the DCM error predicted there
+    (LIPM, ZMP at the stance sole's edge) ``capture_margin_m`` inside its edge, and no further
+    (one-step capturability); or to the shift bound. An error the planned step captures moves
+    nothing. The soles never come closer sideways than the bound."""
     env = _online_env(max_step_shift_m=0.15, step_adjustment=0.0)
     zero = np.zeros(env.action_space.shape)
     env.reset(seed=0)
@@ -189,9 +203,17 @@ def test_step_adjustment_puts_the_capture_point_inside_the_moved_sole() -> None:
             break
     running = env.controller
     assert isinstance(running, OnlineReequilibration)
-    for velocity, axis in (((0.45, 0.0), 0), ((0.0, -0.25), 1), ((0.9, 0.0), 0)):
+    plan = running._plan
+    assert plan is not None
+    for velocity, axis, expect_move in (
+        ((0.05, 0.0), 0, False),
+        ((0.45, 0.0), 0, True),
+        ((0.0, -0.25), 1, True),
+        ((0.9, 0.0), 0, True),
+    ):
         controller = copy.copy(running)  # each case from the same state
         controller._steps, controller._own_moves = list(running._steps), {}
+        controller._feet = dict(running._feet)  # move_footholds replaces its entries
         controller._report = dict(running._report)
         j = next(k for k, s in enumerate(controller._steps) if s.land_s > 4.5 + 0.15)
         step = controller._steps[j]
@@ -199,18 +221,32 @@ def test_step_adjustment_puts_the_capture_point_inside_the_moved_sole() -> None:
         omega = np.sqrt(GRAVITY / info["cog_height_m"])
         error = np.array(velocity) / omega
         moved = controller._adjust_step(info, info["time_s"], np.zeros(2), np.array(velocity))
-        assert moved
-        new = controller._steps[j]
-        shift = np.array(new.position) - np.array(controller._planned_steps[j].position)
+        assert moved == expect_move
+        shift = np.array(controller._steps[j].position) - np.array(controller._planned_steps[j].position)
         # Independently: the stance sole's edge along the error, then the LIPM to the touchdown.
         tau = step.land_s - info["time_s"]
         growth = np.exp(omega * tau)
         stance = info["contact_position_desired"][controller._names.index("l_sole"), :2]
         half = 0.5 * np.array([0.22, 0.13]) - controller.params.zmp_margin_m
         edge = stance[axis] + np.sign(error[axis]) * half[axis] - info["zmp_desired"][axis]
-        predicted = growth * (error[axis] - edge) + edge
-        sole_half = 0.5 * [0.22, 0.13][axis] - controller.params.capture_margin_m
-        assert abs(predicted - shift[axis]) <= sole_half + 1e-6 or abs(shift[axis]) == pytest.approx(0.15)
+        wanted = error[axis] * growth / (growth - 1.0)  # the ZMP shift that cancels it by then
+        reach = wanted if abs(wanted) <= abs(edge) else edge
+        predicted = np.zeros(2)
+        predicted[axis] = growth * (error[axis] - reach) + reach
+        # The plan's DCM and support at the touchdown, the landed sole moved by the shift.
+        i = round(step.land_s / plan.traj.dt)
+        dcm = capture_point(plan.cog[i, :2].tolist(), plan.cog_velocity[i, :2].tolist(), omega)
+
+        margin = controller.params.capture_margin_m
+        planned_reserve = _touchdown_reserve(plan, i, np.zeros(2), dcm, predicted) - margin
+        moved_reserve = _touchdown_reserve(plan, i, shift, dcm, predicted) - margin
+        size = float(np.linalg.norm(predicted))
+        if not expect_move:
+            assert size <= planned_reserve and not shift.any()
+            continue
+        assert size > planned_reserve
+        assert np.linalg.norm(shift) <= size - max(planned_reserve, 0.0) + 1e-9  # no further
+        assert size <= moved_reserve + 1e-6 or np.abs(shift).max() == pytest.approx(0.15)
         widths = [
             abs(a.position[1] - b.position[1])
             for a, b in zip(controller._steps, controller._steps[1:], strict=False)

@@ -7,9 +7,12 @@ This controller does it. At ``rate_hz`` (default 10 Hz), from the step's ``info`
    steps, :meth:`~h5gym.motion.MotionPlugin.footholds`):
    the measured DCM error Δξ = ξ − ξ* is propagated to the next touchdown, τ s away, with the ZMP
    pushed as far towards it as the current support polygon allows (Δp):
-   ``Δξ(τ) = e^{ωτ} (Δξ − Δp) + Δp``. When the landing sole would not contain that capture point
-   ``capture_margin_m`` inside its edges, the foothold (and every later one) moves just far enough
-   that it does, within ``max_step_shift_m`` per axis and with the soles at least
+   ``Δξ(τ) = e^{ωτ} (Δξ − Δp) + Δp``. When the support polygon at the touchdown (the stance sole
+   and the landed one) would not hold that error ``capture_margin_m`` inside its edge, measured
+   from the reference DCM there (one-step capturability,
+   :func:`h5gym.dynamics.stabilizer.one_step_dcm_limit_m`), the foothold (and every later one)
+   moves along the error just far enough that it does, within ``max_step_shift_m`` per axis and
+   with the soles at least
    ``min_step_width_m`` apart sideways (they never cross); the plugin
    rebuilds the swing path and the desired ZMP of the remaining steps
    (:meth:`~h5gym.motion.MotionPlugin.with_footholds`). A foothold is not moved in the last
@@ -57,7 +60,7 @@ from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple
 import numpy as np
 
 from h5gym.controllers.base import Command, Controller, Gains, make_controller
-from h5gym.dynamics.stabilizer import capture_point, patch_hull, ray_fraction
+from h5gym.dynamics.stabilizer import capture_point, patch_hull, ray_distance, ray_fraction
 from h5gym.dynamics.wbt import EndEffectorTrajectory
 from h5gym.dynamics.zmp import GRAVITY, central_difference
 from h5gym.envs.commands import FootAdjustment
@@ -81,6 +84,7 @@ _FOOTING = (
     "_zmp_change",
     "_foot_cog",
     "_foot_cog_rate",
+    "_own_moves",
 )
 #: How many times a replan halves a pending foothold move the legs cannot follow before it keeps
 #: the previous path.
@@ -100,8 +104,9 @@ class OnlineGains(Gains):
         max_iter: multibody corrections per replan at most (default 2).
         step_adjustment: 1 to move footholds, 0 not to (default 0: on H5's walk it made falls
             more frequent, docs/benchmarks.md).
-        capture_margin_m: a foothold moves when the capture point predicted at its touchdown is
-            not this far inside its sole, and just far enough to put it there, m (default 0.02).
+        capture_margin_m: a foothold moves when the DCM error predicted at its touchdown is not
+            this far inside the support polygon there (from the reference DCM), and just far
+            enough to put it there, m (default 0.02).
         max_step_shift_m: bound on a foothold's move per horizontal axis, m (default 0.15).
         min_step_width_m: least lateral distance between the soles' centres, m (default 0.12).
         min_adjust_time_s: no foothold moves in this last time before its touchdown, s
@@ -384,6 +389,7 @@ class OnlineReequilibration:
         status = "ok"
         kept = {name: getattr(self, name) for name in _FOOTING}
         kept["_steps"] = list(self._steps)
+        kept["_own_moves"] = {j: own.copy() for j, own in self._own_moves.items()}
         kept_report = (self._report["footholds_moved"], self._report["foothold_shift_m"])
         moved = False
         if self._stepping is not None and g.step_adjustment > 0:
@@ -518,14 +524,20 @@ class OnlineReequilibration:
         polygon = self._support_polygon(self._base_info(info, self._references(time_s)))
         reach = wanted * ray_fraction(zmp_d.tolist(), wanted.tolist(), polygon, g.zmp_margin_m)
         predicted = growth * (error - reach) + reach  # the DCM error at the touchdown, m
-        # Move the foothold only as far as it takes for its sole to contain the predicted capture
-        # point, ``capture_margin_m`` inside its edges (world axes: the walk's soles are not turned).
+        # Move the foothold only when the support at the touchdown, footholds as they are now,
+        # cannot hold the predicted DCM error ``capture_margin_m`` inside its edges (one-step
+        # capturability, h5gym.dynamics.stabilizer.one_step_dcm_limit_m), and only as far as that
+        # takes, along the error.
         before = np.array(step.position) - np.array(planned.position)
-        contact = plan.robot.limbs[step.limb].end_effector
-        half = 0.5 * self._sizes[self._names.index(contact)] - g.capture_margin_m
-        move = np.sign(predicted) * np.maximum(np.abs(predicted) - np.maximum(half, 0.0), 0.0)
-        if not move.any():
+        size = float(np.linalg.norm(predicted))
+        if size == 0.0:
             return False
+        dcm_ref, support = self._touchdown_support(step.land_s, omega)
+        reserve = ray_distance(dcm_ref, predicted, support)
+        shortfall = size - max(reserve - g.capture_margin_m, 0.0)
+        if shortfall <= 0.0:
+            return False
+        move = predicted * (shortfall / size)
         # A step already moved moves further the same way only: the measured DCM is noisy while a
         # sole tips, and a swing foot sent back and forth pushes the body more than it saves.
         own = self._own_moves.setdefault(j, np.zeros(2))
@@ -543,6 +555,24 @@ class OnlineReequilibration:
         own += move
         self.move_footholds(j, (float(move[0]), float(move[1])), time_s)
         return True
+
+    def _touchdown_support(self, land_s: float, omega: float) -> tuple[np.ndarray, list[tuple[float, float]]]:
+        """At a touchdown (s), footholds as they are now: the reference DCM (world x, y, m) and the
+        support polygon of the contacts the plan loads then, moved soles moved (CCW, m)."""
+        plan = self._plan
+        assert plan is not None
+        i = min(round(land_s / plan.traj.dt), len(plan.t) - 1)
+        cog = plan.cog[i, :2] + self._foot_cog[i]
+        dcm = np.array(
+            capture_point(cog.tolist(), (plan.cog_velocity[i, :2] + self._foot_cog_rate[i]).tolist(), omega)
+        )
+        active = np.flatnonzero(plan.contact_active[i])
+        centres = plan.contact_position[i, active].copy()
+        for row, k in enumerate(active):
+            limb = self._contacts.get(self._names[k])
+            if limb is not None:
+                centres[row, :2] += self._feet[limb][i]
+        return dcm, patch_hull(centres, plan.contact_rotation[i, active], self._sizes[active])
 
     def move_footholds(self, first: int, move: tuple[float, float], time_s: float) -> None:
         """Move foothold ``first`` (an index of the plugin's steps) by ``move`` (world x, y, m) at
