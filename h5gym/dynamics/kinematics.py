@@ -64,12 +64,18 @@ class LimbTargets:
         cls, limb: Limb, torso_rot: np.ndarray, end_pos: np.ndarray, end_rot: np.ndarray
     ) -> LimbTargets:
         """The closed form's targets, whatever ``limb.ik`` says (see :meth:`from_poses`)."""
+        # An orientation constant over the trajectory (the walk's torso and soles) is computed on
+        # one sample and repeated: every sample's product is the same arithmetic, so the same bits.
+        n = len(torso_rot)
+        torso_rot = _one_if_constant(torso_rot)
+        end_rot = _one_if_constant(end_rot)
         distal_rot = end_rot @ limb.end_rotation.T
-        distal_pos = end_pos - np.einsum("tij,j->ti", distal_rot, limb.end_position)
-        hip_offset = np.einsum("tij,j->ti", torso_rot, limb.root_offset)
-        distal_rot_t = np.ascontiguousarray(np.swapaxes(distal_rot, -1, -2))
+        distal_pos = end_pos - _repeat(np.einsum("tij,j->ti", distal_rot, limb.end_position), n)
+        hip_offset = _repeat(np.einsum("tij,j->ti", torso_rot, limb.root_offset), n)
+        distal_rot_t = _repeat(np.swapaxes(distal_rot, -1, -2), n)
         anchor = np.einsum("tij,tj->ti", distal_rot_t, hip_offset - distal_pos)
-        return cls(limb, distal_rot_t, anchor, np.swapaxes(torso_rot, -1, -2) @ distal_rot)
+        rel0 = _repeat(np.swapaxes(torso_rot, -1, -2) @ _repeat(distal_rot, len(torso_rot)), n)
+        return cls(limb, distal_rot_t, anchor, rel0)
 
     def solve(
         self, torso_pos: np.ndarray, t: np.ndarray | None = None, check_limits: bool = True
@@ -151,6 +157,20 @@ def _outside(q: np.ndarray, limb: Limb) -> np.ndarray:
     return (q < limb.lower - LIMIT_TOL_RAD) | (q > limb.upper + LIMIT_TOL_RAD)
 
 
+def _one_if_constant(stack: np.ndarray) -> np.ndarray:
+    """``stack`` (T, ...) or, when every sample equals the first, its first sample (1, ...)."""
+    if len(stack) > 1 and np.array_equal(stack, np.broadcast_to(stack[:1], stack.shape)):
+        return stack[:1]
+    return stack
+
+
+def _repeat(x: np.ndarray, n: int) -> np.ndarray:
+    """``x`` (T, ...) as it is, or its one sample (1, ...) repeated ``n`` times (a contiguous copy)."""
+    if len(x) == n:
+        return np.ascontiguousarray(x)
+    return np.repeat(x, n, axis=0)
+
+
 def _wrap(angle: np.ndarray) -> np.ndarray:
     return np.mod(angle + np.pi, 2.0 * np.pi) - np.pi
 
@@ -207,6 +227,11 @@ def rotation_to_quaternion(rot: np.ndarray) -> np.ndarray:
     The matrices must be rotations (orthonormal to rounding).
     """
     m = np.asarray(rot, dtype=float)
+    if m.ndim == 3:
+        # A stack of one matrix repeated (a constant orientation) is converted once.
+        one = _one_if_constant(m)
+        if len(one) < len(m):
+            return np.repeat(rotation_to_quaternion(one), len(m), axis=0)
     trace = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
     decision = np.stack([m[..., 0, 0], m[..., 1, 1], m[..., 2, 2], trace], axis=-1)
     choice = np.argmax(decision, axis=-1)

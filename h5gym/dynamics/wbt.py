@@ -137,7 +137,7 @@ class WholeBodyTrajectory:
         q[:, 3:7] = self.torso_quat
         q[:, 7:] = self.joints
         for name, angles in self.limb_angles(pos).items():
-            q[:, self.robot.limbs[name].q_index] = angles
+            q[:, _columns(self.robot.limbs[name].q_index)] = angles
         return q
 
     def validate(self) -> None:
@@ -153,7 +153,7 @@ class WholeBodyTrajectory:
         expect = {
             "torso_pos": (n, 3),
             "torso_rot": (n, 3, 3),
-            "joints": (n, len(self.robot.joint_names)),
+            "joints": (n, self.robot.model.njoints - 2),  # len(robot.joint_names), without its copy
             "zmp_ref": (n, 3),
             "support_normal": (n, 3),
         }
@@ -185,3 +185,10 @@ class WholeBodyTrajectory:
             raise H5GymError("every sample needs at least one supporting contact")
         if not np.allclose(np.linalg.norm(self.support_normal, axis=1), 1.0, atol=1e-6):
             raise H5GymError("support_normal must be unit vectors")
+
+
+def _columns(index: np.ndarray) -> np.ndarray | slice:
+    """Column indices as a slice when they are consecutive (a copy into a slice is cheaper)."""
+    if len(index) and np.all(np.diff(index) == 1):
+        return slice(int(index[0]), int(index[-1]) + 1)
+    return index

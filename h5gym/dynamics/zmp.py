@@ -261,24 +261,28 @@ class ZmpEvaluator:
         model = robot.model
         keep = {int(i) for i in movable}
         idx_q = [model.joints[j].idx_q for j in range(model.njoints)]
-        candidates = [j for j in range(2, model.njoints) if idx_q[j] not in keep]
-        constant = np.ptp(q_reference[:, [idx_q[j] for j in candidates]], axis=0) == 0.0
-        locked = [j for j, fixed in zip(candidates, constant, strict=True) if fixed]
+        # A joint is constant when every sample equals the first (np.ptp == 0), compared on the
+        # contiguous block of joint columns without gathering them first.
+        same = np.all(q_reference[:, 7:] == q_reference[:1, 7:], axis=0)
+        locked = [j for j in range(2, model.njoints) if idx_q[j] not in keep and same[idx_q[j] - 7]]
         self.model = pin.buildReducedModel(model, locked, q_reference[0]) if locked else model
         kept = [idx_q[j] for j in range(2, model.njoints) if j not in locked]
         self.columns = np.r_[np.arange(7), kept].astype(int)
-        self.mass = float(sum(inertia.mass for inertia in self.model.inertias))
+        self.mass = float(pin.computeTotalMass(self.model))
         self.dt = dt
         self.threads = threads
         self._pool = pin.ModelPool(self.model, threads)
-        self._data = self.model.createData()
+        #: A Pinocchio Data of ``model`` for single-sample calls (the pool's first: no second one).
+        self.data = self._pool.getData(0)
         # The root orientation is the same for every torso path the generator tries: its angular
-        # velocity and acceleration (root frame) are computed once.
+        # velocity and acceleration (root frame) are computed once. A root orientation constant over
+        # the motion (the walk's) has zero rates, not computed then, and rotates every sample by the
+        # same matrix (none at all for the identity).
+        still = bool(np.all(root_rot == root_rot[:1]))
+        self._still_rot: np.ndarray | None = root_rot[0].copy() if still else None
+        self._identity = still and bool(np.all(root_rot[0] == np.eye(3)))
         self._rot = np.ascontiguousarray(root_rot)
         self._rot_t = np.ascontiguousarray(np.swapaxes(root_rot, -1, -2))
-        # A root orientation constant over the motion (the walk's) has zero rates: the
-        # differences below would be exact zeros, not computed then.
-        still = bool(np.all(root_rot == root_rot[:1]))
         self._omega = (
             np.zeros((len(root_rot), 3))
             if still
@@ -302,6 +306,23 @@ class ZmpEvaluator:
         self._derivative = np.empty_like(self._qr)
         self._tau = np.empty((nv, n), order="F")
 
+    def _to_root(self, x: np.ndarray, out: np.ndarray) -> None:
+        """Rᵀ x per sample: world vectors ``x`` (T, 3) in the root frame, written into ``out``."""
+        if self._identity:
+            out[:] = x
+        elif self._still_rot is not None:
+            np.matmul(x, self._still_rot, out=out)
+        else:
+            np.einsum("tij,tj->ti", self._rot_t, x, out=out)
+
+    def _to_world(self, x: np.ndarray) -> np.ndarray:
+        """R x per sample: root-frame vectors ``x`` (3, T) (τ's rows) in the world, (T, 3)."""
+        if self._identity:
+            return x.T.copy()
+        if self._still_rot is not None:
+            return x.T @ self._still_rot.T
+        return np.einsum("tij,jt->ti", self._rot, x)
+
     def wrench(self, q: np.ndarray) -> ContactWrench:
         """Total contact wrench of ``q`` (T, nq, full model), whose root orientation is the one given."""
         dt = self.dt
@@ -312,17 +333,18 @@ class ZmpEvaluator:
         # joint rates. Whole rows are differenced (contiguous), the quaternion columns unused.
         v_lin = v[:, :3]
         _central_difference(qr, dt, derivative)
-        np.einsum("tij,tj->ti", self._rot_t, derivative[:, :3], out=v_lin)
+        self._to_root(derivative[:, :3], v_lin)
         v[:, 6:] = derivative[:, 7:]
         _second_difference(qr, dt, derivative)
-        np.einsum("tij,tj->ti", self._rot_t, derivative[:, :3], out=a[:, :3])
-        a[:, :3] -= _cross(self._omega, v_lin)
+        self._to_root(derivative[:, :3], a[:, :3])
+        if self._still_rot is None:  # ω = 0 otherwise
+            a[:, :3] -= _cross(self._omega, v_lin)
         a[:, 6:] = derivative[:, 7:]
         for k in range(0, len(qr), RNEA_BATCH):
             batch = slice(k, k + RNEA_BATCH)
             pin.rneaInParallel(self.threads, self._pool, qr[batch].T, v[batch].T, a[batch].T, tau[:, batch])
-        force = np.einsum("tij,jt->ti", self._rot, tau[:3])
-        moment = np.einsum("tij,jt->ti", self._rot, tau[3:6])
+        force = self._to_world(tau[:3])
+        moment = self._to_world(tau[3:6])
         moment += _cross(qr[:, :3], force)
         return ContactWrench(force=force, moment_origin=moment)
 
@@ -334,5 +356,5 @@ class ZmpEvaluator:
         """COG (T', 3), m, of configurations ``qr`` (T', nq of the reduced model: ``q[:, columns]``)."""
         out = np.empty((len(qr), 3))
         for i in range(len(qr)):
-            out[i] = pin.centerOfMass(self.model, self._data, qr[i], False)
+            out[i] = pin.centerOfMass(self.model, self.data, qr[i], False)
         return out

@@ -72,7 +72,7 @@ def momentum_height(
         probe_m: the torso displacement, m.
     """
     model, cols = evaluator.model, evaluator.columns
-    data = model.createData()
+    data = evaluator.data
     base = sub.configurations()[:, cols]
     out = np.empty((len(idx), 2))
     for axis, (component, sign) in enumerate(((1, 1.0), (0, -1.0))):  # H_yx, then -H_xy
@@ -136,7 +136,7 @@ def probe_model(
     q = sub.at(np.tile(np.arange(m), 3)).configurations(torso)[:, cols]
     base = q[:m]
     base_cog = evaluator.cog_reduced(base)
-    data = model.createData()
+    data = evaluator.data
     k = np.empty((m, 2))
     extra = np.empty((m, 2))
     moved_cog = np.empty(m)

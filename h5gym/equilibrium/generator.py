@@ -17,13 +17,14 @@ on the input, a NaN or an IK failure is an error, never a result.
 
 from __future__ import annotations
 
+import sys
 import time
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
-from tqdm.auto import tqdm
 
 from h5gym.dynamics.k_cog import K_COG_PROBE_M, K_COG_STRIDE_S, k_cog_from_probes, stride_index
 from h5gym.dynamics.wbt import WholeBodyTrajectory
@@ -294,13 +295,7 @@ def equilibrate(
     best_torso, best = torso.copy(), current
     e_current = history[0]  # E of the iterate the next correction starts from
     reason: StopReason = "max_iter"
-    bar = tqdm(
-        total=max_iter,
-        desc=f"equilibrating {wbt.name}",
-        unit="it",
-        leave=False,
-        disable=(None if progress is None else not progress),
-    )
+    bar = _progress_bar(max_iter, f"equilibrating {wbt.name}", progress)
     iterations = 0
     with bar:
         for j in range(1, max_iter + 1):
@@ -392,6 +387,25 @@ def equilibrate(
         fallback_reason=fallback_reason,
         auto_method=auto_method if auto else None,
     )
+
+
+class _NoBar(nullcontext):
+    """The progress bar's interface doing nothing (tqdm's first bar costs about 10 ms of imports)."""
+
+    def update(self, n: int = 1) -> None:
+        """Nothing."""
+
+    def set_postfix(self, **values: str) -> None:
+        """Nothing."""
+
+
+def _progress_bar(total: int, desc: str, progress: bool | None) -> Any:
+    """A tqdm bar of ``total`` iterations when shown (``progress``, or None: stderr is a terminal)."""
+    if not (sys.stderr.isatty() if progress is None else progress):
+        return _NoBar()
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, desc=desc, unit="it", leave=False)
 
 
 def measure_momentum_height(
