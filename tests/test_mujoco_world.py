@@ -283,3 +283,52 @@ def test_render_gives_an_rgb_frame(h5: Robot) -> None:
             pytest.skip(str(exc))
     assert image.shape == (48, 64, 3) and image.dtype == np.uint8
     assert image.std() > 5  # the robot and the floor, not a blank frame
+
+
+def _frame(world: MujocoWorld, overlay: object = None) -> np.ndarray:
+    """A 160 × 120 frame of the default camera on a fixed target, or skip without OpenGL."""
+    try:
+        return world.render(160, 120, target_m=(0.0, 0.0, 0.5), overlay=overlay)
+    except SimulationError as exc:  # no OpenGL context on this machine
+        pytest.skip(str(exc))
+
+
+def test_render_places_the_camera_as_camera_projects(h5: Robot) -> None:
+    """A cube on the floor beside the robot shows where :class:`Camera` projects its centre
+    (within 3 px at 160 × 120): MuJoCo's free camera has Camera's eye, direction and field of view,
+    so the overlay's marks sit where MuJoCo draws the floor."""
+    from h5gym.sim.camera import Camera
+
+    centre = (0.6, 0.5, 0.05)
+    frames = []
+    for scene in ((), (Box(name="cube", size=(0.1, 0.1, 0.1), position=centre),)):
+        with MujocoWorld(h5, scene=scene) as world:
+            world.reset(standing(h5))
+            frames.append(_frame(world).astype(int))
+    rows, cols = np.nonzero(np.abs(frames[1] - frames[0]).sum(axis=2) > 30)
+    assert len(rows) > 20  # the cube is in view
+    pixel, front = Camera(160, 120, target_m=(0.0, 0.0, 0.5)).project(np.array(centre))
+    assert front[0]
+    np.testing.assert_allclose([cols.mean(), rows.mean()], pixel[0], atol=3.0)
+
+
+def test_overlay_marks_the_floor_and_not_the_robot(h5: Robot) -> None:
+    """The measured ZMP's red disc shows on open floor; on the floor point behind the torso (on the
+    eye's ray through it) the torso hides it, as on PyBullet's frames."""
+    from h5gym.palette import ZMP_MEASURED_RGB
+    from h5gym.sim.camera import Camera, Overlay
+
+    camera = Camera(160, 120, target_m=(0.0, 0.0, 0.5))
+    eye, torso = camera.eye_m, np.array([0.0, 0.0, 0.9])
+    behind = eye + eye[2] / (eye[2] - torso[2]) * (torso - eye)  # on the floor, z = 0
+    open_floor = np.array([0.5, -0.6, 0.0])
+    with MujocoWorld(h5) as world:
+        world.reset(standing(h5))
+        plain = _frame(world)
+        marked = [_frame(world, Overlay(zmp_measured=point, legend=False)) for point in (open_floor, behind)]
+    for point, frame, visible in ((open_floor, marked[0], True), (behind, marked[1], False)):
+        col, row = np.round(camera.project(point)[0][0]).astype(int)
+        if visible:
+            np.testing.assert_array_equal(frame[row, col], ZMP_MEASURED_RGB)
+        else:
+            np.testing.assert_array_equal(frame[row, col], plain[row, col])

@@ -47,9 +47,11 @@ import numpy as np
 from h5gym.dynamics.kinematics import rotation_to_quaternion
 from h5gym.dynamics.robot import Robot
 from h5gym.dynamics.zmp import GRAVITY
+from h5gym.palette import FLOOR_DARK_RGB, FLOOR_LIGHT_RGB, FLOOR_TILE_M, part_rgb, unit_rgb
 from h5gym.robots import load_robot
 from h5gym.scene import Box
 from h5gym.sim.base import PerJoint, World, per_joint
+from h5gym.sim.camera import Camera, Overlay, draw_overlay
 from h5gym.sim.exceptions import SimulationError
 from h5gym.sim.world import ContactSensing, _compose, _rotation_rows, sense_contacts
 
@@ -174,7 +176,9 @@ class MujocoWorld(World):
                 f"MuJoCo could not read the URDF of robot {self.robot.name!r}: {_one_line(exc)}"
             ) from None
         spec.compiler.fusestatic = False  # keep the contact frames' fixed links as bodies
-        spec.compiler.discardvisual = True
+        # The importer has left the URDF's visual meshes out (its default for a URDF); keep the
+        # textures and materials added below for render().
+        spec.compiler.discardvisual = False
         roots = list(spec.worldbody.bodies)
         if len(roots) != 1:
             raise SimulationError(f"robot {self.robot.name!r}: the URDF must have one root link")
@@ -202,21 +206,46 @@ class MujocoWorld(World):
                         rgba=[0.9, 0.3, 0.2, 0.6],
                         **placed,
                     )
+        # For render(): PyBullet's colours (soles and hands apart from the body, part_rgb; the
+        # floor's checker of FLOOR_TILE_M tiles on a white sky), a light from above, the headlight.
+        limb_of = {contact.link: contact.limb for contact in self.robot.contacts.values()}
         for geom in spec.geoms:
             geom.contype, geom.conaffinity = _ROBOT_CONTYPE, _SCENE_CONTYPE
             geom.condim = 3
             geom.friction = [1.0, 0.0, 0.0]
             geom.solref, geom.solimp = solref, solimp
-            geom.rgba = [0.55, 0.6, 0.7, 1.0]
+            geom.rgba = [*unit_rgb(part_rgb(_limb_of_body(geom.parent, limb_of))), 1.0]
         world = spec.worldbody
-        # For render(): a light from above and the headlight, the floor and boxes in PyBullet's colours.
         world.add_light(pos=[0.0, 0.0, 4.0], dir=[0.0, 0.0, -1.0], diffuse=[0.6, 0.6, 0.6])
         spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
+        spec.add_texture(
+            name="sky",
+            type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
+            builtin=mujoco.mjtBuiltin.mjBUILTIN_FLAT,
+            width=8,
+            height=8,
+            rgb1=[1.0, 1.0, 1.0],
+            rgb2=[1.0, 1.0, 1.0],
+        )
+        spec.add_texture(
+            name="floor_checker",
+            type=mujoco.mjtTexture.mjTEXTURE_2D,
+            builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+            width=64,
+            height=64,
+            rgb1=list(unit_rgb(FLOOR_LIGHT_RGB)),
+            rgb2=list(unit_rgb(FLOOR_DARK_RGB)),
+        )
+        # One texture is 2 × 2 tiles; on a plane, texuniform repeats it texrepeat times per 2 m
+        # (measured on a frame against PyBullet's tiles).
+        material = spec.add_material(name="floor", texrepeat=[1.0 / FLOOR_TILE_M] * 2, texuniform=True)
+        material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "floor_checker"
         floor = world.add_geom(
             type=mujoco.mjtGeom.mjGEOM_PLANE,
             name="floor",
             size=[20.0, 20.0, 0.1],
             pos=[0.0, 0.0, self.floor_height],
+            material="floor",
         )
         boxes = [
             world.add_geom(
@@ -233,7 +262,7 @@ class MujocoWorld(World):
         ):
             geom.contype, geom.conaffinity = _SCENE_CONTYPE, _ROBOT_CONTYPE
             geom.condim, geom.priority = 3, 1
-            geom.rgba = [0.8, 0.8, 0.75, 1.0] if geom is floor else [0.55, 0.45, 0.35, 1.0]
+            geom.rgba = [1.0, 1.0, 1.0, 1.0] if geom is floor else [0.55, 0.45, 0.35, 1.0]
             geom.friction = [float(friction), 0.0, 0.0]
             geom.solref, geom.solimp = solref, solimp
         for name, effort in zip(self.joint_names, self._effort, strict=True):
@@ -297,6 +326,11 @@ class MujocoWorld(World):
         self._robot_geom_list: list[bool] = (m.geom_bodyid > 0).tolist()
         self._patch_of_geom_list: list[int] = self._patch_of[m.geom_bodyid].tolist()
         self._elliptic = m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+        #: The geoms an overlay's floor marks show on: the floor and the contact patches' geoms.
+        self._marked_geoms = np.r_[
+            mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor"),
+            np.flatnonzero(self._patch_of[m.geom_bodyid] >= 0),
+        ]
         self._wrench = np.zeros(6)
 
     def _set_masses(self, mass_scale: float | Mapping[str, float]) -> None:
@@ -526,33 +560,59 @@ class MujocoWorld(World):
         pitch_deg: float = -15.0,
         fov_deg: float = 50.0,
         target_m: Sequence[float] | None = None,
-        overlay: Any = None,
+        overlay: Overlay | None = None,
     ) -> np.ndarray:
         """RGB image (height, width, 3) uint8 from a camera looking at ``target_m`` (world, m;
-        None: the root link, a camera that follows the torso), as :meth:`H5World.render
-        <h5gym.sim.H5World.render>` places it; MuJoCo's offscreen renderer, which needs an OpenGL
-        context (``MUJOCO_GL=egl`` without a display). ``overlay`` is accepted for the interface's
-        sake and not drawn: MuJoCo frames carry no overlay.
+        None: the root link, a camera that follows the torso), placed as :meth:`H5World.render
+        <h5gym.sim.H5World.render>` places it (:class:`~h5gym.sim.camera.Camera`'s eye, view and
+        field of view); MuJoCo's offscreen renderer, which needs an OpenGL context
+        (``MUJOCO_GL=egl`` without a display). ``overlay`` (:class:`~h5gym.sim.camera.Overlay`) is
+        drawn on the frame as on PyBullet's: its floor marks only where a segmentation render
+        shows the floor or a contact patch's geoms, so the legs hide what they stand in front of.
 
         Raises:
             SimulationError: no OpenGL context can be made on this machine.
         """
         m, d = self._model, self._data
         if self._renderer is None or self._renderer.width != width or self._renderer.height != height:
+            if self._renderer is not None:
+                self._renderer.close()
             try:
-                m.vis.global_.fovy = fov_deg
                 self._renderer = mujoco.Renderer(m, height, width)
             except Exception as exc:  # every GL back end fails its own way
                 raise SimulationError(
                     f"MuJoCo rendering needs an OpenGL context (set MUJOCO_GL=egl or osmesa): {exc}"
                 ) from None
+        view = Camera(
+            width=int(width),
+            height=int(height),
+            target_m=tuple(d.qpos[:3].tolist() if target_m is None else target_m),
+            distance_m=distance_m,
+            yaw_deg=yaw_deg,
+            pitch_deg=pitch_deg,
+            fov_deg=fov_deg,
+        )
+        m.vis.global_.fovy = fov_deg  # the free camera's vertical field of view, read at each scene
         camera = mujoco.MjvCamera()
-        camera.lookat[:] = d.qpos[:3] if target_m is None else target_m
+        camera.lookat[:] = view.target_m
         camera.distance = distance_m
-        camera.azimuth = yaw_deg - 90.0  # PyBullet's yaw 0 looks along +y, MuJoCo's azimuth 90
+        # MuJoCo's eye is lookat - d (cos e cos a, cos e sin a, sin e): azimuth a = yaw + 90° and
+        # elevation e = pitch put it at Camera.eye_m (PyBullet's yaw 0 looks along +y).
+        camera.azimuth = yaw_deg + 90.0
         camera.elevation = pitch_deg
-        self._renderer.update_scene(d, camera)
-        return np.ascontiguousarray(self._renderer.render())
+        renderer = self._renderer
+        renderer.update_scene(d, camera)
+        rgb = np.ascontiguousarray(renderer.render())
+        if overlay is None:
+            return rgb
+        renderer.enable_segmentation_rendering()
+        try:
+            renderer.update_scene(d, camera)
+            segmentation = renderer.render()  # (H, W, 2): object id, object type (-1: none)
+        finally:
+            renderer.disable_segmentation_rendering()
+        geom = np.where(segmentation[:, :, 1] == mujoco.mjtObj.mjOBJ_GEOM, segmentation[:, :, 0], -1)
+        return draw_overlay(rgb, view, overlay, np.isin(geom, self._marked_geoms))
 
     def close(self) -> None:
         """Release the renderer; the world is unusable afterwards."""
@@ -561,6 +621,19 @@ class MujocoWorld(World):
             if self._renderer is not None:
                 self._renderer.close()
                 self._renderer = None
+
+
+def _limb_of_body(body: Any, limb_of: Mapping[str, str]) -> str | None:
+    """The limb of the contact patch on ``body`` or on a link welded below it without geoms of its
+    own (a sole frame), None for another body: the colour of its geoms, as PyBullet paints them."""
+    if body.name in limb_of:
+        return limb_of[body.name]
+    for child in body.bodies:
+        if not child.joints and not child.geoms:
+            limb = _limb_of_body(child, limb_of)
+            if limb is not None:
+                return limb
+    return None
 
 
 def _one_line(exc: BaseException) -> str:
