@@ -3,6 +3,8 @@ forces; the tests that hold for both engines are in test_engines.py."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -16,6 +18,7 @@ from h5gym.sim import SimulationError, engine_available
 if not engine_available("mujoco"):
     pytest.skip("the mujoco extra is not installed (make setup-mujoco)", allow_module_level=True)
 
+from robots_extra import needs_robots
 from test_sim_world import cog_of, hold, standing
 
 from h5gym.sim.mujoco_world import MujocoWorld
@@ -332,3 +335,45 @@ def test_overlay_marks_the_floor_and_not_the_robot(h5: Robot) -> None:
             np.testing.assert_array_equal(frame[row, col], ZMP_MEASURED_RGB)
         else:
             np.testing.assert_array_equal(frame[row, col], plain[row, col])
+
+
+@needs_robots
+def test_romeo_collada_meshes_are_converted_to_the_same_shapes(tmp_path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """Romeo's collision meshes are COLLADA, which MuJoCo does not read: converted to STL they
+    have the bounds coal (assimp) reads from the same files, and the robot's mass is Pinocchio's."""
+    import mujoco
+
+    pytest.importorskip("trimesh")
+    pytest.importorskip("collada")
+    coal = pytest.importorskip("coal")
+    from h5gym.robots import load_robot
+
+    monkeypatch.setenv("H5GYM_CACHE", str(tmp_path))
+    romeo = load_robot("romeo")
+    sources = {Path(mesh.file).stem: Path(mesh.file) for mesh in mujoco.MjSpec.from_string(romeo.urdf).meshes}
+    assert {path.suffix for path in sources.values()} == {".dae"}
+    with MujocoWorld(romeo) as world:
+        assert world.mass == pytest.approx(romeo.mass, rel=1e-9)
+        assert world.model.nmesh == len(sources)
+    loader = coal.MeshLoader()
+    converted = sorted((tmp_path / "mujoco_meshes").glob("*.stl"))
+    assert len(converted) == len(set(sources.values()))
+    for stl in converted[:6]:
+        expected = loader.load(str(sources[stl.stem.rsplit("-", 1)[0]]), np.ones(3))
+        got = loader.load(str(stl), np.ones(3))
+        for shape in (expected, got):
+            shape.computeLocalAABB()
+        np.testing.assert_allclose(got.aabb_local.min_, expected.aabb_local.min_, atol=1e-6)
+        np.testing.assert_allclose(got.aabb_local.max_, expected.aabb_local.max_, atol=1e-6)
+
+
+@needs_robots
+def test_a_mesh_mujoco_cannot_read_without_trimesh_is_one_line(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    import sys
+
+    from h5gym.robots import load_robot
+
+    monkeypatch.setitem(sys.modules, "trimesh", None)  # import trimesh raises ImportError
+    with pytest.raises(SimulationError, match=r"not \.dae \(\w+\.dae\): run `make setup-mujoco`") as info:
+        MujocoWorld(load_robot("romeo"))
+    assert "\n" not in str(info.value)

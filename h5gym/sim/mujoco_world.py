@@ -36,6 +36,7 @@ from __future__ import annotations
 import os
 import sys
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 if sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
@@ -68,6 +69,8 @@ SOLIMP = (0.9, 0.95, 0.001, 0.5, 2.0)
 #: soles chatter (docs/benchmarks.md, "MuJoCo backend and sim-to-sim"); PyBullet, whose damper is a
 #: constraint solved with the contacts, needs none.
 ARMATURE_PER_EFFORT = 2e-4
+#: Mesh file formats MuJoCo's compiler reads; others are converted (:func:`_readable_meshes`).
+MUJOCO_MESH_FORMATS = (".stl", ".obj", ".msh")
 #: Collision bits: robot geoms collide with the environment's, not with each other.
 _ROBOT_CONTYPE, _SCENE_CONTYPE = 1, 2
 
@@ -176,6 +179,7 @@ class MujocoWorld(World):
                 f"MuJoCo could not read the URDF of robot {self.robot.name!r}: {_one_line(exc)}"
             ) from None
         spec.compiler.fusestatic = False  # keep the contact frames' fixed links as bodies
+        _readable_meshes(spec, self.robot.name)
         # The importer has left the URDF's visual meshes out (its default for a URDF); keep the
         # textures and materials added below for render().
         spec.compiler.discardvisual = False
@@ -634,6 +638,49 @@ def _limb_of_body(body: Any, limb_of: Mapping[str, str]) -> str | None:
             if limb is not None:
                 return limb
     return None
+
+
+def _readable_meshes(spec: Any, robot_name: str) -> None:
+    """Point the meshes of ``spec`` that MuJoCo cannot read (Romeo's COLLADA ``.dae`` collision
+    meshes) at STL copies, converted once by trimesh into ``$H5GYM_CACHE/mujoco_meshes`` (named by
+    the source's SHA-256; vertices in the source's units, the URDF's mesh scale kept).
+
+    Raises:
+        SimulationError: trimesh (or, for ``.dae``, pycollada) is missing, or cannot read a mesh.
+    """
+    foreign = [mesh for mesh in spec.meshes if Path(mesh.file).suffix.lower() not in MUJOCO_MESH_FORMATS]
+    if not foreign:
+        return
+    first = Path(foreign[0].file)
+    try:
+        import trimesh
+
+        if any(Path(mesh.file).suffix.lower() == ".dae" for mesh in foreign):
+            import collada  # noqa: F401  (trimesh's COLLADA reader)
+    except ImportError:
+        raise SimulationError(
+            f"robot {robot_name!r}: MuJoCo reads {', '.join(MUJOCO_MESH_FORMATS)} meshes, not "
+            f"{first.suffix} ({first.name}): run `make setup-mujoco` (trimesh and pycollada convert "
+            "them), or give the URDF STL or OBJ collision meshes"
+        ) from None
+    from h5gym.envs.cache import cache_dir, sha256
+
+    folder = cache_dir() / "mujoco_meshes"
+    folder.mkdir(parents=True, exist_ok=True)
+    for mesh in foreign:
+        source = Path(mesh.file)
+        try:
+            target = folder / f"{source.stem}-{sha256(source.read_bytes())[:16]}.stl"
+            if not target.exists():
+                converted = trimesh.load(source, force="mesh")
+                partial = target.with_suffix(f".{os.getpid()}.part")
+                converted.export(partial, file_type="stl")
+                os.replace(partial, target)  # whole or not at all, also with several processes
+        except Exception as exc:  # trimesh's readers raise their own types
+            raise SimulationError(
+                f"robot {robot_name!r}: cannot convert mesh {source} to STL for MuJoCo: {_one_line(exc)}"
+            ) from None
+        mesh.file = str(target)
 
 
 def _one_line(exc: BaseException) -> str:
