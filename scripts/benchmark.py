@@ -82,6 +82,8 @@ MOTIONS = {motion: env_id for env_id, motion in BUILTIN_ENVS.items()}
 #: Horizontal spacing of the controllers' points at one impulse in the plot, N·s, and their markers.
 PLOT_DODGE_NS = 0.6
 PLOT_MARKERS = ("s", "^", "o", "D", "v", "P", "X")
+#: The setup (row label) of each base controller a residual is trained on.
+BASE_SETUPS = {"torso_compliance": "compensator", "dcm": "dcm", "online": "online", "none": "open_loop"}
 
 
 # --------------------------------------------------------------------------------------------------
@@ -210,6 +212,8 @@ def max_push_table(
         ("capture_limit_Ns", "no-step limit J_max (the plan)"),
         ("one_step_limit_Ns", "one-step limit, the plan's step"),
         ("step_limit_Ns", f"one-step limit, foothold moved ≤ {OnlineGains().max_step_shift_m:g} m"),
+        ("walk_limit_Ns", "walk-on limit, the plan's steps"),
+        ("walk_step_limit_Ns", f"walk-on limit, footholds moved ≤ {OnlineGains().max_step_shift_m:g} m"),
     ):
         limits = {m: {r["seed"]: r[key] for r in results if r["motion"] == m and key in r} for m in motions}
         if all(limits.values()):
@@ -229,8 +233,9 @@ def _compare(res: dict[str, Any], comp: dict[str, Any]) -> str:
     )
 
 
-def verdict(rows: list[dict[str, Any]], trained_motion: str | None) -> str:
-    """Sentences comparing the residual with the compensator, generated from the rows.
+def verdict(rows: list[dict[str, Any]], trained_motion: str | None, base: str = "compensator") -> str:
+    """Sentences comparing the residual with its base controller's rows (``base``, a setup name:
+    the compensator by default), generated from the rows.
 
     Motions on which every controller falls at the start of the nominal episode are left out
     (their rows say nothing about the controllers); the motion the residual was trained on and
@@ -256,9 +261,9 @@ def verdict(rows: list[dict[str, Any]], trained_motion: str | None) -> str:
     ]
     for title, group in groups:
         pairs = [
-            (key[("residual", m, sc)], key[("compensator", m, sc)])
+            (key[("residual", m, sc)], key[(base, m, sc)])
             for (c, m, sc) in key
-            if c == "residual" and m in group and m not in broken and ("compensator", m, sc) in key
+            if c == "residual" and m in group and m not in broken and (base, m, sc) in key
         ]
         if not pairs:
             continue
@@ -284,7 +289,7 @@ def verdict(rows: list[dict[str, Any]], trained_motion: str | None) -> str:
         ]
         lines += [
             "",
-            f"Residual against the compensator on {title} ({', '.join(group)}), {len(pairs)} scenarios, "
+            f"Residual against {base} on {title} ({', '.join(group)}), {len(pairs)} scenarios, "
             f"{episodes} episodes per controller: {falls_r} falls against {falls_c}.",
             f"- Fewer falls in {len(better)}: " + ("; ".join(t for _, t in better) or "none") + ".",
             f"- More falls in {len(worse)}: " + ("; ".join(t for _, t in worse) or "none") + ".",
@@ -452,6 +457,19 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
+    base_setup = "compensator"
+    if residual:
+        from h5gym.rl.policy import policy_base
+
+        trained_base = policy_base(json.loads((args.policy / "settings.json").read_text()))
+        base_setup = BASE_SETUPS.get(trained_base, trained_base)
+        if base_setup not in controllers:
+            print(
+                f"benchmark: the policy {args.policy} was trained on base {trained_base!r}: compare it with "
+                f"its base (--controllers {base_setup} residual), not with {', '.join(controllers)}",
+                file=sys.stderr,
+            )
+            return 2
     motions = args.motions or (["walk"] if args.quick else list(MOTIONS))
     n_seeds = args.episodes or (3 if args.quick else 6)
     seeds = list(range(args.seed, args.seed + n_seeds))
@@ -542,7 +560,7 @@ def main(argv: list[str] | None = None) -> int:
         *([gains_note(settings["residual_compensator_gains"], policy_settings), ""] if residual else []),
         markdown_table(rows),
         "",
-        verdict(rows, trained_motion),
+        verdict(rows, trained_motion, base_setup),
     ]
     failed = [(r, e) for r in rows for e in r.get("errors", [])]
     if failed or failed_pushes:

@@ -170,6 +170,10 @@ def test_one_step_limits_of_the_walk_grow_with_the_foothold_bound_and_respect_th
         for shift in (0.0, 0.1, 0.2)
     }
     assert limits[0.0]["step_limit_Ns"] == pytest.approx(limits[0.0]["one_step_limit_Ns"], abs=1e-12)
+    assert limits[0.0]["walk_step_limit_Ns"] == pytest.approx(limits[0.0]["walk_limit_Ns"], abs=1e-12)
+    assert (
+        limits[0.2]["walk_step_limit_Ns"] > limits[0.1]["walk_step_limit_Ns"] > limits[0.0]["walk_limit_Ns"]
+    )
     gains = [limits[s]["step_limit_Ns"] - limits[0.0]["one_step_limit_Ns"] for s in (0.1, 0.2)]
     omega = math.sqrt(9.81 / float(plan.cog_height[single[len(single) // 2]]))
     tau = limits[0.0]["touchdown_in_s"]
@@ -185,6 +189,34 @@ def test_one_step_limits_of_the_walk_grow_with_the_foothold_bound_and_respect_th
     towards_stance = -swing_side * lateral
     crossing = step_capture_limits(plan, t, towards_stance, max_shift_m=0.2, min_width_m=0.12)
     assert crossing["step_limit_Ns"] == pytest.approx(crossing["one_step_limit_Ns"], abs=1e-9)
+
+
+def test_walk_on_limit_of_a_standing_robot_is_the_no_step_limit() -> None:
+    """Standing still (the squat's input in its last second: double support, the DCM on the ZMP, no
+    step to come), absorbing the error with the ZMP at the polygon's edge to the end is keeping the
+    DCM inside the polygon: the walk-on limit is J_max = m ω d, in every direction."""
+    plan = load_plan("squat", equilibrate=False)
+    i = len(plan.t) - 100
+    omega = math.sqrt(9.81 / float(plan.cog_height[i]))
+    assert np.abs(plan.cog_velocity[i:, :2]).max() < 1e-12
+    hull = convex_hull(
+        np.concatenate(
+            [
+                plan.robot.contacts[n].corners(plan.contact_position[i, k], plan.contact_rotation[i, k])[
+                    :, :2
+                ]
+                for k, n in enumerate(plan.robot.contacts)
+                if plan.contact_active[i, k]
+            ]
+        ).tolist()
+    )
+    for angle in np.linspace(0.0, 2 * np.pi, 7, endpoint=False):
+        u = (math.cos(angle), math.sin(angle))
+        limits = step_capture_limits(plan, float(plan.t[i]), u, max_shift_m=0.15, min_width_m=0.12)
+        j_max = push_limit_Ns(plan.cog[i, :2], u, hull, plan.robot.mass, omega)
+        assert j_max > 1.0
+        assert limits["walk_limit_Ns"] == pytest.approx(j_max, rel=1e-9)
+        assert limits["walk_step_limit_Ns"] == pytest.approx(limits["walk_limit_Ns"], abs=1e-9)
 
 
 class _Fixed:

@@ -67,6 +67,10 @@ def max_push(
     return bisect_survival(survives, hi, tol)
 
 
+#: The walk-on limits stop summing the ZMP reserve where its weight e^{−ωs} falls under e^{−14}.
+_WEIGHT_HORIZON = 14.0
+
+
 def step_capture_limits(
     plan: MotionPlan,
     time_s: float,
@@ -75,73 +79,90 @@ def step_capture_limits(
     max_shift_m: float,
     min_width_m: float,
 ) -> dict[str, float]:
-    """LIPM one-step limits (N·s) of an impulse at ``time_s`` along ``direction``: figures of the plan.
+    """LIPM capture limits (N·s) of an impulse at ``time_s`` along ``direction``: figures of the plan.
 
-    The next touchdown is the first sample after the push where a contact the plan did not load is
-    loaded (the plan's end when there is none). Over the samples in between, the ZMP reserve is the
-    distance from the plan's ZMP to its support polygon's edge along the push; at the touchdown,
-    the reserve is the distance from the plan's DCM to the edge of the polygon with the landed
-    sole(s) (:func:`~h5gym.dynamics.stabilizer.one_step_dcm_limit_m`). ω is taken at the push.
+    :func:`~h5gym.dynamics.stabilizer.one_step_dcm_limit_m` with two ends. *Stop*: the next
+    touchdown (the first sample after the push where a contact the plan did not load is loaded; the
+    plan's end when there is none) must hold the DCM error in its support polygon, the robot
+    stopping there. *Walk on*: the plan goes on; the ZMP reserve of every later support (its
+    polygon's edge along the push, from the plan's ZMP) absorbs the error, to where its weight
+    e^{−ωs} is negligible. ω is taken at the push.
+
+    A foothold move m: the landed sole moved along the push by as much as ``max_shift_m`` per
+    horizontal axis allows (m), its centre kept at least ``min_width_m`` (m) from the stance
+    sole's along the stance sole's y axis, on the side the plan put it; the best of 11 fractions of
+    that move. Walking on, every placement loaded from that touchdown on moves by m, and the plan's
+    ZMP with it where every loaded contact has moved (the online controller's ``shift_later``).
 
     Returns:
-        ``one_step_limit_Ns``: the landed sole where the plan puts it;
-        ``step_limit_Ns``: the landed sole moved along the push, at best, by as much as
-        ``max_shift_m`` per horizontal axis allows (m; the best of 21 fractions of that move), its
-        centre kept at least ``min_width_m`` (m) from the stance sole's along the stance sole's y
-        axis, on the side the plan put it;
+        ``one_step_limit_Ns`` and ``step_limit_Ns``: stop, without and with the move;
+        ``walk_limit_Ns`` and ``walk_step_limit_Ns``: walk on, without and with the move;
         ``touchdown_in_s``: the time from the push to that touchdown, s.
     """
     names = list(plan.robot.contacts)
     active = plan.contact_active
-    n = len(active)
-    i0 = min(max(round(time_s / plan.traj.dt), 0), n - 1)
-    new = active[1:] & ~active[:-1]
-    later = np.flatnonzero(new[i0:].any(axis=1))
+    n, dt, mass = len(active), plan.traj.dt, plan.robot.mass
+    i0 = min(max(round(time_s / dt), 0), n - 1)
+    starts = np.vstack([active[:1], active[1:] & ~active[:-1]])
+    landed_at = np.maximum.accumulate(np.where(starts, np.arange(n)[:, None], -1), axis=0)
+    later = np.flatnonzero(starts[i0 + 1 :].any(axis=1))
     i_td = i0 + 1 + int(later[0]) if len(later) else n - 1
-
-    def corners(i: int, k: int, offset: np.ndarray | None = None) -> np.ndarray:
-        c = plan.robot.contacts[names[k]].corners(plan.contact_position[i, k], plan.contact_rotation[i, k])[
-            :, :2
-        ]
-        return c if offset is None else c + offset
-
-    def hull(i: int, moved: dict[int, np.ndarray] | None = None) -> list[tuple[float, float]]:
-        pts = [corners(i, int(k), (moved or {}).get(int(k))) for k in np.flatnonzero(active[i])]
-        return convex_hull(np.concatenate(pts).tolist()) if pts else []
-
     u = np.asarray(direction[:2], dtype=float)
     u = u / np.linalg.norm(u)
     omega = math.sqrt(GRAVITY / max(float(plan.cog_height[i0]), 1e-3))
+    i_end = min(n - 1, i0 + math.ceil(_WEIGHT_HORIZON / (omega * dt)))
     zmp = plan.traj.zmp[:, :2]
-    reserve = [ray_distance(zmp[i], u, hull(i)) for i in range(i0, i_td)]
-    dcm_td = capture_point(plan.cog[i_td, :2].tolist(), plan.cog_velocity[i_td, :2].tolist(), omega)
-    landed = [int(k) for k in np.flatnonzero(active[i_td] & ~active[max(i_td - 1, 0)])] if len(later) else []
+
+    def dcm(i: int) -> np.ndarray:
+        return np.array(capture_point(plan.cog[i, :2].tolist(), plan.cog_velocity[i, :2].tolist(), omega))
+
+    def reserve(point: np.ndarray, i: int, move: np.ndarray, moved_from: int) -> float:
+        """Distance along u from ``point`` to the edge of sample i's support, the placements
+        loaded from ``moved_from`` on moved by ``move`` (and ``point`` with them if all are)."""
+        loaded = [int(k) for k in np.flatnonzero(active[i])]
+        moved = [k for k in loaded if landed_at[i, k] >= moved_from]
+        pts = [
+            plan.robot.contacts[names[k]].corners(plan.contact_position[i, k], plan.contact_rotation[i, k])[
+                :, :2
+            ]
+            + (move if k in moved else 0.0)
+            for k in loaded
+        ]
+        if not pts:
+            return 0.0
+        along = move if moved and len(moved) == len(loaded) else np.zeros(2)
+        return ray_distance(point + along, u, convex_hull(np.concatenate(pts).tolist())) + float(along @ u)
+
+    # The landed sole's move, kept clear of the stance sole sideways.
+    landed = [int(k) for k in np.flatnonzero(starts[i_td])] if len(later) else []
     stance = [int(k) for k in np.flatnonzero(active[i_td]) if k not in landed]
-    shift = max_shift_m / max(abs(u[0]), abs(u[1]))
-    moved: dict[int, np.ndarray] = {}
-    for k in landed:
-        offset = shift * u
-        if stance:
-            lateral = plan.contact_rotation[i_td, stance[0]][:2, 1]
-            side = float(
-                (plan.contact_position[i_td, k, :2] - plan.contact_position[i_td, stance[0], :2]) @ lateral
-            )
-            if side != 0.0 and np.sign(side) * (side + offset @ lateral) < min_width_m:
-                along = offset @ lateral
-                allowed = np.sign(side) * min_width_m - side
-                offset = offset * (allowed / along if along != 0.0 and allowed / along > 0.0 else 0.0)
-        moved[k] = offset
-    dt, mass = plan.traj.dt, plan.robot.mass
+    move = max_shift_m / max(abs(u[0]), abs(u[1])) * u if landed else np.zeros(2)
+    if landed and stance:
+        lateral = plan.contact_rotation[i_td, stance[0]][:2, 1]
+        side = float(
+            (plan.contact_position[i_td, landed[0], :2] - plan.contact_position[i_td, stance[0], :2])
+            @ lateral
+        )
+        along = float(move @ lateral)
+        if side != 0.0 and np.sign(side) * (side + along) < min_width_m:
+            allowed = np.sign(side) * min_width_m - side
+            move = move * (allowed / along if along != 0.0 and allowed / along > 0.0 else 0.0)
 
-    def limit(moves: dict[int, np.ndarray] | None) -> float:
-        touchdown = ray_distance(dcm_td, u, hull(i_td, moves))
-        return mass * omega * one_step_dcm_limit_m(reserve, dt, omega, touchdown)
+    before = [reserve(zmp[i], i, np.zeros(2), n) for i in range(i0, i_td)]
 
-    # The best move within the bound: a longer one can lose (the DCM left outside a crossed stance).
-    best = max(limit({k: f * v for k, v in moved.items()}) for f in np.linspace(0.0, 1.0, 21))
+    def stop(m: np.ndarray) -> float:
+        return one_step_dcm_limit_m(before, dt, omega, reserve(dcm(i_td), i_td, m, i_td))
+
+    def walk_on(m: np.ndarray) -> float:
+        after = [reserve(zmp[i], i, m, i_td) for i in range(i_td, i_end)]
+        return one_step_dcm_limit_m(before + after, dt, omega, reserve(dcm(i_end), i_end, m, i_td))
+
+    fractions = np.linspace(0.0, 1.0, 11)
     return {
-        "one_step_limit_Ns": limit(None),
-        "step_limit_Ns": best,
+        "one_step_limit_Ns": mass * omega * stop(np.zeros(2)),
+        "step_limit_Ns": mass * omega * max(stop(f * move) for f in fractions),
+        "walk_limit_Ns": mass * omega * walk_on(np.zeros(2)),
+        "walk_step_limit_Ns": mass * omega * max(walk_on(f * move) for f in fractions),
         "touchdown_in_s": (i_td - i0) * dt,
     }
 
