@@ -155,3 +155,32 @@ def test_evaluator_locks_only_constant_joints(robot: Robot) -> None:
         plane_zmp(wrench.force, wrench.moment(point), point, normal)[inner], expect[inner], atol=1e-4
     )
     np.testing.assert_allclose(evaluator.cog(q[::50]), _cog(robot, q[::50]), atol=1e-12)
+
+
+def test_moved_wrench_is_the_wrench_of_the_assembled_configurations(robot: Robot) -> None:
+    """Moving the root and some joints of the reference gives the full path's wrench to the bit,
+    whichever joints an earlier call moved (their reference values come back); locked joints
+    cannot be moved."""
+    rng = np.random.default_rng(16)
+    dt = 2e-3
+    t = np.arange(120) * dt
+    q = _smooth_motion(robot, rng, t)
+    rot = Rotation.from_quat(q[:, 3:7]).as_matrix()
+    legs = [robot.limbs[name].q_index for name in ("left_leg", "right_leg")]
+    still = robot.limbs["right_arm"].q_index
+    q[:, still] = q[0, still]
+    evaluator = ZmpEvaluator(robot, q, rot, dt, movable=np.concatenate(legs))
+    for moved in ([legs[0]], [legs[1]], legs, []):  # another set each time
+        other = q.copy()
+        other[:, :2] += rng.normal(scale=0.01, size=(len(t), 2))
+        for index in moved:
+            other[:, index] += rng.normal(scale=0.05, size=(len(t), len(index)))
+        joints = [(index, other[:, index]) for index in moved]
+        after_moved = evaluator.moved_wrench(other[:, :3], joints)
+        expect = evaluator.wrench(other)
+        after_full = evaluator.moved_wrench(other[:, :3], joints)
+        for got in (after_moved, after_full):
+            np.testing.assert_array_equal(got.force, expect.force)
+            np.testing.assert_array_equal(got.moment_origin, expect.moment_origin)
+    with pytest.raises(ValueError, match="locked"):
+        evaluator.moved_wrench(q[:, :3], [(still, q[:, still])])

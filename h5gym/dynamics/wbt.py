@@ -132,11 +132,16 @@ class WholeBodyTrajectory:
             InfeasibleMotionError: a limb cannot reach its end-effector pose within its limits.
         """
         pos = self.torso_pos if torso_pos is None else torso_pos
+        return self.configurations_from(pos, self.limb_angles(pos))
+
+    def configurations_from(self, torso_pos: np.ndarray, limb_angles: dict[str, np.ndarray]) -> np.ndarray:
+        """Generalized positions q (T, nq) of a torso path (T, 3), m, and its limbs' IK angles
+        (:meth:`limb_angles` of that path, rad): torso pose, those angles, the other joints as given."""
         q = np.empty((len(self.t), self.robot.model.nq))
-        q[:, :3] = pos
+        q[:, :3] = torso_pos
         q[:, 3:7] = self.torso_quat
         q[:, 7:] = self.joints
-        for name, angles in self.limb_angles(pos).items():
+        for name, angles in limb_angles.items():
             q[:, _columns(self.robot.limbs[name].q_index)] = angles
         return q
 

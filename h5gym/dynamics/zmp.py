@@ -294,16 +294,17 @@ class ZmpEvaluator:
             (slice(lo, hi), slice(self.columns[lo], self.columns[lo] + hi - lo)) for lo, hi in pairwise(cut)
         ]
         # Work arrays of wrench, reused by every call (fresh ones of this size cost page faults):
-        # reduced q, v and a with samples as rows (their transposes are the Fortran-ordered
-        # matrices rneaInParallel takes), the root angular parts filled once, a time derivative of
-        # the reduced q, and τ.
+        # reduced q, and the time derivatives of its rows (as wide as q: v and a in columns 1-18),
+        # with samples as rows (their transposes are the matrices rneaInParallel takes); the root's
+        # angular rates, computed once; and τ.
         n, nv = len(root_rot), self.model.nv
+        self._q_reference = q_reference  # not copied: moved_wrench's columns come from it
         self._qr = np.empty((n, self.model.nq))
-        self._v = np.empty((n, nv))
-        self._a = np.empty((n, nv))
-        self._v[:, 3:6] = self._omega
-        self._a[:, 3:6] = 0.0 if still else _skew_vee(self._rot_t @ second_difference(root_rot, dt))
-        self._derivative = np.empty_like(self._qr)
+        # The columns of the work array not holding the reference's values, by key (None: all).
+        self._moved: dict[tuple[int, ...], slice | np.ndarray] | None = None
+        self._v_wide = np.empty((n, nv + 1))
+        self._a_wide = np.empty((n, nv + 1))
+        self._alpha = np.zeros((n, 3)) if still else _skew_vee(self._rot_t @ second_difference(root_rot, dt))
         self._tau = np.empty((nv, n), order="F")
 
     def _to_root(self, x: np.ndarray, out: np.ndarray) -> None:
@@ -325,21 +326,75 @@ class ZmpEvaluator:
 
     def wrench(self, q: np.ndarray) -> ContactWrench:
         """Total contact wrench of ``q`` (T, nq, full model), whose root orientation is the one given."""
-        dt = self.dt
-        qr, v, a, derivative, tau = self._qr, self._v, self._a, self._derivative, self._tau
+        qr = self._qr
         for reduced, full in self._runs:
             qr[:, reduced] = q[:, full]
-        # Root linear velocity and acceleration in the root frame, Rᵀ ṗ and Rᵀ p̈ - ω × Rᵀ ṗ; the
-        # joint rates. Whole rows are differenced (contiguous), the quaternion columns unused.
-        v_lin = v[:, :3]
-        _central_difference(qr, dt, derivative)
-        self._to_root(derivative[:, :3], v_lin)
-        v[:, 6:] = derivative[:, 7:]
-        _second_difference(qr, dt, derivative)
-        self._to_root(derivative[:, :3], a[:, :3])
+        self._moved = {} if q is self._q_reference else None
+        return self._wrench()
+
+    def moved_wrench(
+        self, torso_pos: np.ndarray, joints: Iterable[tuple[np.ndarray, np.ndarray]]
+    ) -> ContactWrench:
+        """:meth:`wrench` of ``q_reference`` with the root at ``torso_pos`` (T, 3), m, and some joints moved.
+
+        Args:
+            torso_pos: the root's positions, world, m, (T, 3).
+            joints: pairs (indices in q (k,), angles (T, k), rad) of the joints that differ from
+                ``q_reference`` (the IK limbs' of another torso path); they must be ``movable``.
+
+        The same numbers as :meth:`wrench` of the full configurations, without assembling them:
+        only these columns are written into the reduced model's configurations.
+        """
+        qr = self._qr
+        columns = [(self._reduced_columns(index), angles) for index, angles in joints]
+        moved: dict[tuple[int, ...], slice | np.ndarray] = {(0, 3): slice(0, 3)}
+        for cols, _ in columns:
+            moved[(cols.start, cols.stop) if isinstance(cols, slice) else tuple(cols)] = cols
+        # The columns an earlier call moved and this one does not get the reference back.
+        if self._moved is None:
+            for reduced, full in self._runs:
+                qr[:, reduced] = self._q_reference[:, full]
+        else:
+            for key, cols in self._moved.items():
+                if key not in moved:
+                    qr[:, cols] = self._q_reference[:, self.columns[cols]]
+        self._moved = moved
+        qr[:, :3] = torso_pos
+        for cols, angles in columns:
+            qr[:, cols] = angles
+        return self._wrench()
+
+    def _reduced_columns(self, index: np.ndarray) -> slice | np.ndarray:
+        """The reduced model's columns of the full model's q columns ``index`` (a slice if consecutive)."""
+        cols = np.searchsorted(self.columns, index)
+        if np.any(cols >= len(self.columns)) or np.any(
+            self.columns[np.minimum(cols, len(self.columns) - 1)] != index
+        ):
+            raise ValueError(
+                f"q columns {np.asarray(index).tolist()} are locked in the reduced model (not movable)"
+            )
+        if len(cols) and np.all(np.diff(cols) == 1):
+            return slice(int(cols[0]), int(cols[-1]) + 1)
+        return cols
+
+    def _wrench(self) -> ContactWrench:
+        """The wrench of the reduced configurations in the work array."""
+        dt = self.dt
+        qr, tau = self._qr, self._tau
+        # Whole rows of q are differenced (contiguous) into arrays as wide as q: in columns 1-18
+        # they become v and a. Columns 0-2 hold the root position's derivative in the world, whose
+        # root-frame form (Rᵀ ṗ; Rᵀ p̈ - ω × Rᵀ ṗ) is written over columns 1-3; the root's angular
+        # rates over the quaternion's 4-6; the joint rates are in place.
+        v_wide, a_wide = self._v_wide, self._a_wide
+        v, a = v_wide[:, 1:], a_wide[:, 1:]
+        _central_difference(qr, dt, v_wide)
+        self._to_root(v_wide[:, :3].copy(), v[:, :3])
+        v[:, 3:6] = self._omega
+        _second_difference(qr, dt, a_wide)
+        self._to_root(a_wide[:, :3].copy(), a[:, :3])
         if self._still_rot is None:  # ω = 0 otherwise
-            a[:, :3] -= _cross(self._omega, v_lin)
-        a[:, 6:] = derivative[:, 7:]
+            a[:, :3] -= _cross(self._omega, v[:, :3])
+        a[:, 3:6] = self._alpha
         for k in range(0, len(qr), RNEA_BATCH):
             batch = slice(k, k + RNEA_BATCH)
             pin.rneaInParallel(self.threads, self._pool, qr[batch].T, v[batch].T, a[batch].T, tau[:, batch])

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Callable
 from contextlib import nullcontext
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -60,20 +61,29 @@ class ZmpEvaluation:
     """The multibody ZMP of one torso path.
 
     Attributes:
-        q: generalized positions, (T, nq).
+        torso_pos: the torso path, m, (T, 3).
         wrench: total contact wrench, world frame.
         zmp: multibody ZMP on the support planes, m, (T, 3).
         error: p* - p, m, (T, 3).
         cog_height: vertical COG height above the support plane, m, (T,).
         cog_height_acc: its second time derivative, m/s², (T,).
+        configurations: the generalized positions (T, nq), or how to assemble them when first
+            asked for (:attr:`q`; the generator needs them only for its result).
     """
 
-    q: np.ndarray
+    torso_pos: np.ndarray
     wrench: ContactWrench
     zmp: np.ndarray
     error: np.ndarray
     cog_height: np.ndarray
     cog_height_acc: np.ndarray
+    configurations: np.ndarray | Callable[[], np.ndarray] = field(repr=False)
+
+    @cached_property
+    def q(self) -> np.ndarray:
+        """Generalized positions, (T, nq)."""
+        q = self.configurations
+        return q if isinstance(q, np.ndarray) else q()
 
     @cached_property
     def mean_error(self) -> float:
@@ -158,18 +168,44 @@ def _evaluate(
     wbt: WholeBodyTrajectory, evaluator: ZmpEvaluator, q: np.ndarray, cog_height: np.ndarray
 ) -> ZmpEvaluation:
     """:func:`evaluate_zmp` of configurations ``q`` (T, nq) with the COG height (T,), m, given."""
-    wrench = evaluator.wrench(q)
+    return _evaluation(wbt, evaluator, evaluator.wrench(q), q[:, :3], cog_height, q)
+
+
+def _evaluate_path(
+    wbt: WholeBodyTrajectory, evaluator: ZmpEvaluator, torso_pos: np.ndarray, cog_height: np.ndarray
+) -> ZmpEvaluation:
+    """:func:`evaluate_zmp` of a torso path (T, 3), m, by ``wbt``'s own evaluator (built on its
+    configurations): the same numbers, with only the torso and the IK limbs' columns written
+    (:meth:`ZmpEvaluator.moved_wrench`), and q assembled only if asked for."""
+    angles = wbt.limb_angles(torso_pos)
+    limbs = wbt.robot.limbs
+    wrench = evaluator.moved_wrench(torso_pos, [(limbs[name].q_index, a) for name, a in angles.items()])
+    return _evaluation(
+        wbt, evaluator, wrench, torso_pos, cog_height, lambda: wbt.configurations_from(torso_pos, angles)
+    )
+
+
+def _evaluation(
+    wbt: WholeBodyTrajectory,
+    evaluator: ZmpEvaluator,
+    wrench: ContactWrench,
+    torso_pos: np.ndarray,
+    cog_height: np.ndarray,
+    configurations: np.ndarray | Callable[[], np.ndarray],
+) -> ZmpEvaluation:
+    """The multibody ZMP and the error of a contact wrench of ``wbt``'s torso path ``torso_pos``."""
     zmp = plane_zmp(wrench.force, wrench.moment(wbt.zmp_ref), wbt.zmp_ref, wbt.support_normal)
     n = wbt.support_normal
     cog_acc = wrench.force / evaluator.mass + np.array([0.0, 0.0, -GRAVITY])
     height_acc = np.einsum("ti,ti->t", n, cog_acc) / n[:, 2]
     return ZmpEvaluation(
-        q=q,
+        torso_pos=torso_pos,
         wrench=wrench,
         zmp=zmp,
         error=wbt.zmp_ref - zmp,
         cog_height=cog_height,
         cog_height_acc=height_acc,
+        configurations=configurations,
     )
 
 
@@ -326,7 +362,7 @@ def equilibrate(
             trial = torso.copy()
             trial[:, :2] += step
             try:
-                evaluation = evaluate_zmp(wbt, evaluator, trial, cog_height)
+                evaluation = _evaluate_path(wbt, evaluator, trial, cog_height)
             except InfeasibleMotionError as exc:
                 if estimator is None:
                     raise
@@ -461,7 +497,7 @@ def auto_model(
         InfeasibleMotionError: a probe leaves a limb's reach.
     """
     guess = cog_correction(evaluation.error[:, :2], evaluation.cog_height, evaluation.cog_height_acc, wbt.dt)
-    midpoint = evaluation.q[:, :3].copy()
+    midpoint = evaluation.torso_pos.copy()
     midpoint[:, :2] += 0.5 * guess
     k_cog, extra = measure_auto_model(wbt, evaluator, midpoint)
     return k_cog, evaluation.cog_height[:, None] + extra
