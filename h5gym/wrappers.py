@@ -9,6 +9,7 @@ as such a wrapper, kept under its public name.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -16,9 +17,63 @@ import numpy as np
 
 from h5gym.controllers import DEFAULT_GAINS, Command, Controller, TorsoComplianceController
 from h5gym.envs.h5_motion import H5MotionEnv
+from h5gym.envs.plan import MotionPlan
 from h5gym.errors import H5GymError
 
-__all__ = ["DEFAULT_GAINS", "ControlledEnv", "TorsoCompliance"]
+__all__ = ["DEFAULT_GAINS", "ControlledEnv", "FootholdOffset", "TorsoCompliance"]
+
+#: A foothold is moved again only when the request differs from its last move by more, m.
+FOOTHOLD_TOLERANCE_M = 0.005
+
+
+class FootholdOffset:
+    """The ``torso+step`` action's foothold offset, applied through a stepping controller's
+    ``move_footholds(first, move, time_s)`` (:class:`~h5gym.controllers.OnlineReequilibration`).
+
+    At each step, the next foothold (the first whose touchdown is at least the controller's
+    ``min_adjust_time_s`` away) is put at the plan's position plus the request (world x, y, m),
+    each axis bounded by the controller's ``max_step_shift_m`` and the lateral distance to the other
+    sole's planned landing kept at least ``min_step_width_m``; it moves only when the request
+    changed by more than :data:`FOOTHOLD_TOLERANCE_M` since its last move. The offsets add to the
+    controller's own step adjustment, if any.
+    """
+
+    def __init__(self, move: Callable[[int, tuple[float, float], float], None], plan: MotionPlan, gains: Any):
+        from h5gym.motion.registry import get_plugin
+
+        meta = plan.traj.meta
+        try:
+            plugin = get_plugin(str(meta["plugin"]))()
+            params = plugin.Params.model_validate(meta.get("params", {}))
+        except (KeyError, H5GymError, ValueError):
+            self.steps: tuple[Any, ...] = ()
+        else:
+            self.steps = tuple(plugin.footholds(params, plan.robot, list(plan.scene)))
+        self._move, self._gains = move, gains
+        self.reset()
+
+    def reset(self) -> None:
+        """No foothold moved."""
+        self._offsets = np.zeros((len(self.steps), 2))
+
+    def request(self, offset: np.ndarray, time_s: float) -> None:
+        """Move the next foothold to the plan's plus ``offset`` (world x, y, m), within the bounds."""
+        g = self._gains
+        j = next((k for k, s in enumerate(self.steps) if s.land_s - time_s >= g.min_adjust_time_s), None)
+        if j is None:
+            return
+        step = self.steps[j]
+        wanted = np.clip(np.asarray(offset, dtype=float), -g.max_step_shift_m, g.max_step_shift_m)
+        other = next((s for s in reversed(self.steps[:j]) if s.limb != step.limb), None)
+        if other is not None:
+            side = 1.0 if step.position[1] > other.position[1] else -1.0
+            inward = side * (step.position[1] - other.position[1]) - g.min_step_width_m
+            wanted[1] = max(side * wanted[1], -max(inward, 0.0)) * side
+        move = wanted - self._offsets[j]
+        if np.abs(move).max() <= FOOTHOLD_TOLERANCE_M:
+            return
+        self._move(j, (float(move[0]), float(move[1])), time_s)
+        self._offsets[j:] += move  # the controller moves the later footholds with it (shift_later)
 
 
 class ControlledEnv(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray]):
@@ -49,6 +104,16 @@ class ControlledEnv(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray])
         bind = getattr(controller, "bind", None)
         if callable(bind):
             bind(self._base.plan)
+        #: The ``torso+step`` action's foothold offsets (None for the other action spaces).
+        self.footholds: FootholdOffset | None = None
+        if self._base.actions == "torso+step":
+            move = getattr(controller, "move_footholds", None)
+            if not callable(move):
+                raise H5GymError(
+                    f"actions='torso+step' moves footholds: controller {controller.name!r} cannot "
+                    "(use controller='online')"
+                )
+            self.footholds = FootholdOffset(move, self._base.plan, getattr(controller, "params", None))
 
     def _apply(self, command: Command, info: dict[str, Any]) -> None:
         info.update(command.entries)
@@ -61,6 +126,8 @@ class ControlledEnv(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray])
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """Reset the environment, then the controller from the first ``info``."""
         self._base.compensation_m = np.zeros(2)
+        if self.footholds is not None:
+            self.footholds.reset()
         obs, info = self.env.reset(seed=seed, options=options)
         self._apply(self.controller.reset(info, self.dt), info)
         return obs, info
@@ -68,6 +135,8 @@ class ControlledEnv(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray])
     def step(self, action: np.ndarray) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
         """Step with the current command, then compute the next one from the step's measurements."""
         obs, reward, terminated, truncated, info = self.env.step(action)
+        if self.footholds is not None and not (terminated or truncated):
+            self.footholds.request(self._base.step_request_m, float(info["time_s"]))
         self._apply(self.controller.command(info), info)
         return obs, reward, terminated, truncated, info
 

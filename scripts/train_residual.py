@@ -1,21 +1,27 @@
-"""Train an RL residual on top of the torso-position compliance controller (stable-baselines3).
+"""Train an RL residual on top of a base controller chosen by name (stable-baselines3).
 
-The base controller is the paper's online compensator (:class:`h5gym.wrappers.TorsoCompliance`,
-on by default in the registered environments); the policy's action is a torso offset added to the
-compensator's (:class:`h5gym.envs.h5_motion.H5MotionEnv`: zero action = the compensator alone).
+The base controller (``--base``: ``dcm``, ``online``, ``torso_compliance`` or ``none``; default
+the torso compliance, the registered environments' default) runs beside the environment; the
+policy's action adds to its command (``--actions``: ``torso``, ``torso+feet``, ``torso+step``, the
+table of :class:`h5gym.envs.h5_motion.H5MotionEnv`; zero action = the base alone). The policy
+records its base, every one of the base's gains, its action space and its observation layout in
+``settings.json``; :func:`h5gym.rl.load_policy` and the benchmark refuse another.
 The policy starts near zero, so training starts from the analytic controller: PPO's action net
 has SB3's small orthogonal initialisation (gain 0.01) and a small ``--log-std-init``; SAC's
 squashed mean starts near 0 and its warm-up with random actions is off (``learning_starts=0``).
 
-Episodes are domain-randomised (:class:`h5gym.rl.PerturbationRandomizer`: push impulse, time and
-direction, early touchdown; the environment's own ``link_mass_error`` and ``sensor_noise``),
-seeded per environment. Training runs on ``SubprocVecEnv`` (``--n-envs``, default the CPU count),
+Episodes are domain-randomised (:class:`h5gym.rl.PerturbationRandomizer`: pushes with a curriculum,
+early touchdowns, floor friction, link masses, sensor noise, actuation delay; ``--randomization``),
+seeded per environment. ``--motions`` trains one policy on several motions (one per episode, its
+identity in the observation). ``--engine mujoco`` trains on MuJoCo (5-8x the steps per second).
+Training runs on ``SubprocVecEnv`` (``--n-envs``, default the CPU count),
 normalises observations (and rewards) with ``VecNormalize``, evaluates on a separate environment
 with fixed seeds (``EvalCallback``, ``evaluate_policy``), checkpoints (``CheckpointCallback``) and
 logs to TensorBoard (``--tensorboard``). ``--out`` receives ``model.zip``, ``vecnormalize.pkl``
 and ``settings.json``; ``--work`` the checkpoints, evaluations and the best model.
 
     python scripts/train_residual.py --env H5Walk-v0 --timesteps 300000 --out policies/walk_residual
+    python scripts/train_residual.py --base dcm --actions torso+feet --engine mujoco --out policies/walk_dcm
     python scripts/train_residual.py --env H5Walk-v0 --algo sac --timesteps 50000 --out out/sac
 """
 
@@ -31,6 +37,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _report import git_commit
 
+from h5gym.errors import H5GymError
 from h5gym.rl import Randomization
 from h5gym.rl.smoothing import DEFAULT_OMEGA_RAD_S
 
@@ -46,6 +53,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
     )
     p.add_argument("--env", default="H5Walk-v0", help="environment id")
+    p.add_argument(
+        "--motions",
+        nargs="+",
+        default=None,
+        help="several environment ids, or 'all' (h5gym.rl.MOTIONS: walk, step_down, squat, stand_up_arms): "
+        "one policy, a motion per episode",
+    )
     p.add_argument(
         "--env-kwargs", type=json.loads, default=DEFAULT_ENV_KWARGS, help="environment kwargs, JSON"
     )
@@ -63,11 +77,26 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         help="natural frequency of the residual's smoothing filter, rad/s (h5gym.rl.ResidualFilter)",
     )
     p.add_argument(
+        "--base",
         "--controller",
+        dest="base",
         default=None,
         help="the base controller the residual adds to, by name (h5gym.controllers.controller_names(), "
         "or none for bare playback; default: the environment's, torso_compliance)",
     )
+    p.add_argument(
+        "--base-gains",
+        type=json.loads,
+        default=None,
+        help="the base controller's gains, JSON (default: its own)",
+    )
+    p.add_argument(
+        "--actions",
+        choices=("torso", "torso+feet", "torso+step"),
+        default="torso",
+        help="the action space (H5MotionEnv's action table; torso+step needs --base online)",
+    )
+    p.add_argument("--engine", choices=("pybullet", "mujoco"), default="pybullet", help="physics engine")
     p.add_argument("--algo", choices=("ppo", "sac"), default="ppo")
     p.add_argument("--timesteps", type=int, default=300_000, help="environment steps (all environments)")
     p.add_argument("--seed", type=int, default=0)
@@ -143,21 +172,43 @@ def main(argv: list[str] | None = None) -> int:
         **{name: getattr(args, name) for name in training.Hyperparameters.__dataclass_fields__}
     )
     env_kwargs = dict(args.env_kwargs)
-    if args.controller is not None:
+    env_kwargs["actions"] = args.actions
+    env_kwargs["engine"] = args.engine
+    if args.base is not None:
         from h5gym.controllers import controller_names
 
-        if args.controller not in (*controller_names(), "none"):
+        if args.base not in (*controller_names(), "none"):
             print(
-                f"train_residual: unknown --controller {args.controller!r} "
+                f"train_residual: unknown --base {args.base!r} "
                 f"(known: {', '.join(controller_names())}, none)",
                 file=sys.stderr,
             )
             return 2
-        env_kwargs["controller"] = None if args.controller == "none" else args.controller
+        env_kwargs["controller"] = None if args.base == "none" else args.base
+    if args.actions == "torso+step" and env_kwargs.get("controller") != "online":
+        print("train_residual: --actions torso+step moves footholds: it needs --base online", file=sys.stderr)
+        return 2
+    if args.base_gains is not None:
+        if env_kwargs.get("controller") is None:
+            print("train_residual: --base-gains needs a --base other than none", file=sys.stderr)
+            return 2
+        env_kwargs["controller_gains"] = dict(args.base_gains)
+    env_id: str | tuple[str, ...] = args.env
+    if args.motions:
+        from h5gym.envs import BUILTIN_ENVS
+        from h5gym.rl import MOTIONS
+
+        ids = {motion: env_id for env_id, motion in BUILTIN_ENVS.items()}
+        env_id = tuple(ids[m] for m in MOTIONS) if args.motions == ["all"] else tuple(args.motions)
+    try:
+        randomization = None if args.no_randomize else Randomization.from_dict(args.randomization)
+    except H5GymError as exc:
+        print(f"train_residual: --randomization: {exc}", file=sys.stderr)
+        return 2
     run = training.TrainingRun(
-        env_id=args.env,
+        env_id=env_id,
         env_kwargs=env_kwargs,
-        randomization=None if args.no_randomize else Randomization.from_dict(args.randomization),
+        randomization=randomization,
         out=args.out,
         work=work,
         residual_omega_rad_s=args.residual_omega,

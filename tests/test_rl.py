@@ -69,7 +69,7 @@ def test_filter_follows_a_step_without_overshoot() -> None:
 
 def test_observation_holds_the_next_compensation() -> None:
     """The compensator offset in the observation is the one the next step applies."""
-    env = make_residual_env("H5Walk-v0")
+    env = make_residual_env("H5Walk-v0", observation="compensator")
     obs, _ = env.reset(seed=0)
     k = slice(-4, -2)  # compensation_x_m, compensation_y_m (CompensatorObservation.EXTRA order)
     for _ in range(30):
@@ -250,11 +250,8 @@ def test_committed_policy_acts_within_bounds(sb3) -> None:  # type: ignore[no-un
     policy = load_policy(COMMITTED)
     s = policy.settings
     assert sum(f.stat().st_size for f in COMMITTED.iterdir()) < 5e6
-    env = make_residual_env(
-        s["env_id"],
-        omega_rad_s=s["residual_omega_rad_s"],
-        compensator_gains=s["env_kwargs"]["compensator_gains"],
-    )
+    env = policy.make_env()
+    assert s["env_kwargs"]["compensator_gains"] and policy.base == "torso_compliance"
     assert policy.model.observation_space.shape == env.observation_space.shape
     obs, _ = env.reset(seed=0)
     for _ in range(50):
@@ -266,10 +263,9 @@ def test_committed_policy_acts_within_bounds(sb3) -> None:  # type: ignore[no-un
 
 
 def test_train_script_takes_the_base_controller_by_name(tmp_path: Path) -> None:
-    """--controller names the base controller; an unknown name is one line and exit 2, nothing
-    written."""
+    """--base (older name --controller) names the base controller; an unknown name is one line and
+    exit 2, nothing written."""
     out = tmp_path / "policy"
-    assert (
-        train_script(["--controller", "torso_complience", "--out", str(out)], expect_line="--controller") == 2
-    )
+    assert train_script(["--controller", "torso_complience", "--out", str(out)], expect_line="--base") == 2
+    assert train_script(["--base", "dcn", "--out", str(out)], expect_line="unknown --base 'dcn'") == 2
     assert not out.exists()

@@ -32,6 +32,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         epilog=examples(
             "h5gym play walk --video out/walk.mp4 --camera fixed --plots out/plots",
             "h5gym play out/walk.npz --controller dcm --compare torso_compliance --plots out/plots",
+            "h5gym play walk --policy policies/walk_dcm_feet --env push_impulse_Ns=12 --video out/rl.mp4 "
+            "--plots out/plots",
         ),
     )
     p.add_argument("motion", help="trajectory file (.npz), motion file (YAML) or built-in motion name")
@@ -99,6 +101,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="KEY=VALUE",
         help="environment keyword argument, value read as YAML, e.g. --env push_impulse_Ns=5 "
         "(repeatable; see H5MotionEnv)",
+    )
+    p.add_argument(
+        "--policy",
+        metavar="DIR",
+        help="play a trained RL residual (scripts/train_residual.py's directory) on its own base "
+        "controller and action space, and its base alone as the comparison (needs make setup-rl)",
     )
     p.add_argument("--json", action="store_true", help="print one JSON line with the figures")
     p.set_defaults(func=run)
@@ -205,8 +213,28 @@ def _generated(meta: dict[str, Any]) -> str:
     return f" (gain {gain} {mode}, mean ZMP error {final:.2f} mm)"
 
 
+def _residual(args: argparse.Namespace, controller: str | None) -> tuple[Any, str]:
+    """The policy of ``--policy`` and its base controller's name; one line for a missing rl extra,
+    a directory that holds no policy, or a ``--controller`` other than its base."""
+    from h5gym.controllers import DEFAULT_CONTROLLER
+
+    try:
+        from h5gym.rl import load_policy
+
+        policy = load_policy(args.policy)
+    except ModuleNotFoundError as exc:
+        raise H5GymError(
+            f"--policy: {exc.name} is not installed: install the rl extra with `make setup-rl`"
+        ) from None
+    if args.controller not in (DEFAULT_CONTROLLER, policy.base):
+        raise H5GymError(
+            f"--policy {args.policy}: trained on base {policy.base!r}, not --controller {controller!r}"
+        )
+    return policy, policy.base
+
+
 def run(args: argparse.Namespace) -> int:
-    from h5gym.envs import make_env
+    from h5gym.envs import GENERIC_ENV, make_env
     from h5gym.envs.h5_motion import H5MotionEnv
     from h5gym.eval.rollout import rollout
     from h5gym.motion.loader import parse_overrides
@@ -226,12 +254,17 @@ def run(args: argparse.Namespace) -> int:
         "render_height": args.size[1],
         "camera": args.camera,
     }
+    policy = None
+    if args.policy is not None:
+        policy, controller = _residual(args, controller)
+        args.controller, args.compare = "residual", f"{policy.base}_alone"
     try:
-        env = make_env(
-            args.motion,
-            controller=controller,
-            **{**(video if args.video else {}), **kwargs},
-        )
+        if policy is not None:
+            env = policy.make_env(
+                GENERIC_ENV, motion=args.motion, **{**(video if args.video else {}), **kwargs}
+            )
+        else:
+            env = make_env(args.motion, controller=controller, **{**(video if args.video else {}), **kwargs})
     except TypeError as exc:  # an --env key H5MotionEnv does not take
         raise H5GymError(f"--env: {exc}") from exc
     base = env.unwrapped
@@ -239,12 +272,18 @@ def run(args: argparse.Namespace) -> int:
     try:
         frame_every = base.config.frame_every if args.video else 0
         record, frames = rollout(
-            env, seed=args.seed, frame_every=frame_every, progress=True, max_steps=args.max_steps
+            env, policy, seed=args.seed, frame_every=frame_every, progress=True, max_steps=args.max_steps
         )
     finally:
         env.close()
     compared: EpisodeRecord | None = None
-    if args.compare:
+    if policy is not None:  # the same episode, the base alone (a zero residual)
+        other = policy.make_env(GENERIC_ENV, motion=args.motion, **kwargs)
+        try:
+            compared, _ = rollout(other, seed=args.seed, progress=True, max_steps=args.max_steps)
+        finally:
+            other.close()
+    elif args.compare:
         other = make_env(args.motion, controller=None if args.compare == BARE else args.compare, **kwargs)
         try:
             compared, _ = rollout(other, seed=args.seed, progress=True, max_steps=args.max_steps)

@@ -45,8 +45,18 @@ class EnvConfig(BaseModel):
     link_mass_error: float = Field(0.0, ge=0, lt=1, description="link masses × U(1 ± e)")
     mass_scale: float = Field(1.0, gt=0, description="fixed factor on every link's mass")
     sensor_noise: float | dict[str, float] = Field(0.0, description="noise standard deviations")
+    floor_friction: float | None = Field(
+        None, gt=0, description="floor Coulomb friction (None: the engine's default or world_options')"
+    )
     # action and reward
+    actions: Literal["torso", "torso+feet", "torso+step"] = Field(
+        "torso", description="the action's parts, by name (H5MotionEnv's action table)"
+    )
     action_scale_m: float = Field(0.03, gt=0, description="largest torso offset of the action, m")
+    foot_action_rad: float = Field(0.05, gt=0, description="largest sole tilt of the torso+feet action, rad")
+    step_action_m: float = Field(
+        0.05, gt=0, description="largest next-foothold offset of the torso+step action, m"
+    )
     joint_residual: bool = Field(False, description="add the 24 limb joint-target residuals")
     joint_residual_rad: float = Field(0.05, gt=0, description="largest joint-target residual, rad")
     healthy_reward: float = Field(1.0, description="reward per step while standing")

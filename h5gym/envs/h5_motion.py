@@ -14,6 +14,7 @@ import os
 import sys
 import time
 from collections.abc import Mapping
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -52,7 +53,19 @@ from h5gym.sim.world import H5World
 #: Render modes that work on this machine: "human" needs a display (a PyBullet GUI window).
 _HAS_DISPLAY = not sys.platform.startswith("linux") or bool(os.environ.get("DISPLAY"))
 
-__all__ = ["PUSH_WINDOW_MARGIN", "TOUCHDOWN_BOX_MARGIN_M", "H5MotionEnv", "Push"]
+#: The limbs (robot-file roles) whose soles the ``torso+feet`` action tilts, in the action's order.
+FOOT_LIMBS = ("left_leg", "right_leg")
+#: Action dimensions after the torso's two, by ``actions`` name (the joint residuals come after).
+ACTION_EXTRA = {"torso": 0, "torso+feet": 2 * len(FOOT_LIMBS), "torso+step": 2}
+
+__all__ = [
+    "ACTION_EXTRA",
+    "FOOT_LIMBS",
+    "PUSH_WINDOW_MARGIN",
+    "TOUCHDOWN_BOX_MARGIN_M",
+    "H5MotionEnv",
+    "Push",
+]
 
 
 class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -78,15 +91,27 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
     body, which tilts the torso in single support (docs/benchmarks.md gives the ZMP error with
     and without it).
 
-    **Action** (float32 ``Box(-1, 1)``), shape (2,) or (2 + 24,) with ``joint_residual``:
+    **Action** (float32 ``Box(-1, 1)``), its parts chosen by name with ``actions`` (default
+    ``"torso"``), plus the 24 joint residuals at the end with ``joint_residual``:
 
-    ====== ========================================================== =========================
-    index  meaning                                                    unit after scaling
-    ====== ========================================================== =========================
-    0, 1   torso offset from the plan along world x, y                × ``action_scale_m``, m
-    2..    joint-target residuals of the 24 limb joints (legs, arms), × ``joint_residual_rad``,
-           in ``joint_residual_names`` order (robot joint order)      rad
-    ====== ========================================================== =========================
+    ============ ====== ================================================== =========================
+    ``actions``  index  meaning                                            unit after scaling
+    ============ ====== ================================================== =========================
+    all          0, 1   torso offset from the plan along world x, y        × ``action_scale_m``, m
+    torso+feet   2, 3   left sole (``left_leg``) tilt: pitch (toe down),   × ``foot_action_rad``, rad
+                        roll (+y edge up), added to the controller's
+    torso+feet   4, 5   right sole (``right_leg``) tilt: pitch, roll       × ``foot_action_rad``, rad
+    torso+step   2, 3   offset of the next foothold from the plan's, world × ``step_action_m``, m
+                        x, y (:attr:`step_request_m`; a controller that
+                        steps applies it, ``controller="online"``; the
+                        others ignore it)
+    any          next   joint-target residuals of the 24 limb joints in    × ``joint_residual_rad``,
+                        ``joint_residual_names`` order (``joint_residual``) rad
+    ============ ====== ================================================== =========================
+
+    The sole tilts are the stabilizer's ankle admittance lever (:class:`~h5gym.envs.commands.FootAdjustment`
+    pitch and roll, added to what the controller commands); the foothold offset is bounded by the
+    controller's own step limits (the leg's reach).
 
     Besides the action, :attr:`compensation_m` (m, (2,)) is added to the torso offset unclipped
     and unscaled, and :attr:`foot_adjustment` (by contact name,
@@ -142,7 +167,8 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
     the sensing threshold, see ``normal_force``), ``contact_active_desired`` (the plan's contact schedule
     at the nearest sample, bool, (k,)), ``contact_position_desired`` and ``contact_rotation_desired`` (the
     planned patch frames, world, m, (k, 3) and (k, 3, 3)), ``fallen``, ``ik_failed`` (the offset put an
-    end effector out of reach, the previous correction was kept) and the four reward terms.
+    end effector out of reach, the previous correction was kept), the four reward terms and, with
+    ``actions="torso+step"``, ``step_request_m`` (:attr:`step_request_m`).
 
     Args:
         motion: a built-in motion name (``walk``, ``step_down``, ``squat``, ``stand_up_arms``), a
@@ -178,10 +204,16 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         link_mass_error: model error: every URDF link's mass and inertia are scaled by a factor
             drawn uniformly from [1 − e, 1 + e] at each reset (default 0: none; 0.1: ±10 %).
         mass_scale: a fixed factor on every link's mass (default 1.0), applied with the above.
+        floor_friction: the floor's Coulomb friction coefficient, > 0 (default None: the engine's
+            default, or ``world_options["floor_friction"]``).
         sensor_noise: Gaussian sensor noise standard deviations: a float σ for ZMP σ m,
             orientation σ rad and angular velocity σ rad/s, or a mapping with keys ``zmp_m``,
             ``imu_rad``, ``gyro_rad_s``, ``force_N`` (default 0: noiseless).
+        actions: the action's parts, ``"torso"`` (default), ``"torso+feet"`` or ``"torso+step"``
+            (the action table above).
         action_scale_m: largest torso offset the action commands, m, > 0 (default 0.03).
+        foot_action_rad: largest sole tilt of ``torso+feet``, rad, > 0 (default 0.05).
+        step_action_m: largest foothold offset of ``torso+step``, m, > 0 (default 0.05).
         joint_residual: add the 24 limb joint-target residual dimensions (default False).
         joint_residual_rad: largest joint-target residual, rad (default 0.05).
         healthy_reward: reward per step while standing (default 1.0).
@@ -309,7 +341,20 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
                 np.random.default_rng(0), {}
             )  # a landing the motion does not have fails here, not at reset
 
-        self._n_actions = 2 + (len(self._residual_columns) if self.joint_residual else 0)
+        #: The action's parts (the action table); the sole contacts its foot tilts act on.
+        self.actions = cfg.actions
+        self._sole_contacts = tuple(n for n in self.contact_names if self._limb_of_contact[n] in FOOT_LIMBS)
+        if self.actions == "torso+feet" and len(self._sole_contacts) != len(FOOT_LIMBS):
+            raise EnvConfigError(
+                f"actions='torso+feet': the robot has {len(self._sole_contacts)} sole contacts on "
+                f"{', '.join(FOOT_LIMBS)}, the action needs one on each",
+                field="actions",
+            )
+        self._joint_start = 2 + ACTION_EXTRA[self.actions]
+        #: The foothold offset the last ``torso+step`` action asks of the next step, world x, y, m.
+        self.step_request_m = np.zeros(2)
+        self._noise = self.sensor_noise
+        self._n_actions = self._joint_start + (len(self._residual_columns) if self.joint_residual else 0)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(self._n_actions,), dtype=np.float32)
         n_obs = 2 * len(robot.joint_names) + 4 + 3 + 2 + 2 + len(robot.contacts) + 1
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n_obs,), dtype=np.float32)
@@ -409,13 +454,16 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         if self._world is not None:
             self._world.close()
         mass = episode.mass
+        kwargs = dict(self._world_kwargs)
+        if episode.friction is not None:
+            kwargs["floor_friction"] = episode.friction
         world = self._world_type(
             self.plan.robot,
             physics_hz=self.physics_hz,
             scene=[*self.plan.scene, *([episode.box] if episode.box is not None else [])],
             mass_scale=dict(mass) if isinstance(mass, tuple) else mass,
             gui=self.render_mode == "human",
-            **self._world_kwargs,
+            **kwargs,
         )
         #: Servo targets of the plan at every physics step: the planned angles plus the offset
         #: whose spring torque is the feed-forward torque.
@@ -440,7 +488,8 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
 
         ``options`` override the configuration for this episode: ``push`` (same format as the
         kwarg; replaces the fixed pushes), ``floor_height_error_m`` (the early-touchdown box's
-        height, m, any value ≥ 0), ``floor_error_landing`` and ``link_mass_error``. The settled
+        height, m, any value ≥ 0), ``floor_error_landing``, ``link_mass_error``,
+        ``floor_friction`` (rebuilds the world) and ``sensor_noise``. The settled
         first posture is restored from a saved PyBullet state when the world is unchanged
         (bit-identical episodes), else the world is rebuilt with the episode's box and masses.
         """
@@ -455,6 +504,8 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         world.time_s = 0.0
         world.apply_push(np.zeros(3), 0.0)
         self.episode = episode
+        self._noise = episode.noise
+        self.step_request_m = np.zeros(2)
         self._pending = list(episode.pushes)
         self._k = 0
         self._correction = np.zeros(self._n_joints)
@@ -494,11 +545,8 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         start = self._k * self.substeps
         end = min(start + self.substeps, last)
         try:
-            feet = (
-                {self._limb_of_contact[c]: adj for c, adj in self.foot_adjustment.items()}
-                if self.foot_adjustment
-                else None
-            )
+            adjustment = self._feet_with_action(a)
+            feet = {self._limb_of_contact[c]: adj for c, adj in adjustment.items()} if adjustment else None
             target = self._ik.correction(self._t_list[end], offset, feet)
             self._ik_failed = False
         except InfeasibleMotionError:
@@ -506,7 +554,7 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
             offset = self._offset
             self._ik_failed = True
         if self.joint_residual:
-            target[self._residual_columns] += a[2:] * self.joint_residual_rad
+            target[self._residual_columns] += a[self._joint_start :] * self.joint_residual_rad
         t_start = self._t_phys[start]
         while self._pending and self._pending[0].time_s < t_start + self.substeps / self.physics_hz - 1e-12:
             push = self._pending.pop(0)
@@ -530,6 +578,24 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         elif self.render_mode == "rgb_array_list" and self._k % self._frame_every == 0:
             self._frames.append(self._frame())
         return obs, float(reward), fallen, truncated, info
+
+    def _feet_with_action(self, a: np.ndarray) -> dict[str, FootAdjustment]:
+        """The controller's end-effector adjustments plus the action's sole tilts (``torso+feet``);
+        records the foothold offset a ``torso+step`` action asks for (:attr:`step_request_m`)."""
+        if self.actions == "torso+step":
+            self.step_request_m = a[2:4] * self.config.step_action_m
+        if self.actions != "torso+feet":
+            return self.foot_adjustment
+        feet = dict(self.foot_adjustment)
+        tilt = a[2:6] * self.config.foot_action_rad
+        for i, contact in enumerate(self._sole_contacts):
+            adj = feet.get(contact, FootAdjustment())
+            feet[contact] = replace(
+                adj,
+                pitch_rad=adj.pitch_rad + float(tilt[2 * i]),
+                roll_rad=adj.roll_rad + float(tilt[2 * i + 1]),
+            )
+        return feet
 
     # ----------------------------------------------------------------------------------------------
     # sensing
@@ -557,9 +623,7 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         zmp_true = sensing.zmp_on(zmp_desired, self._support_normal[nearest]) if slanted else floor_true
         cop = sensing.cop.copy()  # zeros, not NaN, for unloaded patches (gymnasium compares infos)
         cop[cop != cop] = 0.0
-        zmp, force, q_meas, v_meas = self.sensor_noise.measure(
-            self.np_random, zmp_true, sensing.normal_force, q, v
-        )
+        zmp, force, q_meas, v_meas = self._noise.measure(self.np_random, zmp_true, sensing.normal_force, q, v)
         cog = pin.centerOfMass(self._model, self._data, q_meas, v_meas)
         cog_vel = self._data.vcom[0].copy()
         # The ZMP is NaN on all axes when airborne, with or without noise.
@@ -614,6 +678,8 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
             "ik_failed": self._ik_failed,
             **rewards,
         }
+        if self.actions == "torso+step":
+            info["step_request_m"] = self.step_request_m.copy()
         return obs, info
 
     # ----------------------------------------------------------------------------------------------

@@ -1,4 +1,4 @@
-"""Perturbations of an H5 episode: pushes on the torso, an early touchdown, link-mass error.
+"""Perturbations of an H5 episode: pushes, an early touchdown, link-mass error, floor friction, noise.
 
 Each episode's perturbations are an :class:`Episode`, drawn by :func:`draw_episode` from the
 episode's seeded generator and the environment's :class:`~h5gym.envs.config.EnvConfig`, with the
@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -21,6 +21,7 @@ import pinocchio as pin
 
 from h5gym.dynamics.robot import Robot
 from h5gym.envs.config import EnvConfig
+from h5gym.envs.sensors import SensorNoise
 from h5gym.errors import EnvConfigError, H5GymError, unknown_name_hint
 from h5gym.scene import Box
 
@@ -29,7 +30,14 @@ TOUCHDOWN_BOX_MARGIN_M = 0.01
 #: Share of the motion at whose start and end a random push never happens.
 PUSH_WINDOW_MARGIN = 0.1
 #: The keys ``reset(options=...)`` takes, each overriding the config for one episode.
-RESET_OPTIONS = ("push", "floor_height_error_m", "floor_error_landing", "link_mass_error")
+RESET_OPTIONS = (
+    "push",
+    "floor_height_error_m",
+    "floor_error_landing",
+    "link_mass_error",
+    "floor_friction",
+    "sensor_noise",
+)
 
 
 @dataclass(frozen=True)
@@ -141,16 +149,20 @@ class Episode:
         pushes: pushes on the torso, in time order.
         mass: a factor on every link's mass, or per link name its factor (sorted pairs).
         box: the early-touchdown box laid in the world, or None.
+        friction: the floor's Coulomb friction coefficient, or None (the world's default).
+        noise: the sensor noise of the episode's steps (default: none).
     """
 
     pushes: tuple[Push, ...]
     mass: float | tuple[tuple[str, float], ...]
     box: Box | None
+    friction: float | None = None
+    noise: SensorNoise = field(default_factory=SensorNoise)
 
     @property
     def world_key(self) -> tuple[Any, ...]:
         """What the simulated world depends on: equal keys, the same settled world."""
-        return (self.mass, self.box)
+        return (self.mass, self.box, self.friction)
 
 
 def check_options(options: Mapping[str, Any]) -> None:
@@ -218,4 +230,10 @@ def draw_episode(
         if clean:
             spot = clean[int(rng.integers(len(clean)))] if landing is None else clean[landing]
             box = spot.box(cfg.floor_height_error_m)
-    return Episode(tuple(sorted(pushes, key=lambda p: p.time_s)), mass, box)
+    return Episode(
+        tuple(sorted(pushes, key=lambda p: p.time_s)),
+        mass,
+        box,
+        cfg.floor_friction,
+        SensorNoise.parse(cfg.sensor_noise),
+    )

@@ -1,4 +1,4 @@
-"""Training an RL residual on top of the torso compliance with stable-baselines3 (the ``rl`` extra).
+"""Training an RL residual on top of a base controller with stable-baselines3 (the ``rl`` extra).
 
 The vectorised environments (``SubprocVecEnv`` or ``DummyVecEnv`` of monitored
 :func:`~h5gym.rl.policy.make_residual_env`, under ``VecNormalize``), the PPO or SAC model, the
@@ -12,6 +12,7 @@ This module imports stable-baselines3 and torch; :mod:`h5gym.rl` does not import
 from __future__ import annotations
 
 import json
+import math
 import os
 import platform
 import time
@@ -38,7 +39,8 @@ from stable_baselines3.common.vec_env import (
 
 import h5gym
 from h5gym.controllers import DEFAULT_CONTROLLER, DEFAULT_GAINS
-from h5gym.rl.policy import make_residual_env
+from h5gym.rl.observation import BALANCE_OBSERVATION, EXTRA_OBSERVATION
+from h5gym.rl.policy import base_of, make_residual_env
 from h5gym.rl.randomization import Randomization
 from h5gym.rl.smoothing import DEFAULT_OMEGA_RAD_S
 
@@ -54,9 +56,13 @@ EVAL_SEED_OFFSET = 10_000
 #: The wrappers of the trained policy's environment, as recorded in its settings.
 WRAPPERS = (
     "h5gym.rl.PerturbationRandomizer (training and evaluation)",
+    "h5gym.rl.MultiMotionEnv (several motions)",
     "h5gym.rl.ResidualFilter",
     "h5gym.rl.CompensatorObservation",
+    "h5gym.rl.BalanceObservation",
 )
+#: Environment steps per row of the learning curve (``settings.json``'s ``learning_curve``).
+CURVE_EVERY_STEPS = 20_000
 
 
 @dataclass(frozen=True)
@@ -99,7 +105,7 @@ class TrainingRun:
     """What a run trains, and where it writes.
 
     Attributes:
-        env_id: environment id.
+        env_id: environment id, or several (one motion per episode, :class:`~h5gym.rl.MultiMotionEnv`).
         env_kwargs: environment kwargs (the base controller's full gains are added by :func:`train`).
         randomization: per-reset perturbations, or None.
         residual_omega_rad_s: natural frequency of the residual's smoothing filter, rad/s.
@@ -115,7 +121,7 @@ class TrainingRun:
         command: the command line, recorded in the settings.
     """
 
-    env_id: str
+    env_id: str | tuple[str, ...]
     env_kwargs: Mapping[str, Any]
     randomization: Randomization | None
     out: Path
@@ -132,7 +138,10 @@ class TrainingRun:
 
 
 def env_factory(
-    env_id: str, kwargs: Mapping[str, Any], randomization: Randomization | None, omega_rad_s: float
+    env_id: str | tuple[str, ...],
+    kwargs: Mapping[str, Any],
+    randomization: Randomization | None,
+    omega_rad_s: float,
 ) -> Callable[[], gym.Env]:
     """A picklable constructor of one monitored training or evaluation environment."""
 
@@ -292,18 +301,28 @@ def checkpoint_statistics(checkpoint: Path) -> Path:
 def evaluate(model: Any, eval_env: VecNormalize, seed: int, episodes: int) -> dict[str, float]:
     """Return and falls of ``model`` on the evaluation episodes of ``seed`` (``evaluate_policy``)."""
     eval_env.seed(seed)
-    returns, lengths = cast(
+    falls = [0]
+
+    def count(local: dict[str, Any], _: dict[str, Any]) -> None:
+        if local["done"] and local["info"].get("fallen", False):
+            falls[0] += 1
+
+    returns, _ = cast(
         tuple[list[float], list[int]],
         evaluate_policy(
-            model, eval_env, n_eval_episodes=episodes, deterministic=True, return_episode_rewards=True
+            model,
+            eval_env,
+            n_eval_episodes=episodes,
+            deterministic=True,
+            return_episode_rewards=True,
+            callback=count,
         ),
     )
-    full = eval_env.get_attr("max_episode_steps")[0]
     return {
         "mean_reward": float(np.mean(returns)),
         "std_reward": float(np.std(returns)),
         "episodes": len(returns),
-        "falls": int(sum(n < full for n in lengths)),
+        "falls": falls[0],
     }
 
 
@@ -320,6 +339,48 @@ def resume_problem(checkpoint: Path, work: Path) -> str | None:
             "(give the interrupted run's --work and --out)"
         )
     return None
+
+
+class LearningCurve(BaseCallback):
+    """Per :data:`CURVE_EVERY_STEPS` training steps: episodes ended, falls, falls of pushed episodes,
+    the mean push impulse and the curriculum's high end (``info["randomization"]`` at an episode's
+    end) and the mean return (``Monitor``'s ``info["episode"]``)."""
+
+    def __init__(self, rows: list[dict[str, float]], every: int = CURVE_EVERY_STEPS) -> None:
+        super().__init__()
+        self.rows, self.every = rows, every
+        self._episodes: list[tuple[bool, float, float, float]] = []
+
+    def _on_step(self) -> bool:
+        for done, info in zip(self.locals["dones"], self.locals["infos"], strict=True):
+            if done:
+                draw = info.get("randomization", {})
+                self._episodes.append(
+                    (
+                        bool(info.get("fallen", False)),
+                        float(draw.get("push_impulse_Ns", 0.0)),
+                        float(draw.get("push_impulse_high_Ns", 0.0)),
+                        float(info.get("episode", {}).get("r", math.nan)),
+                    )
+                )
+        last = self.rows[-1]["timesteps"] if self.rows else 0
+        if self.num_timesteps - last >= self.every and self._episodes:
+            fallen, impulse, high, ret = (np.array(c) for c in zip(*self._episodes, strict=True))
+            pushed = impulse > 0
+            self.rows.append(
+                {
+                    "timesteps": int(self.num_timesteps),
+                    "episodes": len(fallen),
+                    "falls": int(fallen.sum()),
+                    "pushed_episodes": int(pushed.sum()),
+                    "pushed_falls": int((fallen & pushed).sum()),
+                    "mean_push_Ns": float(impulse[pushed].mean()) if pushed.any() else 0.0,
+                    "curriculum_high_Ns": float(high.max()),
+                    "mean_return": float(np.nanmean(ret)),
+                }
+            )
+            self._episodes = []
+        return True
 
 
 def with_controller_gains(env_kwargs: Mapping[str, Any]) -> dict[str, Any]:
@@ -341,7 +402,11 @@ def _start(run: TrainingRun, raw_venv: VecEnv) -> tuple[VecNormalize, BaseAlgori
     if run.resume is None:
         venv = VecNormalize(raw_venv, norm_obs=True, norm_reward=hyper.norm_reward, gamma=hyper.gamma)
         model = build_model(run, venv)
-        record: dict[str, Any] = {"initial_policy": initial_actions(model, venv), "segments": []}
+        record: dict[str, Any] = {
+            "initial_policy": initial_actions(model, venv),
+            "segments": [],
+            "learning_curve": [],
+        }
         print(f"initial policy: {record['initial_policy']}", flush=True)
         for old in work.glob("evaluations*.npz"):
             old.unlink()
@@ -368,15 +433,22 @@ def train(run: TrainingRun, git_commit: str | None = None) -> dict[str, Any]:
     hyper = run.hyper
     run.out.mkdir(parents=True, exist_ok=True)
     run.work.mkdir(parents=True, exist_ok=True)
+    probe = make_residual_env(
+        run.env_id, None, omega_rad_s=run.residual_omega_rad_s, **run.env_kwargs
+    )  # the base controller and the observation, recorded
+    base, obs_size = base_of(probe), probe.observation_space.shape
+    probe.close()
     venv, model, record = _start(run, make_vec_env(run, hyper.n_envs, run.seed))
+    record.setdefault("learning_curve", [])
     per_env = max(1, hyper.n_envs)
     callbacks: list[BaseCallback] = [
+        LearningCurve(record["learning_curve"]),
         CheckpointCallback(
             save_freq=max(1, hyper.checkpoint_freq // per_env),
             save_path=str(run.work / "checkpoints"),
             name_prefix=run.algo,
             save_vecnormalize=True,
-        )
+        ),
     ]
     eval_seed = run.seed + EVAL_SEED_OFFSET
     eval_env = None
@@ -388,15 +460,13 @@ def train(run: TrainingRun, git_commit: str | None = None) -> dict[str, Any]:
             norm_reward=False,
             training=False,
         )
-        if "eval_compensator" not in record:
+        if "eval_base" not in record:
             shape = venv.action_space.shape
             assert shape is not None
-            record["eval_compensator"] = evaluate(
-                ZeroResidual(shape[0]), eval_env, eval_seed, hyper.eval_episodes
-            )
-        results["eval_compensator"] = record["eval_compensator"]
+            record["eval_base"] = evaluate(ZeroResidual(shape[0]), eval_env, eval_seed, hyper.eval_episodes)
+        results["eval_base"] = record["eval_base"]
         print(
-            f"compensator alone (zero residual) on the evaluation seeds: {results['eval_compensator']}",
+            f"base {base['controller']} alone (zero residual), evaluation seeds: {results['eval_base']}",
             flush=True,
         )
         callbacks.append(
@@ -439,9 +509,18 @@ def train(run: TrainingRun, git_commit: str | None = None) -> dict[str, Any]:
         results["eval_curve"] = evaluations(run.work)
         print(f"final policy on the evaluation seeds: {results['eval_final']}", flush=True)
 
+    ids = [run.env_id] if isinstance(run.env_id, str) else list(run.env_id)
     settings = {
-        "env_id": run.env_id,
+        "env_id": ids[0],
+        "env_ids": ids,
         "env_kwargs": dict(run.env_kwargs),
+        "base": base,
+        "actions": run.env_kwargs.get("actions", "torso"),
+        "observation": {
+            "layout": "balance",
+            "size": obs_size[0] if obs_size else None,
+            "appended": [*EXTRA_OBSERVATION, *BALANCE_OBSERVATION],
+        },
         "randomization": run.randomization.to_dict() if run.randomization is not None else None,
         "residual_omega_rad_s": run.residual_omega_rad_s,
         "wrappers": list(WRAPPERS),
@@ -454,6 +533,7 @@ def train(run: TrainingRun, git_commit: str | None = None) -> dict[str, Any]:
         "steps_per_s": round(model.num_timesteps / wall_s, 1),
         "initial_policy": record["initial_policy"],
         "segments": record["segments"],
+        "learning_curve": record["learning_curve"],
         **results,
         "command": run.command,
         "git_commit": git_commit,
