@@ -294,17 +294,19 @@ class ZmpEvaluator:
             (slice(lo, hi), slice(self.columns[lo], self.columns[lo] + hi - lo)) for lo, hi in pairwise(cut)
         ]
         # Work arrays of wrench, reused by every call (fresh ones of this size cost page faults):
-        # reduced q, and the time derivatives of its rows (as wide as q: v and a in columns 1-18),
-        # with samples as rows (their transposes are the matrices rneaInParallel takes); the root's
-        # angular rates, computed once; and τ.
+        # reduced q, v and a with samples as rows (their transposes are the Fortran-ordered
+        # matrices rneaInParallel takes without copying), the root's angular rates filled once,
+        # and τ.
         n, nv = len(root_rot), self.model.nv
         self._q_reference = q_reference  # not copied: moved_wrench's columns come from it
         self._qr = np.empty((n, self.model.nq))
         # The columns of the work array not holding the reference's values, by key (None: all).
         self._moved: dict[tuple[int, ...], slice | np.ndarray] | None = None
-        self._v_wide = np.empty((n, nv + 1))
-        self._a_wide = np.empty((n, nv + 1))
-        self._alpha = np.zeros((n, 3)) if still else _skew_vee(self._rot_t @ second_difference(root_rot, dt))
+        self._v = np.empty((n, nv))
+        self._a = np.empty((n, nv))
+        self._v[:, 3:6] = self._omega
+        self._a[:, 3:6] = 0.0 if still else _skew_vee(self._rot_t @ second_difference(root_rot, dt))
+        self._world = np.empty((n, 3))  # the root position's derivative in the world
         self._tau = np.empty((nv, n), order="F")
 
     def _to_root(self, x: np.ndarray, out: np.ndarray) -> None:
@@ -381,20 +383,17 @@ class ZmpEvaluator:
         """The wrench of the reduced configurations in the work array."""
         dt = self.dt
         qr, tau = self._qr, self._tau
-        # Whole rows of q are differenced (contiguous) into arrays as wide as q: in columns 1-18
-        # they become v and a. Columns 0-2 hold the root position's derivative in the world, whose
-        # root-frame form (Rᵀ ṗ; Rᵀ p̈ - ω × Rᵀ ṗ) is written over columns 1-3; the root's angular
-        # rates over the quaternion's 4-6; the joint rates are in place.
-        v_wide, a_wide = self._v_wide, self._a_wide
-        v, a = v_wide[:, 1:], a_wide[:, 1:]
-        _central_difference(qr, dt, v_wide)
-        self._to_root(v_wide[:, :3].copy(), v[:, :3])
-        v[:, 3:6] = self._omega
-        _second_difference(qr, dt, a_wide)
-        self._to_root(a_wide[:, :3].copy(), a[:, :3])
+        # Root linear velocity and acceleration in the root frame, Rᵀ ṗ and Rᵀ p̈ - ω × Rᵀ ṗ (the
+        # root's angular rates are filled once); the joint rates, differenced in place.
+        v, a, world = self._v, self._a, self._world
+        _central_difference(qr[:, :3], dt, world)
+        self._to_root(world, v[:, :3])
+        _central_difference(qr[:, 7:], dt, v[:, 6:])
+        _second_difference(qr[:, :3], dt, world)
+        self._to_root(world, a[:, :3])
         if self._still_rot is None:  # ω = 0 otherwise
             a[:, :3] -= _cross(self._omega, v[:, :3])
-        a[:, 3:6] = self._alpha
+        _second_difference(qr[:, 7:], dt, a[:, 6:])
         for k in range(0, len(qr), RNEA_BATCH):
             batch = slice(k, k + RNEA_BATCH)
             pin.rneaInParallel(self.threads, self._pool, qr[batch].T, v[batch].T, a[batch].T, tau[:, batch])
