@@ -23,10 +23,13 @@ import numpy as np
 from h5gym.envs.h5_motion import H5MotionEnv
 from h5gym.envs.perturbations import PUSH_WINDOW_MARGIN
 from h5gym.errors import H5GymError
-from h5gym.eval.scenarios import SENSOR_NOISE as NOISE_AT_SCALE_1
 
 #: Mixed into the episode seed so that the draws here are independent of the environment's own.
 _SEED_SALT = 0x5EED
+
+#: Sensor noise standard deviations at ``sensor_noise_scale`` 1: those of the benchmark's noise
+#: scenario (``h5gym.eval.scenarios.SENSOR_NOISE``, not imported: h5gym.eval loads SciPy's statistics).
+NOISE_AT_SCALE_1 = {"zmp_m": 0.005, "imu_rad": 0.005, "gyro_rad_s": 0.02}
 
 Range = tuple[float, float]
 
