@@ -127,6 +127,46 @@ def trace(directory: str, engine: str, kwargs: dict[str, Any], seed: int) -> dic
     }
 
 
+def plot_curve(settings: dict[str, Any], path: Path) -> Path | None:
+    """The learning curve of a policy's ``settings.json``: per row of its ``learning_curve``, the fall
+    rate of the pushed training episodes, the curriculum's high end and the mean push; and the
+    seeded evaluations' mean return against the base's. None without a curve."""
+    import matplotlib.pyplot as plt
+
+    from h5gym.plots import save_figure  # selects the Agg backend
+
+    curve = settings.get("learning_curve") or []
+    if not curve:
+        return None
+    steps = np.array([r["timesteps"] for r in curve]) / 1e3
+    fig, (a, b) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    rate = [r["pushed_falls"] / max(r["pushed_episodes"], 1) for r in curve]
+    a.plot(steps, rate, "o-", label="falls / pushed training episodes")
+    a.set_ylabel("fall rate")
+    a.set_ylim(-0.02, 1.02)
+    twin = a.twinx()
+    twin.plot(steps, [r["curriculum_high_Ns"] for r in curve], "s--", color="C1", label="curriculum high end")
+    twin.plot(steps, [r["mean_push_Ns"] for r in curve], "^:", color="C2", label="mean push")
+    twin.set_ylabel("N·s")
+    a.legend(loc="upper left")
+    twin.legend(loc="upper right")
+    evals = settings.get("eval_curve") or []
+    if evals:
+        b.plot(
+            [e["timesteps"] / 1e3 for e in evals], [e["mean_reward"] for e in evals], "o-", label="residual"
+        )
+    if settings.get("eval_base"):
+        b.axhline(settings["eval_base"]["mean_reward"], color="k", ls="--", label="base alone")
+    b.plot(steps, [r["mean_return"] for r in curve], ".-", color="C3", label="training episodes")
+    b.set_ylabel("return")
+    b.set_xlabel("training steps (thousands)")
+    b.legend()
+    fig.suptitle(f"{settings.get('env_id')}: residual on {(settings.get('base') or {}).get('controller')}")
+    save_figure(fig, path)
+    plt.close(fig)
+    return path
+
+
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     """The command line."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -270,6 +310,13 @@ def main(argv: list[str] | None = None) -> int:
             f"(target <= +1 mm): target {'holds' if holds else 'does not hold'}.",
         ]
     )
+    curve = plot_curve(settings, args.out / "learning_curve.png")
+    if curve is not None and args.doc:
+        import shutil
+
+        image = ROOT / "docs" / "img" / f"rl_learning_curve_{args.policy.name}.png"
+        shutil.copyfile(curve, image)
+        body += f"\n\n![learning curve](img/{image.name})"
     (args.out / "verdict.md").write_text(body + "\n")
     print(body)
     if args.doc:
