@@ -344,11 +344,15 @@ def resume_problem(checkpoint: Path, work: Path) -> str | None:
 class LearningCurve(BaseCallback):
     """Per :data:`CURVE_EVERY_STEPS` training steps: episodes ended, falls, falls of pushed episodes,
     the mean push impulse and the curriculum's high end (``info["randomization"]`` at an episode's
-    end) and the mean return (``Monitor``'s ``info["episode"]``)."""
+    end) and the mean return (``Monitor``'s ``info["episode"]``). Each new row rewrites ``record`` to
+    ``path`` (the run's ``run.json``), so that an interrupted run keeps its curve."""
 
-    def __init__(self, rows: list[dict[str, float]], every: int = CURVE_EVERY_STEPS) -> None:
+    def __init__(
+        self, record: dict[str, Any], path: Path | None = None, every: int = CURVE_EVERY_STEPS
+    ) -> None:
         super().__init__()
-        self.rows, self.every = rows, every
+        self.record, self.path, self.every = record, path, every
+        self.rows: list[dict[str, Any]] = record.setdefault("learning_curve", [])
         self._episodes: list[tuple[bool, float, float, float]] = []
 
     def _on_step(self) -> bool:
@@ -380,6 +384,8 @@ class LearningCurve(BaseCallback):
                 }
             )
             self._episodes = []
+            if self.path is not None:
+                self.path.write_text(json.dumps(self.record, indent=1))
         return True
 
 
@@ -439,10 +445,9 @@ def train(run: TrainingRun, git_commit: str | None = None) -> dict[str, Any]:
     base, obs_size = base_of(probe), probe.observation_space.shape
     probe.close()
     venv, model, record = _start(run, make_vec_env(run, hyper.n_envs, run.seed))
-    record.setdefault("learning_curve", [])
     per_env = max(1, hyper.n_envs)
     callbacks: list[BaseCallback] = [
-        LearningCurve(record["learning_curve"]),
+        LearningCurve(record, run.work / "run.json"),
         CheckpointCallback(
             save_freq=max(1, hyper.checkpoint_freq // per_env),
             save_path=str(run.work / "checkpoints"),
