@@ -26,10 +26,12 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # as h5gym generate sets it (h5gym.cli.generate)
 
 import numpy as np
 
@@ -44,9 +46,9 @@ from h5gym.dynamics.zmp import multibody_zmp
 from h5gym.equilibrium.generator import (
     EquilibrationResult,
     _evaluate_input,
+    _evaluate_path,
     equilibrate,
     equilibrate_preview_control,
-    evaluate_zmp,
 )
 from h5gym.motion.builtin_files import builtin_motion_files
 from h5gym.motion.loader import load_motion
@@ -73,11 +75,13 @@ def independent_error_mm(result: EquilibrationResult) -> float:
 
 def measure(wbt: WholeBodyTrajectory, run: Run, repeat: int) -> dict[str, object]:
     """Median time of ``repeat`` runs, in ms and in passes (each run divided by a pass measured
-    right after it), with the result's figures."""
+    right after it), with the result's figures. Every run gets a fresh copy of ``wbt`` (none of the
+    IK targets or quaternions an earlier run computed), as ``h5gym generate`` does."""
     times, ratios, cpu_ratios = [], [], []
     for _ in range(repeat):
+        fresh = replace(wbt)
         cpu = time.process_time()
-        result = run(wbt)
+        result = run(fresh)
         cpu = time.process_time() - cpu
         times.append(result.elapsed_s)
         ratios.append(result.elapsed_s / rnea_pass_s(wbt.robot, result.q, wbt.dt))
@@ -100,11 +104,12 @@ def measure(wbt: WholeBodyTrajectory, run: Run, repeat: int) -> dict[str, object
 def evaluation_parts(wbt: WholeBodyTrajectory, repeat: int) -> dict[str, float]:
     """What one ZMP evaluation of ``wbt`` costs, in passes (best of ``repeat``, each run divided by
     a pass measured right after it): the contact wrench (the reduced model's batched RNEA with the
-    finite differences and frame rotations), the limbs' IK (the configurations of a torso path), a
-    whole evaluation (IK, wrench, plane ZMP), and the start (reduced model and the input's
-    evaluation, COG height included)."""
+    finite differences and frame rotations), the limbs' IK (their angles for a torso path), a
+    whole evaluation as the iteration makes it (IK, wrench, plane ZMP), and the start (reduced
+    model and the input's evaluation, COG height included)."""
     evaluator, current = _evaluate_input(wbt)
     q = current.q
+    limbs = [(wbt.robot.limbs[name].q_index, a) for name, a in wbt.limb_angles().items()]
 
     def best(run: Callable[[], object]) -> float:
         ratios = []
@@ -116,10 +121,10 @@ def evaluation_parts(wbt: WholeBodyTrajectory, repeat: int) -> dict[str, float]:
         return round(min(ratios), 3)
 
     return {
-        "wrench": best(lambda: evaluator.wrench(q)),
-        "ik": best(lambda: wbt.configurations(wbt.torso_pos)),
-        "evaluation": best(lambda: evaluate_zmp(wbt, evaluator, wbt.torso_pos, current.cog_height)),
-        "start": best(lambda: _evaluate_input(wbt)),
+        "wrench": best(lambda: evaluator.moved_wrench(wbt.torso_pos, limbs)),
+        "ik": best(lambda: wbt.limb_angles(wbt.torso_pos)),
+        "evaluation": best(lambda: _evaluate_path(wbt, evaluator, wbt.torso_pos, current.cog_height)),
+        "start": best(lambda: _evaluate_input(replace(wbt))),
     }
 
 
@@ -153,6 +158,7 @@ def main() -> int:
     robot = load_robot("h5")
     plugin = Walk()
     cores = available_cores()
+    load_start = os.getloadavg()[0]
 
     motions = {}
     for name, path in builtin_motion_files().items():
@@ -274,6 +280,8 @@ def main() -> int:
         ],
     )
     start = startup_s(args.repeat)
+    load = (round(load_start, 2), round(os.getloadavg()[0], 2))
+    print("load average (1 min) at the start and the end:", load)
     print(motion_text, walk_text, length_text, start, sep="\n\n")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -287,6 +295,7 @@ def main() -> int:
                 "evaluation_parts": parts,
                 "lengths": lengths,
                 "startup": start,
+                "load_average": load,
             },
             indent=1,
         )
@@ -304,7 +313,11 @@ def main() -> int:
                     "said. A *pass* is one `pin.rneaInParallel` on one thread over the result trajectory "
                     "on the full model, measured in the same process after every run (*CPU passes*: the "
                     "process's CPU time over a pass's, which waiting for a busy core does not inflate; "
-                    "with 2 threads it adds both threads' time); E is the mean "
+                    f"with {cores} threads it adds every thread's time); 1-minute load average "
+                    f"{load[0]} at the start, {load[1]} at the end, on {cores} cores; idle OpenMP threads "
+                    f"sleep (`OMP_WAIT_POLICY={os.environ['OMP_WAIT_POLICY']}`, as `h5gym generate` sets "
+                    "it); each run starts from a fresh copy of the input (no IK targets computed before); "
+                    "E is the mean "
                     "multibody ZMP error of the result, 'independent' recomputes it through Pinocchio's "
                     "centroidal momentum.",
                     "",

@@ -35,6 +35,14 @@ def _gain(text: str) -> float | str:
         raise argparse.ArgumentTypeError(f"must be auto or a number, got {text!r}") from None
 
 
+#: The OpenMP wait policy the ``h5gym`` command sets, unless the environment sets one, before
+#: any subcommand loads Pinocchio, hence libgomp (:func:`h5gym.cli.main`): threads between
+#: parallel regions sleep instead of spinning, so the batched inverse dynamics on several threads
+#: does not hold a core another job needs (on a busy 2-core machine spinning threads made 2
+#: threads several times slower than 1).
+OMP_WAIT_POLICY = "PASSIVE"
+
+
 def available_cores() -> int:
     """Cores this process may run on (its CPU affinity), at least 1."""
     try:

@@ -32,9 +32,9 @@ from h5gym.dynamics.robot import Robot
 #: Gravity acceleration, m/s² (pointing along -z).
 GRAVITY = 9.81
 _G = np.array([0.0, 0.0, -GRAVITY])
-#: Samples per ``pin.rneaInParallel`` call of :class:`ZmpEvaluator`. The binding copies q, v and a;
-#: copies this small (about 40 kB) reuse heap memory, larger ones get fresh pages, whose page
-#: faults cost more than the extra calls.
+#: Samples per ``pin.rneaInParallel`` call of :class:`ZmpEvaluator` on one thread. On more threads
+#: every sample is in one call: each call is an OpenMP parallel region whose end waits for the
+#: slowest thread, which on a machine shared with other jobs may wait for a core.
 RNEA_BATCH = 256
 
 
@@ -234,7 +234,9 @@ class ZmpEvaluator:
 
     Joints that keep one angle over the whole motion are locked into a reduced Pinocchio model
     (``pin.buildReducedModel``: same dynamics, fewer bodies), and the base wrench of every sample is
-    computed by ``pin.rneaInParallel`` on ``threads`` threads, ``RNEA_BATCH`` samples a call. The first six
+    computed by ``pin.rneaInParallel`` on ``threads`` threads (``RNEA_BATCH`` samples a call on one,
+    all in one call on more; on a shared machine set ``OMP_WAIT_POLICY=PASSIVE`` before Pinocchio
+    is imported, as ``h5gym generate`` does). The first six
     components of τ are the wrench the environment must supply, in the root frame at the root origin.
 
     Args:
@@ -394,8 +396,9 @@ class ZmpEvaluator:
         if self._still_rot is None:  # ω = 0 otherwise
             a[:, :3] -= _cross(self._omega, v[:, :3])
         _second_difference(qr[:, 7:], dt, a[:, 6:])
-        for k in range(0, len(qr), RNEA_BATCH):
-            batch = slice(k, k + RNEA_BATCH)
+        step = RNEA_BATCH if self.threads == 1 else len(qr)
+        for k in range(0, len(qr), step):
+            batch = slice(k, k + step)
             pin.rneaInParallel(self.threads, self._pool, qr[batch].T, v[batch].T, a[batch].T, tau[:, batch])
         force = self._to_world(tau[:3])
         moment = self._to_world(tau[3:6])
