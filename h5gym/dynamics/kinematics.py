@@ -172,7 +172,15 @@ def _repeat(x: np.ndarray, n: int) -> np.ndarray:
 
 
 def _wrap(angle: np.ndarray) -> np.ndarray:
-    return np.mod(angle + np.pi, 2.0 * np.pi) - np.pi
+    """``angle`` wrapped into [-π, π): mod(angle + π, 2π) - π.
+
+    Where every angle + π already lies in [0, 2π) the modulo returns it unchanged (fmod is exact),
+    so it is skipped: the same bits, without numpy's slow float modulo.
+    """
+    shifted = angle + np.pi
+    if len(shifted) and shifted.min() >= 0.0 and shifted.max() < 2.0 * np.pi:
+        return shifted - np.pi
+    return np.mod(shifted, 2.0 * np.pi) - np.pi
 
 
 def limb_ik(

@@ -308,7 +308,7 @@ class ZmpEvaluator:
         self._a = np.empty((n, nv))
         self._v[:, 3:6] = self._omega
         self._a[:, 3:6] = 0.0 if still else _skew_vee(self._rot_t @ second_difference(root_rot, dt))
-        self._world = np.empty((n, 3))  # the root position's derivative in the world
+        self._derivative = np.empty_like(self._qr)  # a time derivative of the rows of qr
         self._tau = np.empty((nv, n), order="F")
 
     def _to_root(self, x: np.ndarray, out: np.ndarray) -> None:
@@ -386,16 +386,17 @@ class ZmpEvaluator:
         dt = self.dt
         qr, tau = self._qr, self._tau
         # Root linear velocity and acceleration in the root frame, Rᵀ ṗ and Rᵀ p̈ - ω × Rᵀ ṗ (the
-        # root's angular rates are filled once); the joint rates, differenced in place.
-        v, a, world = self._v, self._a, self._world
-        _central_difference(qr[:, :3], dt, world)
-        self._to_root(world, v[:, :3])
-        _central_difference(qr[:, 7:], dt, v[:, 6:])
-        _second_difference(qr[:, :3], dt, world)
-        self._to_root(world, a[:, :3])
+        # root's angular rates are filled once); the joint rates. Whole rows are differenced
+        # (contiguous: twice as fast as the column groups), the quaternion columns unused.
+        v, a, derivative = self._v, self._a, self._derivative
+        _central_difference(qr, dt, derivative)
+        self._to_root(derivative[:, :3], v[:, :3])
+        v[:, 6:] = derivative[:, 7:]
+        _second_difference(qr, dt, derivative)
+        self._to_root(derivative[:, :3], a[:, :3])
         if self._still_rot is None:  # ω = 0 otherwise
             a[:, :3] -= _cross(self._omega, v[:, :3])
-        _second_difference(qr[:, 7:], dt, a[:, 6:])
+        a[:, 6:] = derivative[:, 7:]
         step = RNEA_BATCH if self.threads == 1 else len(qr)
         for k in range(0, len(qr), step):
             batch = slice(k, k + step)
