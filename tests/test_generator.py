@@ -193,6 +193,21 @@ def test_threads_1_and_2_give_the_same_result(walk, gain) -> None:  # type: igno
     assert two.iterations == one.iterations
 
 
+@pytest.mark.parametrize("gain", [0.5, "auto"])
+def test_result_configurations_are_those_of_its_torso_path(walk, gain) -> None:  # type: ignore[no-untyped-def]
+    """q of the result (assembled at the end, into the input's array) is the IK of its torso path
+    and its multibody ZMP is theirs, to the bit; the input trajectory is left as it was."""
+    before = walk.configurations()
+    result = equilibrate(walk, gain=gain, progress=False)
+    assert result.iterations > 0
+    np.testing.assert_array_equal(result.q, result.wbt.configurations())
+    np.testing.assert_array_equal(result.q[:, :3], result.wbt.torso_pos)
+    np.testing.assert_array_equal(walk.configurations(), before)
+    evaluator, _ = generator._evaluate_input(walk)
+    again = generator.evaluate_zmp(result.wbt, evaluator, result.wbt.torso_pos)
+    np.testing.assert_array_equal(again.zmp, result.zmp)
+
+
 def test_fixed_gain_records_its_gain_and_mode(walk) -> None:  # type: ignore[no-untyped-def]
     result = equilibrate(walk, gain=0.3, progress=False)
     assert result.gain_mode == "fixed" and result.auto_method is None

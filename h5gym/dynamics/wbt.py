@@ -134,10 +134,13 @@ class WholeBodyTrajectory:
         pos = self.torso_pos if torso_pos is None else torso_pos
         return self.configurations_from(pos, self.limb_angles(pos))
 
-    def configurations_from(self, torso_pos: np.ndarray, limb_angles: dict[str, np.ndarray]) -> np.ndarray:
+    def configurations_from(
+        self, torso_pos: np.ndarray, limb_angles: dict[str, np.ndarray], out: np.ndarray | None = None
+    ) -> np.ndarray:
         """Generalized positions q (T, nq) of a torso path (T, 3), m, and its limbs' IK angles
-        (:meth:`limb_angles` of that path, rad): torso pose, those angles, the other joints as given."""
-        q = np.empty((len(self.t), self.robot.model.nq))
+        (:meth:`limb_angles` of that path, rad): torso pose, those angles, the other joints as given;
+        written into ``out`` (T, nq) if given."""
+        q = np.empty((len(self.t), self.robot.model.nq)) if out is None else out
         q[:, :3] = torso_pos
         q[:, 3:7] = self.torso_quat
         q[:, 7:] = self.joints

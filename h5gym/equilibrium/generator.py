@@ -67,8 +67,9 @@ class ZmpEvaluation:
         error: p* - p, m, (T, 3).
         cog_height: vertical COG height above the support plane, m, (T,).
         cog_height_acc: its second time derivative, m/s², (T,).
-        configurations: the generalized positions (T, nq), or how to assemble them when first
-            asked for (:attr:`q`; the generator needs them only for its result).
+        configurations: the generalized positions (T, nq), or how to assemble them (into a given
+            array, or a new one with None) when first asked for (:attr:`q`; the generator needs
+            them only for its result).
     """
 
     torso_pos: np.ndarray
@@ -77,13 +78,21 @@ class ZmpEvaluation:
     error: np.ndarray
     cog_height: np.ndarray
     cog_height_acc: np.ndarray
-    configurations: np.ndarray | Callable[[], np.ndarray] = field(repr=False)
+    configurations: np.ndarray | Callable[[np.ndarray | None], np.ndarray] = field(repr=False)
 
     @cached_property
     def q(self) -> np.ndarray:
         """Generalized positions, (T, nq)."""
         q = self.configurations
-        return q if isinstance(q, np.ndarray) else q()
+        return q if isinstance(q, np.ndarray) else q(None)
+
+    def q_into(self, out: np.ndarray) -> np.ndarray:
+        """:attr:`q` written into ``out`` (T, nq), an array no longer needed (when not assembled yet)."""
+        q = self.configurations
+        if isinstance(q, np.ndarray) or "q" in self.__dict__:
+            return self.q
+        self.__dict__["q"] = q(out)
+        return self.q
 
     @cached_property
     def mean_error(self) -> float:
@@ -181,7 +190,12 @@ def _evaluate_path(
     limbs = wbt.robot.limbs
     wrench = evaluator.moved_wrench(torso_pos, [(limbs[name].q_index, a) for name, a in angles.items()])
     return _evaluation(
-        wbt, evaluator, wrench, torso_pos, cog_height, lambda: wbt.configurations_from(torso_pos, angles)
+        wbt,
+        evaluator,
+        wrench,
+        torso_pos,
+        cog_height,
+        lambda out: wbt.configurations_from(torso_pos, angles, out),
     )
 
 
@@ -191,7 +205,7 @@ def _evaluation(
     wrench: ContactWrench,
     torso_pos: np.ndarray,
     cog_height: np.ndarray,
-    configurations: np.ndarray | Callable[[], np.ndarray],
+    configurations: np.ndarray | Callable[[np.ndarray | None], np.ndarray],
 ) -> ZmpEvaluation:
     """The multibody ZMP and the error of a contact wrench of ``wbt``'s torso path ``torso_pos``."""
     zmp = plane_zmp(wrench.force, wrench.moment(wbt.zmp_ref), wbt.zmp_ref, wbt.support_normal)
@@ -329,6 +343,7 @@ def equilibrate(
         except InfeasibleMotionError as exc:  # a probe left the limbs' reach: the fixed gain goes on
             estimator, mode, fallback_reason = None, "fallback", f"the automatic gain's model: {exc}"
     best_torso, best = torso.copy(), current
+    first = current
     e_current = history[0]  # E of the iterate the next correction starts from
     reason: StopReason = "max_iter"
     bar = _progress_bar(max_iter, f"equilibrating {wbt.name}", progress)
@@ -409,7 +424,8 @@ def equilibrate(
     out = wbt.with_torso(best_torso)
     return EquilibrationResult(
         wbt=out,
-        q=best.q,
+        # The input's configurations, no longer needed, hold the result's (no fresh pages).
+        q=best.q_into(first.q) if best is not first else best.q,
         zmp=best.zmp,
         input_zmp=input_zmp,
         input_torso=wbt.torso_pos.copy(),
