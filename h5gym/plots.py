@@ -159,7 +159,8 @@ class Footprint:
         limb: the contact's limb (``left_leg``...).
         start_s: time of the touchdown (the interval's first sample), s.
         stop_s: time of the last sample in contact, s; None if in contact to the end.
-        label: ``L 2.0–3.2 s`` (``R`` right, ``LH``/``RH`` hands; ``end`` for the motion's end).
+        label: ``L 2.0–3.2 s`` (``R`` right, ``LH``/``RH`` hands, a link's patch by its name; ``end``
+            for the motion's end).
     """
 
     corners: np.ndarray
@@ -177,7 +178,7 @@ def footprints(wbt: WholeBodyTrajectory, q: np.ndarray) -> list[Footprint]:
     for k, name in enumerate(names):
         contact = wbt.robot.contacts[name]
         side = side_label(contact.limb)
-        short = side[0].upper() + ("H" if side.endswith("hand") else "")
+        short = side[0].upper() + ("H" if side.endswith("hand") else "") if contact.on_limb else name
         for start, stop in contact_intervals(wbt.contacts[name]):
             i = (start + stop - 1) // 2
             stop_s = None if stop >= len(wbt.t) else float(wbt.t[stop - 1])
@@ -192,6 +193,11 @@ def footprints(wbt: WholeBodyTrajectory, q: np.ndarray) -> list[Footprint]:
                 )
             )
     return result
+
+
+def _on_left(fp: Footprint) -> bool:
+    """Whether a footprint is labelled on the left: a left limb's, or a link's patch left of y = 0."""
+    return fp.limb.startswith("left") if fp.limb else bool(fp.corners[:, 1].mean() > 0.0)
 
 
 def plot_footprints(
@@ -209,7 +215,7 @@ def plot_footprints(
     seen: set[str] = set()
     for fp in prints:
         colour = unit_rgb(part_rgb(fp.limb))
-        name = side_label(fp.limb)
+        name = side_label(fp.limb) if fp.limb else "patch on a link (seat)"
         ax.add_patch(
             Polygon(
                 fp.corners[:, :2],
@@ -228,7 +234,7 @@ def plot_footprints(
     low, high = np.inf, -np.inf
     for side in (1.0, -1.0):
         own = sorted(
-            (fp for fp in prints if fp.limb.startswith("left") == (side > 0)),
+            (fp for fp in prints if _on_left(fp) == (side > 0)),
             key=lambda fp: fp.corners[:, 0].mean(),
         )
         for n, fp in enumerate(own):

@@ -18,6 +18,9 @@ from h5gym.dynamics.zmp import acceleration, velocity
 #: Distance regularising the split of the contact wrench between patches, m (see
 #: :func:`feedforward_torques`).
 SPLIT_EPS_M = 1e-4
+#: Time over which a contact on a link (a seat patch, not a limb's end effector) takes up and gives up
+#: its share of the plan's contact force where the schedule starts or ends its support, s.
+LINK_FADE_S = 0.3
 
 
 def _nearest_on_patch(
@@ -55,6 +58,41 @@ def contact_split(
     return point, share
 
 
+def _smoothstep(tau: np.ndarray) -> np.ndarray:
+    """Quintic blend 10τ³ - 15τ⁴ + 6τ⁵ on [0, 1] (the motions' keyframe blend)."""
+    tau = np.clip(tau, 0.0, 1.0)
+    return tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
+
+
+def link_fade(robot: Robot, contact_names: Sequence[str], contacts: np.ndarray, dt: float) -> np.ndarray:
+    """Weights (T, k) in [0, 1] of the contacts' shares of the plan's force: 1 for a limb's contact;
+    for a contact on a link, a C2 ramp over ``LINK_FADE_S`` from 0 at the first sample of its support
+    and to 0 at the last, where these lie inside the trajectory (not at its first or last sample).
+
+    A sole or a palm stops supporting once the ZMP has left it, when the split already gives it
+    almost nothing; a seat patch stops while the ZMP is still near it (the palms and the seat patches
+    lie on the same seat top), so without the ramp its share would drop at once.
+    """
+    weight = np.ones(contacts.shape)
+    ramp = max(LINK_FADE_S / dt, 1.0)
+    n = len(contacts)
+    for k, name in enumerate(contact_names):
+        if robot.contacts[name].on_limb:
+            continue
+        on = contacts[:, k].astype(bool)
+        for run in np.split(np.arange(n), np.flatnonzero(np.diff(on.astype(int))) + 1):
+            if not on[run[0]]:
+                continue
+            i = np.arange(len(run), dtype=float)
+            w = np.ones(len(run))
+            if run[0] > 0:
+                w *= _smoothstep(i / ramp)
+            if run[-1] < n - 1:
+                w *= _smoothstep((len(run) - 1.0 - i) / ramp)
+            weight[run, k] = w
+    return weight
+
+
 def feedforward_torques(
     robot: Robot,
     q: np.ndarray,
@@ -71,8 +109,10 @@ def feedforward_torques(
     their distance d_k to the plan's multibody ZMP p (``zmp``): contact k carries the share
     w_k ∝ 1 / (d_k + ε) of the force (ε = ``SPLIT_EPS_M``), applied at its point nearest to p, and
     the same share of the remaining moment as a couple. On a single sole that is the whole wrench
-    at the ZMP; in double support the share moves from sole to sole with the ZMP. The split sums to
-    the total wrench, so the base rows of τ vanish (to rounding).
+    at the ZMP; in double support the share moves from sole to sole with the ZMP. A contact on a
+    link (a seat patch) takes up and gives up its share over ``LINK_FADE_S`` (:func:`link_fade`),
+    the others' shares growing in proportion. The split sums to the total wrench, so the base rows
+    of τ vanish (to rounding).
 
     Played by a PD servo, these torques remove the static sag k_p (q* − q) = τ that a pure PD needs
     to carry the body, which otherwise tilts the robot by tenths of a degree in single support.
@@ -85,6 +125,7 @@ def feedforward_torques(
     patches = [robot.contacts[n] for n in contact_names]
     pos, frot = frame_poses(robot, q, [c.frame for c in patches])
     joint_of = [model.frames[robot.frame_id(c.frame)].parentJoint for c in patches]
+    fade = link_fade(robot, contact_names, contacts, dt)
     out = np.empty((len(q), model.nv - 6))
     for i in range(len(q)):
         pin.forwardKinematics(model, data, q[i])
@@ -97,6 +138,9 @@ def feedforward_torques(
             [frot[i, k] for k in active],
             [patches[k].size for k in active],
         )
+        if np.any(fade[i, active] < 1.0):
+            share = share * fade[i, active]
+            share /= share.sum()
         force = total.linear
         couple = total.angular - sum(np.cross(c, s * force) for c, s in zip(point, share, strict=True))
         fext = pin.StdVec_Force()

@@ -242,7 +242,8 @@ def build_motion(loaded: LoadedMotion, dt: float | None = None) -> WholeBodyTraj
         loaded: the motion file, as :func:`~h5gym.motion.loader.load_motion` returns it.
         dt: sample period Δt, s (default: the file's ``generator.dt``).
 
-    Errors the plugin raises on purpose (:class:`~h5gym.errors.H5GymError`) pass through; an
+    Errors the plugin raises on purpose (:class:`~h5gym.errors.H5GymError`) pass through, a
+    :class:`~h5gym.errors.MotionSpecError` with the file added; an
     :class:`~h5gym.errors.InfeasibleMotionError` becomes an
     :class:`~h5gym.errors.InfeasibleMotionFileError` naming the file and the parameters.
 
@@ -256,6 +257,10 @@ def build_motion(loaded: LoadedMotion, dt: float | None = None) -> WholeBodyTraj
     try:
         with loaded.locating_infeasibility():
             wbt = loaded.plugin.build(loaded.params, loaded.robot, loaded.scene, step)
+    except MotionSpecError as exc:  # a parameter the build found wrong: name the file too
+        if exc.file is not None:
+            raise
+        raise MotionSpecError(exc.reason, file=str(loaded.path), field=exc.field) from exc
     except H5GymError:
         raise
     except Exception as exc:  # a plugin is third-party code: report whatever it raises

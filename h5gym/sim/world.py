@@ -2,9 +2,11 @@
 
 One :class:`H5World` owns one PyBullet physics client, so several worlds live side by side in one
 process. The robot is the same URDF the core's Pinocchio model is built from, loaded with its own
-inertias (``URDF_USE_INERTIA_FROM_FILE``). Every actuated joint is driven at each physics step (H5's
-1 ms servo loop) by a PD law on torque, τ = k_p (q* − q) + k_d (q̇* − q̇), within the URDF effort
-limit τ_max:
+inertias (``URDF_USE_INERTIA_FROM_FILE``) and its cylinders as true cylinders
+(``URDF_USE_IMPLICIT_CYLINDER``; PyBullet otherwise takes a polygonal hull with a collision margin
+that lets a seated thigh rest a millimetre high and the feet hang unloaded). Every actuated joint
+is driven at each physics step (H5's 1 ms servo loop) by a PD law on torque,
+τ = k_p (q* − q) + k_d (q̇* − q̇), within the URDF effort limit τ_max:
 
 - the spring term, clip(k_p (q* − q), ±τ_max), is applied as a joint torque (``TORQUE_CONTROL``);
 - the damping term is PyBullet's joint velocity motor with target q̇* and a force bounded by
@@ -333,7 +335,8 @@ class H5World(World):
             path = Path(tmp) / f"{self.robot.name}.urdf"
             path.write_text(self.robot.urdf)
             try:  # mesh paths are absolute already (h5gym.robots.urdf): the temporary copy finds them
-                body = self._client.loadURDF(str(path), flags=p.URDF_USE_INERTIA_FROM_FILE)
+                flags = p.URDF_USE_INERTIA_FROM_FILE | p.URDF_USE_IMPLICIT_CYLINDER
+                body = self._client.loadURDF(str(path), flags=flags)
             except p.error:
                 body = -1
         if body < 0:
