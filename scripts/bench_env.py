@@ -10,10 +10,13 @@ servo the robot collapses, and a robot lying on the floor has more contacts and 
 Reports control steps per second, real-time factor and the ratio of the environment's time to its
 ``stepSimulation`` time; the overhead is that ratio minus 1.
 
-``--engines pybullet mujoco`` measures both engines side by side (MuJoCo: every ``mj_step`` call is
-timed, and the world's own ``run``, so the world's overhead over ``mj_step`` shows apart from the
-environment's) and writes the section "MuJoCo backend and sim-to-sim" instead; ``--processes N``
-adds rows of N processes stepping MuJoCo environments at once (their summed steps/s).
+``--engines pybullet mujoco`` measures both engines side by side and writes into the section "MuJoCo
+backend and sim-to-sim" instead. MuJoCo's floor is ``mj_step`` alone on the same model for the same
+simulated time: the episode's controls replayed by ``mujoco.rollout`` in C from its first state
+(checked to end in the episode's final state, bit for bit). The world's methods (``run``, ``state``,
+``sensing``) are timed too, so that the world's share of the overhead shows apart from the
+environment's. ``--processes N`` adds rows of N processes running the same measurements at once
+(steps/s summed, ratios each process's own).
 
     python scripts/bench_env.py [--steps 1000] [--repeat 7] [--out out/bench_env.json]
     python scripts/bench_env.py --engines pybullet mujoco --processes 2 --out out/bench_engines.json
@@ -26,8 +29,10 @@ import json
 import os
 import sys
 import time
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -40,6 +45,11 @@ import h5gym  # noqa: F401  (registers the environments)
 DOC = Path(__file__).resolve().parents[1] / "docs" / "benchmarks.md"
 
 
+#: The clock of every figure: this process's CPU time, s. On a machine shared with other work the
+#: wall clock also counts the time the process waits for a core, which is not the code's cost.
+CLOCK = time.process_time
+#: Replays of MuJoCo's floor per run (its fastest is the floor: the one least disturbed by others).
+FLOOR_REPEATS = 3
 #: The rows: label -> controller (None: bare playback).
 SETUPS: dict[str, str | None] = {
     "env, bare playback": None,
@@ -48,133 +58,203 @@ SETUPS: dict[str, str | None] = {
 }
 
 
-def env_run(controller: str | None, steps: int, engine: str = "pybullet") -> tuple[float, float, float]:
-    """Wall time of ``steps`` zero-action environment steps after reset, s, the time spent in
-    their engine steps (``stepSimulation`` or ``mj_step`` calls), s, and in the world's ``run``
-    (servo and steps; NaN for PyBullet, whose servo is timed with its steps), s."""
+def env_run(controller: str | None, steps: int, engine: str = "pybullet") -> dict[str, float]:
+    """``steps`` zero-action environment steps after reset, timed.
+
+    Returns, in s of CPU time (:data:`CLOCK`): ``total`` (the steps; ``wall``: their wall time),
+    ``engine`` (inside the engine's steps: PyBullet's
+    ``stepSimulation`` calls timed one by one; MuJoCo's floor, :func:`mujoco_floor`), ``run``,
+    ``state`` and ``sensing`` (inside the world's methods of those names, the engine's steps
+    included in ``run``); for MuJoCo also ``replay_identical`` (1.0 when the floor's replay ended
+    in the episode's final state, bit for bit).
+    """
     env = gym.make("H5Walk-v0", controller=controller, engine=engine)
     env.reset(seed=0)
     world = env.unwrapped.world  # type: ignore[attr-defined]
-    inside = [0.0]
-    in_run = [0.0]
-    if engine == "mujoco":
-        import mujoco
-
-        mj_step = mujoco.mj_step
-
-        def timed_mj_step(m: object, d: object) -> None:
-            t0 = time.perf_counter()
-            mj_step(m, d)
-            inside[0] += time.perf_counter() - t0
-
-        run = world.run
-
-        def timed_run(q_targets: np.ndarray, v_targets: np.ndarray) -> None:
-            t0 = time.perf_counter()
-            run(q_targets, v_targets)
-            in_run[0] += time.perf_counter() - t0
-
-        mujoco.mj_step = timed_mj_step  # MujocoWorld.run looks it up at each call
-        world.run = timed_run
-    else:
-        client = world.client
-        step_simulation = client.stepSimulation
-
-        def timed() -> None:
-            t0 = time.perf_counter()
-            step_simulation()
-            inside[0] += time.perf_counter() - t0
-
+    spent = {"engine": 0.0, "run": 0.0, "state": 0.0, "sensing": 0.0}
+    for name in ("run", "state", "sensing"):
+        setattr(world, name, _timed(getattr(world, name), spent, name))
+    if engine == "pybullet":
         # An instance attribute wins over BulletClient.__getattr__: the world now calls the timer.
-        client.stepSimulation = timed
-        in_run[0] = float("nan")
+        world.client.stepSimulation = _timed(world.client.stepSimulation, spent, "engine")
     action = np.zeros(env.action_space.shape, dtype=np.float32)
     try:
-        start = time.perf_counter()
+        start, wall = CLOCK(), time.perf_counter()
         for _ in range(steps):
             _, _, terminated, truncated, _ = env.step(action)
             if terminated or truncated:
                 raise RuntimeError("the walk ended during the benchmark: use fewer --steps")
-        total = time.perf_counter() - start
-    finally:
+        spent["total"] = CLOCK() - start
+        spent["wall"] = time.perf_counter() - wall
         if engine == "mujoco":
-            mujoco.mj_step = mj_step
+            spent["engine"], spent["replay_identical"] = mujoco_floor(controller, steps, world)
+    finally:
         env.close()
-    return total, inside[0], in_run[0]
+    return spent
 
 
-def steps_per_s(controller: str | None, steps: int, engine: str) -> float:
-    """Environment steps per second of one :func:`env_run` (for the process pool)."""
-    return steps / env_run(controller, steps, engine)[0]
+def _timed(function: Callable[..., Any], spent: dict[str, float], key: str) -> Callable[..., Any]:
+    """``function`` adding its CPU time to ``spent[key]`` (two clock reads, 1 µs a call: under 1 %
+    of a MuJoCo control step's time for the three world calls)."""
+
+    def timed(*args: Any) -> Any:
+        t0 = CLOCK()
+        out = function(*args)
+        spent[key] += CLOCK() - t0
+        return out
+
+    return timed
 
 
-def parallel_run(controller: str | None, steps: int, engine: str, processes: int) -> float:
-    """Summed steps/s of ``processes`` processes running :func:`steps_per_s` at once."""
-    with ProcessPoolExecutor(processes) as pool:
-        return float(
-            sum(pool.map(steps_per_s, *zip(*[(controller, steps, engine)] * processes, strict=True)))
+def mujoco_floor(controller: str | None, steps: int, timed_world: Any) -> tuple[float, float]:
+    """MuJoCo's own time for the same simulated time, s, and whether it replays the episode exactly.
+
+    The same episode again (untimed) records the state before its first ``mj_step`` and the
+    controls (``ctrl``, ``xfrc_applied``) of every ``mj_step``; ``mujoco.rollout`` then steps the
+    same model through them in C, with no Python between the steps: what the physics alone costs
+    (the fastest of ``FLOOR_REPEATS`` replays). Its final state is compared with the timed
+    episode's (1.0: bit for bit).
+    """
+    import mujoco
+    from mujoco import rollout
+
+    full = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    model = timed_world.model
+    final = np.empty(mujoco.mj_stateSize(model, full))
+    mujoco.mj_getState(model, timed_world.data, final, full)
+    env = gym.make("H5Walk-v0", controller=controller, engine="mujoco")
+    env.reset(seed=0)
+    record: dict[str, Any] = {"ctrl": [], "xfrc": []}
+    mj_step = mujoco.mj_step
+
+    def recording_step(m: Any, d: Any) -> None:
+        if not record["ctrl"]:
+            record["initial"] = np.empty(mujoco.mj_stateSize(m, full))
+            mujoco.mj_getState(m, d, record["initial"], full)
+            record["warmstart"] = d.qacc_warmstart.copy()
+        record["ctrl"].append(d.ctrl.copy())
+        record["xfrc"].append(d.xfrc_applied.ravel().copy())
+        mj_step(m, d)
+
+    mujoco.mj_step = recording_step  # MujocoWorld.run looks it up at each call
+    action = np.zeros(env.action_space.shape, dtype=np.float32)
+    try:
+        for _ in range(steps):
+            env.step(action)
+    finally:
+        mujoco.mj_step = mj_step
+        env.close()
+    control = np.c_[np.array(record["ctrl"]), np.array(record["xfrc"])][None]
+    spec = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
+    data = mujoco.MjData(model)
+    elapsed = []
+    for _ in range(FLOOR_REPEATS):
+        start = CLOCK()
+        states, _ = rollout.rollout(
+            model,
+            data,
+            record["initial"][None],
+            control,
+            control_spec=spec,
+            initial_warmstart=record["warmstart"][None],
         )
+        elapsed.append(CLOCK() - start)
+    return min(elapsed), float(np.array_equal(states[0, -1], final))
+
+
+def parallel_run(controller: str | None, steps: int, engine: str, processes: int) -> list[dict[str, float]]:
+    """:func:`env_run` in ``processes`` processes at once, one result each."""
+    with ProcessPoolExecutor(processes) as pool:
+        return list(pool.map(env_run, *zip(*[(controller, steps, engine)] * processes, strict=True)))
 
 
 def engine_table(args: argparse.Namespace) -> tuple[str, dict]:
-    """Both engines side by side, alternating in each repeat: the section's table and the JSON."""
-    runs: dict[str, list[tuple[float, float, float]]] = {}
+    """Both engines side by side, alternating in each repeat: the section's table and the JSON.
+
+    Per engine and controller, one process (medians of ``--repeat`` runs) and, with
+    ``--processes N``, N at once (the steps/s summed, the ratios the median of the processes').
+    """
+    runs: dict[str, list[dict[str, float]]] = {}
     for _ in range(args.repeat):
         for engine in args.engines:
             for key, controller in SETUPS.items():
-                runs.setdefault(f"{engine}: {key}", []).append(env_run(controller, args.steps, engine))
+                runs.setdefault(f"{engine}, 1: {key}", []).append(env_run(controller, args.steps, engine))
+    if args.processes > 1:
+        for engine in args.engines:
+            for key, controller in SETUPS.items():
+                label = f"{engine}, {args.processes}: {key}"
+                runs[label] = parallel_run(controller, args.steps, engine, args.processes)
     rows, summary = [], {}
-    pybullet_rate: dict[str, float] = {}
+    pybullet_rate: dict[tuple[str, str], float] = {}
     for label, values in runs.items():
-        engine, key = label.split(": ", 1)
-        total = float(np.median([t for t, _, _ in values]))
-        inside = float(np.median([s for _, s, _ in values]))
-        rate = args.steps / total
+        head, key = label.split(": ", 1)
+        engine, processes = head.split(", ")
+
+        def median(f: Callable[[dict[str, float]], float], values: list[dict[str, float]] = values) -> float:
+            return float(np.median([f(v) for v in values]))
+
+        # One process: the median run; N processes: their summed rates, their median ratios.
+        count = 1 if processes == "1" else len(values)
+        rate = count * median(lambda v: args.steps / v["total"])
+        wall_rate = count * median(lambda v: args.steps / v["wall"])
+        engine_rate = count * median(lambda v: args.steps / v["engine"])
+        ratio = median(lambda v: v["total"] / v["engine"])
+        world = median(lambda v: (v["run"] + v["state"] + v["sensing"]) / v["engine"])
+        per_step = {
+            name: median(lambda v, name=name: v[name] / args.steps * 1e6)  # type: ignore[misc]
+            for name in ("total", "engine", "run", "state", "sensing")
+        }
+        world_us = per_step["run"] + per_step["state"] + per_step["sensing"]
         if engine == "pybullet":
-            pybullet_rate[key] = rate
-        ratio = float(np.median([t / s for t, s, _ in values]))
-        world_ratio = float(np.median([r / s for _, s, r in values]))
+            pybullet_rate[(processes, key)] = rate
+        x_pybullet = rate / pybullet_rate[(processes, key)] if (processes, key) in pybullet_rate else None
         summary[label] = {
             "env_steps_per_s": rate,
-            "engine_steps_per_s": args.steps / inside,
+            "env_steps_per_wall_s": wall_rate,
+            "engine_steps_per_s": engine_rate,
             "ratio_env_to_engine": ratio,
-            "ratio_world_run_to_engine": world_ratio,
-            "x_pybullet": rate / pybullet_rate[key] if key in pybullet_rate else None,
+            "ratio_world_to_engine": world,
+            "x_pybullet": x_pybullet,
+            "us_per_step": per_step,
+            "replay_identical": all(v.get("replay_identical", 1.0) == 1.0 for v in values),
         }
         rows.append(
             [
                 engine,
                 key.removeprefix("env").strip(", +") or "bare",
-                round(args.steps / inside, 1),
+                processes,
+                round(engine_rate, 1),
                 round(rate, 1),
-                round(rate / 200.0, 2),
-                f"{rate / pybullet_rate[key]:.2f}" if key in pybullet_rate else "",
+                round(wall_rate, 1),
+                round(rate / 200.0 / count, 2),
+                f"{x_pybullet:.2f}" if x_pybullet is not None else "",
                 round(ratio, 2),
-                "" if engine == "pybullet" else round(world_ratio, 3),
+                round(world, 2),
+                " / ".join(
+                    f"{us:.0f}"
+                    for us in (
+                        per_step["engine"],
+                        world_us - per_step["engine"],
+                        per_step["total"] - world_us,
+                    )
+                ),
             ]
         )
-    if args.processes > 1:
-        for engine in args.engines:
-            one = float(np.median([args.steps / t for t, _, _ in runs[f"{engine}: env, bare playback"]]))
-            rate = parallel_run(None, args.steps, engine, args.processes)
-            summary[f"{engine}: {args.processes} processes, bare"] = {
-                "env_steps_per_s": rate,
-                "x_one": rate / one,
-            }
-            rows.append(
-                [engine, f"bare, {args.processes} processes (sum)", "", round(rate, 1), "", "", "", ""]
-            )
     header = [
         "engine",
         "controller",
-        "engine steps alone, control steps/s",
-        "env, control steps/s",
-        "x real time",
+        "processes",
+        "engine alone, control steps per CPU s",
+        "env, control steps per CPU s",
+        "env, control steps per wall-clock s",
+        "x real time (per process)",
         "x PyBullet env",
         "env / engine time",
-        "world run / mj_step time",
+        "world / engine time",
+        "CPU µs per control step: engine / world's own / env's own",
     ]
-    return table(header, rows), {"runs_s": runs, "median": summary}
+    identical = all(row["replay_identical"] for row in summary.values())
+    return table(header, rows), {"runs_s": runs, "median": summary, "replay_identical": identical}
 
 
 def main() -> int:
@@ -197,7 +277,8 @@ def main() -> int:
     runs: dict[str, list[tuple[float, float]]] = {key: [] for key in SETUPS}
     for _ in range(args.repeat):
         for key, controller in SETUPS.items():
-            runs[key].append(env_run(controller, args.steps)[:2])
+            run = env_run(controller, args.steps)
+            runs[key].append((run["total"], run["engine"]))
     rows, summary = [], {}
     for key, values in runs.items():
         total = float(np.median([t for t, _ in values]))
@@ -243,7 +324,8 @@ def main() -> int:
                     "",
                     f"`python scripts/bench_env.py --steps {args.steps} --repeat {args.repeat}` "
                     f"on {machine()}: H5Walk-v0, 1 kHz physics, 200 Hz control (5 physics steps "
-                    "per env step), zero action, medians of the repeats. 'stepSimulation alone' is "
+                    "per env step), zero action, medians of the repeats, the process's CPU time. "
+                    "'stepSimulation alone' is "
                     "the time of the episode's own `stepSimulation` calls, timed one by one: the "
                     "same states, contacts and all, without the environment around them.",
                     "",
@@ -282,12 +364,18 @@ def engines_main(args: argparse.Namespace) -> int:
                     "### Throughput of the two engines",
                     "",
                     f"`{command}` on {machine()} (load average up to {load:.1f} from other work "
-                    "during the run: absolute rates are low, the engines' ratios are from the same "
-                    "minutes): H5Walk-v0, 1 kHz physics, 200 Hz control, zero "
-                    "action, medians of the repeats (the engines alternate within each repeat). "
-                    "'Engine steps alone' is the time of the episode's own `stepSimulation` or "
-                    "`mj_step` calls, timed one by one; 'world run / mj_step' is MuJoCo's servo loop "
-                    "(`MujocoWorld.run`: controls, push, the steps) over its `mj_step` calls.",
+                    "during the run; every figure but the wall-clock column is the process's CPU "
+                    "time, which does not count the waits for a core): H5Walk-v0, 1 kHz physics, "
+                    "200 Hz control, zero action, medians of the repeats (the engines alternate "
+                    "within each repeat). "
+                    "'Engine alone': PyBullet's own `stepSimulation` calls of the episode, timed "
+                    "one by one; MuJoCo's floor, `mj_step` on the same model for the same "
+                    "simulated time (the episode's controls replayed by `mujoco.rollout` in C, no "
+                    "Python between the steps; it ends in the episode's final state bit for bit: "
+                    f"{'yes' if data['replay_identical'] else 'NO'}). 'World': the world's `run` "
+                    "(servo, push, the steps), `state` and `sensing`; 'env's own': the rest of "
+                    "`env.step` (the leg IK, the observation and `info`, the controller). "
+                    "N processes: steps/s summed, ratios the median of the processes'.",
                     "",
                     text,
                 ]

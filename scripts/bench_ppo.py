@@ -1,0 +1,226 @@
+"""Benchmark: PPO training steps per second with each physics engine.
+
+The residual's training as ``scripts/train_residual.py`` builds it (:mod:`h5gym.rl.training`: the
+residual environment of ``H5Walk-v0`` over the torso compliance, ``VecNormalize``, the same PPO and
+hyperparameters, CPU), with ``engine=`` each engine, one environment in this process and N in
+subprocesses. Per run, the floor is the same vectorised environment stepped with zero actions for
+the same number of steps, in the same minutes, without the learner: the PPO steps/s over it shows
+what the learner costs, and the rollouts' share (collecting, the policy's forward passes included)
+against the updates (the gradient epochs).
+
+    python scripts/bench_ppo.py [--steps 8192] [--n-envs 1 2] [--out out/bench_ppo.json]
+
+Needs the ``rl`` extra (``make setup-rl``) and, for MuJoCo, ``make setup-mujoco``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _report import machine, table, update_section
+
+DOC = Path(__file__).resolve().parents[1] / "docs" / "benchmarks.md"
+
+
+def ppo_run(engine: str, n_envs: int, steps: int, seed: int = 0) -> dict[str, float]:
+    """One PPO run of ``steps`` environment steps and its zero-action floor.
+
+    Returns, in s of wall-clock time: ``learn`` (``model.learn``), ``rollouts`` (inside its
+    rollouts), ``floor`` (the same number of zero-action steps of a fresh vectorised environment);
+    ``learn_cpu`` and ``floor_cpu``, the same in CPU time of this process and the environments'
+    workers; the steps done.
+    """
+    import numpy as np
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from h5gym.rl.training import Hyperparameters, TrainingRun, build_model, make_vec_env
+
+    class RolloutClock(BaseCallback):
+        """Wall time inside the rollouts (collection) of a run, s."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.spent = 0.0
+            self._start = 0.0
+
+        def _on_rollout_start(self) -> None:
+            self._start = time.perf_counter()
+
+        def _on_rollout_end(self) -> None:
+            self.spent += time.perf_counter() - self._start
+
+        def _on_step(self) -> bool:
+            return True
+
+    with tempfile.TemporaryDirectory() as tmp:
+        hyper = Hyperparameters(n_envs=n_envs, n_steps=max(256, 2048 // n_envs))
+        run = TrainingRun(
+            env_id="H5Walk-v0",
+            env_kwargs={"engine": engine},
+            randomization=None,
+            out=Path(tmp),
+            work=Path(tmp),
+            timesteps=steps,
+            seed=seed,
+            hyper=hyper,
+            progress_bar=False,
+        )
+        venv = VecNormalize(make_vec_env(run, n_envs, seed), norm_reward=hyper.norm_reward)
+        model = build_model(run, venv)
+        model.verbose = 0
+        clock = RolloutClock()
+        start, cpu = time.perf_counter(), cpu_time() + workers_cpu_time(venv)
+        model.learn(total_timesteps=steps, callback=clock)
+        learn = time.perf_counter() - start
+        learn_cpu = cpu_time() + workers_cpu_time(venv) - cpu
+        done = int(model.num_timesteps)
+        venv.close()
+        floor_env = VecNormalize(make_vec_env(run, n_envs, seed), norm_reward=hyper.norm_reward)
+        floor_env.reset()
+        zero = np.zeros((n_envs, *floor_env.action_space.shape), dtype=np.float32)
+        start, cpu = time.perf_counter(), cpu_time() + workers_cpu_time(floor_env)
+        for _ in range(done // n_envs):
+            floor_env.step(zero)
+        floor = time.perf_counter() - start
+        floor_cpu = cpu_time() + workers_cpu_time(floor_env) - cpu
+        floor_env.close()
+    return {
+        "learn": learn,
+        "learn_cpu": learn_cpu,
+        "rollouts": clock.spent,
+        "floor": floor,
+        "floor_cpu": floor_cpu,
+        "steps": float(done),
+    }
+
+
+def cpu_time() -> float:
+    """CPU time of this process, s."""
+    return time.process_time()
+
+
+def workers_cpu_time(venv: Any) -> float:
+    """CPU time of a ``SubprocVecEnv``'s worker processes so far (Linux ``/proc``), s; 0 for
+    environments in this process. The workers are the forkserver's children, not this process's,
+    so ``getrusage(RUSAGE_CHILDREN)`` would not see them."""
+    while hasattr(venv, "venv"):
+        venv = venv.venv
+    ticks = os.sysconf("SC_CLK_TCK")
+    total = 0.0
+    for process in getattr(venv, "processes", []):
+        fields = Path(f"/proc/{process.pid}/stat").read_text().rsplit(")", 1)[1].split()
+        total += (int(fields[11]) + int(fields[12])) / ticks  # utime, stime
+    return total
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=8192, help="PPO environment steps per run")
+    ap.add_argument("--n-envs", type=int, nargs="+", default=[1, 2], help="environments per run")
+    ap.add_argument("--engines", nargs="+", choices=["pybullet", "mujoco"], default=["pybullet", "mujoco"])
+    ap.add_argument("--threads", type=int, default=1, help="torch threads (default 1: a shared machine)")
+    ap.add_argument("--out", default="out/bench_ppo.json")
+    ap.add_argument("--no-doc", action="store_true")
+    args = ap.parse_args()
+    try:
+        import stable_baselines3  # noqa: F401
+        import torch
+    except ImportError:
+        print("bench_ppo needs the rl extra: run `make setup-rl`", file=sys.stderr)
+        return 2
+    from h5gym.sim import engine_available
+
+    missing = [e for e in args.engines if not engine_available(e)]
+    if missing:
+        print(f"engine {missing[0]} needs its extra: run `make setup-{missing[0]}`", file=sys.stderr)
+        return 2
+    torch.set_num_threads(args.threads)
+    os.environ.setdefault("OMP_NUM_THREADS", str(args.threads))
+    load = os.getloadavg()[0]
+    results: dict[str, dict[str, float]] = {}
+    for n_envs in args.n_envs:
+        for engine in args.engines:
+            results[f"{engine}, {n_envs}"] = ppo_run(engine, n_envs, args.steps)
+    load = max(load, os.getloadavg()[0])
+    rows: list[list[Any]] = []
+    pybullet: dict[int, float] = {}
+    for label, r in results.items():
+        engine, n = label.split(", ")
+        rate = r["steps"] / r["learn"]
+        if engine == "pybullet":
+            pybullet[int(n)] = rate
+        r["ppo_steps_per_s"] = rate
+        r["ppo_steps_per_cpu_s"] = r["steps"] / r["learn_cpu"]
+        r["floor_steps_per_s"] = r["steps"] / r["floor"]
+        r["x_pybullet"] = rate / pybullet[int(n)] if int(n) in pybullet else float("nan")
+        rows.append(
+            [
+                engine,
+                n,
+                int(r["steps"]),
+                round(r["floor_steps_per_s"], 1),
+                round(rate, 1),
+                round(r["ppo_steps_per_cpu_s"], 1),
+                f"{r['x_pybullet']:.2f}" if int(n) in pybullet else "",
+                round(r["learn"] / r["floor"], 2),
+                round(r["learn_cpu"] / r["floor_cpu"], 2),
+                f"{r['rollouts'] / r['learn']:.0%}",
+            ]
+        )
+    header = [
+        "engine",
+        "envs",
+        "PPO steps",
+        "envs alone (zero action), steps/s",
+        "PPO, steps/s",
+        "PPO, steps per CPU s",
+        "x PyBullet (steps/s)",
+        "PPO / envs alone, wall time",
+        "PPO / envs alone, CPU time",
+        "rollouts' share of PPO wall time",
+    ]
+    text = table(header, rows)
+    print(text)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(
+        json.dumps(
+            {"machine": machine(), "load_average": load, "threads": args.threads, "runs": results}, indent=1
+        )
+    )
+    if not args.no_doc:
+        command = " ".join(["python scripts/bench_ppo.py", *sys.argv[1:]])
+        update_section(
+            DOC,
+            "bench_ppo",
+            "\n".join(
+                [
+                    "### PPO training speed with each engine",
+                    "",
+                    f"`{command}` on {machine()} (load average up to {load:.1f} during the run), "
+                    f"torch on {args.threads} thread(s): the residual's PPO of "
+                    "`scripts/train_residual.py` (H5Walk-v0 over the torso compliance, "
+                    "VecNormalize, 64-64 MLP, 10 epochs, batch 256, 2048 steps per rollout over "
+                    "all environments), N environments in subprocesses when N > 1. 'Envs alone': "
+                    "the same vectorised environments stepped with zero actions for as many steps, "
+                    "right after the run, no learner. Steps/s are wall-clock; CPU s count this "
+                    "process and the environments' subprocesses.",
+                    "",
+                    text,
+                ]
+            ),
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
