@@ -84,7 +84,35 @@ HAND_LIFT_M = 0.04
 _UP = np.array([0.0, 0.0, 1.0])
 
 
-class StandUpArmsParams(MotionParams):
+class RiseParams(MotionParams):
+    """The parameters of pushing up with the hands and rising, shared by the stand-ups."""
+
+    palm_width: float = Field(
+        0.44, ge=0.18, le=0.68, description="lateral distance between the palm centres, m"
+    )
+    push_pitch: float = Field(
+        0.8, ge=0.0, le=1.2, description="forward pitch of the torso at the end of the push, rad"
+    )
+    lift_margin: float = Field(
+        0.05, gt=0.0, le=0.08, description="how far ahead of the heels the COG is when the hands lift off, m"
+    )
+    hang_reach: float = Field(
+        0.9,
+        gt=0.5,
+        le=0.98,
+        description="shoulder-to-wrist distance of the hanging arms, fraction of the arm length",
+    )
+    settle_time: float = Field(1.0, ge=0.1, le=10.0, description="resting at start and end, s")
+    push_time: float = Field(1.2, ge=0.2, le=20.0, description="duration of the push, s")
+    turn_time: float = Field(0.4, ge=0.1, le=10.0, description="duration of the turn of the support plane, s")
+    lift_time: float = Field(0.8, ge=0.1, le=10.0, description="duration of the hands' move from the seat, s")
+    rise_time: float = Field(1.5, ge=0.2, le=20.0, description="duration of the rise to standing, s")
+    torso_height: float | None = Field(
+        None, gt=0.0, description="torso height above the floor when standing, m (default: robot's)"
+    )
+
+
+class StandUpArmsParams(RiseParams):
     """Parameters of standing up from a seat with the arms."""
 
     seat_height: float = Field(0.40, ge=0.32, le=0.52, description="seat top above the floor, m")
@@ -104,33 +132,10 @@ class StandUpArmsParams(MotionParams):
     palm_forward: float = Field(
         0.12, ge=0.09, le=0.17, description="how far ahead of the hip joints the palms rest on the seat, m"
     )
-    palm_width: float = Field(
-        0.44, ge=0.18, le=0.68, description="lateral distance between the palm centres, m"
-    )
     sit_pitch: float = Field(
         0.3, ge=0.02, le=0.95, description="forward pitch of the torso at the start, rad"
     )
-    push_pitch: float = Field(
-        0.8, ge=0.0, le=1.2, description="forward pitch of the torso at the end of the push, rad"
-    )
     push_rise: float = Field(0.0, ge=0.0, le=0.035, description="how much the torso rises while pushing, m")
-    lift_margin: float = Field(
-        0.05, gt=0.0, le=0.08, description="how far ahead of the heels the COG is when the hands lift off, m"
-    )
-    hang_reach: float = Field(
-        0.9,
-        gt=0.5,
-        le=0.98,
-        description="shoulder-to-wrist distance of the hanging arms, fraction of the arm length",
-    )
-    settle_time: float = Field(1.0, ge=0.1, le=10.0, description="resting at start and end, s")
-    push_time: float = Field(1.2, ge=0.2, le=20.0, description="duration of the push, s")
-    turn_time: float = Field(0.4, ge=0.1, le=10.0, description="duration of the turn of the support plane, s")
-    lift_time: float = Field(0.8, ge=0.1, le=10.0, description="duration of the hands' move from the seat, s")
-    rise_time: float = Field(1.5, ge=0.2, le=20.0, description="duration of the rise to standing, s")
-    torso_height: float | None = Field(
-        None, gt=0.0, description="torso height above the floor when standing, m (default: robot's)"
-    )
 
 
 class StandUpArms(MotionPlugin):
@@ -189,7 +194,7 @@ class StandUpArms(MotionPlugin):
             arm.name: np.array([_palm_x(p), s * 0.5 * p.palm_width, p.seat_height])
             for arm, s in zip(arms, sides, strict=True)
         }
-        _check_seat(robot, p, palm_pos, scene)
+        check_seat(robot, p.seat_height, palm_pos, scene)
 
         # Torso pitch and height; the sitting torso pose from the hip joints' place.
         keys = [push_start, push_end, lift, stand]
@@ -203,7 +208,7 @@ class StandUpArms(MotionPlugin):
         on_seat = {arm.name: flat(np.tile(palm_pos[arm.name], (n, 1))) for arm in arms}
 
         # Desired ZMP: from the sitting COG, on the slanted plane, to over the feet; turn; to the middle.
-        cog0 = _first_cog(robot, sit_torso, torso_rot[0], {**feet, **on_seat})
+        cog0 = first_cog(robot, sit_torso, torso_rot[0], {**feet, **on_seat})
         heel = -0.5 * float(robot.contacts[legs[0].end_effector].size[0])
         over_feet = np.array([heel + p.lift_margin, 0.0])
         origin, slant = contact_plane(
@@ -245,7 +250,10 @@ class StandUpArms(MotionPlugin):
         # The hands' path after lift-off follows the torso path, which depends on the arms: a first
         # torso path balanced with the arms hanging (joint angles) places it (within a centimetre).
         first = balanced(sit_torso[:2] + (zmp[:, :2] - zmp[0, :2]), None).torso_pos
-        hands = {arm.name: _hand_path(t, arm, palm_pos[arm.name], first, torso_rot, lift, p) for arm in arms}
+        hands = {
+            arm.name: hand_path(t, arm, palm_pos[arm.name], first, torso_rot, lift, p.lift_time, p.hang_reach)
+            for arm in arms
+        }
         wbt = balanced(first[:, :2], hands)
         return wbt
 
@@ -255,7 +263,7 @@ def _palm_x(p: StandUpArmsParams) -> float:
     return -p.feet_forward + p.palm_forward
 
 
-def _first_cog(
+def first_cog(
     robot: Robot,
     torso_pos: np.ndarray,
     torso_rot: np.ndarray,
@@ -280,27 +288,28 @@ def _first_cog(
     return cog_positions(robot, wbt.configurations()[:1])[0]
 
 
-def _hand_path(
+def hand_path(
     t: np.ndarray,
     arm: Limb,
     seat_pos: np.ndarray,
     torso_pos: np.ndarray,
     torso_rot: np.ndarray,
     lift: float,
-    p: StandUpArmsParams,
+    lift_time: float,
+    hang_reach: float,
 ) -> EndEffectorTrajectory:
-    """Palm path, level (z up): at ``seat_pos`` (3,) until ``lift``, then to the hanging pose.
+    """Palm path, level (z up): at ``seat_pos`` (3,) until ``lift`` (s), then to the hanging pose.
 
     After ``lift`` the wrist moves in the torso frame (torso path (T, 3), (T, 3, 3)) from where it
     was at ``lift`` to ``hang_reach`` of the arm length straight below the shoulder, by a C2 blend
-    over ``lift_time``, so it is never farther from the shoulder than at either end; the palm rises
+    over ``lift_time`` (s), so it is never farther from the shoulder than at either end; the palm rises
     ``HAND_LIFT_M`` above that path on the way. The torso is at rest at ``lift``: the path is C2.
     """
     k = int(np.searchsorted(t, lift))
     wrist_on_seat = seat_pos - arm.end_position  # the palm frame is level: the wrist is above it
     start = torso_rot[k].T @ (wrist_on_seat - torso_pos[k])
-    hang = arm.root_offset - np.array([0.0, 0.0, p.hang_reach * (arm.upper_length + arm.lower_length)])
-    tau = (t - lift) / p.lift_time
+    hang = arm.root_offset - np.array([0.0, 0.0, hang_reach * (arm.upper_length + arm.lower_length)])
+    tau = (t - lift) / lift_time
     s = smoothstep(tau)[:, None]
     pos = torso_pos + np.einsum("tij,tj->ti", torso_rot, (1.0 - s) * start + s * hang) + arm.end_position
     pos[:, 2] += HAND_LIFT_M * bump(tau)
@@ -308,8 +317,9 @@ def _hand_path(
     return flat(pos)
 
 
-def _check_seat(robot: Robot, p: StandUpArmsParams, palm_pos: dict[str, np.ndarray], scene: Scene) -> None:
-    """Raise :class:`MotionSpecError` unless the scene has a seat at ``seat_height`` under both palms."""
+def check_seat(robot: Robot, seat_height: float, palm_pos: dict[str, np.ndarray], scene: Scene) -> None:
+    """Raise :class:`MotionSpecError` unless the scene has a seat at ``seat_height`` (m) under both palms
+    (``palm_pos``: the palm centres by arm name, world, m)."""
     seats = [box for box in scene if box.name == "seat"]
     if not seats:
         raise MotionSpecError(
@@ -317,16 +327,16 @@ def _check_seat(robot: Robot, p: StandUpArmsParams, palm_pos: dict[str, np.ndarr
         )
     for name, pos in palm_pos.items():
         corners = robot.contacts[robot.limbs[name].end_effector].corners(pos, np.eye(3))[:, :2]
-        if not any(_holds(seat, corners, p.seat_height) for seat in seats):
+        if not any(holds(seat, corners, seat_height) for seat in seats):
             raise MotionSpecError(
                 f"the palm of {name} at ({pos[0]:.3f}, {pos[1]:.3f}, {pos[2]:.3f}) m is on no box named "
-                f"'seat' with its top at {p.seat_height:.3f} m",
+                f"'seat' with its top at {seat_height:.3f} m",
                 field="scene",
             )
 
 
-def _holds(seat: Box, corners: np.ndarray, height: float) -> bool:
-    """Whether the top of ``seat`` is at ``height`` (m) and under every corner (4, 2) of a palm."""
+def holds(seat: Box, corners: np.ndarray, height: float) -> bool:
+    """Whether the top of ``seat`` is at ``height`` (m) and under every corner (K, 2) of a patch."""
     lo = np.array(seat.position[:2]) - 0.5 * np.array(seat.size[:2])
     hi = np.array(seat.position[:2]) + 0.5 * np.array(seat.size[:2])
     return abs(seat.top - height) <= 1e-3 and bool(np.all(corners >= lo) and np.all(corners <= hi))

@@ -1,7 +1,7 @@
 """The pictures of the docs: every built-in motion's key postures and footprints (docs/motions.md),
 the walk's plots, video frames and viewer page (README).
 
-python scripts/motion_pictures.py [--out docs/img] [--video] [--viewer]
+python scripts/motion_pictures.py [--out docs/img] [--motions NAME ...] [--video] [--viewer]
 
 ``--video`` adds four frames of the walk's video (fixed camera) side by side; ``--viewer`` a
 screenshot of ``h5gym view`` on the walk (needs the viewer extra and Chromium).
@@ -76,9 +76,12 @@ def main() -> int:
     ap.add_argument("--out", default="docs/img", help="folder of the pictures (default docs/img)")
     ap.add_argument("--video", action="store_true", help="also the walk's video frames")
     ap.add_argument("--viewer", action="store_true", help="also a screenshot of the viewer on the walk")
+    ap.add_argument("--motions", nargs="+", metavar="NAME", help="only these built-in motions (default all)")
     args = ap.parse_args()
     out = Path(args.out)
     for name, path in builtin_motion_files().items():
+        if args.motions and name not in args.motions:
+            continue
         gen = generate(path)
         r = gen.result
         title = run_title(gen)

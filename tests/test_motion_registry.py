@@ -394,6 +394,7 @@ def test_builtin_plugins_are_registered() -> None:
         "step_down": "h5gym_plugins.step_down:StepDown",
         "squat": "h5gym_plugins.squat:Squat",
         "stand_up_arms": "h5gym_plugins.stand_up_arms:StandUpArms",
+        "stand_up_seated": "h5gym_plugins.stand_up_seated:StandUpSeated",
     }
 
 

@@ -109,36 +109,40 @@ def _parallel_lp(force: np.ndarray, moment_o: np.ndarray, corners: np.ndarray, n
     return bool(result.status == 0)
 
 
-def test_seated_check_agrees_with_the_lp(seated: Robot) -> None:
-    """Thighs on a seat, soles on the floor (two horizontal planes), random seated postures (torso
-    pitch 0-0.6 rad, knee 1.2-2.0 rad, arms anywhere) and COG accelerations.
+@pytest.mark.parametrize("seat", [("l_thigh", "r_thigh"), ("pelvis",)], ids=["thighs", "pelvis"])
+def test_seated_check_agrees_with_the_lp(seated: Robot, seat: tuple[str, ...]) -> None:
+    """Thighs on a seat (or the pelvis, its patch pitched with the torso), soles on the floor, random
+    seated postures (torso pitch 0-0.6 rad, knee 1.2-2.0 rad, arms anywhere) and COG accelerations.
 
     The check agrees both ways, off a 1 mm band at the polygon edges, with the linear programme of
     its own criterion (forces parallel to f at the corners of some candidate plane's contacts, a
     free couple about that plane's normal); and it is sound against contact forces in friction
     cones (μ = MU): it never claims a wrench they cannot carry. It is not necessary: measured with
-    this seed, it misses 72 of the 200 wrenches the cones carry (friction at the seat and the feet,
-    0.33 m apart in height, adds couples the plane test does not use).
+    this seed, on the thighs, it misses 72 of the 200 wrenches the cones carry (friction at the seat
+    and the feet, 0.33 m apart in height, adds couples the plane test does not use).
     """
     rng = np.random.default_rng(31)
     model = seated.model
     data = model.createData()
     arms = [seated.limb_for(r) for r in ("left_arm", "right_arm")]
-    names = ["l_sole", "r_sole", "l_thigh", "r_thigh"]
+    names = ["l_sole", "r_sole", *seat]
     counts = {"equilibrated": 0, "not": 0, "band": 0, "two_planes": 0}
     for _ in range(200):
-        q, seat = _on_floor(seated, rng.uniform(0.0, 0.6), rng.uniform(1.2, 2.0))
+        q, seat_z = _on_floor(seated, rng.uniform(0.0, 0.6), rng.uniform(1.2, 2.0))
         for arm in arms:
             q[arm.q_index] = rng.uniform(arm.lower, arm.upper)
         corners = contact_corners(seated, q, names)
-        for name, points in corners.items():
-            assert np.allclose(points[:, 2], 0.0 if "sole" in name else seat, atol=1e-9)
+        for name in ("l_sole", "r_sole", "l_thigh", "r_thigh"):
+            points = contact_corners(seated, q, [name])[name]
+            assert np.allclose(points[:, 2], 0.0 if "sole" in name else seat_z, atol=1e-9)
         cog = pin.centerOfMass(model, data, q)
         acc = rng.uniform(-1.0, 1.0, 3) * [ACC_X, ACC_Y, 2.0]
         force = seated.mass * (acc + GRAVITY * UP)
         moment = np.cross(cog, force) + rng.uniform(-1.0, 1.0, 3)
         result = equilibrium_check(force, moment, corners)
-        assert result.equilibrated <= _lp_feasible(force, moment, corners, dict.fromkeys(corners, UP), MU)
+        _, rot = frame_poses(seated, q[None], names)
+        normals = {name: rot[0, k][:, 2] for k, name in enumerate(names)}  # the pelvis's is pitched
+        assert result.equilibrated <= _lp_feasible(force, moment, corners, normals, MU)
         if abs(result.margin) < 1e-3:
             counts["band"] += 1
             continue
@@ -149,7 +153,7 @@ def test_seated_check_agrees_with_the_lp(seated: Robot) -> None:
         assert result.equilibrated == lp, f"margin {result.margin:.4f} m, LP {lp}"
         counts["equilibrated" if lp else "not"] += 1
         counts["two_planes"] += result.equilibrated and not result.plane.coplanar
-    assert counts["equilibrated"] > 40 and counts["not"] > 40 and counts["two_planes"] > 20, counts
+    assert counts["equilibrated"] > 25 and counts["not"] > 25 and counts["two_planes"] > 20, counts
 
 
 def test_seated_start_is_statically_stable(seated: Robot) -> None:

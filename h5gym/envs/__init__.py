@@ -1,14 +1,15 @@
 """Gymnasium environments: H5 playing the built-in motions (and any motion file) in PyBullet.
 
-====================== ===================== =====================================================
-id                     motion                notes
-====================== ===================== =====================================================
-``H5Walk-v0``          ``walk``              straight walk (paper section 5.1)
-``H5StepDown-v0``      ``step_down``         walk off a platform
-``H5Squat-v0``         ``squat``             step forward and squat down (section 5.2)
-``H5StandUpArms-v0``   ``stand_up_arms``     stand up from a seat with the hands (section 5.3)
-``H5Motion-v0``        ``motion=``           any built-in name, motion file (YAML) or trajectory
-====================== ===================== =====================================================
+======================= ===================== =====================================================
+id                      motion                notes
+======================= ===================== =====================================================
+``H5Walk-v0``           ``walk``              straight walk (paper section 5.1)
+``H5StepDown-v0``       ``step_down``         walk off a platform
+``H5Squat-v0``          ``squat``             step forward and squat down (section 5.2)
+``H5StandUpArms-v0``    ``stand_up_arms``     stand up from a seat with the hands (section 5.3)
+``H5StandUpSeated-v0``  ``stand_up_seated``   the same from sitting, the seat a contact (fig. 11)
+``H5Motion-v0``         ``motion=``           any built-in name, motion file (YAML) or trajectory
+======================= ===================== =====================================================
 
 Every id builds :class:`~h5gym.envs.h5_motion.H5MotionEnv` with the given kwargs (validated by
 :class:`~h5gym.envs.config.EnvConfig`) and runs the balance controller named by ``controller=``
@@ -38,6 +39,7 @@ BUILTIN_ENVS: dict[str, str] = {
     "H5StepDown-v0": "step_down",
     "H5Squat-v0": "squat",
     "H5StandUpArms-v0": "stand_up_arms",
+    "H5StandUpSeated-v0": "stand_up_seated",
 }
 #: The generic environment, taking ``motion=``.
 GENERIC_ENV = "H5Motion-v0"

@@ -60,4 +60,4 @@ eye: {kind: cylinder, mass: 0.05, size: [0.03, 0.03, 0.02], center: [0.0, 0.0, 0
 eye_offset: [0.06, 0.03, 0.07]
 eye_limit: {lower: -0.5, upper: 0.5, velocity: 4.0, effort: 1.0}
 standing_knee_rad: 0.8
-seat_patch: [0.14, 0.04]              # under each thigh from its top: h5_seated.yaml (seated motions)
+seat_patch: [0.06, 0.04]              # under each thigh from its top: h5_seated.yaml (seated motions)
