@@ -12,6 +12,7 @@ FLOOR_DARK_RGB = (150, 150, 142)
 ZMP_DESIRED_RGB = (20, 20, 20)
 ZMP_MEASURED_RGB = (220, 30, 30)
 SUPPORT_RGB = (30, 150, 60)
+CAPTURE_POINT_RGB = (0, 160, 200)
 #: Side of a floor tile, m (the video's checker, the viewer's grid).
 FLOOR_TILE_M = 0.25
 

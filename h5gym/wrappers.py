@@ -120,6 +120,15 @@ class ControlledEnv(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray])
         info["controller"] = self.controller.name
         self._base.compensation_m = np.asarray(command.torso_offset_m, dtype=float)
         self._base.foot_adjustment = dict(command.feet)
+        if self._base.render_mode is not None and self._base.config.render_overlay:
+            # The video draws the measured capture point and the coming footholds, where known.
+            marks: dict[str, Any] = {}
+            if "dcm" in info:
+                marks["capture_point"] = np.asarray(info["dcm"], dtype=float)[:2]
+            footholds = getattr(self.controller, "overlay_footholds", None)
+            if callable(footholds):
+                marks["footholds"] = footholds(float(info["time_s"]))
+            self._base.overlay_marks = marks
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None

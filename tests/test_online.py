@@ -28,6 +28,8 @@ from h5gym.equilibrium.horizon import (
 )
 from h5gym.errors import H5GymError
 from h5gym.motion import get_plugin, load_motion, motion_file_path
+from h5gym.palette import CAPTURE_POINT_RGB, part_rgb
+from h5gym.sim.camera import Camera, draw_overlay, frame_overlay
 from h5gym.wrappers import ControlledEnv
 
 HORIZON = 320  # 1.6 s at the plan's 5 ms
@@ -301,3 +303,48 @@ def test_online_controller_walks_at_zero_action(short_walk: Path) -> None:
     assert not terminated
     assert np.sqrt(np.nanmean(np.square(errors))) < 0.015
     assert len(replans) >= int(info["time_s"] * 10) - 1
+
+
+def test_video_overlay_draws_the_capture_point_and_the_coming_footholds() -> None:
+    """The online controller's coming footholds are its soles where the plan lands them (none moved
+    here) and reach the env's overlay with the measured capture point; drawn, the cross and the
+    outlines sit at the pixels the camera projects them to, in their colours."""
+    env = make_env("walk", controller="online", render_mode="rgb_array", render_width=320, render_height=240)
+    zero = np.zeros(env.action_space.shape)
+    env.reset(seed=0)
+    for _ in range(10):
+        info = env.step(zero)[4]
+    base = env.unwrapped
+    marks = base.overlay_marks
+    assert np.allclose(marks["capture_point"], info["dcm"])
+    controller = env.controller
+    assert isinstance(controller, OnlineReequilibration)
+    plan = controller._plan
+    assert plan is not None
+    names = list(plan.robot.contacts)
+    coming = [s for s in controller._planned_steps if s.land_s > info["time_s"]][:2]
+    assert len(marks["footholds"]) == 2
+    for (corners, rgb), step in zip(marks["footholds"], coming, strict=True):
+        contact = plan.robot.limbs[step.limb].end_effector
+        i = round(step.land_s / plan.traj.dt)
+        k = names.index(contact)
+        expected = plan.robot.contacts[contact].corners(
+            plan.contact_position[i, k], plan.contact_rotation[i, k]
+        )
+        assert np.allclose(corners, expected[:, :2], atol=1e-9)
+        assert rgb == part_rgb(step.limb)
+    # Drawn on a white image from above: the cross's centre and each outline's edge midpoints.
+    camera = Camera(
+        target_m=(0.4, 0.0, 0.0), width=320, height=240, distance_m=2.0, yaw_deg=90.0, pitch_deg=-89.0
+    )
+    overlay = frame_overlay(
+        0.0, np.full(3, np.nan), np.full(3, np.nan), [], 0.0, "", np.array([0.4, 0.0]), marks["footholds"]
+    )
+    image = draw_overlay(np.full((240, 320, 3), 255, dtype=np.uint8), camera, overlay).astype(int)
+    col, row = np.round(camera.project(np.array([0.4, 0.0, 0.0]))[0][0]).astype(int)
+    assert np.abs(image[row, col] - CAPTURE_POINT_RGB).max() < 40
+    for corners, rgb in marks["footholds"]:
+        edge = 0.5 * (corners[0] + corners[1])
+        col, row = np.round(camera.project(np.r_[edge, 0.0])[0][0]).astype(int)
+        assert np.abs(image[row - 1 : row + 2, col - 1 : col + 2] - rgb).max(axis=2).min() < 40
+    env.close()

@@ -574,6 +574,27 @@ class OnlineReequilibration:
                 centres[row, :2] += self._feet[limb][i]
         return dcm, patch_hull(centres, plan.contact_rotation[i, active], self._sizes[active])
 
+    def overlay_footholds(
+        self, time_s: float, count: int = 2
+    ) -> list[tuple[np.ndarray, tuple[int, int, int]]]:
+        """The next ``count`` footholds not landed by ``time_s`` (s), as they are now (moved ones
+        moved): each its sole's corners (4, 2), world x, y, m, and the sole's colour (for the
+        video's overlay, :class:`~h5gym.wrappers.ControlledEnv`)."""
+        from h5gym.palette import part_rgb
+
+        plan = self._plan
+        if plan is None or self._stepping is None:
+            return []
+        out = []
+        for step in [s for s in self._steps if s.land_s > time_s][:count]:
+            i = min(round(step.land_s / plan.traj.dt), len(plan.t) - 1)
+            contact = plan.robot.limbs[step.limb].end_effector
+            k = self._names.index(contact)
+            centre = np.r_[step.position, plan.contact_position[i, k, 2]]
+            corners = plan.robot.contacts[contact].corners(centre, plan.contact_rotation[i, k])[:, :2]
+            out.append((corners, part_rgb(step.limb)))
+        return out
+
     def move_footholds(self, first: int, move: tuple[float, float], time_s: float) -> None:
         """Move foothold ``first`` (an index of the plugin's steps) by ``move`` (world x, y, m) at
         ``time_s``, and every later one too unless ``shift_later`` is 0; rebuild the soles' paths

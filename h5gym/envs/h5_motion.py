@@ -307,6 +307,9 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         self.compensation_m = np.zeros(2)
         #: End-effector adjustments by contact name (height, tilts); set by a controller.
         self.foot_adjustment: dict[str, FootAdjustment] = {}
+        #: Extra marks of the video overlay, set by a controller's wrapper: ``capture_point``
+        #: (world x, y, m) and ``footholds`` (each a sole's corners (4, 3), m, and its colour).
+        self.overlay_marks: dict[str, Any] = {}
 
         self._servo = ServoPlan(plan, self.physics_hz, feedforward=cfg.feedforward)
         self._ik = TorsoOffsetIK(plan)
@@ -512,6 +515,7 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         self._offset = np.zeros(2)
         self.compensation_m = np.zeros(2)
         self.foot_adjustment = {}
+        self.overlay_marks = {}
         self._ik_failed = False
         obs, info = self._observe(np.zeros(self._n_actions), *world.state(), fallen=False)
         if self.render_mode == "rgb_array_list":
@@ -725,7 +729,14 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
             plan, sensing = self.plan, world.sensing()
             desired = [np.interp(t_s, plan.t, plan.traj.zmp_ref[:, axis]) for axis in range(3)]
             overlay = frame_overlay(
-                t_s, np.array(desired), sensing.zmp, sensing.support_corners, world.floor_height, plan.name
+                t_s,
+                np.array(desired),
+                sensing.zmp,
+                sensing.support_corners,
+                world.floor_height,
+                plan.name,
+                capture_point=self.overlay_marks.get("capture_point"),
+                footholds=self.overlay_marks.get("footholds", ()),
             )
         return world.render(**self._render, overlay=overlay)
 

@@ -23,6 +23,7 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 from h5gym.palette import (
+    CAPTURE_POINT_RGB,
     FLOOR_DARK_RGB,
     FLOOR_LIGHT_RGB,
     LEFT_SOLE_RGB,
@@ -124,6 +125,10 @@ class Overlay:
         zmp_desired: desired ZMP (3,), drawn as a black ring (None or NaN: not drawn).
         zmp_measured: measured ZMP (3,), drawn as a red disc (None or NaN: airborne).
         support_polygon: corners (K, 3) of the support polygon, in order, drawn as a green outline.
+        capture_point: the measured capture point (DCM) (3,), drawn as a cyan cross (None: not
+            drawn).
+        footholds: the coming footholds, each its sole's corners (4, 3) in order and the sole's
+            colour, drawn as outlines of that colour.
         label: a line written under the time (e.g. the motion's name).
         legend: write the legend of the marks and the sole colours (bottom left).
     """
@@ -132,6 +137,8 @@ class Overlay:
     zmp_desired: np.ndarray | None = None
     zmp_measured: np.ndarray | None = None
     support_polygon: np.ndarray | None = None
+    capture_point: np.ndarray | None = None
+    footholds: tuple[tuple[np.ndarray, tuple[int, int, int]], ...] = ()
     label: str = ""
     legend: bool = True
 
@@ -165,7 +172,19 @@ def draw_overlay(
         if front.all():
             corners = [tuple(p) for p in px.tolist()]
             draw.line([*corners, corners[0]], fill=SUPPORT_RGB, width=width)
+    for corners_m, rgb in overlay.footholds:
+        px, front = camera.project(np.asarray(corners_m))
+        if front.all():
+            corners = [tuple(p) for p in px.tolist()]
+            draw.line([*corners, corners[0]], fill=rgb, width=width)
     radius = _disc_radius(camera.height)
+    if overlay.capture_point is not None and np.all(np.isfinite(overlay.capture_point)):
+        pixels, front = camera.project(np.asarray(overlay.capture_point))
+        if front[0]:
+            cx, cy = pixels[0]
+            r = 2 * radius
+            draw.line([cx - r, cy - r, cx + r, cy + r], fill=CAPTURE_POINT_RGB, width=width + 1)
+            draw.line([cx - r, cy + r, cx + r, cy - r], fill=CAPTURE_POINT_RGB, width=width + 1)
     # the measured ZMP a red disc, the desired one a black ring around it (they often coincide)
     for point, rgb, r, ring in (
         (overlay.zmp_measured, ZMP_MEASURED_RGB, radius, False),
@@ -199,14 +218,17 @@ def _draw_text(image: Image.Image, camera: Camera, overlay: Overlay) -> None:
             (8, 6 + k * (size + 4)), line, fill=(0, 0, 0), font=font, stroke_width=2, stroke_fill="white"
         )
     if overlay.legend:
-        layer = _legend(camera.width, camera.height)
+        layer = _legend(
+            camera.width, camera.height, overlay.capture_point is not None, bool(overlay.footholds)
+        )
         image.paste(layer, (0, 0), layer)
 
 
 @cache
-def _legend(width: int, height: int) -> Image.Image:
-    """The legend of the floor marks and the sole colours, bottom left, on a transparent layer
-    (drawn once per frame size: the text is the costly part of a frame's overlay)."""
+def _legend(width: int, height: int, capture_point: bool = False, footholds: bool = False) -> Image.Image:
+    """The legend of the floor marks (the capture point's and the footholds' when drawn) and the
+    sole colours, bottom left, on a transparent layer (drawn once per frame size and set of marks:
+    the text is the costly part of a frame's overlay)."""
     layer = Image.new("RGBA", (width, height), (0, 0, 0, 0))
     draw = ImageDraw.Draw(layer)
     size = max(10, round(height / 24))
@@ -215,7 +237,9 @@ def _legend(width: int, height: int) -> Image.Image:
     entries: Sequence[tuple[str, tuple[int, int, int], str]] = (
         ("desired ZMP", ZMP_DESIRED_RGB, "ring"),
         ("measured ZMP", ZMP_MEASURED_RGB, "disc"),
+        *((("capture point", CAPTURE_POINT_RGB, "cross"),) if capture_point else ()),
         ("support polygon", SUPPORT_RGB, "line"),
+        *((("next footholds (sole colour)", SUPPORT_RGB, "outline"),) if footholds else ()),
         ("left sole", LEFT_SOLE_RGB, "box"),
         ("right sole", RIGHT_SOLE_RGB, "box"),
     )
@@ -230,6 +254,11 @@ def _legend(width: int, height: int) -> Image.Image:
             draw.ellipse([x - radius, y - radius, x + radius, y + radius], outline=rgb, width=2)
         elif kind == "line":
             draw.line([x - radius - 2, y, x + radius + 2, y], fill=rgb, width=3)
+        elif kind == "cross":
+            draw.line([x - radius, y - radius, x + radius, y + radius], fill=rgb, width=3)
+            draw.line([x - radius, y + radius, x + radius, y - radius], fill=rgb, width=3)
+        elif kind == "outline":
+            draw.rectangle([x - radius, y - radius, x + radius, y + radius], outline=LEFT_SOLE_RGB, width=2)
         else:
             draw.rectangle([x - radius, y - radius, x + radius, y + radius], fill=rgb)
         draw.text(
@@ -297,9 +326,13 @@ def frame_overlay(
     support_corners_m: Sequence[Sequence[float]],
     floor_z_m: float,
     label: str = "",
+    capture_point: np.ndarray | None = None,
+    footholds: Sequence[tuple[np.ndarray, tuple[int, int, int]]] = (),
 ) -> Overlay:
-    """The overlay of one frame: the ZMPs (3,) and the hull of the loaded patches' corners, laid on
-    the floor at height ``floor_z_m`` (the marks are seen, not buried in the floor)."""
+    """The overlay of one frame: the ZMPs (3,), the hull of the loaded patches' corners, and the
+    capture point (x, y, m) and coming footholds (corners (4, 2 or 3), m, and colour) when a
+    controller gives them, laid on the floor at height ``floor_z_m`` (the marks are seen, not
+    buried in the floor)."""
 
     def on_floor(point: np.ndarray) -> np.ndarray:
         return np.array([point[0], point[1], floor_z_m])
@@ -309,5 +342,10 @@ def frame_overlay(
         zmp_desired=on_floor(np.asarray(zmp_desired, dtype=float)),
         zmp_measured=on_floor(np.asarray(zmp_measured, dtype=float)),
         support_polygon=floor_polygon(support_corners_m, floor_z_m),
+        capture_point=None if capture_point is None else on_floor(np.asarray(capture_point, dtype=float)),
+        footholds=tuple(
+            (np.array([on_floor(c) for c in np.asarray(corners, dtype=float)]), rgb)
+            for corners, rgb in footholds
+        ),
         label=label,
     )
