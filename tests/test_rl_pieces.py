@@ -350,3 +350,13 @@ def test_policy_refuses_another_base_gains_actions_or_layout(tiny_policy: Path) 
         policy.check(
             make_residual_env("H5Walk-v0", controller="dcm", actions="torso+feet", observation="compensator")
         )
+
+
+def test_play_policy_refuses_a_directory_without_a_policy(tmp_path: Path) -> None:
+    """``h5gym play --policy DIR`` on a directory holding no policy is one line naming the file."""
+    run = subprocess.run(
+        [str(Path(sys.executable).parent / "h5gym"), "play", "walk", "--policy", str(tmp_path)],
+        capture_output=True,
+        text=True,
+    )
+    assert run.returncode != 0 and "holds no model.zip" in _one_line(run)
