@@ -134,8 +134,8 @@ class StandUpSeatedParams(RiseParams):
     lean_time: float = Field(
         2.0, ge=0.2, le=20.0, description="duration of the lean and the hands' placing, s"
     )
-    shift_time: float = Field(
-        0.6, ge=0.1, le=10.0, description="duration of the weight shift from the seat to the hands, s"
+    shift_time: float = Field(  # at least the feed-forward's fade of the seat contacts
+        0.6, ge=LINK_FADE_S, le=10.0, description="duration of the weight shift from the seat to the hands, s"
     )
 
 
@@ -218,9 +218,8 @@ class StandUpSeated(MotionPlugin):
         torso = hip_pos - np.einsum("tij,j->ti", torso_rot, hip_offset)
         # ... but for the release: as the seat contacts' share of the load fades out at the end of
         # the shift (h5gym.dynamics.feedforward.link_fade), the hips rise by SEAT_RELEASE_M.
-        fade = min(LINK_FADE_S, p.shift_time)
-        torso[:, 2] += SEAT_RELEASE_M * smoothstep((t - shift_end + fade) / fade)
-        k_off = int(np.searchsorted(t, shift_end))
+        torso[:, 2] += SEAT_RELEASE_M * smoothstep((t - shift_end + LINK_FADE_S) / LINK_FADE_S)
+        k_off = int(np.flatnonzero(seated)[-1])  # the last seated sample
         z_off = torso[k_off, 2]
         stand_z = robot.standing_torso_height if p.torso_height is None else p.torso_height
         height = keyframes(

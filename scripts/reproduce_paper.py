@@ -1,11 +1,12 @@
 """Reproduce the paper's Table 1 and figs. 13-14 on H5.
 
 Table 1: iterations until the mean ZMP error E < 5 mm for K = 0.1, 0.3, 0.5, 0.7 on the walk, the
-squat and the stand-up with arms (built-in motions, default parameters). Fig. 13: E against
-iteration for the walk. Fig. 14: computation time against trajectory length (walks of 1 to 38
-steps), which the paper shows growing linearly.
+squat and the stand-up with arms from sitting (built-in motions, default parameters; the stand-up
+with the pelvis already off the seat as an extra row). Fig. 13: E against iteration for the walk.
+Fig. 14: computation time against trajectory length (walks of 1 to 38 steps), which the paper shows
+growing linearly.
 
-    python scripts/reproduce_paper.py [--out docs]
+    python scripts/reproduce_paper.py [--out docs] [--table1-only]
 
 Writes docs/paper.md (tables) and docs/img/table1_convergence.png, docs/img/fig14_time_vs_length.png.
 """
@@ -33,57 +34,105 @@ from h5gym.plots import plot_convergence
 from h5gym.robots import load_robot
 
 GAINS = (0.1, 0.3, 0.5, 0.7)
-PAPER = {"walk": (27, 9, 5, 26), "squat": (18, 6, 4, None), "stand_up_arms": (29, 9, 5, None)}
+#: The paper's Table 1 by motion (None: a row the paper does not have).
+PAPER: dict[str, tuple[int | None, ...] | None] = {
+    "walk": (27, 9, 5, 26),
+    "squat": (18, 6, 4, None),
+    "stand_up_seated": (29, 9, 5, None),  # "stand up with arms from sitting posture"
+    "stand_up_arms": None,  # the pelvis already off the seat: phases 3-4 of the above
+}
+#: The robot of a motion, where not H5's robot file (the seated stand-up sits on thigh patches).
+ROBOTS = {"stand_up_seated": "h5_seated"}
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="docs")
     ap.add_argument("--max-length-steps", type=int, default=38)
+    ap.add_argument("--table1-only", action="store_true", help="Table 1 and fig. 13 only (no fig. 14)")
     args = ap.parse_args()
     out = Path(args.out)
-    robot = load_robot("h5")
     data: dict[str, object] = {"machine": machine()}
     table1 = {}
     curves = {}
     for motion in PAPER:
         plugin = get_plugin(motion)()
         params = plugin.Params()
-        wbt = plugin.build(params, robot, plugin.default_scene(params), 0.005)
+        wbt = plugin.build(params, load_robot(ROBOTS.get(motion, "h5")), plugin.default_scene(params), 0.005)
         counts = []
+        fine = []  # to 1 mm: iterations and the final error
         for gain in GAINS:
             try:
                 r = equilibrate(wbt, gain=gain, tol_mm=5.0, max_iter=200, progress=False)
                 counts.append(r.iterations if r.stop_reason == "tolerance" else f"— ({r.stop_reason})")
+                r1 = equilibrate(wbt, gain=gain, tol_mm=1.0, max_iter=200, progress=False)
+                fine.append(
+                    f"{r1.iterations} → {r1.final_error_mm:.2f}" if r1.stop_reason == "tolerance" else "—"
+                )
                 if motion == "walk":
                     full = equilibrate(wbt, gain=gain, tol_mm=0.1, max_iter=60, progress=False)
                     curves[f"K = {gain}"] = full.error_history_mm
             except H5GymError as exc:
                 counts.append(f"— ({type(exc).__name__})")
+                fine.append("—")
             print(motion, gain, counts[-1], flush=True)
         if motion == "walk":
             curves["automatic gain"] = equilibrate(
                 wbt, gain="auto", tol_mm=0.1, max_iter=60, progress=False
             ).error_history_mm
-        table1[motion] = {"E0_mm": round(float(r.error_history_mm[0]), 1), "iterations": counts}
+        table1[motion] = {
+            "E0_mm": round(float(r.error_history_mm[0]), 1),
+            "iterations": counts,
+            "to_1mm": fine,
+        }
     data["table1"] = table1
     rows = [
         [
             m,
             table1[m]["E0_mm"],
             *[
-                f"{c} ({p if p is not None else '—'})"
-                for c, p in zip(table1[m]["iterations"], PAPER[m], strict=True)
+                f"{c} ({p if p is not None else '—'})" if PAPER[m] is not None else str(c)
+                for c, p in zip(table1[m]["iterations"], PAPER[m] or (None,) * len(GAINS), strict=True)
             ],
         ]
         for m in PAPER
     ]
     t1 = table(["motion", "E_0 (mm)", *[f"K = {g}" for g in GAINS]], rows)
+    t1_fine = table(
+        ["motion", "E_0 (mm)", *[f"K = {g}" for g in GAINS]],
+        [[m, table1[m]["E0_mm"], *table1[m]["to_1mm"]] for m in PAPER],
+    )
     plot_convergence(
         curves,
         out / "img" / "fig13_convergence_walk.png",
         title="Walk: mean ZMP error against iteration (fig. 13)",
     )
+    table1_text = "\n".join(
+        [
+            "## Table 1: iterations until E < 5 mm (ours, paper in parentheses)",
+            "",
+            f"`python scripts/reproduce_paper.py` on {machine()}; Δt = 5 ms, built-in motions "
+            "with default parameters, stall rule C = 0.95. The paper's stand-up is "
+            "`stand_up_seated` (from sitting); `stand_up_arms` starts with the pelvis off the seat "
+            "and has no row in the paper.",
+            "",
+            t1,
+            "",
+            "The same to E < 1 mm (iterations → final E in mm): an input that starts near 5 mm, as "
+            "the quasi-static seated stand-up does, needs one iteration to 5 mm at any gain.",
+            "",
+            t1_fine,
+            "",
+            "![convergence](img/fig13_convergence_walk.png)",
+        ]
+    )
+    if args.table1_only:
+        old = json.loads((out / "paper.json").read_text()) if (out / "paper.json").exists() else {}
+        (out / "paper.json").write_text(json.dumps({**old, **data}, indent=1))
+        update_section(out / "paper.md", "table1", table1_text)
+        print(t1)
+        return 0
+    robot = load_robot("h5")
     # Fig. 14: time against length, fixed K = 0.5 and the automatic gain, in ms and in passes.
     plugin = get_plugin("walk")()
     gains14: dict[str, float | str] = {"K = 0.5": 0.5, "auto": "auto"}
@@ -134,22 +183,7 @@ def main() -> int:
     (out / "img").mkdir(parents=True, exist_ok=True)
     fig.savefig(out / "img" / "fig14_time_vs_length.png", dpi=110)
     (out / "paper.json").write_text(json.dumps(data, indent=1))
-    update_section(
-        out / "paper.md",
-        "table1",
-        "\n".join(
-            [
-                "## Table 1: iterations until E < 5 mm (ours, paper in parentheses)",
-                "",
-                f"`python scripts/reproduce_paper.py` on {machine()}; Δt = 5 ms, built-in motions "
-                "with default parameters, stall rule C = 0.95.",
-                "",
-                t1,
-                "",
-                "![convergence](img/fig13_convergence_walk.png)",
-            ]
-        ),
-    )
+    update_section(out / "paper.md", "table1", table1_text)
     update_section(
         out / "paper.md",
         "fig14",
