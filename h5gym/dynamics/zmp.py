@@ -283,8 +283,11 @@ class ZmpEvaluator:
         still = bool(np.all(root_rot == root_rot[:1]))
         self._still_rot: np.ndarray | None = root_rot[0].copy() if still else None
         self._identity = still and bool(np.all(root_rot[0] == np.eye(3)))
-        self._rot = np.ascontiguousarray(root_rot)
-        self._rot_t = np.ascontiguousarray(np.swapaxes(root_rot, -1, -2))
+        # Per-sample rotations only for an orientation that changes.
+        self._rot = root_rot[:0] if still else np.ascontiguousarray(root_rot)
+        self._rot_t = (
+            np.swapaxes(self._rot, -1, -2) if still else np.ascontiguousarray(np.swapaxes(root_rot, -1, -2))
+        )
         self._omega = (
             np.zeros((len(root_rot), 3))
             if still
