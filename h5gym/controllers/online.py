@@ -32,11 +32,13 @@ runs at the control rate on the re-planned references: its ``info`` has the hori
 COG velocity, desired ZMP and footholds in place of the plan's. The command is the base's plus the
 horizon's torso offset from the plan and the moved soles' offsets.
 
-What it achieves on H5, measured (docs/benchmarks.md, "Online re-equilibration"): the horizons
-meet their tolerance within ~5 ms, but neither the re-planning from the measured state nor the step
-adjustment beats the DCM stabilizer alone on the benchmark's pushes; stepping made falls more
-frequent (a late foothold move swings the leg hard, and the walk's straight legs leave a few
-centimetres of reach), so it is off by default.
+What it achieves on H5, measured (docs/benchmarks.md, "Online re-equilibration" and "Step
+adjustment against the capture limits of the walk"): the horizons meet their tolerance within
+~5 ms, but re-planning from the measured state does not beat the DCM stabilizer alone (it resets
+the DCM error the base feeds back at every replan). With ``state_weight=0`` and
+``step_adjustment=1`` (the benchmark's ``online_step``) the largest walk push survived is
+14–15 N·s against the DCM's 13.7, where the LIPM limit of one moved step is 17.8 N·s; falls on the
+benchmark's walk are the DCM's (18 against 17 of 40). Stepping stays off by default.
 
 ``info`` gains the base's entries and, per replan (constant until the next): ``replan_time_s``,
 ``replan_error_before_mm`` (the horizon's multibody ZMP error after the linear recovery step),

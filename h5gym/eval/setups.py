@@ -36,7 +36,10 @@ SETUP_KWARGS: dict[str, dict[str, Any]] = {
     "compensator": {"controller": DEFAULT_CONTROLLER},
     "dcm": {"controller": "dcm"},
     "online": {"controller": "online"},
-    "online_step": {"controller": "online", "controller_gains": {"step_adjustment": 1.0}},
+    "online_step": {
+        "controller": "online",
+        "controller_gains": {"step_adjustment": 1.0, "state_weight": 0.0},
+    },
 }
 
 _POLICIES: dict[str, ResidualPolicy] = {}
