@@ -360,3 +360,22 @@ def test_play_policy_refuses_a_directory_without_a_policy(tmp_path: Path) -> Non
         text=True,
     )
     assert run.returncode != 0 and "holds no model.zip" in _one_line(run)
+
+
+@pytest.mark.parametrize("name", ["walk_dcm_feet", "multi_dcm_feet"])
+def test_committed_dcm_policies_load_and_name_their_base(name: str) -> None:
+    """The committed residuals on the DCM stabilizer: their base with every gain of today's
+    DcmGains defaults, their layout matching their environment, another base refused."""
+    pytest.importorskip("stable_baselines3")
+    from h5gym.controllers import DcmGains
+    from h5gym.rl import load_policy
+
+    policy = load_policy(ROOT / "policies" / name)
+    assert policy.base == "dcm" and policy.settings["base"]["gains"] == DcmGains().__dict__
+    env = policy.make_env(engine="pybullet")
+    obs, _ = env.reset(seed=0)
+    action = policy(obs)
+    assert action.shape == (6,) and np.abs(action).max() <= 1.0
+    env.close()
+    with pytest.raises(H5GymError, match="trained on base 'dcm'"):
+        policy.make_env(controller="torso_compliance")
