@@ -32,8 +32,6 @@ def register(sub: argparse._SubParsersAction) -> None:
         epilog=examples(
             "h5gym play walk --video out/walk.mp4 --camera fixed --plots out/plots",
             "h5gym play out/walk.npz --controller dcm --compare torso_compliance --plots out/plots",
-            "h5gym play walk --policy policies/walk_dcm_feet --env push_impulse_Ns=12 --video out/rl.mp4 "
-            "--plots out/plots",
         ),
     )
     p.add_argument("motion", help="trajectory file (.npz), motion file (YAML) or built-in motion name")
