@@ -13,3 +13,6 @@ params:
   double_support_ratio: 0.2
   crouch: 0.06                # m, the torso goes this much lower to step down
 generator: {gain: 0.5, tol_mm: 1.0}
+controller:
+  # python scripts/tune_controller.py --controller torso_compliance --motion step_down --trials 12 --episodes 4 --backend process --jobs 2  (tuning seeds 10000-10003: score 2041.7, defaults 2044.9)
+  torso_compliance: {k_zmp: 1.277, k_p: 1.361, k_d: 0.03194, leak_rad_s: 7.626, leak_damping: 1.289}
