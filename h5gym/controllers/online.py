@@ -68,6 +68,7 @@ from h5gym.dynamics.zmp import GRAVITY, central_difference
 from h5gym.envs.commands import FootAdjustment
 from h5gym.equilibrium.horizon import HorizonPlan, recovery_path, reequilibrate_horizon
 from h5gym.errors import H5GymError
+from h5gym.palette import part_rgb
 
 if TYPE_CHECKING:
     from h5gym.envs.plan import MotionPlan
@@ -582,8 +583,6 @@ class OnlineReequilibration:
         """The next ``count`` footholds not landed by ``time_s`` (s), as they are now (moved ones
         moved): each its sole's corners (4, 2), world x, y, m, and the sole's colour (for the
         video's overlay, :class:`~h5gym.wrappers.ControlledEnv`)."""
-        from h5gym.palette import part_rgb
-
         plan = self._plan
         if plan is None or self._stepping is None:
             return []

@@ -10,7 +10,13 @@ import numpy as np
 
 from h5gym.controllers.online import OnlineGains
 from h5gym.dynamics.scalar import convex_hull
-from h5gym.dynamics.stabilizer import capture_point, one_step_dcm_limit_m, push_limit_Ns, ray_distance
+from h5gym.dynamics.stabilizer import (
+    capture_point,
+    one_step_dcm_limit_m,
+    patch_hull,
+    push_limit_Ns,
+    ray_distance,
+)
 from h5gym.dynamics.zmp import GRAVITY
 from h5gym.envs.plan import MotionPlan
 from h5gym.eval.rollout import Policy, rollout
@@ -99,7 +105,7 @@ def step_capture_limits(
         ``walk_limit_Ns`` and ``walk_step_limit_Ns``: walk on, without and with the move;
         ``touchdown_in_s``: the time from the push to that touchdown, s.
     """
-    names = list(plan.robot.contacts)
+    sizes = np.array([c.size for c in plan.robot.contacts.values()], dtype=float)
     active = plan.contact_active
     n, dt, mass = len(active), plan.traj.dt, plan.robot.mass
     i0 = min(max(round(time_s / dt), 0), n - 1)
@@ -119,19 +125,15 @@ def step_capture_limits(
     def reserve(point: np.ndarray, i: int, move: np.ndarray, moved_from: int) -> float:
         """Distance along u from ``point`` to the edge of sample i's support, the placements
         loaded from ``moved_from`` on moved by ``move`` (and ``point`` with them if all are)."""
-        loaded = [int(k) for k in np.flatnonzero(active[i])]
-        moved = [k for k in loaded if landed_at[i, k] >= moved_from]
-        pts = [
-            plan.robot.contacts[names[k]].corners(plan.contact_position[i, k], plan.contact_rotation[i, k])[
-                :, :2
-            ]
-            + (move if k in moved else 0.0)
-            for k in loaded
-        ]
-        if not pts:
+        loaded = np.flatnonzero(active[i])
+        if not len(loaded):
             return 0.0
-        along = move if moved and len(moved) == len(loaded) else np.zeros(2)
-        return ray_distance(point + along, u, convex_hull(np.concatenate(pts).tolist())) + float(along @ u)
+        moved = landed_at[i, loaded] >= moved_from
+        centres = plan.contact_position[i, loaded].copy()
+        centres[moved, :2] += move
+        hull = patch_hull(centres, plan.contact_rotation[i, loaded], sizes[loaded])
+        along = move if moved.all() else np.zeros(2)
+        return ray_distance(point + along, u, hull) + float(along @ u)
 
     # The landed sole's move, kept clear of the stance sole sideways.
     landed = [int(k) for k in np.flatnonzero(starts[i_td])] if len(later) else []
