@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import argparse
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -36,6 +38,23 @@ def test_top_level_help_speaks_to_users_and_lists_every_command() -> None:
     for command in _subparsers():
         assert re.search(rf"^\s+{command}\s+\S", text, re.MULTILINE), command
     assert "examples:" in text
+
+
+def test_a_subcommand_registers_only_itself_and_parses_as_with_every_command() -> None:
+    """``h5gym generate`` builds only its own parser, so its start-up imports no controller (the
+    DCM stabilizer loads SciPy's optimizer); its arguments parse as in the full parser."""
+    argv = ["generate", "motions/walk.yaml", "-o", "out.npz", "--gain", "0.5", "--threads", "1"]
+    full = vars(build_parser().parse_args(argv))
+    alone = vars(build_parser("generate").parse_args(argv))
+    assert {k: v for k, v in alone.items() if k != "func"} == {k: v for k, v in full.items() if k != "func"}
+    script = (
+        "import sys\n"
+        "from h5gym.cli import main\n"
+        "try:\n    main(['generate', '--help'])\nexcept SystemExit:\n    pass\n"
+        "print(sorted(m for m in ('h5gym.controllers', 'scipy.optimize', 'pybullet') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", script], check=True, capture_output=True, text=True).stdout
+    assert out.strip().splitlines()[-1] == "[]"
 
 
 @pytest.mark.parametrize("command", sorted(_subparsers()))

@@ -27,8 +27,10 @@ h5gym moves the robot's torso so that the zero-moment point (ZMP) follows the on
 and plays it on a simulated H5 humanoid (PyBullet) with a video, or in your browser."""
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser with every subcommand module of this package registered."""
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser with every subcommand module of this package registered, or only
+    ``command``'s when it names one (a subcommand's start-up then imports nothing of the others:
+    ``play`` lists the controllers, which imports SciPy's optimizer)."""
     from h5gym import __version__
 
     parser = argparse.ArgumentParser(
@@ -44,9 +46,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"h5gym {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=Parser)
-    for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
-        if not info.name.startswith("_"):
-            importlib.import_module(f"{__name__}.{info.name}").register(sub)
+    names = sorted(info.name for info in pkgutil.iter_modules(__path__) if not info.name.startswith("_"))
+    for name in [command] if command in names else names:
+        importlib.import_module(f"{__name__}.{name}").register(sub)
     return parser
 
 
@@ -55,7 +57,8 @@ def main(argv: list[str] | None = None) -> int:
     from h5gym.cli.generate import OMP_WAIT_POLICY
 
     os.environ.setdefault("OMP_WAIT_POLICY", OMP_WAIT_POLICY)  # before a subcommand loads Pinocchio
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser(argv[0] if argv else None).parse_args(argv)
     try:
         code: int = args.func(args)
     except H5GymError as exc:
