@@ -1,16 +1,19 @@
 """Record zero-action episodes of the registered environments, or compare them with a recording.
 
 Behaviour that a refactoring must keep: the four built-in motions, bare playback and with the
-torso compliance, under the same seeds and perturbations (nominal, a push, an early touchdown, a
-link-mass error, sensor noise). Each episode's observations, rewards and the ``info`` quantities
-the controllers read are stored per control step; ``--against`` replays the same episodes and
-prints the largest difference of each (0 is bit-identical).
+torso compliance (``--controllers`` adds others, e.g. ``dcm``), under the same seeds and
+perturbations (nominal, a push, an early touchdown, a link-mass error, sensor noise), in one engine
+(``--engine``, PyBullet by default). Each episode's observations, rewards and every numeric
+``info`` entry (the environment's and the controller's) are stored per control step;
+``--against`` replays the same episodes and prints the largest difference of each (0 is
+bit-identical; ``--tol 0`` asks for that).
 
     python scripts/compare_episodes.py --record out/episodes_before.npz    # on the old commit
     python scripts/compare_episodes.py --against out/episodes_before.npz   # on the new one
+    python scripts/compare_episodes.py --engine mujoco --controllers none dcm --record out/mj.npz
 
-Only public API is used (``gymnasium.make`` with ``compensator=``, the perturbation kwargs), so
-the same command runs on both sides of a change.
+Only public API is used (``gymnasium.make`` with ``controller=``, ``engine=``, the perturbation
+kwargs), so the same command runs on both sides of a change.
 """
 
 from __future__ import annotations
@@ -43,39 +46,53 @@ SCENARIOS: dict[str, tuple[dict[str, Any], int]] = {
     "mass": ({"link_mass_error": 0.1}, 2),
     "noise": ({"sensor_noise": {"zmp_m": 0.005, "imu_rad": 0.005, "gyro_rad_s": 0.02}}, 4),
 }
-#: The info entries recorded per step.
-INFO_KEYS = ("zmp_measured", "cog", "cog_velocity", "torso_position", "torso_offset_m", "zmp_margin_m")
+#: Controller name -> its label in the recording's keys (``none``: bare playback).
+CONTROLLERS = {"none": "bare", "torso_compliance": "compliance", "dcm": "dcm", "online": "online"}
+#: Engine -> the recording's key prefix (PyBullet's keys have none, as before the option).
+ENGINE_PREFIX = {"pybullet": "", "mujoco": "mujoco/"}
 
 
-def episode(env_id: str, compensator: bool, kwargs: dict[str, Any], seed: int) -> dict[str, np.ndarray]:
-    """One zero-action episode: per control step, observation, reward, flags and INFO_KEYS."""
-    env = gym.make(env_id, compensator=compensator, **kwargs)
-    obs, info = env.reset(seed=seed)
+def _numeric(value: Any) -> np.ndarray | None:
+    """An info entry as a float array, or None for one that is not numeric (names, mappings)."""
+    if isinstance(value, bool | int | float | np.ndarray | np.generic):
+        array = np.asarray(value)
+        return array.astype(float) if array.dtype.kind in "biuf" else None
+    return None
+
+
+def episode(
+    env_id: str, controller: str, engine: str, kwargs: dict[str, Any], seed: int
+) -> dict[str, np.ndarray]:
+    """One zero-action episode: per control step, observation, reward, flags and every numeric
+    ``info`` entry of the steps (``info/<key>``; the reset's values of the same keys first)."""
+    env = gym.make(env_id, controller=None if controller == "none" else controller, engine=engine, **kwargs)
+    obs, first = env.reset(seed=seed)
+    infos = [first]
     rows: dict[str, list[Any]] = {"obs": [obs], "reward": [0.0], "done": [0.0]}
-    for k in INFO_KEYS:
-        rows[k] = [np.asarray(info[k], dtype=float)]
     zero = np.zeros(env.action_space.shape, dtype=np.float32)
     while True:
         obs, reward, terminated, truncated, info = env.step(zero)
         rows["obs"].append(obs)
         rows["reward"].append(float(reward))
         rows["done"].append(float(terminated) + 2.0 * float(truncated))
-        for k in INFO_KEYS:
-            rows[k].append(np.asarray(info[k], dtype=float))
+        infos.append(info)
         if terminated or truncated:
             break
     env.close()
+    for key, value in infos[-1].items():
+        if _numeric(value) is not None:
+            rows[f"info/{key}"] = [_numeric(i.get(key, np.nan)) for i in infos]
     return {k: np.asarray(v, dtype=float) for k, v in rows.items()}
 
 
-def cases(motions: list[str], scenarios: list[str]) -> list[tuple[str, str, bool]]:
-    """(motion, scenario, compensator) of every recorded episode."""
-    return [(m, s, c) for m in motions for s in scenarios for c in (False, True)]
+def cases(motions: list[str], scenarios: list[str], controllers: list[str]) -> list[tuple[str, str, str]]:
+    """(motion, scenario, controller) of every recorded episode."""
+    return [(m, s, c) for m in motions for s in scenarios for c in controllers]
 
 
-def name(motion: str, scenario: str, compensator: bool) -> str:
+def name(motion: str, scenario: str, controller: str, engine: str = "pybullet") -> str:
     """Key prefix of one episode in the recording."""
-    return f"{motion}/{scenario}/{'compliance' if compensator else 'bare'}"
+    return f"{ENGINE_PREFIX[engine]}{motion}/{scenario}/{CONTROLLERS[controller]}"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -86,21 +103,33 @@ def main(argv: list[str] | None = None) -> int:
     g.add_argument("--against", type=Path, help="compare with the episodes of this .npz")
     p.add_argument("--motions", nargs="+", choices=sorted(MOTIONS), default=list(MOTIONS))
     p.add_argument("--scenarios", nargs="+", choices=list(SCENARIOS), default=list(SCENARIOS))
+    p.add_argument(
+        "--controllers",
+        nargs="+",
+        choices=list(CONTROLLERS),
+        default=["none", "torso_compliance"],
+        help="controllers of the episodes (none: bare playback; default none torso_compliance)",
+    )
+    p.add_argument("--engine", choices=list(ENGINE_PREFIX), default="pybullet", help="physics engine")
     p.add_argument("--tol", type=float, default=1e-9, help="largest accepted difference (default 1e-9)")
     args = p.parse_args(argv)
     reference = dict(np.load(args.against)) if args.against else {}
     out: dict[str, np.ndarray] = {}
     worst = 0.0
-    for motion, scenario, comp in tqdm(cases(args.motions, args.scenarios), desc="episodes"):
+    for motion, scenario, controller in tqdm(
+        cases(args.motions, args.scenarios, args.controllers), desc="episodes"
+    ):
         kwargs, seed = SCENARIOS[scenario]
-        rec = episode(MOTIONS[motion], comp, kwargs, seed)
-        key = name(motion, scenario, comp)
+        rec = episode(MOTIONS[motion], controller, args.engine, kwargs, seed)
+        key = name(motion, scenario, controller, args.engine)
         if args.record:
             out.update({f"{key}/{k}": v for k, v in rec.items()})
             continue
         diffs = {}
         for k, v in rec.items():
             ref = reference.get(f"{key}/{k}")
+            if ref is None and k.startswith("info/"):
+                continue  # an entry the recording has not (an older one): not compared
             if ref is None or ref.shape != v.shape:
                 diffs[k] = float("inf")
                 continue
@@ -111,11 +140,12 @@ def main(argv: list[str] | None = None) -> int:
             diffs[k] = float(np.nan_to_num(d, nan=np.inf).max()) if d.size else 0.0
         largest = max(diffs.values())
         worst = max(worst, largest)
-        tqdm.write(f"{key}: {len(rec['reward'])} steps, largest difference {largest:.3g}")
+        where = f" ({max(diffs, key=diffs.__getitem__)})" if largest > 0 else ""
+        tqdm.write(f"{key}: {len(rec['reward'])} steps, largest difference {largest:.3g}{where}")
     if args.record:
         args.record.parent.mkdir(parents=True, exist_ok=True)
         np.savez_compressed(args.record, **out)
-        print(f"wrote {args.record}: {len(out) // (3 + len(INFO_KEYS))} episodes")
+        print(f"wrote {args.record}: {len(cases(args.motions, args.scenarios, args.controllers))} episodes")
         return 0
     print(f"largest difference over all episodes: {worst:.3g} (tolerance {args.tol:g})")
     return 0 if worst <= args.tol else 1
