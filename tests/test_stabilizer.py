@@ -10,6 +10,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import pytest
+from scipy.spatial import Delaunay
 from scipy.spatial.transform import Rotation
 
 from h5gym.controllers import Command
@@ -20,13 +21,16 @@ from h5gym.dynamics.stabilizer import (
     clamp_to_polygon,
     dcm_feedback_zmp,
     distribute_zmp,
+    n_step_capture_margin_m,
     one_step_dcm_limit_m,
     push_limit_Ns,
+    ray_distance,
+    ray_extent,
 )
 from h5gym.envs.commands import FootAdjustment
 from h5gym.envs.h5_motion import H5MotionEnv
 from h5gym.envs.plan import load_plan
-from h5gym.eval.push import step_capture_limits
+from h5gym.eval.push import leg_reach, step_capture_limits, step_reach
 from h5gym.wrappers import ControlledEnv
 
 
@@ -282,3 +286,134 @@ def test_dcm_controller_absorbs_an_early_touchdown() -> None:
     early = {name: metrics(name, floor_height_error_m=0.01) for name in ("torso_compliance", "dcm")}
     assert not early["dcm"]["fell"] and early["dcm"]["distance_m"] > 0.85
     assert early["dcm"]["zmp_rms_mm"] <= 0.6 * early["torso_compliance"]["zmp_rms_mm"]
+
+
+def test_ray_extent_is_the_chord_of_the_line_through_the_polygon() -> None:
+    """The chord of a line through a rectangle, from inside and outside; a line that misses it is
+    empty; the ray distance is the chord's far end from inside, 0 from outside."""
+    rect = convex_hull([(-0.1, -0.05), (0.1, -0.05), (0.1, 0.05), (-0.1, 0.05)])
+    assert ray_extent((0.0, 0.0), (1.0, 0.0), rect) == pytest.approx((-0.1, 0.1))
+    assert ray_extent((-0.3, 0.02), (2.0, 0.0), rect) == pytest.approx((0.2, 0.4))
+    assert ray_extent((0.3, 0.0), (1.0, 0.0), rect) == pytest.approx((-0.4, -0.2))
+    assert ray_extent((0.0, 0.2), (1.0, 0.0), rect) == (math.inf, -math.inf)
+    assert ray_extent((0.0, 0.2), (1.0, 1.0), rect) == (math.inf, -math.inf)
+    assert ray_distance((0.3, 0.0), (-1.0, 0.0), rect) == 0.0
+    assert ray_distance((0.05, 0.0), (-1.0, 0.0), rect) == pytest.approx(0.15)
+
+
+@pytest.mark.parametrize("gains", [(0.3, -0.05), (-0.1, 0.5), (0.2,), (-0.1, -0.2)])
+def test_n_step_margin_is_the_largest_excess_the_later_steps_capture(gains: tuple[float, ...]) -> None:
+    """Against an independent simulation: the DCM's excess x over the support's edge integrated
+    with RK4 (ẋ = ω x, the ZMP on the edge), each step T later moving the edge by the next gain;
+    captured when x ≤ 0 at a touchdown. Bisection on x₀ over 40 steps gives the closed form's
+    margin to 1e-6 m (0 when no step advances the edge)."""
+    omega, step_time = 3.9, 0.3
+
+    def captured(x0: float) -> bool:
+        x, h = x0, step_time / 200
+        for k in range(40):
+            if x <= 0.0:
+                return True
+            for _ in range(200):
+                k1 = omega * x
+                k2 = omega * (x + 0.5 * h * k1)
+                k3 = omega * (x + 0.5 * h * k2)
+                k4 = omega * (x + h * k3)
+                x += h * (k1 + 2 * k2 + 2 * k3 + k4) / 6
+            x -= gains[k % len(gains)]
+        return x <= 0.0
+
+    lo, hi = 0.0, 1.0
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if captured(mid) else (lo, mid)
+    margin = n_step_capture_margin_m(gains, step_time, omega)
+    assert margin == pytest.approx(lo, abs=1e-6)
+    assert (margin == 0.0) == (max(gains) < 0.0)
+
+
+def test_leg_reach_is_the_straight_leg_circle_and_step_reach_its_difference() -> None:
+    """H5's left leg, the torso at the walk's height: sideways, the sole reaches out to the hip's
+    offset plus the straight leg's horizontal reach √((a + b)² − Δz²) (hip and ankle roll within
+    their limits there), to within a grid cell and never beyond; the step reach is the set of
+    differences of the two legs' reaches (a brute-force double loop on a coarse grid)."""
+    plan = load_plan("walk")
+    robot = plan.robot
+    left, right = robot.limb_for("left_leg"), robot.limb_for("right_leg")
+    height = float(plan.traj.q[0, 2])
+    spacing = 0.01
+    mask = leg_reach(left, height, np.eye(3), np.eye(3), spacing_m=spacing, extent_m=0.4)
+    grid = np.arange(-40, 41) * spacing
+    ankle_x = -left.end_position[0]  # the sole frame whose ankle lies under the hip
+    column = mask[np.argmin(np.abs(grid - (left.root_offset[0] - ankle_x))), :]
+    dz = height + left.root_offset[2] + left.end_position[2]
+    outward = left.root_offset[1] + math.sqrt((left.upper_length + left.lower_length) ** 2 - dz**2)
+    assert outward - spacing < grid[column].max() <= outward
+    coarse = 0.05
+    masks = [
+        leg_reach(limb, height, np.eye(3), np.eye(3), spacing_m=coarse, extent_m=0.4)
+        for limb in (left, right)
+    ]
+    cells = [np.argwhere(m) * coarse for m in masks]
+    brute = {(round(x / coarse), round(y / coarse)) for x, y in (a - b for a in cells[0] for b in cells[1])}
+    offsets = step_reach(left, right, height, np.eye(3), np.eye(3), spacing_m=coarse, extent_m=0.4)
+    assert {(round(x / coarse), round(y / coarse)) for x, y in offsets} == brute
+
+
+def test_retimed_step_limit_is_the_best_touchdown_and_reduces_to_the_plans_step() -> None:
+    """A forward push early in a single support of the walk. With the planned foothold only and a
+    minimum swing longer than the step, the re-timed limit is the plan's one-step limit. With
+    re-timing, it is the best over the touchdowns from the minimum swing on of R e^{−ωτ} +
+    Σ dᵢ (e^{−ωsᵢ} − e^{−ωsᵢ₊₁}), R recomputed here independently (the hull of the soles' corners
+    and a marched ray); a longer minimum swing never raises it, nor does a smaller reach."""
+    plan = load_plan("walk")
+    single = np.flatnonzero(plan.contact_active.sum(axis=1) == 1)
+    i0 = int(single[40])
+    t, u = float(plan.t[i0]), np.array([1.0, 0.0])
+    stance = int(np.flatnonzero(plan.contact_active[i0])[0])
+    landing = plan.contact_active[i0 + 1 :] & ~plan.contact_active[i0:-1]
+    i_td = i0 + 1 + int(np.flatnonzero(landing.any(axis=1))[0])
+    swing = int(np.flatnonzero(landing[i_td - i0 - 1])[0])
+    names = list(plan.robot.contacts)
+    planned = plan.contact_position[i_td, swing, :2] - plan.contact_position[i_td, stance, :2]
+    only_planned = {names[swing]: planned[None], names[stance]: -planned[None]}
+
+    def limits(min_swing: float, reach: dict[str, np.ndarray] | None) -> dict[str, float]:
+        return step_capture_limits(
+            plan, t, u, max_shift_m=0.15, min_width_m=0.12, min_swing_s=min_swing, reach=reach
+        )
+
+    fixed = limits(10.0, only_planned)
+    assert fixed["timed_step_limit_Ns"] == pytest.approx(fixed["one_step_limit_Ns"], abs=1e-9)
+    retimed = limits(0.3, only_planned)["timed_step_limit_Ns"]
+
+    omega = math.sqrt(9.81 / float(plan.cog_height[i0]))
+    dt = plan.traj.dt
+    corners = [
+        plan.robot.contacts[names[k]].corners(plan.contact_position[i_td, k], plan.contact_rotation[i_td, k])[
+            :, :2
+        ]
+        for k in (stance, swing)
+    ]
+    support = Delaunay(np.concatenate(corners))
+    sole = Delaunay(corners[0])
+    steps = np.arange(0.0, 0.5, 1e-5)
+
+    def reach_along(point: np.ndarray, region: Delaunay) -> float:
+        inside = region.find_simplex(point + steps[:, None] * u) >= 0
+        return float(steps[np.argmin(inside)] if not inside.all() else steps[-1]) if inside[0] else 0.0
+
+    reserve = [reach_along(plan.traj.zmp[i, :2], sole) for i in range(i0, i_td)]
+    best = 0.0
+    for j in range(i0 + round(0.3 / dt), i_td + 1, 4):
+        dcm = plan.cog[j, :2] + plan.cog_velocity[j, :2] / omega
+        decay = np.exp(-omega * np.arange(j - i0 + 1) * dt)
+        best = max(
+            best,
+            reach_along(dcm, support) * decay[-1] + float(np.dot(reserve[: j - i0], decay[:-1] - decay[1:])),
+        )
+    assert retimed == pytest.approx(plan.robot.mass * omega * best, abs=plan.robot.mass * omega * 2e-5)
+    assert retimed > fixed["one_step_limit_Ns"]
+    free = {m: limits(m, None)["timed_step_limit_Ns"] for m in (0.2, 0.3, 0.4)}
+    assert free[0.2] >= free[0.3] >= free[0.4] >= fixed["one_step_limit_Ns"] - 1e-9
+    assert free[0.3] >= retimed - 1e-9

@@ -253,33 +253,51 @@ def _distribute_lp(
     return np.array([alpha, 1.0 - alpha]), cops
 
 
+def ray_extent(
+    point: Sequence[float] | np.ndarray,
+    direction: Sequence[float] | np.ndarray,
+    hull: Sequence[tuple[float, float]],
+) -> tuple[float, float]:
+    """The interval [s_min, s_max] of s for which ``point + s u`` lies in the convex polygon ``hull``
+    (CCW vertices), u the horizontal ``direction`` normalised; world x, y, m.
+
+    (inf, -inf) when the line misses the polygon, the polygon has fewer than 3 vertices or the
+    direction is zero. The point itself is inside exactly when s_min ≤ 0 ≤ s_max.
+    """
+    ux, uy = float(direction[0]), float(direction[1])
+    norm = math.hypot(ux, uy)
+    if len(hull) < 3 or norm == 0.0:
+        return math.inf, -math.inf
+    ux, uy = ux / norm, uy / norm
+    x, y = float(point[0]), float(point[1])
+    low, high = -math.inf, math.inf
+    for a, b in zip(hull, [*hull[1:], hull[0]], strict=True):
+        ex, ey = b[0] - a[0], b[1] - a[1]
+        inward = -ey * (x - a[0]) + ex * (y - a[1])  # > 0: left of the CCW edge, inside
+        speed = -(-ey * ux + ex * uy)  # how fast the ray approaches the edge's line
+        if speed > 0.0:
+            high = min(high, inward / speed)
+        elif speed < 0.0:
+            low = max(low, inward / speed)
+        elif inward < 0.0:
+            return math.inf, -math.inf
+    return (low, high) if low <= high else (math.inf, -math.inf)
+
+
 def ray_distance(
     point: Sequence[float] | np.ndarray,
     direction: Sequence[float] | np.ndarray,
     hull: Sequence[tuple[float, float]],
 ) -> float:
     """Distance (m) from ``point`` (world x, y, m) to the boundary of the convex polygon ``hull``
-    (CCW vertices) along the horizontal ``direction`` (normalised here).
+    (CCW vertices) along the horizontal ``direction`` (normalised here): s_max of
+    :func:`ray_extent`.
 
     0 when the point is outside the polygon, the polygon has fewer than 3 vertices or the direction
-    is zero; the distance to the far side when the ray leaves through an edge.
+    is zero.
     """
-    ux, uy = float(direction[0]), float(direction[1])
-    norm = math.hypot(ux, uy)
-    if len(hull) < 3 or norm == 0.0:
-        return 0.0
-    ux, uy = ux / norm, uy / norm
-    x, y = float(point[0]), float(point[1])
-    distance = math.inf
-    for a, b in zip(hull, [*hull[1:], hull[0]], strict=True):
-        ex, ey = b[0] - a[0], b[1] - a[1]
-        inward = -ey * (x - a[0]) + ex * (y - a[1])  # > 0: left of the CCW edge, inside
-        if inward < 0.0:
-            return 0.0
-        speed = -(-ey * ux + ex * uy)  # how fast the ray approaches the edge's line
-        if speed > 0.0:
-            distance = min(distance, inward / speed)
-    return 0.0 if distance == math.inf else distance
+    low, high = ray_extent(point, direction, hull)
+    return high if low <= 0.0 <= high else 0.0
 
 
 def push_limit_Ns(
@@ -341,3 +359,28 @@ def one_step_dcm_limit_m(
     s = np.arange(len(d) + 1) * dt
     decay = np.exp(-omega * s)
     return max(0.0, touchdown_reserve_m * float(decay[-1]) + float(d @ (decay[:-1] - decay[1:])))
+
+
+def n_step_capture_margin_m(step_gains_m: Sequence[float], step_time_s: float, omega: float) -> float:
+    """How far (m, along a push's direction u) the DCM may lie beyond the support's edge at a
+    touchdown and still be captured by the steps that follow (Koolen et al. 2012's N-step
+    capturability of the LIPM, N → ∞, along one direction).
+
+    The ZMP is held at the edge, so the excess x of the DCM beyond it grows as x e^{ωT} over a step
+    time T; the k-th later step puts the edge ℓ_k further along u: ``x_{k+1} = x_k e^{ωT} − ℓ_k``.
+    Captured means x ≤ 0 at some touchdown (the DCM back over the support, which then holds it).
+    From ``x_n = e^{nωT} (x_0 − S_n)``, ``S_n = Σ_{k<n} ℓ_k e^{−(k+1)ωT}``, the margin is
+    ``max(0, sup_n S_n)``.
+
+    Args:
+        step_gains_m: ℓ_0, ℓ_1, ..., m, repeated cyclically (one per leg for alternating steps);
+            negative where a step cannot advance the edge along u.
+        step_time_s: T, s (> 0).
+        omega: ω = √(g / z_c), rad/s.
+    """
+    gains = np.asarray(step_gains_m, dtype=float)
+    if not len(gains):
+        return 0.0
+    n = len(gains) * math.ceil(36.0 / (omega * step_time_s * len(gains)))  # e^{−nωT} < e^{−36}
+    weights = np.exp(-omega * step_time_s * np.arange(1, n + 1))
+    return max(0.0, float(np.cumsum(np.resize(gains, n) * weights).max()))
