@@ -71,7 +71,7 @@ from h5gym.eval import (
 )
 from h5gym.eval import max_push as max_push_of
 from h5gym.eval.backends import BACKENDS, Backend, BackendUnavailableError, is_failure, make_backend
-from h5gym.eval.push import MAX_PUSH_NS, MAX_PUSH_TOL_NS
+from h5gym.eval.push import MAX_PUSH_NS, MAX_PUSH_TOL_NS, MIN_SWING_S
 from h5gym.eval.scenarios import PUSH_LEVELS_NS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -214,6 +214,14 @@ def max_push_table(
         ("step_limit_Ns", f"one-step limit, foothold moved ≤ {OnlineGains().max_step_shift_m:g} m"),
         ("walk_limit_Ns", "walk-on limit, the plan's steps"),
         ("walk_step_limit_Ns", f"walk-on limit, footholds moved ≤ {OnlineGains().max_step_shift_m:g} m"),
+        (
+            "timed_step_limit_Ns",
+            f"one-step limit, re-timed (swing ≥ {MIN_SWING_S:g} s) within the legs' reach",
+        ),
+        (
+            "timed_walk_limit_Ns",
+            f"walk-on limit, steps re-timed (≥ {MIN_SWING_S:g} s) within the legs' reach",
+        ),
     ):
         limits = {m: {r["seed"]: r[key] for r in results if r["motion"] == m and key in r} for m in motions}
         if all(limits.values()):
