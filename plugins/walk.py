@@ -77,14 +77,34 @@ class Walk(MotionPlugin):
         *,
         balance: bool = True,
     ) -> WholeBodyTrajectory:
+        """The walk with its steps at ``footholds``: the planned steps' limbs in their order, other
+        positions and times allowed (a re-timed step and the ones after it); the motion keeps its
+        duration, the robot standing longer at the end when the steps come sooner.
+
+        Raises:
+            H5GymError: other limbs or another count of steps, or times out of order: each step
+                must lift after the settle time and after the previous step landed, land after it
+                lifts, the last no later than the planned last.
+        """
         p = cast(WalkParams, params)
         planned = self.footholds(params, robot, scene)
-        if [(f.limb, f.lift_s, f.land_s) for f in footholds] != [
-            (f.limb, f.lift_s, f.land_s) for f in planned
-        ]:
+        if [f.limb for f in footholds] != [f.limb for f in planned]:
             raise H5GymError(
                 f"walk: the footholds must keep the planned steps' limbs and times "
                 f"({len(planned)} steps, {planned[0].limb} first)"
+            )
+        previous = p.settle_time
+        for k, step in enumerate(footholds):
+            if not previous < step.lift_s < step.land_s:
+                raise H5GymError(
+                    f"walk: step {k} lifts at {step.lift_s:g} s and lands at {step.land_s:g} s; it must lift "
+                    f"after {previous:g} s (the settle time or the previous landing) and land after it lifts"
+                )
+            previous = step.land_s
+        if footholds[-1].land_s > planned[-1].land_s:
+            raise H5GymError(
+                f"walk: the last step lands at {footholds[-1].land_s:g} s, after the planned "
+                f"{planned[-1].land_s:g} s (the motion keeps its duration)"
             )
         left, right = robot.limb_for("left_leg").name, robot.limb_for("right_leg").name
         half_w = 0.5 * p.step_width
@@ -109,7 +129,7 @@ class Walk(MotionPlugin):
             stand[step.limb] = (float(new[0]), float(new[1]))
             zmp_times += [step.lift_s, step.land_s]
             zmp_vals += [list(stand[support]), list(stand[support])]
-        end = planned[-1].land_s
+        end = footholds[-1].land_s
         final = [0.5 * (stand[left][0] + stand[right][0]), 0.5 * (stand[left][1] + stand[right][1])]
         zmp_times += [end + p.double_support_ratio * p.step_time, duration]
         zmp_vals += [final, final]

@@ -156,6 +156,41 @@ def test_walk_footholds_rebuild_the_walk_and_move_its_steps() -> None:
         squat.with_footholds(load_motion(motion_file_path("squat")).params, robot, [], dt, [])
 
 
+def test_walk_footholds_re_time_the_steps() -> None:
+    """The third step lands 0.3 s sooner and every later step comes 0.3 s sooner: that foot is
+    loaded from its new touchdown on, there at its foothold and at rest, the desired ZMP moves
+    onto it during the double support after, the motion keeps its length and the first two steps
+    are played as planned, bit for bit. Steps out of order are one line naming the step."""
+    loaded = load_motion(motion_file_path("walk"))
+    plugin = get_plugin("walk")()
+    robot, dt = loaded.robot, 0.005
+    steps = plugin.footholds(loaded.params, robot, loaded.scene)
+    early = 0.3
+    retimed = [*steps[:2], replace(steps[2], land_s=steps[2].land_s - early)]
+    retimed += [replace(s, lift_s=s.lift_s - early, land_s=s.land_s - early) for s in steps[3:]]
+    planned = plugin.with_footholds(loaded.params, robot, loaded.scene, dt, steps, balance=False)
+    out = plugin.with_footholds(loaded.params, robot, loaded.scene, dt, retimed, balance=False)
+    assert len(out.t) == len(planned.t)
+    limb = steps[2].limb
+    sole = robot.limbs[limb].end_effector
+    land = round(retimed[2].land_s / dt)
+    assert not out.contacts[sole][land - 1] and out.contacts[sole][land + 1 : land + 20].all()
+    assert planned.contacts[sole][land + 1 : land + 20].sum() == 0  # the plan's foot is still up
+    foot = out.end_effectors[limb].position
+    assert np.allclose(foot[land : land + 20], [*steps[2].position, 0.0], atol=1e-12)
+    lift = round(steps[2].lift_s / dt)
+    assert np.array_equal(out.zmp_ref[:lift], planned.zmp_ref[:lift])
+    assert np.array_equal(foot[:lift], planned.end_effectors[limb].position[:lift])
+    next_lift = round(retimed[3].lift_s / dt)
+    assert np.allclose(out.zmp_ref[next_lift, :2], steps[2].position)
+    clash = [*retimed[:3], replace(retimed[3], lift_s=retimed[2].land_s - 0.1), *retimed[4:]]
+    with pytest.raises(H5GymError, match="step 3 lifts"):
+        plugin.with_footholds(loaded.params, robot, loaded.scene, dt, clash)
+    late = [*steps[:-1], replace(steps[-1], land_s=steps[-1].land_s + 0.1)]
+    with pytest.raises(H5GymError, match="after the planned"):
+        plugin.with_footholds(loaded.params, robot, loaded.scene, dt, late)
+
+
 def test_foot_offset_moves_the_end_effector_by_forward_kinematics() -> None:
     """A FootAdjustment's x, y move the sole by that much in the world (Pinocchio FK of the IK)."""
     plan = load_plan("walk")

@@ -83,12 +83,15 @@ class MotionPlugin(ABC):
         *,
         balance: bool = True,
     ) -> WholeBodyTrajectory:
-        """The motion of :meth:`build` with its steps landing at ``footholds`` instead (same limbs
-        and times as :meth:`footholds`, other positions): the swing paths and the desired ZMP of
-        every step follow them. With ``balance`` False the torso path is left statically
+        """The motion of :meth:`build` with its steps landing at ``footholds`` instead (the limbs
+        of :meth:`footholds` in their order, other positions; other lift-off and touchdown times
+        where the plugin can re-time its steps, e.g. a step landing sooner after a push): the
+        swing paths, the contact schedule and the desired ZMP of every step follow them, and the
+        motion keeps its duration. With ``balance`` False the torso path is left statically
         unbalanced (the caller equilibrates it itself, e.g. over a horizon).
 
         Raises:
-            H5GymError: the motion does not step, or ``footholds`` does not match its steps.
+            H5GymError: the motion does not step, or ``footholds`` does not match its steps (other
+                limbs, or times it cannot play; one line saying which).
         """
         raise H5GymError(f"motion plugin {self.name!r} does not step: it has no footholds to move")
