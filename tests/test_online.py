@@ -291,6 +291,53 @@ def test_step_adjustment_moves_the_foothold_just_enough_for_the_support_to_hold_
         assert min(widths) >= controller.params.min_step_width_m - 1e-9
 
 
+@pytest.mark.slow
+def test_step_timing_lands_a_step_at_its_bound_sooner() -> None:
+    """With ``step_timing=1``, a DCM error the foothold cannot capture within its bound (0.15 m)
+    also brings the touchdown forward to ``min_swing_s`` after the later of lift-off and now, on
+    the plan's grid, and every later step by as much; the base then gets the rebuilt contact
+    schedule (the sole loaded from the new touchdown, where the plan still swings it) and the sole
+    the rebuilt height (on the floor). An error the planned step captures re-times nothing."""
+    env = _online_env(step_adjustment=0.0, step_timing=1.0)
+    zero = np.zeros(env.action_space.shape)
+    env.reset(seed=0)
+    while True:  # right foot swinging (lift 4.2, land 5.0), left foot loaded
+        info = env.step(zero)[4]
+        if info["time_s"] >= 4.5:
+            break
+    running = env.controller
+    assert isinstance(running, OnlineReequilibration)
+    plan = running._plan
+    assert plan is not None
+    for velocity, expect_sooner in (((0.05, 0.0), False), ((0.9, 0.0), True)):
+        controller = copy.copy(running)
+        controller._steps, controller._own_moves = list(running._steps), {}
+        controller._feet = dict(running._feet)
+        controller._report = dict(running._report)
+        j = next(k for k, s in enumerate(controller._steps) if s.land_s > info["time_s"] + 0.15)
+        before = list(controller._steps)
+        controller._adjust_step(info, info["time_s"], np.zeros(2), np.array(velocity))
+        sooner = before[j].land_s - controller._steps[j].land_s
+        if not expect_sooner:
+            assert sooner == 0.0 and controller._report["steps_retimed"] == 0
+            continue
+        earliest = max(before[j].lift_s, info["time_s"]) + controller.params.min_swing_s
+        assert earliest - plan.traj.dt < controller._steps[j].land_s <= earliest + 1e-9
+        assert sooner > 0.0 and controller._report["touchdown_sooner_s"] == pytest.approx(sooner)
+        for old, new in zip(before[j + 1 :], controller._steps[j + 1 :], strict=True):
+            assert old.lift_s - new.lift_s == pytest.approx(sooner)
+            assert old.land_s - new.land_s == pytest.approx(sooner)
+        t = controller._steps[j].land_s + 0.05
+        i = round(t / plan.traj.dt)
+        k = controller._names.index("r_sole")
+        assert not plan.contact_active[i, k]
+        probe = {**info, "time_s": t}
+        refs = controller._references(t)
+        assert controller._base_info(probe, refs)["contact_active_desired"][k]
+        height = plan.contact_position[i, k, 2] + refs.feet["r_sole"][2]
+        assert height == pytest.approx(plan.contact_position[0, k, 2], abs=1e-9)
+
+
 def test_online_bad_settings_are_one_clear_error() -> None:
     with pytest.raises(H5GymError, match="shorter than one step"):
         _online_env(horizon_s=0.5).reset(seed=0)

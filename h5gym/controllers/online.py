@@ -16,7 +16,10 @@ This controller does it. At ``rate_hz`` (default 10 Hz), from the step's ``info`
    ``min_step_width_m`` apart sideways (they never cross); the plugin
    rebuilds the swing path and the desired ZMP of the remaining steps
    (:meth:`~h5gym.motion.MotionPlugin.with_footholds`). A foothold is not moved in the last
-   ``min_adjust_time_s`` before its touchdown. Timing is not adjusted.
+   ``min_adjust_time_s`` before its touchdown. With ``step_timing=1``, a step whose move is at its
+   bound also lands sooner: ``min_swing_s`` after the later of its lift-off and now, the later
+   steps as much sooner (the plugin re-times them, the soles get the rebuilt heights and the base
+   the rebuilt contact schedule).
 2. **Re-equilibration** of the next ``horizon_s`` of the plan from the measured COG position and
    velocity (:func:`h5gym.equilibrium.horizon.reequilibrate_horizon`): the recovery path that
    starts at the measured state and ends on the (re-footed) plan, then the paper's multibody
@@ -44,8 +47,9 @@ benchmark's walk are the DCM's (18 against 17 of 40). Stepping stays off by defa
 ``replan_error_before_mm`` (the horizon's multibody ZMP error after the linear recovery step),
 ``replan_error_after_mm`` (after the multibody iterations), ``replan_iterations``,
 ``replan_elapsed_ms``, ``replan_ok`` (False: the replan failed and the previous path is kept;
-``replan_status`` says why), ``replans`` (count), ``footholds_moved`` (count) and
-``foothold_shift_m`` (the last move, world x, y, m).
+``replan_status`` says why), ``replans`` (count), ``footholds_moved`` (count),
+``foothold_shift_m`` (the last move, world x, y, m), ``steps_retimed`` (count) and
+``touchdown_sooner_s`` (the last re-timing, s).
 
 The controller needs the motion plan: :class:`~h5gym.wrappers.ControlledEnv` hands it over
 (:meth:`OnlineReequilibration.bind`) before the first reset.
@@ -88,7 +92,10 @@ _FOOTING = (
     "_foot_cog",
     "_foot_cog_rate",
     "_own_moves",
+    "_schedule",
 )
+#: The report's entries that follow the footholds (put back with them).
+_FOOTING_REPORT = ("footholds_moved", "foothold_shift_m", "steps_retimed", "touchdown_sooner_s")
 #: How many times a replan halves a pending foothold move the legs cannot follow before it keeps
 #: the previous path.
 MAX_SHRINKS = 3
@@ -121,6 +128,11 @@ class OnlineGains(Gains):
             (default 1; 0: every horizon starts on the re-footed plan).
         shift_later: 1 to move every later foothold with a moved one (the walk goes on from
             there), 0 to move that one step only (default 1).
+        step_timing: 1 to land the next step sooner when its foothold move is at its bound (the
+            step's touchdown ``min_swing_s`` after the later of its lift-off and now, the later
+            steps as much sooner), 0 not to (default 0).
+        min_swing_s: the shortest swing a re-timed step is given, s (default 0.3,
+            :data:`h5gym.eval.push.MIN_SWING_S`'s bound).
     """
 
     controller: ClassVar[str] = "online"
@@ -139,6 +151,8 @@ class OnlineGains(Gains):
     torso_feedforward: float = 1.0
     state_weight: float = 1.0
     shift_later: float = 1.0
+    step_timing: float = 0.0
+    min_swing_s: float = 0.3
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -172,7 +186,7 @@ class _Path:
 class _References(NamedTuple):
     """What the base controller and the command take from the running path at one time: the
     torso's, COG's and COG rate's offsets from the plan (m, m/s, (2,)), the desired ZMP (m, (3,);
-    None: the plan's) and the moved soles' horizontal offsets by contact name (m, (2,))."""
+    None: the plan's) and the moved soles' offsets by contact name (world x, y, z, m, (3,))."""
 
     torso_offset: np.ndarray
     cog_offset: np.ndarray
@@ -266,7 +280,7 @@ class OnlineReequilibration:
         self._k = 0
         self._steps = list(self._planned_steps)
         n = len(plan.t)
-        self._feet = {ik.limb.name: np.zeros((n, 2)) for ik in plan.ik_limbs}
+        self._feet = {ik.limb.name: np.zeros((n, 3)) for ik in plan.ik_limbs}
         self._feet_before, self._feet_since, self._feet_until = self._feet, -math.inf, -math.inf
         self._names = list(info["contact_names"])
         self._sizes = np.asarray(info["contact_size_m"], dtype=float)
@@ -274,6 +288,7 @@ class OnlineReequilibration:
         self._foot_cog = np.zeros((n, 2))
         self._foot_cog_rate = np.zeros((n, 2))
         self._own_moves: dict[int, np.ndarray] = {}
+        self._schedule: np.ndarray | None = None
         self._contacts = {plan.robot.limbs[name].end_effector: name for name in self._feet}
         self._path: _Path | None = None
         self._previous: _Path | None = None
@@ -289,6 +304,8 @@ class OnlineReequilibration:
             "replans": 0,
             "footholds_moved": 0,
             "foothold_shift_m": np.zeros(2),
+            "steps_retimed": 0,
+            "touchdown_sooner_s": 0.0,
         }
         refs = self._references(float(info["time_s"]))
         return self._compose(info, self.base.reset(self._base_info(info, refs), control_dt_s), refs)
@@ -328,8 +345,9 @@ class OnlineReequilibration:
         return np.asarray((1.0 - w) * array[i] + w * array[i + 1])
 
     def _foot_offsets(self, time_s: float) -> dict[str, np.ndarray]:
-        """The moved soles' horizontal offsets from their planned poses at a time, by contact name
-        (a new foothold's path replaces the previous one over ``blend_s``)."""
+        """The moved soles' offsets (world x, y, z, m) from their planned poses at a time, by
+        contact name (a new foothold's path replaces the previous one from the move to its
+        touchdown)."""
         assert self._plan is not None
         f = time_s / self._plan.traj.dt
         w = self._feet_weight(time_s)
@@ -349,7 +367,7 @@ class OnlineReequilibration:
     def _base_info(self, info: MutableMapping[str, Any], refs: _References) -> MutableMapping[str, Any]:
         """``info`` with the re-planned references in place of the plan's (a shallow copy)."""
         _, cog, rate, zmp, feet = refs
-        if zmp is None and not feet:
+        if zmp is None and not feet and self._schedule is None:
             return info
         out = dict(info)
         out["cog_desired"] = info["cog_desired"] + np.r_[cog, 0.0]
@@ -359,8 +377,12 @@ class OnlineReequilibration:
         if feet:
             position = info["contact_position_desired"].copy()
             for contact, offset in feet.items():
-                position[self._names.index(contact), :2] += offset
+                position[self._names.index(contact)] += offset
             out["contact_position_desired"] = position
+        if self._schedule is not None:
+            assert self._plan is not None
+            i = min(max(round(float(info["time_s"]) / self._plan.traj.dt), 0), len(self._schedule) - 1)
+            out["contact_active_desired"] = self._schedule[i].copy()
         return out
 
     def _compose(self, info: MutableMapping[str, Any], base: Command, refs: _References) -> Command:
@@ -368,7 +390,9 @@ class OnlineReequilibration:
         feet = dict(base.feet)
         for contact, offset in refs.feet.items():
             adj = feet.get(contact, FootAdjustment())
-            feet[contact] = replace(adj, x_m=float(offset[0]), y_m=float(offset[1]))
+            feet[contact] = replace(
+                adj, height_m=adj.height_m + float(offset[2]), x_m=float(offset[0]), y_m=float(offset[1])
+            )
         entries = {**base.entries, **self._report}
         entries["foothold_shift_m"] = np.array(self._report["foothold_shift_m"])
         offset = np.asarray(base.torso_offset_m, dtype=float) + self.params.torso_feedforward * torso
@@ -393,7 +417,7 @@ class OnlineReequilibration:
         kept = {name: getattr(self, name) for name in _FOOTING}
         kept["_steps"] = list(self._steps)
         kept["_own_moves"] = {j: own.copy() for j, own in self._own_moves.items()}
-        kept_report = (self._report["footholds_moved"], self._report["foothold_shift_m"])
+        kept_report = {k: self._report[k] for k in _FOOTING_REPORT}
         moved = False
         if self._stepping is not None and g.step_adjustment > 0:
             try:
@@ -413,7 +437,7 @@ class OnlineReequilibration:
                 moved = False
                 for name, value in kept.items():
                     setattr(self, name, value)
-                self._report["footholds_moved"], self._report["foothold_shift_m"] = kept_report
+                self._report.update(kept_report)
                 status = f"foothold kept: {failure}"
                 continue
             # A foothold moved earlier, not landed yet, that the legs cannot follow from the
@@ -463,9 +487,7 @@ class OnlineReequilibration:
         seg = plan.wbt.at(np.arange(i0, i1))
         if any(self._feet[limb][i0:i1].any() for limb in seg.end_effectors):
             moved = {
-                limb: EndEffectorTrajectory(
-                    ee.position + np.c_[self._feet[limb][i0:i1], np.zeros(i1 - i0)], ee.rotation
-                )
+                limb: EndEffectorTrajectory(ee.position + self._feet[limb][i0:i1], ee.rotation)
                 for limb, ee in seg.end_effectors.items()
             }
             seg = replace(seg, end_effectors=moved)
@@ -545,7 +567,8 @@ class OnlineReequilibration:
         # sole tips, and a swing foot sent back and forth pushes the body more than it saves.
         own = self._own_moves.setdefault(j, np.zeros(2))
         move[own * move < 0.0] = 0.0
-        wanted = np.clip(before + move, -g.max_step_shift_m, g.max_step_shift_m)
+        asked = before + move
+        wanted = np.clip(asked, -g.max_step_shift_m, g.max_step_shift_m)
         # The other sole, where it stands at this touchdown: the soles never come closer sideways.
         other = next((s for s in reversed(self._steps[:j]) if s.limb != step.limb), None)
         other_y = other.position[1] if other is not None else -planned.position[1]
@@ -553,10 +576,30 @@ class OnlineReequilibration:
         if side * (planned.position[1] + wanted[1] - other_y) < g.min_step_width_m:
             wanted[1] = other_y + side * g.min_step_width_m - planned.position[1]
         move = wanted - before
-        if not np.abs(move).max() > 1e-4:
+        # The foothold at its bound: the step lands sooner, so that the error has less time to grow.
+        retimed = g.step_timing > 0 and np.abs(wanted - asked).max() > 1e-4 and self._retime(j, time_s)
+        if not np.abs(move).max() > 1e-4 and not retimed:
             return False
         own += move
         self.move_footholds(j, (float(move[0]), float(move[1])), time_s)
+        return True
+
+    def _retime(self, j: int, time_s: float) -> bool:
+        """Land step j ``min_swing_s`` after the later of its lift-off and ``time_s`` (s, on the
+        plan's grid), every later step as much sooner; whether it comes sooner."""
+        plan = self._plan
+        assert plan is not None
+        step, dt = self._steps[j], plan.traj.dt
+        earliest = max(step.lift_s, time_s) + self.params.min_swing_s
+        early = math.floor((step.land_s - earliest) / dt + 1e-9) * dt
+        if early < dt:
+            return False
+        self._steps[j] = replace(step, land_s=step.land_s - early)
+        self._steps[j + 1 :] = [
+            replace(s, lift_s=s.lift_s - early, land_s=s.land_s - early) for s in self._steps[j + 1 :]
+        ]
+        self._report["steps_retimed"] = int(self._report["steps_retimed"]) + 1
+        self._report["touchdown_sooner_s"] = early
         return True
 
     def _touchdown_support(self, land_s: float, omega: float) -> tuple[np.ndarray, list[tuple[float, float]]]:
@@ -569,12 +612,13 @@ class OnlineReequilibration:
         dcm = np.array(
             capture_point(cog.tolist(), (plan.cog_velocity[i, :2] + self._foot_cog_rate[i]).tolist(), omega)
         )
-        active = np.flatnonzero(plan.contact_active[i])
+        schedule = plan.contact_active if self._schedule is None else self._schedule
+        active = np.flatnonzero(schedule[i])
         centres = plan.contact_position[i, active].copy()
         for row, k in enumerate(active):
             limb = self._contacts.get(self._names[k])
             if limb is not None:
-                centres[row, :2] += self._feet[limb][i]
+                centres[row] += self._feet[limb][i]
         return dcm, patch_hull(centres, plan.contact_rotation[i, active], self._sizes[active])
 
     def overlay_footholds(
@@ -621,8 +665,13 @@ class OnlineReequilibration:
         )
         n = len(plan.t)
         for limb, ee in rebuilt.end_effectors.items():
-            if limb in self._feet:
-                self._feet[limb] = ee.position[:n, :2] - plan.wbt.end_effectors[limb].position[:, :2]
+            if limb in self._feet:  # a new dict: a replan that puts the footholds back keeps the old
+                self._feet = {**self._feet, limb: ee.position[:n] - plan.wbt.end_effectors[limb].position}
+        if any(s.land_s != p.land_s for s, p in zip(self._steps, self._planned_steps, strict=True)):
+            self._schedule = plan.contact_active.copy()
+            for contact, loaded in rebuilt.contacts.items():
+                if contact in self._names:
+                    self._schedule[:, self._names.index(contact)] = loaded[:n]
         self._zmp_change = rebuilt.zmp_ref[:n, :2] - plan.traj.zmp_ref[:, :2]
         # The COG path the moved footholds ask for (the linear recovery from the plan's state at the
         # move): the reference the next decisions measure the DCM error against.

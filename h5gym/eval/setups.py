@@ -26,7 +26,7 @@ if TYPE_CHECKING:
     from h5gym.rl.policy import ResidualPolicy
 
 #: The setups, in the order of the benchmark's rows.
-SETUPS = ("input", "open_loop", "compensator", "residual", "dcm", "online", "online_step")
+SETUPS = ("input", "open_loop", "compensator", "residual", "dcm", "online", "online_step", "online_timing")
 #: The setups the benchmark compares unless told otherwise.
 DEFAULT_SETUPS = ("input", "open_loop", "compensator", "residual")
 #: Environment kwargs of the setups played by ``gymnasium.make`` (the residual's are its policy's).
@@ -39,6 +39,10 @@ SETUP_KWARGS: dict[str, dict[str, Any]] = {
     "online_step": {
         "controller": "online",
         "controller_gains": {"step_adjustment": 1.0, "state_weight": 0.0},
+    },
+    "online_timing": {
+        "controller": "online",
+        "controller_gains": {"step_adjustment": 1.0, "state_weight": 0.0, "step_timing": 1.0},
     },
 }
 
