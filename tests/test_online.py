@@ -224,6 +224,31 @@ def _touchdown_reserve(
     return ray_distance(dcm, direction, patch_hull(centres, plan.contact_rotation[i, active], sizes))
 
 
+def _mid_swing(**gains: float) -> tuple[OnlineReequilibration, dict, MotionPlan]:
+    """The online controller (``gains``) on the walk at 4.5 s, seed 0, zero action: the right foot
+    swinging (lift 4.2, land 5.0), the left loaded; its last ``info`` and its plan."""
+    env = _online_env(**gains)
+    zero = np.zeros(env.action_space.shape)
+    env.reset(seed=0)
+    while True:
+        info = env.step(zero)[4]
+        if info["time_s"] >= 4.5:
+            break
+    running = env.controller
+    assert isinstance(running, OnlineReequilibration)
+    assert running._plan is not None
+    return running, info, running._plan
+
+
+def _same_state(running: OnlineReequilibration) -> OnlineReequilibration:
+    """A copy of ``running`` whose footholds and report a step adjustment can change apart."""
+    controller = copy.copy(running)
+    controller._steps, controller._own_moves = list(running._steps), {}
+    controller._feet = dict(running._feet)
+    controller._report = dict(running._report)
+    return controller
+
+
 @pytest.mark.slow
 def test_step_adjustment_moves_the_foothold_just_enough_for_the_support_to_hold_the_capture_point() -> None:
     """For a DCM error the planned step cannot capture, the next foothold moves so that the support
@@ -231,27 +256,14 @@ def test_step_adjustment_moves_the_foothold_just_enough_for_the_support_to_hold_
     (LIPM, ZMP at the stance sole's edge) ``capture_margin_m`` inside its edge, and no further
     (one-step capturability); or to the shift bound. An error the planned step captures moves
     nothing. The soles never come closer sideways than the bound."""
-    env = _online_env(max_step_shift_m=0.15, step_adjustment=0.0)
-    zero = np.zeros(env.action_space.shape)
-    env.reset(seed=0)
-    while True:  # right foot swinging (lift 4.2, land 5.0), left foot loaded
-        info = env.step(zero)[4]
-        if info["time_s"] >= 4.5:
-            break
-    running = env.controller
-    assert isinstance(running, OnlineReequilibration)
-    plan = running._plan
-    assert plan is not None
+    running, info, plan = _mid_swing(max_step_shift_m=0.15, step_adjustment=0.0)
     for velocity, axis, expect_move in (
         ((0.05, 0.0), 0, False),
         ((0.45, 0.0), 0, True),
         ((0.0, -0.25), 1, True),
         ((0.9, 0.0), 0, True),
     ):
-        controller = copy.copy(running)  # each case from the same state
-        controller._steps, controller._own_moves = list(running._steps), {}
-        controller._feet = dict(running._feet)  # move_footholds replaces its entries
-        controller._report = dict(running._report)
+        controller = _same_state(running)
         j = next(k for k, s in enumerate(controller._steps) if s.land_s > 4.5 + 0.15)
         step = controller._steps[j]
         assert step.limb == "right_leg"
@@ -298,22 +310,9 @@ def test_step_timing_lands_a_step_at_its_bound_sooner() -> None:
     the plan's grid, and every later step by as much; the base then gets the rebuilt contact
     schedule (the sole loaded from the new touchdown, where the plan still swings it) and the sole
     the rebuilt height (on the floor). An error the planned step captures re-times nothing."""
-    env = _online_env(step_adjustment=0.0, step_timing=1.0)
-    zero = np.zeros(env.action_space.shape)
-    env.reset(seed=0)
-    while True:  # right foot swinging (lift 4.2, land 5.0), left foot loaded
-        info = env.step(zero)[4]
-        if info["time_s"] >= 4.5:
-            break
-    running = env.controller
-    assert isinstance(running, OnlineReequilibration)
-    plan = running._plan
-    assert plan is not None
+    running, info, plan = _mid_swing(step_adjustment=0.0, step_timing=1.0)
     for velocity, expect_sooner in (((0.05, 0.0), False), ((0.9, 0.0), True)):
-        controller = copy.copy(running)
-        controller._steps, controller._own_moves = list(running._steps), {}
-        controller._feet = dict(running._feet)
-        controller._report = dict(running._report)
+        controller = _same_state(running)
         j = next(k for k, s in enumerate(controller._steps) if s.land_s > info["time_s"] + 0.15)
         before = list(controller._steps)
         controller._adjust_step(info, info["time_s"], np.zeros(2), np.array(velocity))
