@@ -198,8 +198,14 @@ class DcmStabilizer:
             shares[active], cop_cmd[active] = split, cops
             # The force split the plan's feed-forward assumes, at the commanded ZMP: force control
             # then acts on what a disturbance changes, not on the two rules' difference.
-            point = np.array([zmp_cmd[0], zmp_cmd[1], float(info["zmp_desired"][2])])
-            force_shares[active] = contact_split(point, list(centres), list(rotations), list(sizes))[1]
+            point = (zmp_cmd[0], zmp_cmd[1], float(info["zmp_desired"][2]))
+            if len(active) == 1 and all(map(math.isfinite, point)):
+                # contact_split's one share is w / w with w = 1 / (d + ε) finite: exactly 1.
+                force_shares[active] = 1.0
+            else:
+                force_shares[active] = contact_split(
+                    np.array(point), list(centres), list(rotations), list(sizes)
+                )[1]
         force, cop = info["normal_force"], info["contact_cop"]
         feet: dict[str, list[float]] = {}
         decay = 1.0 - dt / g.tilt_leak_s
