@@ -6,7 +6,7 @@ torques removes that sag. World frame, z up; m, s, N, N·m.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -64,10 +64,13 @@ def _smoothstep(tau: np.ndarray) -> np.ndarray:
     return tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
 
 
-def link_fade(robot: Robot, contact_names: Sequence[str], contacts: np.ndarray, dt: float) -> np.ndarray:
-    """Weights (T, k) in [0, 1] of the contacts' shares of the plan's force: 1 for a limb's contact;
-    for a contact on a link, a C2 ramp over ``LINK_FADE_S`` from 0 at the first sample of its support
-    and to 0 at the last, where these lie inside the trajectory (not at its first or last sample).
+def link_fade(
+    robot: Robot, contact_names: Sequence[str], contacts: np.ndarray, dt: float, faded: Collection[str] = ()
+) -> np.ndarray:
+    """Weights (T, k) in [0, 1] of the contacts' shares of the plan's force: 1 for a limb's contact
+    not in ``faded``; for a contact on a link or in ``faded``, a C2 ramp over ``LINK_FADE_S`` from 0
+    at the first sample of its support and to 0 at the last, where these lie inside the trajectory
+    (not at its first or last sample).
 
     A sole or a palm stops supporting once the ZMP has left it, when the split already gives it
     almost nothing; a seat patch stops while the ZMP is still near it (the palms and the seat patches
@@ -77,7 +80,7 @@ def link_fade(robot: Robot, contact_names: Sequence[str], contacts: np.ndarray, 
     ramp = max(LINK_FADE_S / dt, 1.0)
     n = len(contacts)
     for k, name in enumerate(contact_names):
-        if robot.contacts[name].on_limb:
+        if robot.contacts[name].on_limb and name not in faded:
             continue
         on = contacts[:, k].astype(bool)
         for run in np.split(np.arange(n), np.flatnonzero(np.diff(on.astype(int))) + 1):
@@ -100,6 +103,7 @@ def feedforward_torques(
     contact_names: Sequence[str],
     contacts: np.ndarray,
     zmp: np.ndarray,
+    faded: Collection[str] = (),
 ) -> np.ndarray:
     """Joint torques that realise the plan on the rigid model, N·m, (T, n) in ``robot.joint_names`` order.
 
@@ -110,7 +114,8 @@ def feedforward_torques(
     w_k ∝ 1 / (d_k + ε) of the force (ε = ``SPLIT_EPS_M``), applied at its point nearest to p, and
     the same share of the remaining moment as a couple. On a single sole that is the whole wrench
     at the ZMP; in double support the share moves from sole to sole with the ZMP. A contact on a
-    link (a seat patch) takes up and gives up its share over ``LINK_FADE_S`` (:func:`link_fade`),
+    link (a seat patch), and a contact named in ``faded``, takes up and gives up its share over
+    ``LINK_FADE_S`` (:func:`link_fade`),
     the others' shares growing in proportion. The split sums to the total wrench, so the base rows
     of τ vanish (to rounding).
 
@@ -125,7 +130,7 @@ def feedforward_torques(
     patches = [robot.contacts[n] for n in contact_names]
     pos, frot = frame_poses(robot, q, [c.frame for c in patches])
     joint_of = [model.frames[robot.frame_id(c.frame)].parentJoint for c in patches]
-    fade = link_fade(robot, contact_names, contacts, dt)
+    fade = link_fade(robot, contact_names, contacts, dt, faded)
     out = np.empty((len(q), model.nv - 6))
     for i in range(len(q)):
         pin.forwardKinematics(model, data, q[i])

@@ -264,10 +264,12 @@ def feedforward_torques(robot: Robot, traj: TrajectoryFile) -> np.ndarray:
     """Joint torques that realise ``traj`` on the rigid model, N·m, (T, n) in ``robot.joint_names`` order.
 
     :func:`h5gym.dynamics.feedforward.feedforward_torques` on the file's configurations, contact
-    schedule and multibody ZMP.
+    schedule and multibody ZMP; the contacts named in the meta ``fade_contacts`` take up and give
+    up their share over ``LINK_FADE_S`` like a seat patch.
     """
     q = np.concatenate([traj.q[:, :7], joints_of(traj, robot.joint_names)], axis=1)
-    return core_feedforward(robot, q, traj.dt, traj.contact_names, traj.contacts, traj.zmp)
+    faded = tuple(traj.meta.get("fade_contacts", ()))
+    return core_feedforward(robot, q, traj.dt, traj.contact_names, traj.contacts, traj.zmp, faded)
 
 
 # --------------------------------------------------------------------------------------------------
