@@ -162,6 +162,44 @@ def centroidal_trajectory(
     )
 
 
+def centroidal_of_states(robot: Robot, q: np.ndarray, v: np.ndarray, dt: float) -> CentroidalTrajectory:
+    """COG and centroidal angular momentum of sampled states (a simulation's), with their rates.
+
+    Unlike :func:`centroidal_trajectory` the velocities are given, and the rates are backward
+    differences of the centroidal momentum h_k = (m ċ_k, L_G,k) of (q_k, v_k): sample k's is
+    (h_k - h_(k-1)) / Δt, the mean momentum rate over the interval ending at k. For a simulator that
+    steps by semi-implicit Euler (velocity first, from the step's forces), with one state per
+    physics step, that is the step's total external force, so the ZMP of the result is the one of
+    the step's contact forces.
+
+    Args:
+        q: generalized positions (free-flyer convention), (T + 1, nq); q[0] the state before the
+            first interval.
+        v: generalized velocities (Pinocchio's convention), (T + 1, nv).
+        dt: sample period Δt, s.
+
+    Returns:
+        The trajectory of samples 1..T (T of them); ``cog_acc`` is m⁻¹ dh_lin/dt.
+    """
+    model = robot.model
+    data = model.createData()
+    momentum = np.empty((len(q), 6))  # (linear, angular) about the COG
+    cog = np.empty((len(q), 3))
+    com = data.com
+    for i in range(len(q)):
+        momentum[i] = pin.computeCentroidalMomentum(model, data, q[i], v[i]).vector
+        cog[i] = com[0]
+    mass = float(data.mass[0])
+    rate = np.diff(momentum, axis=0) / dt
+    return CentroidalTrajectory(
+        mass=mass,
+        cog=cog[1:],
+        cog_acc=rate[:, :3] / mass,
+        angular_momentum=momentum[1:, 3:],
+        angular_momentum_rate=rate[:, 3:],
+    )
+
+
 def plane_zmp(force: np.ndarray, moment: np.ndarray, point: np.ndarray, normal: np.ndarray) -> np.ndarray:
     """ZMP on the plane through ``point`` with unit ``normal``: p0 + (n × M_p0) / (n · f).
 
@@ -177,6 +215,47 @@ def plane_zmp(force: np.ndarray, moment: np.ndarray, point: np.ndarray, normal: 
     normal = np.broadcast_to(normal, force.shape)
     fn = np.einsum("ti,ti->t", normal, force)
     return point + _cross(normal, moment) / fn[:, None]
+
+
+def zmp_difference_terms(
+    actual: CentroidalTrajectory,
+    reference: CentroidalTrajectory,
+    zmp: np.ndarray,
+    point: np.ndarray,
+    normal: np.ndarray,
+) -> np.ndarray:
+    """What bounds the distance between the ZMPs of two motions on the same planes: the terms due
+    to their COGs' difference, their COG accelerations' and their angular momentum rates'.
+
+    With f = m (c̈ - g) and M_p0 = (c - p0) × f + dL/dt (:class:`CentroidalTrajectory`) for the
+    actual motion (ZMP p) and f̄, M̄ for the reference (ZMP p̄), n × M = (n · f)(p - p0) on the plane
+    gives exactly p - p̄ = [n × δM - (n · δf)(p - p0)] / (n · f̄), δM = δc × f + (c̄ - p0) × δf +
+    δ(dL/dt), so that
+
+        |p - p̄| ≤ [|f| |δc| + (|c̄ - p0| + |p - p0|) m |δc̈| + |δ(dL/dt)|] / (n · f̄),
+
+    the three terms in that order.
+
+    Args:
+        actual, reference: the two motions, sampled at the same instants (T of them).
+        zmp: the actual motion's ZMP p on the planes, m, (T, 3).
+        point, normal: the planes (p0, m; unit n), (T, 3) or (3,).
+
+    Returns:
+        The terms, m, (T, 3); their sum bounds |p - p̄|.
+    """
+    force, ref_force = actual.force, reference.force
+    normal = np.broadcast_to(normal, ref_force.shape)
+    pressing = np.einsum("ti,ti->t", normal, ref_force)
+    lever = np.linalg.norm(reference.cog - point, axis=1) + np.linalg.norm(zmp - point, axis=1)
+    terms = np.column_stack(
+        [
+            np.linalg.norm(force, axis=1) * np.linalg.norm(actual.cog - reference.cog, axis=1),
+            lever * np.linalg.norm(force - ref_force, axis=1),
+            np.linalg.norm(actual.angular_momentum_rate - reference.angular_momentum_rate, axis=1),
+        ]
+    )
+    return terms / pressing[:, None]
 
 
 def multibody_zmp(
