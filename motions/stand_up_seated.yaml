@@ -8,8 +8,8 @@ params:
   sit_pitch: 0.1              # rad, torso pitch seated
   lean_pitch: 0.2             # rad, torso pitch when the hands take the weight
   push_pitch: 0.8             # rad, torso pitch when the COG is over the feet
-  lean_time: 2.0              # s, torso leaning forward, hands coming down onto the seat
-  shift_time: 0.6             # s, weight from the seat to the hands
+  lean_time: 3.0              # s, torso leaning forward, hands coming down onto the seat
+  shift_time: 1.0             # s, weight from the seat to the hands
   push_time: 1.2              # s
   turn_time: 0.4              # s, support plane turning from the slanted plane to the floor
   rise_time: 1.5              # s

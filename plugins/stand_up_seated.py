@@ -16,11 +16,14 @@ body.
 Motion, after ``settle_time`` seated at rest, in four phases:
 
 1. lean (``lean_time``): the hip joints stay where the seat holds them (the seat contacts do not
-   move) while the torso pitches forward to ``lean_pitch`` and the palms come down onto the seat;
-   the COG moves forward with the torso;
-2. hands placed, weight shift (``shift_time``): everything at rest, seat contacts, palms and soles
-   loaded; the desired ZMP's plane turns from the seat contacts' and soles' plane to the palms' and
-   soles' plane: at the end the seat contacts carry nothing;
+   move) while the torso pitches forward to ``lean_pitch`` and the palms come down onto the seat,
+   arriving at rest; the COG moves forward with the torso;
+2. hands placed, weight shift (``shift_time``): seat contacts, palms and soles loaded; the desired
+   ZMP's plane turns from the seat contacts' and soles' plane to the palms' and soles' plane while
+   the hips rise by ``SEAT_RELEASE_M`` (a position servo passes load by position): at the end the
+   seat contacts carry nothing. The palms take up their share of the feed-forward over
+   ``LINK_FADE_S`` from touching (meta ``fade_contacts``), as the seat contacts give theirs up over
+   the shift's last ``LINK_FADE_S``;
 3. lift-off (``push_time``): carried by the hands and the feet on two planes (seat top, floor), the
    pelvis rises by ``push_rise`` and the COG moves to ``lift_margin`` ahead of the heels while the
    torso pitches on to ``push_pitch``; then, at rest, the plane turns to the floor (``turn_time``);
@@ -87,8 +90,9 @@ HAND_BLOCK_LIP_M = 0.15
 #: The seat contacts' front ends lie this far behind the seat's front edge, m (a contact point at
 #: the edge is still on the patch).
 SEAT_EDGE_M = 0.0
-#: How far the hips rise while the seat contacts give up their load, m: enough for the servo's
-#: stiffness to pass the load to the palms and the soles (a millimetre or two of joint deflection).
+#: How far the hips rise over the weight shift while the seat contacts give up their load, m: enough
+#: for the servo's stiffness to pass the load to the palms and the soles (a millimetre or two of
+#: joint deflection).
 SEAT_RELEASE_M = 0.002
 #: Tolerance of the seated pose: seat contacts on the seat top and level, m and rad.
 SEAT_TOL = 1e-9
@@ -132,10 +136,10 @@ class StandUpSeatedParams(RiseParams):
         0.03, ge=0.0, le=0.1, description="how much the pelvis rises while the hands and feet carry it, m"
     )
     lean_time: float = Field(
-        2.0, ge=0.2, le=20.0, description="duration of the lean and the hands' placing, s"
+        3.0, ge=0.2, le=20.0, description="duration of the lean and the hands' placing, s"
     )
     shift_time: float = Field(  # at least the feed-forward's fade of the seat contacts
-        0.6, ge=LINK_FADE_S, le=10.0, description="duration of the weight shift from the seat to the hands, s"
+        1.0, ge=LINK_FADE_S, le=10.0, description="duration of the weight shift from the seat to the hands, s"
     )
 
 
@@ -216,9 +220,10 @@ class StandUpSeated(MotionPlugin):
 
         # Torso: while seated the hip joints stay put; after, its height follows keyframes.
         torso = hip_pos - np.einsum("tij,j->ti", torso_rot, hip_offset)
-        # ... but for the release: as the seat contacts' share of the load fades out at the end of
-        # the shift (h5gym.dynamics.feedforward.link_fade), the hips rise by SEAT_RELEASE_M.
-        torso[:, 2] += SEAT_RELEASE_M * smoothstep((t - shift_end + LINK_FADE_S) / LINK_FADE_S)
+        # ... but for the release: over the weight shift the hips rise by SEAT_RELEASE_M, so that the
+        # servo, which follows positions, unloads the seat contacts gradually (their share of the
+        # feed-forward fades out at the end of the shift, h5gym.dynamics.feedforward.link_fade).
+        torso[:, 2] += SEAT_RELEASE_M * smoothstep((t - lean_end) / p.shift_time)
         k_off = int(np.flatnonzero(seated)[-1])  # the last seated sample
         z_off = torso[k_off, 2]
         stand_z = robot.standing_torso_height if p.torso_height is None else p.torso_height
@@ -258,7 +263,18 @@ class StandUpSeated(MotionPlugin):
                     "seat_contacts": list(seat_names),
                     "seat_off_s": shift_end,
                     "lift_off_s": lift,
+                    # When each phase starts, s (seated from 0).
+                    "phase_times_s": {
+                        "lean": p.settle_time,
+                        "shift": lean_end,
+                        "lift-off": shift_end,
+                        "turn": push_end,
+                        "rise": lift,
+                        "standing": stand,
+                    },
                     "zmp_plane": ZMP_ON_SUPPORT_PLANE,
+                    # The palms take up (and give up) their share of the feed-forward gradually.
+                    "fade_contacts": [arm.end_effector for arm in arms],
                 },
             )
 

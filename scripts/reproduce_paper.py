@@ -118,8 +118,9 @@ def main() -> int:
             "",
             t1,
             "",
-            "The same to E < 1 mm (iterations → final E in mm): an input that starts near 5 mm, as "
-            "the quasi-static seated stand-up does, needs one iteration to 5 mm at any gain.",
+            "The same to E < 1 mm (iterations → final E in mm): an input that starts near or below "
+            "5 mm, as the quasi-static seated stand-up does, needs at most one iteration to 5 mm at "
+            "any gain.",
             "",
             t1_fine,
             "",

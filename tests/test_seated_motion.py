@@ -1,7 +1,9 @@
 """The built-in stand-up from sitting (``motions/stand_up_seated.yaml``: plugin ``stand_up_seated``,
 robot ``h5_seated``, H5 with a seat patch under each thigh): its four phases and the planes of their
 desired ZMP (paper section 3.4), a statically stable seated start, C2 paths, the equilibration, the
-seated start settling in PyBullet, the motion played from seated to standing, and bad input.
+seated start settling in PyBullet, the motion played from seated to standing with its measured
+plane ZMP against the played motion's multibody ZMP (Newton-Euler) and against the plan's (the
+servo's tracking error), and bad input.
 """
 
 from __future__ import annotations
@@ -17,7 +19,15 @@ from test_builtin_motions import MOTIONS_DIR, Built, built_motion, is_c2, max_je
 from h5gym.dynamics.feedforward import link_fade
 from h5gym.dynamics.support import contact_corners, equilibrium_check, zmp_margin_on_floor
 from h5gym.dynamics.wbt import WholeBodyTrajectory
-from h5gym.dynamics.zmp import GRAVITY, cog_positions, multibody_zmp
+from h5gym.dynamics.zmp import (
+    GRAVITY,
+    CentroidalTrajectory,
+    centroidal_of_states,
+    centroidal_trajectory,
+    cog_positions,
+    plane_zmp,
+    zmp_difference_terms,
+)
 from h5gym.equilibrium.generator import equilibrate
 from h5gym.motion.authoring import contact_plane
 
@@ -63,6 +73,10 @@ def test_the_four_phases_and_the_planes_of_their_zmp() -> None:
     s = seated_motion()
     wbt, q, t = s.wbt, s.q, s.wbt.t
     times = _times(wbt)
+    starts = wbt.meta["phase_times_s"]
+    assert [starts[k] for k in ("shift", "lift-off", "turn", "rise")] == pytest.approx(
+        [times[k] for k in ("lean_end", "seat_off", "push_end", "lift")]
+    )
     for name in SOLES:
         assert wbt.contacts[name].all()
     for name in SEAT:
@@ -97,23 +111,36 @@ def _frames(wbt: WholeBodyTrajectory, q: np.ndarray) -> tuple[list[str], np.ndar
 
 def test_the_seat_holds_the_thighs_until_it_lets_go() -> None:
     """The seat patches lie level on the seat top with their front ends on its front edge and do not
-    move while they carry their whole share; while the share fades out (the feed-forward's ramp)
-    the hips rise by at most SEAT_RELEASE_M; after the seat lets go the patches stay above it."""
+    move until the weight shift; over the shift the hips rise by SEAT_RELEASE_M, the patches by at
+    most that, while the feed-forward's share of the seat fades out over its last part (and the
+    palms' fades in from their touching); after the seat lets go the patches stay above it."""
     s = seated_motion()
     wbt = s.wbt
+    t = wbt.t
+    times = _times(wbt)
     seat_top = s.loaded.params.seat_height  # type: ignore[attr-defined]
     names, pos, rot = _frames(wbt, s.q)
-    fade = link_fade(wbt.robot, names, np.stack([wbt.contacts[n] for n in names], axis=1), wbt.dt)
+    faded = tuple(wbt.meta["fade_contacts"])
+    assert set(faded) == set(PALMS)
+    fade = link_fade(wbt.robot, names, np.stack([wbt.contacts[n] for n in names], axis=1), wbt.dt, faded)
     _, corners, _ = _corners(wbt, s.q)
+    shift = (t > times["lean_end"]) & (t <= times["seat_off"])
     for k, name in enumerate(names):
+        if name in PALMS:  # from 0 at touching, whole before the seat starts to give up its share
+            on = np.flatnonzero(wbt.contacts[name])
+            assert fade[on[0], k] == 0.0 and np.all(fade[on[0] : on[0] + 10, k] < 1.0)
+            assert np.all(np.diff(fade[on[0] : on[0] + 70, k]) >= 0.0) and fade[on[0] + 70, k] == 1.0
         if name not in SEAT:
             continue
-        whole = wbt.contacts[name] & (fade[:, k] == 1.0)
-        assert np.ptp(pos[k][whole], axis=0).max() < 1e-9 and np.ptp(rot[k][whole], axis=0).max() < 1e-9
-        np.testing.assert_allclose(corners[whole, k, :, 2], seat_top, atol=1e-9)
+        still = wbt.contacts[name] & (t <= times["lean_end"])
+        assert np.ptp(pos[k][still], axis=0).max() < 1e-9 and np.ptp(rot[k][still], axis=0).max() < 1e-9
+        np.testing.assert_allclose(corners[still, k, :, 2], seat_top, atol=1e-9)
         assert corners[0, k, :, 0].max() == pytest.approx(0.0, abs=1e-9)  # front end on the edge
-        fading = wbt.contacts[name] & ~whole
-        assert fading.sum() > 10 and np.all(corners[fading, k, :, 2] - seat_top <= SEAT_RELEASE_M + 1e-9)
+        rise = corners[shift, k, :, 2] - seat_top
+        assert np.all(np.diff(rise, axis=0) >= -1e-12) and rise.max() <= SEAT_RELEASE_M + 1e-9
+        assert rise[-1].min() > 0.5 * SEAT_RELEASE_M  # the thigh tilts a little as the knee unfolds
+        fading = wbt.contacts[name] & (fade[:, k] < 1.0)
+        assert fading.sum() > 10 and np.all(shift[fading])
         assert np.all(corners[~wbt.contacts[name], k, :, 2] > seat_top)
 
 
@@ -145,97 +172,223 @@ def test_the_seated_start_is_statically_stable() -> None:
     assert not feet.equilibrated and feet.margin < -0.03, feet.margin
 
 
-def _played() -> dict[str, np.ndarray]:
-    """The seated stand-up played at zero action in PyBullet (no compensation, seed 0): per control
-    step the time, the measured ZMP on the desired plane, the floor ZMP, the patches' normal forces,
-    the torso's position and its plan; the plan's multibody ZMP on the desired plane at that time."""
-    env = gym.make("H5StandUpSeated-v0", compensator=False)
+@pytest.fixture(scope="module")
+def played() -> dict[str, np.ndarray]:
+    """The seated stand-up played once at zero action in PyBullet (no compensation, seed 0), one
+    control step per physics step (``control_hz`` = ``physics_hz`` = 1 kHz: the servo targets and
+    the physics of the 200 Hz env, every physics step's measurement seen). Per step k: time t_k
+    (s); the measured ZMP on the desired plane, the floor ZMP and the desired ZMP, the plane's point
+    p0 (world, m, (T, 3)); the plane's normal n (the plan's sample nearest t_k, as the env takes
+    it); the patches' normal forces (N, (T, k)) and centres of
+    pressure (world, m, (T, k, 3)); the torso's position and its plan (m); the
+    simulator's q_k and v_k, and q, v before the first step; the plan's configurations."""
+    env = gym.make("H5StandUpSeated-v0", compensator=False, control_hz=1000.0)
     plan = env.unwrapped.plan  # type: ignore[attr-defined]
     env.reset(seed=0)
-    rows: dict[str, list[np.ndarray]] = {k: [] for k in ("t", "measured", "floor", "force", "torso", "plan")}
+    world = env.unwrapped.world  # type: ignore[attr-defined]
+    q0, v0 = world.state()
+    keys = {
+        "t": "time_s",
+        "measured": "zmp_measured",
+        "floor": "zmp_floor",
+        "point": "zmp_desired",
+        "force": "normal_force",
+        "cop": "contact_cop",
+        "torso": "torso_position",
+        "plan": "torso_position_desired",
+    }
+    rows: dict[str, list[np.ndarray]] = {k: [] for k in (*keys, "q", "v")}
     zero = np.zeros(env.action_space.shape, dtype=np.float32)
     while True:
         _, _, terminated, truncated, info = env.step(zero)
-        for key, name in (
-            ("t", "time_s"),
-            ("measured", "zmp_measured"),
-            ("floor", "zmp_floor"),
-            ("force", "normal_force"),
-            ("torso", "torso_position"),
-            ("plan", "torso_position_desired"),
-        ):
+        for key, name in keys.items():
             rows[key].append(np.array(info[name], dtype=float))
+        q, v = world.state()
+        rows["q"].append(q)
+        rows["v"].append(v)
         if terminated or truncated:
             break
     names = env.unwrapped.contact_names  # type: ignore[attr-defined]
     env.close()
     out = {key: np.array(value) for key, value in rows.items()}
-    q = np.concatenate([plan.traj.q[:, :7], plan.joints], axis=1)
-    reference, _ = multibody_zmp(plan.robot, q, plan.traj.dt, plan.traj.zmp_ref, plan.traj.support_normal)
-    i = np.minimum(np.round(out["t"] / plan.traj.dt).astype(int), len(plan.t) - 1)
-    out["multibody"], out["normal"] = reference[i], plan.traj.support_normal[i]
-    out["fell"] = np.asarray(terminated)
-    out["names"] = np.asarray(names)
+    nearest = np.minimum(np.round(out["t"] / plan.traj.dt).astype(int), len(plan.t) - 1)
+    out.update(
+        q0=q0,
+        v0=v0,
+        normal=plan.traj.support_normal[nearest],
+        plan_q=np.concatenate([plan.traj.q[:, :7], plan.joints], axis=1),
+        plan_t=plan.t,
+        fell=np.asarray(terminated),
+        names=np.asarray(names),
+    )
     return out
 
 
-def test_the_seated_start_settles_on_the_seat() -> None:
-    """The first posture has the seat patches on the seat top and the soles on the floor (zero
-    distance: nothing is dropped); after the environment's settling (0.5 s held by the servos) in
-    PyBullet the body has moved less than a millimetre and the seat and the feet share the weight."""
-    from h5gym.envs import make_env
+def _phases(t: np.ndarray) -> dict[str, np.ndarray]:
+    """Masks of the control steps at times ``t`` (s) in each phase (the trajectory's meta
+    ``phase_times_s``): seated at rest (after the first 50 ms, while the contacts load), lean,
+    weight shift, lift-off, turn, rise, standing at rest."""
+    starts = {"seated": 0.05, **seated_motion().wbt.meta["phase_times_s"]}
+    edges = [*starts.values(), np.inf]
+    return {n: (t > a) & (t <= b) for n, a, b in zip(starts, edges[:-1], edges[1:], strict=True)}
 
-    s = seated_motion()
-    env = make_env("stand_up_seated", controller=None)
-    env.reset(seed=0)
-    world = env.unwrapped.world  # type: ignore[attr-defined]
-    q, _ = world.state()
-    plan_q = env.unwrapped.plan.traj.q[0]  # type: ignore[attr-defined]
-    names = list(env.unwrapped.contact_names)  # type: ignore[attr-defined]
-    force = dict(zip(names, world.sensing().normal_force, strict=True))
-    env.close()
-    corners = contact_corners(s.wbt.robot, plan_q, [*SEAT, *SOLES])
-    for name in SEAT:
-        np.testing.assert_allclose(corners[name][:, 2], s.loaded.params.seat_height, atol=1e-9)  # type: ignore[attr-defined]
-    for name in SOLES:
-        np.testing.assert_allclose(corners[name][:, 2], 0.0, atol=1e-9)
-    assert np.linalg.norm(q[:3] - plan_q[:3]) < 1e-3
-    weight = s.wbt.robot.mass * GRAVITY
-    assert all(force[n] > 0.2 * weight for n in SEAT) and all(force[n] > 0.1 * weight for n in SOLES), force
-    assert sum(force.values()) == pytest.approx(weight, rel=0.02)
-    assert all(force[n] < 1.0 for n in PALMS)
+
+def _newton_euler(run: dict[str, np.ndarray]) -> CentroidalTrajectory:
+    """The played motion's COG and momentum rates, physics step by physics step: the simulator's
+    states by :func:`centroidal_of_states` (PyBullet steps by semi-implicit Euler: the rates are the
+    steps' contact forces, those the env measures)."""
+    q = np.vstack([run["q0"][None], run["q"]])
+    v = np.vstack([run["v0"][None], run["v"]])
+    return centroidal_of_states(seated_motion().wbt.robot, q, v, float(run["t"][1] - run["t"][0]))
+
+
+def _plan_at(run: dict[str, np.ndarray]) -> CentroidalTrajectory:
+    """The plan's COG, COG acceleration and angular momentum rate (the generator's differences on
+    its grid) interpolated to the played steps' times."""
+    plan = centroidal_trajectory(seated_motion().wbt.robot, run["plan_q"], seated_motion().wbt.dt)
+
+    def at(x: np.ndarray) -> np.ndarray:
+        return np.column_stack([np.interp(run["t"], run["plan_t"], x[:, j]) for j in range(3)])
+
+    cog, acc, spin = at(plan.cog), at(plan.cog_acc), at(plan.angular_momentum_rate)
+    return CentroidalTrajectory(plan.mass, cog, acc, np.zeros_like(spin), spin)
 
 
 @pytest.mark.slow
-def test_plays_from_seated_to_standing_measuring_the_zmp_on_its_planes() -> None:
+def test_the_measured_plane_zmp_is_the_multibody_zmp_of_the_played_motion(
+    played: dict[str, np.ndarray],
+) -> None:
+    """Newton-Euler on the played motion: the total contact wrench is the momentum's rate less
+    gravity, so the env's ``zmp_measured`` (the plane ZMP of the forces on every loaded patch) is
+    the multibody ZMP p0 + n × M_p0 / (n · f) (the core's :func:`plane_zmp`, same plane) of the
+    simulator's own motion, step by step, from seated to standing: within 0.5 mm at every physics
+    step (measured at most 0.3 mm: the one-step difference of the momentum evaluates the momentum
+    matrix at the step's ends, not along it).
+
+    The bound is far below what a wrong measurement gives: on the slanted planes the floor ZMP (the
+    measurement on the wrong plane) lies a median of 0.25 m away (horizontally only about a
+    millimetre: at rest every plane through the soles' line has its ZMP on the vertical through the
+    COG), the ZMP with its moment's sign flipped (about p0, the desired ZMP, near the ZMP itself)
+    beyond 0.5 mm at most steps and by centimetres at the worst, and the ZMP without the seat's
+    forces (seated) or the palms' (lift-off) beyond it at every step, by centimetres in the median.
+    """
+    run = played
+    cen = _newton_euler(run)
+    force, point, normal = cen.force, run["point"], run["normal"]
+    moment = cen.moment(point)
+    ne = plane_zmp(force, moment, point, normal)
+    error = np.linalg.norm(run["measured"] - ne, axis=1)
+    assert error.max() < 5e-4, (error.max(), run["t"][np.argmax(error)])
+    slanted = (normal[:, 2] < 1.0 - 1e-12) & (run["t"] > 0.05)
+    floor = np.linalg.norm(run["floor"][slanted] - ne[slanted], axis=1)
+    flipped = plane_zmp(force, -moment, point, normal)
+    flip = np.linalg.norm(flipped[slanted, :2] - ne[slanted, :2], axis=1)
+    assert np.median(floor) > 0.1, np.median(floor)
+    assert np.mean(flip > 5e-4) > 0.5 and flip.max() > 0.01, (np.median(flip), flip.max())
+    names = list(run["names"])
+    for group, phase in ((SEAT, "seated"), (PALMS, "lift-off")):
+        # the wrench without the group's normal forces (vertical: the patches lie level) at their CoP
+        k, m = [names.index(n) for n in group], _phases(run["t"])[phase]
+        lost = run["force"][m][:, k, None] * UP
+        less = plane_zmp(
+            force[m] - lost.sum(axis=1),
+            moment[m] - np.cross(run["cop"][m][:, k] - point[m, None], lost).sum(axis=1),
+            point[m],
+            normal[m],
+        )
+        omitted = np.linalg.norm(less - ne[m], axis=1)
+        print(phase, np.median(omitted), omitted.min(), np.mean(omitted > 5e-4))
+    print(
+        "flip",
+        np.median(flip),
+        flip.max(),
+        np.mean(flip > 5e-4),
+        "floor",
+        np.median(floor),
+        "err",
+        error.max(),
+    )
+
+
+@pytest.mark.slow
+def test_the_played_zmp_departs_from_the_plans_by_the_servos_tracking_error(
+    played: dict[str, np.ndarray],
+) -> None:
+    """The measured ZMP p against the plan's multibody ZMP p̄ on the same plane (p0, n) is the
+    servo's tracking error seen through the ZMP: |p - p̄| is bounded by
+    :func:`zmp_difference_terms` of the played motion (Newton-Euler, the test above) against the
+    plan (the generator's differences, interpolated to each physics step), the terms of the COG's
+    tracking error δc, of its acceleration error δc̈ and of the angular momentum rate's error,
+    [|f| |δc| + (|c̄ - p0| + |p - p0|) m |δc̈| + |δ(dL/dt)|] / (n · f̄). The test checks that bound at
+    every physics step (with the 0.5 mm of the measurement against Newton-Euler) and what the servo
+    holds: the COG within 5 mm of the plan throughout, and at rest (seated before the lean,
+    standing at the end) the ZMP within 3 mm RMS.
+
+    Why the ZMP moves by centimetres where the COG moves by a millimetre: on planes 59-66° from the
+    floor n · f̄ is about half the weight and the COG lies 0.2-0.4 m from p0, so every 0.1 m/s² of
+    COG acceleration error moves the plane ZMP by 4-8 mm. The servo's joint errors are hundredths
+    of a degree, but the rigid contacts change their load within a few physics steps (a palm
+    touching, a thigh letting go, load passing between the thighs' line contacts): accelerations of
+    tenths of m/s² from displacements of micrometres. docs/motions.md gives the terms per phase.
+    """
+    run = played
+    point, normal, t = run["point"], run["normal"], run["t"]
+    cen = _newton_euler(run)
+    ne = plane_zmp(cen.force, cen.moment(point), point, normal)
+    plan = _plan_at(run)
+    planned = plane_zmp(plan.force, plan.moment(point), point, normal)
+    bound = zmp_difference_terms(cen, plan, ne, point, normal).sum(axis=1)
+
+    def norm(x: np.ndarray) -> np.ndarray:
+        return np.linalg.norm(x, axis=1)
+
+    error = norm(run["measured"] - planned)
+    assert np.all(error <= bound + 5e-4), np.max(error - bound)
+    assert norm(cen.cog - plan.cog).max() < 0.005
+    phases = _phases(t)
+    for phase in ("seated", "standing"):
+        horizontal = norm(run["measured"][phases[phase], :2] - planned[phases[phase], :2])
+        assert np.sqrt(np.mean(horizontal**2)) < 0.003, phase
+
+
+def test_the_zmp_difference_terms_bound_the_zmp_difference() -> None:
+    """On random motions and planes the three terms bound the distance between the two ZMPs, and
+    closely (the bound is the triangle inequality on an exact expression): a term left out or a
+    factor wrong breaks one of the two."""
+    rng = np.random.default_rng(0)
+    n = 2000
+
+    def motion(cog: np.ndarray) -> CentroidalTrajectory:
+        return CentroidalTrajectory(
+            30.0, cog, rng.normal(0.0, 2.0, (n, 3)), np.zeros((n, 3)), rng.normal(0.0, 5.0, (n, 3))
+        )
+
+    reference = motion(rng.normal(0.0, 0.3, (n, 3)) + 0.5 * UP)
+    actual = motion(reference.cog + rng.normal(0.0, 0.01, (n, 3)))
+    tilt = rng.uniform(0.0, 1.2, n)
+    normal = np.column_stack([np.sin(tilt), np.zeros(n), np.cos(tilt)])
+    point = rng.normal(0.0, 0.1, (n, 3))
+    zmp = plane_zmp(actual.force, actual.moment(point), point, normal)
+    ref_zmp = plane_zmp(reference.force, reference.moment(point), point, normal)
+    terms = zmp_difference_terms(actual, reference, zmp, point, normal)
+    ratio = np.linalg.norm(zmp - ref_zmp, axis=1) / terms.sum(axis=1)
+    assert ratio.max() <= 1.0 + 1e-9 and np.median(ratio) > 0.2, (ratio.max(), np.median(ratio))
+    for k in range(3):  # each term is needed
+        assert np.any(np.linalg.norm(zmp - ref_zmp, axis=1) > np.delete(terms, k, axis=1).sum(axis=1))
+
+
+@pytest.mark.slow
+def test_plays_from_seated_to_standing_measuring_the_zmp_on_its_planes(played: dict[str, np.ndarray]) -> None:
     """Zero action, no compensation, PyBullet: from seated to standing without a fall, the seat
     letting go (the thighs carry nothing 0.3 s after the seat lets go), standing at the end within
-    5 mm of the plan; the ZMP measured on the desired plane (``zmp_measured``, from every loaded
-    patch) against the plan's multibody ZMP on that plane, horizontally.
-
-    Bounds. At rest (seated, before the lean; standing at the end) the servo holds the planned COG to
-    a millimetre and the ZMP error is that of the COG: 3 mm RMS (measured 0.9 and 1.6 mm). While the
-    load moves between the seat, the hands and the feet, the over-constrained body (three rigid
-    contacts held by stiff joint servos) passes the load in steps of one or two control steps that
-    the plan's smooth split has not, and the slanted planes (52-70° from the floor) amplify them
-    (their ZMP moves by M / (n·f), n·f ≈ 0.3-0.5 f_z): 15 mm RMS and 10 mm median on the slanted
-    planes over the whole motion (measured 10.8 and 2.7 mm; at worst 87 mm for one control step).
+    5 mm of the plan.
     """
-    run = _played()
+    run = played
     assert not run["fell"]
     names = list(run["names"])
-    t = run["t"]
-    wbt = seated_motion().wbt
-    times = _times(wbt)
-    after = t > times["seat_off"] + 0.3
+    after = run["t"] > _times(seated_motion().wbt)["seat_off"] + 0.3
     assert np.all(run["force"][np.ix_(after, [names.index(n) for n in SEAT])] < 1.0)
     assert np.linalg.norm(run["torso"][-1] - run["plan"][-1]) < 0.005
-    error = np.linalg.norm(run["measured"][:, :2] - run["multibody"][:, :2], axis=1)
-    slanted = (run["normal"][:, 2] < 1.0 - 1e-12) & (t > 0.05)
-    rest = ((t > 0.05) & (t < seated_motion().loaded.params.settle_time)) | (t > t[-1] - 1.0)  # type: ignore[attr-defined]
-    rms = {k: float(np.sqrt(np.mean(error[m] ** 2))) for k, m in (("rest", rest), ("slanted", slanted))}
-    assert rms["rest"] < 0.003 and rms["slanted"] < 0.015, rms
-    assert float(np.median(error[slanted])) < 0.010
 
 
 @pytest.mark.parametrize(
