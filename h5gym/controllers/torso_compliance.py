@@ -123,10 +123,11 @@ class ZmpTracker:
 
     def filter(self, info: MutableMapping[str, Any]) -> list[float]:
         """Low-pass the step's measured ZMP (kept while airborne); p̄, world x, y, m."""
-        measured = info["zmp_measured"][:2].tolist()
-        if all(math.isfinite(m) for m in measured):
+        mx, my = info["zmp_measured"][:2].tolist()
+        if math.isfinite(mx) and math.isfinite(my):
             alpha = self.dt / (self.zmp_filter_s + self.dt)
-            self.zmp = [z + alpha * (m - z) for z, m in zip(self.zmp, measured, strict=True)]
+            zx, zy = self.zmp
+            self.zmp = [zx + alpha * (mx - zx), zy + alpha * (my - zy)]
         return self.zmp
 
     def track(self, command: list[float], info: MutableMapping[str, Any]) -> list[float]:

@@ -357,15 +357,23 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         #: The foothold offset the last ``torso+step`` action asks of the next step, world x, y, m.
         self.step_request_m = np.zeros(2)
         self._noise = self.sensor_noise
+        self._noiseless = not any(self.sensor_noise.as_dict().values())
         self._n_actions = self._joint_start + (len(self._residual_columns) if self.joint_residual else 0)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(self._n_actions,), dtype=np.float32)
         n_obs = 2 * len(robot.joint_names) + 4 + 3 + 2 + 2 + len(robot.contacts) + 1
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n_obs,), dtype=np.float32)
+        #: Where each quantity of the observation goes (the observation table's slices).
+        n, k = len(robot.joint_names), len(robot.contacts)
+        self._obs_ends = tuple(int(e) for e in np.cumsum([n, n, 4, 3, 2, 2, k, 1]))
 
         self._world: World | None = None
         self._world_key: tuple[Any, ...] | None = None
         self._settled_state: Any = None
         self._weight = robot.mass * GRAVITY
+        #: The last physics step's index, the plan's sample count and sample period (s).
+        self._last_step = len(self._t_phys) - 1
+        self._n_samples = len(plan.t)
+        self._plan_dt = plan.traj.dt
         # The plan's per-sample quantities side by side, interpolated at once each step.
         columns = [
             np.asarray(c, dtype=float).reshape(len(plan.t), -1)
@@ -508,6 +516,7 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         world.apply_push(np.zeros(3), 0.0)
         self.episode = episode
         self._noise = episode.noise
+        self._noiseless = not any(episode.noise.as_dict().values())
         self.step_request_m = np.zeros(2)
         self._pending = list(episode.pushes)
         self._k = 0
@@ -545,7 +554,7 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
             raise H5GymError(f"step: the action has non-finite entries: {a.tolist()}")
         a = np.minimum(np.maximum(a, -1.0), 1.0)
         offset = a[:2] * self.action_scale_m + np.asarray(self.compensation_m, dtype=np.float64).reshape(2)
-        last = len(self._t_phys) - 1
+        last = self._last_step
         start = self._k * self.substeps
         end = min(start + self.substeps, last)
         try:
@@ -559,7 +568,7 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
             self._ik_failed = True
         if self.joint_residual:
             target[self._residual_columns] += a[self._joint_start :] * self.joint_residual_rad
-        t_start = self._t_phys[start]
+        t_start = self._t_list[start]
         while self._pending and self._pending[0].time_s < t_start + self.substeps / self.physics_hz - 1e-12:
             push = self._pending.pop(0)
             world.apply_push(push.force_N, push.duration_s)
@@ -609,11 +618,11 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """Observation and info after a step (or reset): ``q``, ``v`` are the world's state."""
         assert self._world is not None
-        world, plan = self._world, self.plan
+        world = self._world
         sensing = world.sensing()
-        s = min(self._k * self.substeps, len(self._t_phys) - 1)
-        f = self._t_list[s] / plan.traj.dt
-        i = min(int(f), len(plan.t) - 2)
+        s = min(self._k * self.substeps, self._last_step)
+        f = self._t_list[s] / self._plan_dt
+        i = min(int(f), self._n_samples - 2)
         frac = f - i
         row = (1.0 - frac) * self._plan_rows[i] + frac * self._plan_rows[i + 1]
         nearest = i + 1 if frac > 0.5 else i
@@ -627,7 +636,12 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         zmp_true = sensing.zmp_on(zmp_desired, self._support_normal[nearest]) if slanted else floor_true
         cop = sensing.cop.copy()  # zeros, not NaN, for unloaded patches (gymnasium compares infos)
         cop[cop != cop] = 0.0
-        zmp, force, q_meas, v_meas = self._noise.measure(self.np_random, zmp_true, sensing.normal_force, q, v)
+        if self._noiseless:  # what measure() returns without noise, without its draws' checks
+            zmp, force, q_meas, v_meas = zmp_true.copy(), sensing.normal_force.copy(), q, v
+        else:
+            zmp, force, q_meas, v_meas = self._noise.measure(
+                self.np_random, zmp_true, sensing.normal_force, q, v
+            )
         cog = pin.centerOfMass(self._model, self._data, q_meas, v_meas)
         cog_vel = self._data.vcom[0].copy()
         # The ZMP is NaN on all axes when airborne, with or without noise.
@@ -644,19 +658,18 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
             action.tolist(),
             fallen=fallen,
         )
-        zmp_rel = np.zeros(2) if airborne else zmp[:2] - torso[:2]
-        obs = np.concatenate(
-            [
-                q[7:],
-                v[6:],
-                q_meas[3:7],
-                v_meas[3:6],
-                zmp_rel,
-                zmp_desired[:2] - torso[:2],
-                force / self._weight,
-                [self._t_list[s] / self._t_list[-1]],
-            ]
-        ).astype(np.float32)
+        # The observation table's rows written in place (float64 values rounded to float32, as a
+        # concatenation's astype would): one array, no intermediate ones.
+        e0, e1, e2, e3, e4, e5, e6, e7 = self._obs_ends
+        obs = np.empty(e7, dtype=np.float32)
+        obs[:e0] = q[7:]
+        obs[e0:e1] = v[6:]
+        obs[e1:e2] = q_meas[3:7]
+        obs[e2:e3] = v_meas[3:6]
+        obs[e3:e4] = 0.0 if airborne else zmp[:2] - torso[:2]
+        obs[e4:e5] = zmp_desired[:2] - torso[:2]
+        obs[e5:e6] = force / self._weight
+        obs[e6] = self._t_list[s] / self._t_list[-1]
         info = {
             "time_s": self._t_list[s],
             "zmp_measured": zmp,
