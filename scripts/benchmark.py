@@ -81,7 +81,7 @@ DEFAULT_POLICY = ROOT / "policies" / "walk_residual"
 MOTIONS = {motion: env_id for env_id, motion in BUILTIN_ENVS.items()}
 #: Horizontal spacing of the controllers' points at one impulse in the plot, N·s, and their markers.
 PLOT_DODGE_NS = 0.6
-PLOT_MARKERS = ("s", "^", "o", "D", "v", "P", "X")
+PLOT_MARKERS = ("s", "^", "o", "D", "v", "P", "X", "*")
 #: The setup (row label) of each base controller a residual is trained on.
 BASE_SETUPS = {"torso_compliance": "compensator", "dcm": "dcm", "online": "online", "none": "open_loop"}
 
@@ -367,7 +367,13 @@ def plot(rows: list[dict[str, Any]], motions: list[str], paths: list[Path]) -> N
                 y = np.array([p[1] for p in pts])
                 err = np.array([[p[1] - p[2][0], p[2][1] - p[1]] for p in pts]).T
                 ax.errorbar(
-                    x, y, yerr=err, marker=PLOT_MARKERS[SETUPS.index(c)], capsize=2, label=c, alpha=0.85
+                    x,
+                    y,
+                    yerr=err,
+                    marker=PLOT_MARKERS[SETUPS.index(c) % len(PLOT_MARKERS)],
+                    capsize=2,
+                    label=c,
+                    alpha=0.85,
                 )
             ax.set_title(f"{motion}, {direction} push", fontsize=9)
             ax.set_ylim(-0.05, 1.05)
