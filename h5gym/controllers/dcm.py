@@ -33,7 +33,7 @@ and with a 10 mm early touchdown (docs/benchmarks.md gives the figures).
 from __future__ import annotations
 
 import math
-from collections.abc import MutableMapping
+from collections.abc import MutableMapping, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any, ClassVar
 
@@ -117,8 +117,38 @@ TUNABLE: dict[str, tuple[float, float]] = {
 }
 
 
+#: How much deeper than ``zmp_margin_m`` inside one loaded patch a commanded ZMP must be for the
+#: support polygon's clamp to be skipped, m: far above the rounding of the polygon's edges and its
+#: hull's tolerance for nearly collinear corners (1e-9 of a distance), so that the clamp would
+#: return that ZMP as it is.
+INSIDE_SLACK_M = 1e-6
+
+
 def _clip(x: float, bound: float) -> float:
     return min(max(x, -bound), bound)
+
+
+def depth_in_patch(
+    point: Sequence[float], centre: np.ndarray, rotation: np.ndarray, size: np.ndarray
+) -> float:
+    """How deep a point (world x, y, m) lies in the floor projection of a rectangular patch: its
+    distance to the nearest edge of that parallelogram, m, negative outside.
+
+    The patch: centre (3,), m; rotation (3, 3), its frame in the world; size (2,), its extents along
+    its x and y, m. With u, v the horizontal parts of its x and y axes, the point is
+    c + a u + b v; the edges are |a| = s_x / 2 and |b| = s_y / 2. -inf for a patch tilted so far
+    that its projection is no longer a fair parallelogram (|u × v| < 1/2, a tilt beyond 60°).
+    """
+    (ux, vx, _), (uy, vy, _) = rotation[0].tolist(), rotation[1].tolist()
+    det = ux * vy - uy * vx
+    if det < 0.5:
+        return -math.inf
+    cx, cy = centre[:2].tolist()
+    dx, dy = point[0] - cx, point[1] - cy
+    a = (dx * vy - dy * vx) / det
+    b = (ux * dy - uy * dx) / det
+    sx, sy = size.tolist()
+    return min((0.5 * sx - abs(a)) * det / math.hypot(vx, vy), (0.5 * sy - abs(b)) * det / math.hypot(ux, uy))
 
 
 class DcmStabilizer:
@@ -183,7 +213,13 @@ class DcmStabilizer:
         centres = info["contact_position_desired"][active]
         rotations = info["contact_rotation_desired"][active]
         sizes = self._sizes[active]
-        if len(active):
+        # The clamp returns a ZMP that deep inside one loaded patch as it is (the patch lies in the
+        # support polygon): the polygon is built only when none holds it so.
+        deep = g.zmp_margin_m + INSIDE_SLACK_M
+        if len(active) and not any(
+            depth_in_patch(zmp_cmd, c, r, s) >= deep
+            for c, r, s in zip(centres, rotations, sizes, strict=True)
+        ):
             zmp_cmd = clamp_to_polygon(zmp_cmd, patch_hull(centres, rotations, sizes), g.zmp_margin_m)
         offset = self.tracker.track(list(zmp_cmd), info)
 
