@@ -224,15 +224,16 @@ def _touchdown_reserve(
     return ray_distance(dcm, direction, patch_hull(centres, plan.contact_rotation[i, active], sizes))
 
 
-def _mid_swing(**gains: float) -> tuple[OnlineReequilibration, dict, MotionPlan]:
-    """The online controller (``gains``) on the walk at 4.5 s, seed 0, zero action: the right foot
-    swinging (lift 4.2, land 5.0), the left loaded; its last ``info`` and its plan."""
+def _mid_swing(until_s: float = 4.5, **gains: float) -> tuple[OnlineReequilibration, dict, MotionPlan]:
+    """The online controller (``gains``) on the walk at ``until_s`` (s; 4.5: the right foot
+    swinging, lift 4.2, land 5.0, the left loaded), seed 0, zero action; its last ``info`` and
+    its plan."""
     env = _online_env(**gains)
     zero = np.zeros(env.action_space.shape)
     env.reset(seed=0)
     while True:
         info = env.step(zero)[4]
-        if info["time_s"] >= 4.5:
+        if info["time_s"] >= until_s:
             break
     running = env.controller
     assert isinstance(running, OnlineReequilibration)
@@ -335,6 +336,38 @@ def test_step_timing_lands_a_step_at_its_bound_sooner() -> None:
         assert controller._base_info(probe, refs)["contact_active_desired"][k]
         height = plan.contact_position[i, k, 2] + refs.feet["r_sole"][2]
         assert height == pytest.approx(plan.contact_position[0, k, 2], abs=1e-9)
+
+
+@pytest.mark.slow
+def test_step_timing_lands_sooner_when_the_legs_cannot_follow_the_moved_foothold() -> None:
+    """Legs that cannot follow any moved foothold (a re-equilibration that fails whenever a foothold
+    is off the plan's, the IK's error): the move is undone, and with step timing the step lands
+    sooner instead, its foothold where it was, and the replan says so; without, nothing changes."""
+    running, info, _ = _mid_swing(5.9, step_adjustment=1.0, state_weight=0.0)  # the next step lifts at 6.2
+    pushed = {**info, "cog_velocity": info["cog_velocity"] + np.array([0.9, 0.0, 0.0])}
+    for timing in (0.0, 1.0):
+        controller = _same_state(running)
+        controller.params = replace(controller.params, step_timing=timing)
+        before = list(controller._steps)
+        reequilibrate = controller._reequilibrate
+
+        def stiff_legs(i0: int, i1: int, e0: np.ndarray, v0: np.ndarray, c=controller, f=reequilibrate):
+            if any(s.position != p.position for s, p in zip(c._steps, c._planned_steps, strict=True)):
+                raise H5GymError("limb right_leg: end effector r_sole out of reach")
+            return f(i0, i1, e0, v0)
+
+        controller._reequilibrate = stiff_legs  # type: ignore[method-assign]
+        controller._replan(pushed)
+        report = controller._report
+        assert report["replan_ok"] and "foothold kept: limb right_leg" in report["replan_status"]
+        assert [s.position for s in controller._steps] == [s.position for s in before]
+        if timing == 0.0:
+            assert controller._steps == before and report["steps_retimed"] == 0
+            continue
+        assert report["replan_status"].startswith("step landing sooner")
+        assert report["steps_retimed"] == 1 and report["touchdown_sooner_s"] > 0.0
+        j = next(k for k, s in enumerate(before) if s.land_s > info["time_s"] + 0.15)
+        assert before[j].land_s - controller._steps[j].land_s == pytest.approx(report["touchdown_sooner_s"])
 
 
 def test_online_bad_settings_are_one_clear_error() -> None:

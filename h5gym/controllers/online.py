@@ -17,7 +17,7 @@ This controller does it. At ``rate_hz`` (default 10 Hz), from the step's ``info`
    rebuilds the swing path and the desired ZMP of the remaining steps
    (:meth:`~h5gym.motion.MotionPlugin.with_footholds`). A foothold is not moved in the last
    ``min_adjust_time_s`` before its touchdown. With ``step_timing=1``, a step whose move is at its
-   bound also lands sooner: ``min_swing_s`` after the later of its lift-off and now, the later
+   bound, or whose moved footholds the legs cannot follow (the move is then undone), lands sooner: ``min_swing_s`` after the later of its lift-off and now, the later
    steps as much sooner (the plugin re-times them, the soles get the rebuilt heights and the base
    the rebuilt contact schedule).
 2. **Re-equilibration** of the next ``horizon_s`` of the plan from the measured COG position and
@@ -128,8 +128,8 @@ class OnlineGains(Gains):
             (default 1; 0: every horizon starts on the re-footed plan).
         shift_later: 1 to move every later foothold with a moved one (the walk goes on from
             there), 0 to move that one step only (default 1).
-        step_timing: 1 to land the next step sooner when its foothold move is at its bound (the
-            step's touchdown ``min_swing_s`` after the later of its lift-off and now, the later
+        step_timing: 1 to land the next step sooner when its foothold move is at its bound or
+            beyond the legs' reach (the step's touchdown ``min_swing_s`` after the later of its lift-off and now, the later
             steps as much sooner), 0 not to (default 0).
         min_swing_s: the shortest swing a re-timed step is given, s (default 0.3,
             :data:`h5gym.eval.push.MIN_SWING_S`'s bound).
@@ -426,6 +426,7 @@ class OnlineReequilibration:
                 status = f"foothold kept: {exc}"
         b = g.state_weight
         horizon: HorizonPlan | None = None
+        retimed_only = False
         for attempt in range(MAX_SHRINKS + 1):
             try:
                 horizon = self._reequilibrate(i0, i1, b * e0, b * v0)
@@ -433,12 +434,20 @@ class OnlineReequilibration:
             except H5GymError as exc:
                 failure = str(exc)
             if moved:
-                # The footholds just moved cannot be followed: back to the previous ones.
+                # The footholds just moved cannot be followed: back to the previous ones (copies:
+                # a re-timing below edits them). Their position is bounded by the legs' reach, so
+                # with step timing the next step lands sooner instead.
                 moved = False
                 for name, value in kept.items():
                     setattr(self, name, value)
+                self._steps = list(self._steps)
+                self._own_moves = {k: own.copy() for k, own in self._own_moves.items()}
                 self._report.update(kept_report)
                 status = f"foothold kept: {failure}"
+                if g.step_timing > 0 and not retimed_only:
+                    retimed_only = moved = self._retime_next(time_s)
+                    if moved:
+                        status = f"step landing sooner, foothold kept: {failure}"
                 continue
             # A foothold moved earlier, not landed yet, that the legs cannot follow from the
             # measured state: halve its move.
@@ -582,6 +591,17 @@ class OnlineReequilibration:
             return False
         own += move
         self.move_footholds(j, (float(move[0]), float(move[1])), time_s)
+        return True
+
+    def _retime_next(self, time_s: float) -> bool:
+        """Land the next step that may still change sooner (:meth:`_retime`), its foothold where it
+        is, and rebuild; whether it comes sooner."""
+        j = next(
+            (k for k, s in enumerate(self._steps) if s.land_s - time_s >= self.params.min_adjust_time_s), None
+        )
+        if j is None or not self._retime(j, time_s):
+            return False
+        self.move_footholds(j, (0.0, 0.0), time_s)
         return True
 
     def _retime(self, j: int, time_s: float) -> bool:
