@@ -16,10 +16,11 @@ This controller does it. At ``rate_hz`` (default 10 Hz), from the step's ``info`
    ``min_step_width_m`` apart sideways (they never cross); the plugin
    rebuilds the swing path and the desired ZMP of the remaining steps
    (:meth:`~h5gym.motion.MotionPlugin.with_footholds`). A foothold is not moved in the last
-   ``min_adjust_time_s`` before its touchdown. With ``step_timing=1``, a step whose move is at its
-   bound, or whose moved footholds the legs cannot follow (the move is then undone), lands sooner: ``min_swing_s`` after the later of its lift-off and now, the later
-   steps as much sooner (the plugin re-times them, the soles get the rebuilt heights and the base
-   the rebuilt contact schedule).
+   ``min_adjust_time_s`` before its touchdown. With ``step_timing=1``, a step whose move is at
+   its bound, or whose moved footholds the legs cannot follow (the move is then undone), lands
+   sooner: ``min_swing_s`` after the later of its lift-off and now, the later steps as much
+   sooner (the plugin re-times them, the soles get the rebuilt heights and the base the rebuilt
+   contact schedule).
 2. **Re-equilibration** of the next ``horizon_s`` of the plan from the measured COG position and
    velocity (:func:`h5gym.equilibrium.horizon.reequilibrate_horizon`): the recovery path that
    starts at the measured state and ends on the (re-footed) plan, then the paper's multibody
@@ -41,7 +42,9 @@ adjustment against the capture limits of the walk"): the horizons meet their tol
 the DCM error the base feeds back at every replan). With ``state_weight=0`` and
 ``step_adjustment=1`` (the benchmark's ``online_step``) the largest walk push survived is
 14–15 N·s against the DCM's 13.7, where the LIPM limit of one moved step is 17.8 N·s; falls on the
-benchmark's walk are the DCM's (18 against 17 of 40). Stepping stays off by default.
+benchmark's walk are the DCM's (18 against 17 of 40). Step timing (``step_timing=1``) does not
+raise the largest push: the moved and re-timed steps fail the walk's nearly straight legs' IK.
+Stepping stays off by default.
 
 ``info`` gains the base's entries and, per replan (constant until the next): ``replan_time_s``,
 ``replan_error_before_mm`` (the horizon's multibody ZMP error after the linear recovery step),
@@ -129,8 +132,8 @@ class OnlineGains(Gains):
         shift_later: 1 to move every later foothold with a moved one (the walk goes on from
             there), 0 to move that one step only (default 1).
         step_timing: 1 to land the next step sooner when its foothold move is at its bound or
-            beyond the legs' reach (the step's touchdown ``min_swing_s`` after the later of its lift-off and now, the later
-            steps as much sooner), 0 not to (default 0).
+            beyond the legs' reach (the step's touchdown ``min_swing_s`` after the later of its
+            lift-off and now, the later steps as much sooner), 0 not to (default 0).
         min_swing_s: the shortest swing a re-timed step is given, s (default 0.3,
             :data:`h5gym.eval.push.MIN_SWING_S`'s bound).
     """
