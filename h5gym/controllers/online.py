@@ -542,7 +542,7 @@ class OnlineReequilibration:
         foothold by as much (see the module docstring); whether footholds moved."""
         plan, g = self._plan, self.params
         assert plan is not None and self._stepping is not None
-        j = next((k for k, s in enumerate(self._steps) if s.land_s - time_s >= g.min_adjust_time_s), None)
+        j = self._next_adjustable(time_s)
         if j is None:
             return False
         step, planned = self._steps[j], self._planned_steps[j]
@@ -596,12 +596,17 @@ class OnlineReequilibration:
         self.move_footholds(j, (float(move[0]), float(move[1])), time_s)
         return True
 
+    def _next_adjustable(self, time_s: float) -> int | None:
+        """The index of the next step that may still change at ``time_s`` (s): the first landing
+        at least ``min_adjust_time_s`` later; None when there is none."""
+        return next(
+            (k for k, s in enumerate(self._steps) if s.land_s - time_s >= self.params.min_adjust_time_s), None
+        )
+
     def _retime_next(self, time_s: float) -> bool:
         """Land the next step that may still change sooner (:meth:`_retime`), its foothold where it
         is, and rebuild; whether it comes sooner."""
-        j = next(
-            (k for k, s in enumerate(self._steps) if s.land_s - time_s >= self.params.min_adjust_time_s), None
-        )
+        j = self._next_adjustable(time_s)
         if j is None or not self._retime(j, time_s):
             return False
         self.move_footholds(j, (0.0, 0.0), time_s)

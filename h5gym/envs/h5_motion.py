@@ -357,7 +357,6 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         #: The foothold offset the last ``torso+step`` action asks of the next step, world x, y, m.
         self.step_request_m = np.zeros(2)
         self._noise = self.sensor_noise
-        self._noiseless = not any(self.sensor_noise.as_dict().values())
         self._n_actions = self._joint_start + (len(self._residual_columns) if self.joint_residual else 0)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(self._n_actions,), dtype=np.float32)
         n_obs = 2 * len(robot.joint_names) + 4 + 3 + 2 + 2 + len(robot.contacts) + 1
@@ -516,7 +515,6 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         world.apply_push(np.zeros(3), 0.0)
         self.episode = episode
         self._noise = episode.noise
-        self._noiseless = not any(episode.noise.as_dict().values())
         self.step_request_m = np.zeros(2)
         self._pending = list(episode.pushes)
         self._k = 0
@@ -636,12 +634,7 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         zmp_true = sensing.zmp_on(zmp_desired, self._support_normal[nearest]) if slanted else floor_true
         cop = sensing.cop.copy()  # zeros, not NaN, for unloaded patches (gymnasium compares infos)
         cop[cop != cop] = 0.0
-        if self._noiseless:  # what measure() returns without noise, without its draws' checks
-            zmp, force, q_meas, v_meas = zmp_true.copy(), sensing.normal_force.copy(), q, v
-        else:
-            zmp, force, q_meas, v_meas = self._noise.measure(
-                self.np_random, zmp_true, sensing.normal_force, q, v
-            )
+        zmp, force, q_meas, v_meas = self._noise.measure(self.np_random, zmp_true, sensing.normal_force, q, v)
         cog = pin.centerOfMass(self._model, self._data, q_meas, v_meas)
         cog_vel = self._data.vcom[0].copy()
         # The ZMP is NaN on all axes when airborne, with or without noise.
