@@ -5,7 +5,7 @@ engine stepped: the pushes are those ``scripts/benchmark.py --max-push`` plays o
 time and direction drawn from the seed).
 
     python scripts/capture_limits.py [--seeds 0 1 2 3 4 5 6 7] [--min-swing 0.2 0.3 0.4]
-        [--out out/capture_limits.json]
+        [--motion walk|FILE] [--out out/capture_limits.json]
 
 Prints a table per seed (N·s) and the means; writes the rows as JSON.
 """
@@ -17,6 +17,7 @@ import json
 import math
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -24,6 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _report import machine, table
 
 from h5gym.controllers import OnlineGains
+from h5gym.envs import GENERIC_ENV
 from h5gym.eval import capture_point_limit, setup_env
 from h5gym.eval.push import MIN_SWING_S, step_capture_limits
 
@@ -36,10 +38,17 @@ COLUMNS = (
 )
 
 
-def limits(seed: int, min_swings: list[float]) -> dict[str, float]:
-    """The limits of the walk's push on ``seed``, re-timed for each minimum swing time (s)."""
-    row = capture_point_limit(lambda kwargs: setup_env("open_loop", "H5Walk-v0", kwargs, ""), seed)
-    env = setup_env("open_loop", "H5Walk-v0", {}, "")
+def limits(seed: int, min_swings: list[float], motion: str = "walk") -> dict[str, float]:
+    """The limits of the push on ``seed`` of ``motion`` (the built-in walk, or a walk's motion
+    file), re-timed for each minimum swing time (s)."""
+
+    def make(kwargs: dict[str, Any]) -> Any:
+        if motion == "walk":
+            return setup_env("open_loop", "H5Walk-v0", kwargs, "")
+        return setup_env("open_loop", GENERIC_ENV, {"motion": motion, **kwargs}, "")
+
+    row = capture_point_limit(make, seed)
+    env = make({})
     try:
         plan = env.unwrapped.plan
     finally:
@@ -68,9 +77,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=list(range(8)))
     parser.add_argument("--min-swing", type=float, nargs="+", default=[MIN_SWING_S], help="s")
+    parser.add_argument("--motion", default="walk", help="the built-in walk or a walk's motion file")
     parser.add_argument("--out", type=Path, default=Path("out/capture_limits.json"))
     args = parser.parse_args()
-    rows = [limits(seed, args.min_swing) for seed in args.seeds]
+    rows = [limits(seed, args.min_swing, args.motion) for seed in args.seeds]
     header = ["seed", "push t s", "angle °", *(label for _, label in COLUMNS)]
     for t_min in args.min_swing:
         header += [f"re-timed one-step ({t_min:g} s)", f"re-timed walk-on ({t_min:g} s)", "touchdown in s"]
@@ -100,7 +110,7 @@ def main() -> None:
             for k in ("timed_step_limit_Ns", "timed_walk_limit_Ns", "timed_touchdown_in_s")
         ]
     )
-    print(f"`python scripts/capture_limits.py` on {machine()}; walk, N·s\n")
+    print(f"`python scripts/capture_limits.py` on {machine()}; {args.motion}, N·s\n")
     print(table(header, body))
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps({"rows": rows, "mean": mean}, indent=1))
