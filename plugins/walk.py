@@ -90,8 +90,8 @@ class Walk(MotionPlugin):
         planned = self.footholds(params, robot, scene)
         if [f.limb for f in footholds] != [f.limb for f in planned]:
             raise H5GymError(
-                f"walk: the footholds must keep the planned steps' limbs and times "
-                f"({len(planned)} steps, {planned[0].limb} first)"
+                f"walk: the footholds must keep the planned steps' limbs, in order "
+                f"({len(planned)} steps, {planned[0].limb} first; got {len(footholds)})"
             )
         previous = p.settle_time
         for k, step in enumerate(footholds):

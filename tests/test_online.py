@@ -148,8 +148,11 @@ def test_walk_footholds_rebuild_the_walk_and_move_its_steps() -> None:
     # The desired ZMP sits on the moved sole while it supports (the next swing, of the other foot).
     mid = round(0.5 * (steps[3].lift_s + steps[3].land_s) / dt)
     assert np.allclose(out.zmp_ref[mid, :2], moved[2].position)
-    with pytest.raises(H5GymError, match="limbs and times"):
+    with pytest.raises(H5GymError, match="limbs, in order"):
         plugin.with_footholds(loaded.params, robot, loaded.scene, dt, moved[:-1])
+    swapped = [replace(moved[0], limb=moved[1].limb), replace(moved[1], limb=moved[0].limb), *moved[2:]]
+    with pytest.raises(H5GymError, match="limbs, in order"):
+        plugin.with_footholds(loaded.params, robot, loaded.scene, dt, swapped)
     squat = get_plugin("squat")()
     assert squat.footholds(load_motion(motion_file_path("squat")).params, robot, []) == ()
     with pytest.raises(H5GymError, match="does not step"):
