@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -96,6 +96,11 @@ class MujocoWorld(World):
         solref: contact softness, MuJoCo's (time constant, s; damping ratio) (default ``SOLREF``).
         solimp: contact impedance, MuJoCo's 5 numbers (default ``SOLIMP``).
         cone: friction cone, ``"elliptic"`` (default) or ``"pyramidal"``.
+        cold_start_runs: clear the constraint solver's warm start (``qacc_warmstart``) at the start
+            of each :meth:`run`, as ``mujoco.rollout`` starts each rollout: the physics of the
+            vectorised environment (:mod:`h5gym.envs.vector`), one rollout per control step.
+        spec_edit: a function ``(spec, robot)`` that edits the model's ``mujoco.MjSpec`` before it
+            is compiled (the vectorised environment adds its sensors with it); None for none.
         gui: not available with MuJoCo here (raises): use the PyBullet engine for a window.
 
     Raises:
@@ -120,6 +125,8 @@ class MujocoWorld(World):
         solref: Sequence[float] = SOLREF,
         solimp: Sequence[float] = SOLIMP,
         cone: str = "elliptic",
+        cold_start_runs: bool = False,
+        spec_edit: Callable[[Any, Robot], None] | None = None,
         gui: bool = False,
     ) -> None:
         if physics_hz <= 0:
@@ -138,8 +145,9 @@ class MujocoWorld(World):
         #: Number of ``mj_step`` calls so far (for the benchmarks' overhead figure).
         self.mj_steps = 0
         self._effort = self._effort_limits()
+        self._cold_start_runs = bool(cold_start_runs)
         self._model = self._compile(
-            scene, floor_friction, tuple(solref), tuple(solimp), cone, solver_iterations
+            scene, floor_friction, tuple(solref), tuple(solimp), cone, solver_iterations, spec_edit
         )
         self._data = mujoco.MjData(self._model)
         self._index()
@@ -171,6 +179,7 @@ class MujocoWorld(World):
         solimp: tuple[float, ...],
         cone: str,
         solver_iterations: int,
+        spec_edit: Callable[[Any, Robot], None] | None = None,
     ) -> Any:
         try:
             spec = mujoco.MjSpec.from_string(self.robot.urdf)
@@ -288,6 +297,8 @@ class MujocoWorld(World):
             mujoco.mjtCone.mjCONE_ELLIPTIC if cone == "elliptic" else mujoco.mjtCone.mjCONE_PYRAMIDAL
         )
         option.iterations = int(solver_iterations)
+        if spec_edit is not None:
+            spec_edit(spec, self.robot)
         try:
             return spec.compile()
         except ValueError as exc:
@@ -459,6 +470,8 @@ class MujocoWorld(World):
         root_force = d.xfrc_applied[self._root, :3]
         if pushed:
             root_force[:] = self._push_force
+        if self._cold_start_runs:
+            d.qacc_warmstart[:] = 0.0
         ctrl, step, dt, t = d.ctrl, mujoco.mj_step, self.dt, self.time_s
         for k, row in enumerate(controls):
             if k == pushed:
