@@ -16,6 +16,8 @@ Every id builds :class:`~h5gym.envs.h5_motion.H5MotionEnv` with the given kwargs
 beside it (:class:`~h5gym.wrappers.ControlledEnv`): ``"torso_compliance"`` (the paper's online
 compensator, default) or None (bare playback); its gains via ``controller_gains={...}``. The older
 ``compensator=False`` and ``compensator_gains=`` mean ``controller=None`` and ``controller_gains=``.
+``gymnasium.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point", engine="mujoco")``
+builds N bare-playback environments stepped together in MuJoCo (:mod:`h5gym.envs.vector`).
 ``gymnasium.make("H5Walk-v0")`` works after ``import h5gym``, and ``gymnasium.make("h5gym:H5Walk-v0")``
 imports h5gym on the fly. Registration does no work: episodes end at the end of the motion because
 the environment truncates itself (no ``TimeLimit``; ``env.unwrapped.max_episode_steps`` is the
@@ -145,11 +147,17 @@ def motion_steps(motion: str | Path, control_hz: float = DEFAULT_CONTROL_HZ) -> 
 
 def register_envs() -> None:
     """Register the H5 environments with Gymnasium (idempotent; does no work: no motion is built)."""
+    vector = "h5gym.envs.vector:make_vector_env"  # make_vec(..., vectorization_mode="vector_entry_point")
     for env_id, motion in BUILTIN_ENVS.items():
         if env_id not in gym.registry:
-            gym.register(id=env_id, entry_point="h5gym.envs:make_env", kwargs={"motion": motion})
+            gym.register(
+                id=env_id,
+                entry_point="h5gym.envs:make_env",
+                vector_entry_point=vector,
+                kwargs={"motion": motion},
+            )
     if GENERIC_ENV not in gym.registry:
-        gym.register(id=GENERIC_ENV, entry_point="h5gym.envs:make_env")
+        gym.register(id=GENERIC_ENV, entry_point="h5gym.envs:make_env", vector_entry_point=vector)
 
 
 __all__ = [

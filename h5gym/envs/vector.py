@@ -1,0 +1,646 @@
+"""The H5 environments vectorised natively in MuJoCo: N worlds stepped per Python call.
+
+``gymnasium.make_vec("H5Walk-v0", num_envs=N, vectorization_mode="vector_entry_point",
+engine="mujoco")`` builds :class:`H5MotionVectorEnv`: a :class:`gymnasium.vector.VectorEnv` of N
+copies of :class:`~h5gym.envs.h5_motion.H5MotionEnv` in bare playback whose physics is one
+``mujoco.rollout`` call per control step for all N worlds (:class:`~h5gym.sim.mujoco_vec.MujocoBatch`)
+and whose servo targets, action, observation, reward, fall test and autoreset are numpy over the N
+environments. The sole sensing comes from MuJoCo's own sensors
+(:func:`~h5gym.sim.mujoco_vec.add_env_sensors`).
+
+Each sub-environment is the single environment with ``engine="mujoco", controller=None`` and
+``world_options={"cold_start_runs": True}`` (the solver's warm start cleared at each control step,
+as a rollout starts): same spaces, same episodes for the same seeds and actions (tests/test_mujoco_vec.py).
+Autoreset is Gymnasium's next-step mode (``metadata["autoreset_mode"]``): the step after an episode
+ends resets that environment and ignores its action (reward 0, not terminated, not truncated).
+
+Supported: bare playback, ``actions="torso"`` with or without ``joint_residual``, fixed and random
+pushes, ``mass_scale``, ``floor_friction``, the servo and reward knobs, ``world_options``. Not
+supported (one clear error at construction): a balance controller, sensor noise, model and floor
+errors drawn per episode (``link_mass_error``, ``floor_height_error_m``), the ``torso+feet`` and
+``torso+step`` actions, rendering, robots with numerically solved limbs.
+
+Per step, ``info`` holds per-environment arrays (each with Gymnasium's ``_key`` mask): ``time_s``,
+``zmp_measured``, ``zmp_desired``, ``cog``, ``cog_velocity``, ``cog_desired``,
+``cog_velocity_desired``, ``torso_position``, ``torso_position_desired``, ``torso_offset_m``,
+``normal_force``, ``contact_cop``, ``fallen``, ``ik_failed`` and the reward terms, as the single
+environment's keys of those names.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from h5gym.dynamics.kinematics import LIMIT_TOL_RAD
+from h5gym.envs.config import EnvConfig
+from h5gym.envs.h5_motion import H5MotionEnv
+from h5gym.envs.perturbations import Push
+from h5gym.envs.reward import REWARD_TERMS
+from h5gym.envs.sensors import SensorNoise
+from h5gym.errors import EnvConfigError, H5GymError, InfeasibleMotionError
+from h5gym.sim.engine import EngineUnavailableError, engine_available
+
+__all__ = ["SUPPORTED", "H5MotionVectorEnv", "make_vector_env"]
+
+#: What the vectorised environment plays, for its error messages.
+SUPPORTED = "bare playback (controller=None) with actions='torso' (joint_residual allowed) and pushes"
+#: Fewest moved torsos solved by the batched IK (fewer: the single environment's IK one by one,
+#: the same bits; the batched one's numpy calls cost more than a few float solutions).
+_BATCHED_IK_FROM = 6
+#: Marks "argument not given" (None is a value of ``controller``).
+_UNSET: Any = object()
+
+
+def make_vector_env(
+    num_envs: int = 1,
+    motion: str | Path = "walk",
+    *,
+    controller: Any = _UNSET,
+    controller_gains: Mapping[str, float] | None = None,
+    compensator: bool | None = None,
+    compensator_gains: Mapping[str, float] | None = None,
+    **kwargs: Any,
+) -> H5MotionVectorEnv:
+    """The ``vector_entry_point`` of the H5 environments: :class:`H5MotionVectorEnv`.
+
+    Takes the single environment's keyword arguments; ``engine="mujoco"`` is required and the
+    controller must be left out or None (the vectorised environment plays the motion bare).
+
+    Raises:
+        H5GymError: a controller, another engine or an unsupported option (one line, naming
+            what is supported).
+        EngineUnavailableError: MuJoCo is not installed (names ``make setup-mujoco``).
+    """
+    given = controller is not _UNSET and controller is not None
+    if given or compensator or controller_gains or compensator_gains:
+        raise H5GymError(
+            f"the vectorised MuJoCo environment supports {SUPPORTED}, not a controller: pass "
+            "controller=None, or use gymnasium.make_vec(..., vectorization_mode='sync') for controllers"
+        )
+    if kwargs.get("engine") != "mujoco":
+        raise H5GymError(
+            "vectorization_mode='vector_entry_point' steps MuJoCo worlds: pass engine='mujoco' "
+            "(the PyBullet environments vectorise with vectorization_mode='sync' or 'async')"
+        )
+    if not engine_available("mujoco"):
+        raise EngineUnavailableError(
+            "the vectorised MuJoCo environment needs the optional extra h5gym[mujoco] (the mujoco "
+            "package): run `make setup-mujoco`"
+        )
+    return H5MotionVectorEnv(num_envs, motion, **kwargs)
+
+
+class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
+    """N H5 environments in bare playback, their MuJoCo worlds stepped by one rollout per step.
+
+    See the module docstring for what it supports, its ``info`` and its autoreset.
+
+    Args:
+        num_envs: number of sub-environments N (≥ 1).
+        motion: built-in motion name, motion file (YAML) or trajectory file (.npz).
+        **kwargs: fields of :class:`~h5gym.envs.config.EnvConfig` (``engine="mujoco"``).
+
+    Raises:
+        EnvConfigError: an unknown, out-of-range or unsupported keyword argument.
+    """
+
+    metadata: dict[str, Any] = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}  # noqa: RUF012
+
+    def __init__(self, num_envs: int, motion: str | Path = "walk", **kwargs: Any) -> None:
+        from h5gym.sim.mujoco_vec import MujocoBatch, add_env_sensors
+
+        if int(num_envs) < 1:
+            raise EnvConfigError(f"num_envs must be at least 1, got {num_envs}", field="num_envs")
+        cfg = EnvConfig.from_kwargs(kwargs, where="H5MotionVectorEnv")
+        _check_supported(cfg)
+        world_options = {**(cfg.world_options or {}), "cold_start_runs": True, "spec_edit": add_env_sensors}
+        #: The single environment whose pieces (plan, servo targets, IK, fall test, reward, spaces)
+        #: every sub-environment shares; its world's model is the batch's.
+        self.template = H5MotionEnv(motion, config=cfg.replace(world_options=world_options))
+        env = self.template
+        _check_limbs(env)
+        self.num_envs = int(num_envs)
+        self.single_observation_space = env.observation_space
+        self.single_action_space = env.action_space
+        self.observation_space = batch_space(env.observation_space, self.num_envs)
+        self.action_space = batch_space(env.action_space, self.num_envs)
+        self.render_mode = None
+        env.reset(seed=0)
+        world = env.world
+        assert world is not None
+        self._settled_key = env.episode.world_key if env.episode is not None else None
+        self.batch = MujocoBatch(world, self.num_envs)  # type: ignore[arg-type]
+        self._settled_state, self._settled_sensordata = self.batch.read_state(world.data)  # type: ignore[attr-defined]
+        self._floor_height = world.floor_height
+        # The single environment's per-step tables (shared, read only).
+        self._servo = env._servo
+        self._q_servo, _ = env._servo.servo_targets(world.kp.copy())
+        self._v_plan = env._servo.targets.v
+        self._t_phys = env._t_phys
+        self._last = env._last_step
+        self._sub = env.substeps
+        self._ramp = env._ramp
+        self._kp, self._kd = world.kp.copy(), world.kd.copy()
+        self._plan_rows, self._row_slices = env._plan_rows, env._plan_row_slices
+        self._slanted, self._support_normal = env._slanted, env._support_normal
+        self._obs_ends = env._obs_ends
+        self._weight = env._weight
+        self._fall = env._fall
+        q_plan = np.asarray(env._planned_quaternion)
+        self._planned_z = _z_axes(q_plan)
+        self._pin_model = env.plan.robot.model
+        self._pin_data = self._pin_model.createData()
+        self._residual_columns = env._residual_columns
+        self._joint_start = env._joint_start
+        self._ik_limbs = env.plan.ik_limbs
+        #: Per IK limb, per sample, the 21 floats of its closed form (:func:`limb_ik_sample`'s
+        #: rows), (L, T, 21); per limb its segment lengths, bend and joint limits with tolerance.
+        self._ik_rows = np.array([ik.targets.sample_rows() for ik in self._ik_limbs])
+        limbs = [ik.limb for ik in self._ik_limbs]
+        self._ik_params = (
+            np.array([limb.upper_length for limb in limbs]),
+            np.array([limb.lower_length for limb in limbs]),
+            np.array([float(limb.bend) for limb in limbs]),
+            np.array([limb.lower - LIMIT_TOL_RAD for limb in limbs]),
+            np.array([limb.upper + LIMIT_TOL_RAD for limb in limbs]),
+        )
+        self._torso_plan = np.asarray(env.plan.torso, dtype=float)
+        self._plan_dt, self._n_samples = env.plan.traj.dt, len(env.plan.t)
+        n, k = len(env.plan.robot.joint_names), len(env.contact_names)
+        self._n_joints, self._n_contacts = n, k
+        self._n_actions = env._n_actions
+        # Per-environment state.
+        nenv = self.num_envs
+        self._k = np.zeros(nenv, dtype=np.int64)
+        self._correction = np.zeros((nenv, n))
+        self._offset = np.zeros((nenv, 2))
+        self._ik_failed = np.zeros(nenv, dtype=bool)
+        self._autoreset = np.zeros(nenv, dtype=bool)
+        self._push_force = np.zeros((nenv, 3))
+        self._push_steps = np.zeros(nenv, dtype=np.int64)
+        self._pending: list[list[Push]] = [[] for _ in range(nenv)]
+        self._next_push = np.full(nenv, math.inf)
+        self._rngs: list[np.random.Generator | None] = [None] * nenv
+        self._all = np.arange(nenv)
+        self._mask = np.ones(nenv, dtype=bool)
+        self._mask.flags.writeable = False
+
+    # ----------------------------------------------------------------------------------------------
+    # episodes
+
+    def reset(
+        self, *, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start every sub-environment's motion again.
+
+        ``seed``: an int seeds sub-environment i with ``seed + i`` (as Gymnasium's
+        :class:`~gymnasium.vector.SyncVectorEnv`), a sequence gives each its own (None entries
+        leave one unseeded); ``options`` as the single environment's, the same for all (those
+        that would rebuild the world, a mass error, a box or a friction per episode, are refused).
+        """
+        if seed is None:
+            seeds: list[int | None] = [None] * self.num_envs
+        elif isinstance(seed, int | np.integer):
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise H5GymError(f"reset: {len(seeds)} seeds for {self.num_envs} environments")
+        for i, s in enumerate(seeds):
+            if s is not None or self._rngs[i] is None:
+                self._rngs[i], _ = seeding.np_random(s)
+        self._options = dict(options or {})
+        self._reset_rows(self._all)
+        zero = np.zeros((self.num_envs, self._n_actions))
+        obs, info, _ = self._observe(self.batch.configuration(), zero, np.zeros(self.num_envs, dtype=bool))
+        return obs, info
+
+    def _reset_rows(self, rows: np.ndarray) -> None:
+        """Put sub-environments ``rows`` at the settled first posture with a new episode drawn."""
+        env = self.template
+        for i in rows.tolist():
+            rng = self._rngs[i]
+            assert rng is not None
+            episode = env._draw(rng, self._options)
+            if episode.world_key != self._settled_key:
+                raise H5GymError(
+                    "reset: the vectorised MuJoCo environment keeps one world for all episodes: no "
+                    "mass error, early-touchdown box or floor friction per episode"
+                )
+            self._pending[i] = list(episode.pushes)
+            self._next_push[i] = self._pending[i][0].time_s if self._pending[i] else math.inf
+        self.batch.state[rows] = self._settled_state
+        self.batch.sensordata[rows] = self._settled_sensordata
+        self._k[rows] = 0
+        self._correction[rows] = 0.0
+        self._offset[rows] = 0.0
+        self._ik_failed[rows] = False
+        self._push_steps[rows] = 0
+        self._autoreset[rows] = False
+
+    # ----------------------------------------------------------------------------------------------
+    # stepping
+
+    def step(
+        self, actions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """One control step of every sub-environment (those whose episode ended last step are reset).
+
+        Raises:
+            H5GymError: an action of the wrong shape or with NaN or infinite entries.
+        """
+        a = np.asarray(actions, dtype=np.float64)
+        if a.shape != (self.num_envs, self._n_actions):
+            raise H5GymError(f"step: actions of shape {a.shape}, expected {(self.num_envs, self._n_actions)}")
+        if not np.isfinite(a).all():
+            raise H5GymError("step: the actions have non-finite entries")
+        a = np.minimum(np.maximum(a, -1.0), 1.0)
+        resetting = self._autoreset.copy()
+        active = self._all[~resetting]
+        if len(active) == self.num_envs:
+            active = self._all
+        if len(active):
+            self._advance(active, a[active] if len(active) < self.num_envs else a)
+        if resetting.any():
+            self._reset_rows(self._all[resetting])
+            a[resetting] = 0.0
+        q = self.batch.configuration()
+        fallen = np.zeros(self.num_envs, dtype=bool)
+        if len(active):
+            fallen[active] = self._fallen(q[active], active)
+        obs, info, reward = self._observe(q, a, fallen)
+        end = np.minimum(self._k * self._sub, self._last)
+        truncated = (end >= self._last) & ~fallen & ~resetting
+        terminated = fallen
+        reward[resetting] = 0.0
+        self._autoreset = terminated | truncated
+        return obs, reward, terminated, truncated, info
+
+    def _advance(self, rows: np.ndarray, a: np.ndarray) -> None:
+        """The physics of one control step of sub-environments ``rows`` with clipped actions ``a``."""
+        env = self.template
+        sub, last = self._sub, self._last
+        offset = a[:, :2] * env.action_scale_m + 0.0  # + the controller's compensation, 0 here
+        start = self._k[rows] * sub
+        end = np.minimum(start + sub, last)
+        correction = self._correction[rows]
+        target, failed = self._targets(self._t_phys[end], offset, correction)
+        offset[failed] = self._offset[rows][failed]
+        if env.joint_residual:
+            target[:, self._residual_columns] += a[:, self._joint_start :] * env.joint_residual_rad
+        self._start_pushes(rows, self._t_phys[start] + sub / env.physics_hz - 1e-12)
+        change = target - correction
+        for n in np.unique(end - start).tolist():
+            group = np.flatnonzero(end - start == n)
+            idx = start[group, None] + np.arange(n)
+            ramp = self._ramp if n == sub else (np.arange(n) / n)[:, None]
+            dc = change[group, None, :]
+            q_servo = self._q_servo[idx] + (correction[group, None, :] + ramp * dc)
+            v_servo = self._v_plan[idx] + dc * env.control_hz
+            controls = self._kp * q_servo + self._kd * v_servo
+            self.batch.run(rows[group], controls, self._pushed(rows[group], n))
+        self._correction[rows] = target
+        self._offset[rows] = offset
+        self._ik_failed[rows] = failed
+        self._k[rows] += 1
+
+    def _targets(
+        self, times: np.ndarray, offset: np.ndarray, correction: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The IK's joint-angle corrections (A, n), rad, for torso offsets (A, 2), m, at motion
+        times (A,), s, and which failed (an end effector out of reach: the last correction kept)."""
+        out = np.zeros_like(correction)
+        failed = np.zeros(len(times), dtype=bool)
+        moved = np.flatnonzero((offset[:, 0] != 0.0) | (offset[:, 1] != 0.0))
+        if len(moved) == 0:
+            return out, failed
+        try:
+            if len(moved) < _BATCHED_IK_FROM:
+                raise InfeasibleMotionError("few environments: the single environment's IK")
+            out[moved] = self._corrections(times[moved], offset[moved])
+        except InfeasibleMotionError:  # which one: the single environment's IK, one by one
+            ik = self.template._ik
+            for i in moved.tolist():
+                try:
+                    out[i] = ik.correction(float(times[i]), offset[i])
+                except InfeasibleMotionError:
+                    out[i] = correction[i]
+                    failed[i] = True
+        return out, failed
+
+    def _corrections(self, times: np.ndarray, offset: np.ndarray) -> np.ndarray:
+        """:meth:`TorsoOffsetIK.correction <h5gym.envs.actuation.TorsoOffsetIK.correction>` for
+        many times (M,), s, and torso offsets (M, 2), m, at once, bit for bit: the same samples
+        around each time and weights, each limb solved by :func:`_limb_ik_rows`.
+
+        Raises:
+            InfeasibleMotionError: an end effector is out of reach at one of the times.
+        """
+        f = times / self._plan_dt
+        nearest = np.minimum(np.round(f), self._n_samples - 1).astype(np.int64)
+        single = np.abs(f - nearest) <= 1e-9
+        lo = np.where(single, nearest, np.minimum(f.astype(np.int64), self._n_samples - 2))
+        hi = np.where(single, lo, lo + 1)
+        w_lo = np.where(single, 1.0, lo + 1.0 - f)[:, None]
+        w_hi = (f - lo)[:, None]
+        m, limbs = len(times), len(self._ik_limbs)
+        samples = np.concatenate([lo, hi])
+        torso = self._torso_plan[samples]
+        torso[:, :2] += np.concatenate([offset, offset])
+        # Every limb's rows at both samples in one call, limb after limb.
+        which = np.repeat(np.arange(limbs), 2 * m)
+        solved = _limb_ik_rows(
+            self._ik_rows[which, np.tile(samples, limbs)],
+            np.tile(torso, (limbs, 1)),
+            *(p[which] for p in self._ik_params),
+        )
+        out = np.zeros((m, self._n_joints))
+        for j, ik in enumerate(self._ik_limbs):
+            angles = solved[2 * m * j : 2 * m * (j + 1)]
+            first = 0.0 + w_lo * (angles[:m] - ik.planned[lo])
+            out[:, ik.columns] = np.where(
+                single[:, None], first, first + w_hi * (angles[m:] - ik.planned[hi])
+            )
+        return out
+
+    def _start_pushes(self, rows: np.ndarray, before_s: np.ndarray) -> None:
+        """Start the pending pushes of ``rows`` due before the times ``before_s`` (s)."""
+        due = rows[self._next_push[rows] < before_s]
+        for i, t in zip(due.tolist(), before_s[self._next_push[rows] < before_s].tolist(), strict=True):
+            pending = self._pending[i]
+            while pending and pending[0].time_s < t:
+                push = pending.pop(0)
+                self._push_force[i] = push.force_N
+                self._push_steps[i] = max(0, round(push.duration_s * self.template.physics_hz))
+            self._next_push[i] = pending[0].time_s if pending else math.inf
+
+    def _pushed(self, rows: np.ndarray, n: int) -> np.ndarray | None:
+        """The push force on the root of ``rows`` at each of their next ``n`` physics steps,
+        (A, n, 3), N (None: none pushed)."""
+        steps = self._push_steps[rows]
+        if not steps.any():
+            return None
+        pushed = np.minimum(steps, n)
+        self._push_steps[rows] = steps - pushed
+        on = np.arange(n)[None, :] < pushed[:, None]
+        return np.where(on[..., None], self._push_force[rows][:, None, :], 0.0)
+
+    def _fallen(self, q: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """:meth:`FallCriterion.fallen <h5gym.sim.playback.FallCriterion.fallen>` of
+        configurations ``q`` (A, 7+n) of ``rows`` after their step, against the plan's torso
+        orientation at the step's end."""
+        end = np.minimum(self._k[rows] * self._sub, self._last)
+        a, b = _z_axes(q[:, 3:7]), self._planned_z[end]
+        cos = a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1] + a[:, 2] * b[:, 2]
+        tilt = _math(math.acos, np.clip(cos, -1.0, 1.0))
+        low = q[:, 2] - self._floor_height < self._fall.min_torso_height_m
+        return np.asarray(low | (tilt > self._fall.max_tilt_rad))
+
+    # ----------------------------------------------------------------------------------------------
+    # sensing
+
+    def _observe(
+        self, q: np.ndarray, action: np.ndarray, fallen: np.ndarray
+    ) -> tuple[np.ndarray, dict[str, Any], np.ndarray]:
+        """Observations (N, n_obs) float32, info and rewards (N,) of every sub-environment at
+        configurations ``q`` (N, 7+n) after clipped actions (N, n_a), as :class:`H5MotionEnv
+        <h5gym.envs.h5_motion.H5MotionEnv>` computes them one by one."""
+        nenv = self.num_envs
+        v = self.batch.velocity(q)
+        sensing = self.batch.sensing()
+        s = np.minimum(self._k * self._sub, self._last)
+        t = self._t_phys[s]
+        f = t / self._plan_dt
+        i = np.minimum(f.astype(np.int64), self._n_samples - 2)
+        frac = (f - i)[:, None]
+        row = (1.0 - frac) * self._plan_rows[i] + frac * self._plan_rows[i + 1]
+        nearest = np.where(frac[:, 0] > 0.5, i + 1, i)
+        zmp_desired, cog_desired, cog_velocity_desired, torso_desired, _, _ = (
+            row[:, lo:hi] for lo, hi in self._row_slices
+        )
+        zmp = sensing.zmp.copy()
+        slanted = self._slanted[nearest]
+        if slanted.any():
+            zmp[slanted] = _plane_zmp(
+                sensing.total_force[slanted],
+                sensing.total_moment[slanted],
+                zmp_desired[slanted],
+                self._support_normal[nearest[slanted]],
+            )
+        force = sensing.normal_force
+        cop = sensing.cop
+        cop[cop != cop] = 0.0
+        cog = np.empty((nenv, 3))
+        cog_velocity = np.empty((nenv, 3))
+        model, data = self._pin_model, self._pin_data
+        for j in range(nenv):
+            cog[j] = pin.centerOfMass(model, data, q[j], v[j])
+            cog_velocity[j] = data.vcom[0]
+        torso = q[:, :3]
+        airborne = np.isnan(zmp[:, 0])
+        w = self.template.reward_weights
+        zmp_error = np.fromiter(
+            map(
+                math.hypot, (zmp[:, 0] - zmp_desired[:, 0]).tolist(), (zmp[:, 1] - zmp_desired[:, 1]).tolist()
+            ),
+            float,
+            nenv,
+        )
+        zmp_error[airborne] = math.inf
+        cog_error = np.fromiter(
+            map(
+                math.hypot, (cog[:, 0] - cog_desired[:, 0]).tolist(), (cog[:, 1] - cog_desired[:, 1]).tolist()
+            ),
+            float,
+            nenv,
+        )
+        squares = np.zeros(nenv)
+        for column in action.T:  # Python's left-to-right sum of the single environment
+            squares += column * column
+        rewards = {
+            "reward_alive": np.where(fallen, 0.0, w.healthy_reward),
+            "reward_zmp": -w.zmp_cost_weight * np.minimum(zmp_error, w.zmp_error_cap_m),
+            "reward_cog": -w.cog_cost_weight * cog_error,
+            "reward_action": -w.ctrl_cost_weight * squares,
+        }
+        reward = (
+            rewards["reward_alive"] + rewards["reward_zmp"] + rewards["reward_cog"] + rewards["reward_action"]
+        )
+        e0, e1, e2, e3, e4, e5, e6, e7 = self._obs_ends
+        obs = np.empty((nenv, e7), dtype=np.float32)
+        obs[:, :e0] = q[:, 7:]
+        obs[:, e0:e1] = v[:, 6:]
+        obs[:, e1:e2] = q[:, 3:7]
+        obs[:, e2:e3] = v[:, 3:6]
+        obs[:, e3:e4] = np.where(airborne[:, None], 0.0, zmp[:, :2] - torso[:, :2])
+        obs[:, e4:e5] = zmp_desired[:, :2] - torso[:, :2]
+        obs[:, e5:e6] = force / self._weight
+        obs[:, e6] = t / self._t_phys[-1]
+        values = {
+            "time_s": t,
+            "zmp_measured": zmp,
+            "zmp_desired": zmp_desired,
+            "cog": cog,
+            "cog_velocity": cog_velocity,
+            "cog_desired": cog_desired,
+            "cog_velocity_desired": cog_velocity_desired,
+            "torso_position": torso,
+            "torso_position_desired": torso_desired,
+            "torso_offset_m": self._offset.copy(),
+            "normal_force": force,
+            "contact_cop": cop,
+            "fallen": fallen,
+            "ik_failed": self._ik_failed.copy(),
+            **rewards,
+        }
+        info: dict[str, Any] = {}
+        for key, value in values.items():
+            info[key] = value
+            info[f"_{key}"] = self._mask
+        assert set(REWARD_TERMS) <= set(info)
+        return obs, info, reward
+
+    def close_extras(self, **kwargs: Any) -> None:
+        """Close the template environment."""
+        self.template.close()
+
+
+def _limb_ik_rows(
+    rows: np.ndarray,
+    torso: np.ndarray,
+    a: np.ndarray,
+    b: np.ndarray,
+    bend: np.ndarray,
+    low: np.ndarray,
+    high: np.ndarray,
+) -> np.ndarray:
+    """:func:`~h5gym.dynamics.scalar.limb_ik_sample` of M samples at once, each of its own limb:
+    joint angles (M, 6), rad, for the samples' rows (M, 21) and torso positions (M, 3), m, with
+    each row's limb's upper and lower segment lengths (M,), m, bend sign (M,) and joint limits
+    widened by ``LIMIT_TOL_RAD`` (M, 6), rad.
+
+    The float function's arithmetic elementwise, in its order, so the same bits: numpy's products,
+    sums, square roots, sines and cosines round as Python's floats do, its arc tangent and arc
+    cosine do not (SIMD versions), so those go through :mod:`math`.
+
+    Raises:
+        InfeasibleMotionError: an end effector is out of reach at one of the samples.
+    """
+    d = rows.T
+    x, y, z = torso[:, 0], torso[:, 1], torso[:, 2]
+    rx = d[0] * x + d[1] * y + d[2] * z + d[9]
+    ry = d[3] * x + d[4] * y + d[5] * z + d[10]
+    rz = d[6] * x + d[7] * y + d[8] * z + d[11]
+    c = np.sqrt(rx * rx + ry * ry + rz * rz)
+    cos_mid = (c * c - a * a - b * b) / (2.0 * a * b)
+    if not (np.abs(cos_mid) <= 1.0).all():
+        raise InfeasibleMotionError("an end effector is out of reach of its limb")
+    mid = bend * _math(math.acos, cos_mid)
+    side = np.where(rz < 0.0, -1.0, 1.0)
+    roll = _math(math.atan2, side * ry, side * rz)
+    alpha = _math(math.atan2, a * np.sin(mid), b + a * np.cos(mid))
+    pitch = _wrap(-_math(math.atan2, rx, side * np.sqrt(ry * ry + rz * rz)) - alpha)
+    cr, sr = np.cos(roll), np.sin(roll)
+    phi = mid + pitch
+    cp, sp = np.cos(phi), np.sin(phi)
+    m01, m02, m11, m12, m20, m21, m22 = d[13], d[14], d[16], d[17], d[18], d[19], d[20]
+    r01 = m01 * cr - m02 * sr
+    r11 = m11 * cr - m12 * sr
+    r21 = m21 * cr - m22 * sr
+    r20 = m20 * cp + m21 * (sr * sp) + m22 * (cr * sp)
+    r22 = -m20 * sp + m21 * sr * cp + m22 * cr * cp
+    yaw = _math(math.atan2, -r01, r11)
+    hip_roll = _math(math.atan2, r21, -r01 * np.sin(yaw) + r11 * np.cos(yaw))
+    hip_pitch = _math(math.atan2, -r20, r22)
+    q = np.stack([yaw, hip_roll, hip_pitch, mid, pitch, roll], axis=-1)
+    outside = ~((low <= q) & (q <= high)).all(axis=1)
+    if outside.any():
+        other = np.stack(
+            [_wrap(yaw + math.pi), _wrap(math.pi - hip_roll), _wrap(hip_pitch + math.pi)], axis=-1
+        )
+        ok = ((low[:, :3] <= other) & (other <= high[:, :3])).all(axis=1)
+        q[outside & ok, :3] = other[outside & ok]
+    return q
+
+
+def _math(function: Any, *args: np.ndarray) -> np.ndarray:
+    """``function`` of :mod:`math` elementwise over arrays of one length."""
+    return np.fromiter(map(function, *(x.tolist() for x in args)), float, len(args[0]))
+
+
+def _wrap(angle: np.ndarray) -> np.ndarray:
+    """:func:`~h5gym.dynamics.scalar.wrap_angle` elementwise (numpy's float modulo is Python's)."""
+    return np.mod(angle + math.pi, 2.0 * math.pi) - math.pi
+
+
+def _z_axes(quaternion: np.ndarray) -> np.ndarray:
+    """The z axes (M, 3) of the rotations of quaternions (M, 4) (x, y, z, w), normalised here:
+    :func:`h5gym.sim.playback._z_axis` elementwise (the same arithmetic, the same bits)."""
+    x, y, z, w = quaternion[:, 0], quaternion[:, 1], quaternion[:, 2], quaternion[:, 3]
+    s = 2.0 / (x * x + y * y + z * z + w * w)
+    return np.stack([s * (x * z + w * y), s * (y * z - w * x), 1.0 - s * (x * x + y * y)], axis=-1)
+
+
+def _plane_zmp(force: np.ndarray, moment: np.ndarray, point: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """:func:`h5gym.dynamics.scalar.plane_zmp_sample` for M wrenches at once ((M, 3) each; NaN rows
+    where the pressing force is under ``CONTACT_FORCE_THRESHOLD_N``), the same arithmetic."""
+    from h5gym.sim.world import CONTACT_FORCE_THRESHOLD_N
+
+    x, y, z = point[:, 0], point[:, 1], point[:, 2]
+    n0, n1, n2 = normal[:, 0], normal[:, 1], normal[:, 2]
+    f0, f1, f2 = force[:, 0], force[:, 1], force[:, 2]
+    pressing = n0 * f0 + n1 * f1 + n2 * f2
+    m0 = moment[:, 0] - (y * f2 - z * f1)
+    m1 = moment[:, 1] - (z * f0 - x * f2)
+    m2 = moment[:, 2] - (x * f1 - y * f0)
+    out = np.stack(
+        [
+            x + (n1 * m2 - n2 * m1) / pressing,
+            y + (n2 * m0 - n0 * m2) / pressing,
+            z + (n0 * m1 - n1 * m0) / pressing,
+        ],
+        axis=-1,
+    )
+    out[pressing < CONTACT_FORCE_THRESHOLD_N] = np.nan
+    return out
+
+
+def _check_supported(cfg: EnvConfig) -> None:
+    """Raise EnvConfigError for a configuration the vectorised environment does not play."""
+    refused = {
+        "engine": cfg.engine != "mujoco",
+        "sensor_noise": any(v > 0 for v in SensorNoise.parse(cfg.sensor_noise).as_dict().values()),
+        "link_mass_error": cfg.link_mass_error > 0,
+        "floor_height_error_m": cfg.floor_height_error_m > 0,
+        "actions": cfg.actions != "torso",
+        "render_mode": cfg.render_mode is not None,
+    }
+    for field, bad in refused.items():
+        if bad:
+            raise EnvConfigError(
+                f"H5MotionVectorEnv: {field}={getattr(cfg, field)!r} is not supported (it plays {SUPPORTED}, "
+                "engine='mujoco', no sensor noise, per-episode model or floor errors, or rendering)",
+                field=field,
+            )
+
+
+def _check_limbs(env: H5MotionEnv) -> None:
+    """Raise H5GymError for a robot whose contact limbs are solved numerically (no batched IK)."""
+    from h5gym.dynamics.kinematics import LimbTargets
+
+    numeric = [ik.limb.name for ik in env.plan.ik_limbs if type(ik.targets) is not LimbTargets]
+    if numeric:
+        env.close()
+        raise H5GymError(
+            f"H5MotionVectorEnv: robot {env.plan.robot.name!r} solves limbs {', '.join(numeric)} "
+            "numerically; the vectorised environment needs closed-form limbs"
+        )
