@@ -359,6 +359,24 @@ def step_capture_limits(
     }
 
 
+def no_step_limit_Ns(plan: MotionPlan, time_s: float, direction: Sequence[float] | np.ndarray) -> float:
+    """J_max = m ω d of an impulse at ``time_s`` (s) along ``direction`` (world x, y): at the
+    sample nearest it, the plan's DCM to the edge of the support polygon of the contacts the plan
+    loads (0 from outside; :func:`~h5gym.dynamics.stabilizer.push_limit_Ns`)."""
+    i = min(max(round(time_s / plan.traj.dt), 0), len(plan.t) - 1)
+    corners = [
+        contact.corners(plan.contact_position[i, k], plan.contact_rotation[i, k])[:, :2]
+        for k, contact in enumerate(plan.robot.contacts.values())
+        if plan.contact_active[i, k]
+    ]
+    if not corners:
+        return 0.0
+    omega = math.sqrt(GRAVITY / max(float(plan.cog_height[i]), 1e-3))
+    dcm = capture_point(plan.cog[i, :2].tolist(), plan.cog_velocity[i, :2].tolist(), omega)
+    hull = convex_hull(np.concatenate(corners).tolist())
+    return push_limit_Ns(dcm, np.asarray(direction[:2], dtype=float), hull, plan.robot.mass, omega)
+
+
 def capture_point_limit(make_env: Callable[[Mapping[str, Any]], Any], seed: int) -> dict[str, float]:
     """The no-step limit J_max (N·s) of the random push of ``seed``: a figure of the plan.
 
@@ -378,12 +396,9 @@ def capture_point_limit(make_env: Callable[[Mapping[str, Any]], Any], seed: int)
         env.reset(seed=seed)
         base = env.unwrapped
         push = base.episode.pushes[-1]
-        corners, i = base.planned_support(push.time_s)
         plan = base.plan
-        omega = math.sqrt(GRAVITY / max(float(plan.cog_height[i]), 1e-3))
-        dcm = capture_point(plan.cog[i, :2].tolist(), plan.cog_velocity[i, :2].tolist(), omega)
         direction = np.asarray(push.force_N[:2], dtype=float)
-        limit = push_limit_Ns(dcm, direction, convex_hull(corners.tolist()), plan.robot.mass, omega)
+        limit = no_step_limit_Ns(plan, push.time_s, direction)
         gains = OnlineGains()
         steps = step_capture_limits(
             plan,
