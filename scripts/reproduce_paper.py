@@ -4,9 +4,10 @@ Table 1: iterations until the mean ZMP error E < 5 mm for K = 0.1, 0.3, 0.5, 0.7
 squat and the stand-up with arms from sitting (built-in motions, default parameters; the stand-up
 with the pelvis already off the seat as an extra row). Fig. 13: E against iteration for the walk.
 Fig. 14: computation time against trajectory length (walks of 1 to 38 steps), which the paper shows
-growing linearly.
+growing linearly: the process's CPU time of each equilibration (one thread), which waiting for a
+core on a shared machine does not inflate, and the same in passes.
 
-    python scripts/reproduce_paper.py [--out docs] [--table1-only]
+    python scripts/reproduce_paper.py [--out docs] [--table1-only | --fig14-only]
 
 Writes docs/paper.md (tables) and docs/img/table1_convergence.png, docs/img/fig14_time_vs_length.png.
 """
@@ -17,6 +18,8 @@ import argparse
 import json
 import os
 import sys
+import time
+from dataclasses import replace
 from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -45,14 +48,127 @@ PAPER: dict[str, tuple[int | None, ...] | None] = {
 ROBOTS = {"stand_up_seated": "h5_seated"}
 
 
+def time_against_length(out: Path, max_length_steps: int) -> dict[str, object]:
+    """Fig. 14: walks of 1 to ``max_length_steps`` steps equilibrated with K = 0.5 and the automatic
+    gain, 5 runs each: the median CPU time (one thread) against the length, a line fitted to it, and
+    the slope in passes per second of motion; writes the figure and the fig14 section of paper.md
+    under ``out``, returns ``{"fig14": fits}``."""
+    robot = load_robot("h5")
+    # Time against length, fixed K = 0.5 and the automatic gain, in CPU ms and in CPU passes; every
+    # run from a fresh copy of the input (its IK targets computed again), as h5gym generate does.
+    plugin = get_plugin("walk")()
+    gains14: dict[str, float | str] = {"K = 0.5": 0.5, "auto": "auto"}
+    fig14: dict[str, list[tuple[float, float, float, int]]] = {g: [] for g in gains14}
+    clock = time.process_time
+    for steps in np.unique(np.geomspace(1, max_length_steps, 8).astype(int)):
+        wbt = plugin.build(plugin.Params(steps=int(steps), settle_time=0.5), robot, [], 0.005)
+        for label, gain in gains14.items():
+            secs, passes = [], []
+            for _ in range(5):
+                start = clock()
+                r = equilibrate(replace(wbt), gain=gain, progress=False)
+                secs.append(clock() - start)
+                passes.append(secs[-1] / rnea_pass_s(robot, r.q, wbt.dt, clock=clock))
+            sec = float(np.median(secs))
+            fig14[label].append((wbt.duration, sec, float(np.median(passes)), r.evaluations))
+            print("length", wbt.duration, label, sec, flush=True)
+    fits = {}
+    for label, rows14 in fig14.items():
+        dur, sec, passes, _ = (np.array(c, dtype=float) for c in zip(*rows14, strict=True))
+        slope, intercept = np.polyfit(dur, sec, 1)
+        # the slope in passes: seconds of equilibration per second of motion over a pass's
+        pass_per_s = float(np.median(sec / passes / dur))  # one pass, s per second of motion
+        resid = float(np.max(np.abs(sec - (slope * dur + intercept)) / sec))
+        fits[label] = {
+            "duration_s": dur.tolist(),
+            "elapsed_s": sec.tolist(),
+            "passes": passes.tolist(),
+            "slope_s_per_s": slope,
+            "intercept_s": intercept,
+            "max_relative_residual": resid,
+            "slope_passes": slope / pass_per_s,
+        }
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    for label, fit in fits.items():
+        dur, sec = np.array(fit["duration_s"]), np.array(fit["elapsed_s"])
+        ax.plot(dur, sec * 1e3, "o", label=f"{label} (median of 5)")
+        ax.plot(
+            dur,
+            (fit["slope_s_per_s"] * dur + fit["intercept_s"]) * 1e3,
+            "-",
+            label=f"{label}: {fit['slope_s_per_s'] * 1e3:.2f} ms = {fit['slope_passes']:.2f} passes per s",
+        )
+    ax.set_xlabel("trajectory length (s)")
+    ax.set_ylabel("equilibration CPU time, one thread (ms)")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    ax.set_title("Computation time against walk length (fig. 14)")
+    fig.tight_layout()
+    (out / "img").mkdir(parents=True, exist_ok=True)
+    fig.savefig(out / "img" / "fig14_time_vs_length.png", dpi=110)
+    update_section(
+        out / "paper.md",
+        "fig14",
+        "\n".join(
+            [
+                "## Fig. 14: computation time against trajectory length",
+                "",
+                table(
+                    ["walk (s)", *[f"{g} {c}" for g in fig14 for c in ("CPU ms", "passes", "evaluations")]],
+                    [
+                        [round(fig14["auto"][i][0], 1)]
+                        + [
+                            v
+                            for g in fig14
+                            for v in (
+                                round(fig14[g][i][1] * 1e3, 1),
+                                round(fig14[g][i][2], 2),
+                                fig14[g][i][3],
+                            )
+                        ]
+                        for i in range(len(fig14["auto"]))
+                    ],
+                ),
+                "",
+                f"`python scripts/reproduce_paper.py --fig14-only` on {machine()}: the process's CPU "
+                "time of each equilibration (one thread, median of 5, every run from a fresh copy of "
+                "the input), which waiting for a core on a shared machine does not inflate. A pass is "
+                "one `pin.rneaInParallel` (one thread, full model) over the result trajectory, its CPU "
+                "time measured in the same process after every run: the cost in passes does not grow "
+                "with the length, so the time is linear in it.",
+                "",
+                *[
+                    f"{g}: {f['slope_s_per_s'] * 1e3:.2f} CPU ms per second of motion "
+                    f"+ {f['intercept_s'] * 1e3:.1f} ms (largest relative residual "
+                    f"{f['max_relative_residual']:.1%}); slope {f['slope_passes']:.2f} passes."
+                    for g, f in fits.items()
+                ],
+                "",
+                "![time vs length](img/fig14_time_vs_length.png)",
+            ]
+        ),
+    )
+    return {"fig14": fits}
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="docs")
     ap.add_argument("--max-length-steps", type=int, default=38)
-    ap.add_argument("--table1-only", action="store_true", help="Table 1 and fig. 13 only (no fig. 14)")
+    only = ap.add_mutually_exclusive_group()
+    only.add_argument("--table1-only", action="store_true", help="Table 1 and fig. 13 only (no fig. 14)")
+    only.add_argument("--fig14-only", action="store_true", help="fig. 14 only (Table 1 and fig. 13 kept)")
     args = ap.parse_args()
     out = Path(args.out)
     data: dict[str, object] = {"machine": machine()}
+    if args.fig14_only:
+        old = json.loads((out / "paper.json").read_text()) if (out / "paper.json").exists() else {}
+        (out / "paper.json").write_text(
+            json.dumps({**old, **time_against_length(out, args.max_length_steps)}, indent=1)
+        )
+        return 0
     table1 = {}
     curves = {}
     for motion in PAPER:
@@ -133,97 +249,9 @@ def main() -> int:
         update_section(out / "paper.md", "table1", table1_text)
         print(t1)
         return 0
-    robot = load_robot("h5")
-    # Fig. 14: time against length, fixed K = 0.5 and the automatic gain, in ms and in passes.
-    plugin = get_plugin("walk")()
-    gains14: dict[str, float | str] = {"K = 0.5": 0.5, "auto": "auto"}
-    fig14: dict[str, list[tuple[float, float, float, int]]] = {g: [] for g in gains14}
-    for steps in np.unique(np.geomspace(1, args.max_length_steps, 8).astype(int)):
-        wbt = plugin.build(plugin.Params(steps=int(steps), settle_time=0.5), robot, [], 0.005)
-        for label, gain in gains14.items():
-            runs = [equilibrate(wbt, gain=gain, progress=False) for _ in range(5)]
-            passes = [r.elapsed_s / rnea_pass_s(robot, r.q, wbt.dt) for r in runs]
-            sec = float(np.median([r.elapsed_s for r in runs]))
-            fig14[label].append((wbt.duration, sec, float(np.median(passes)), runs[0].evaluations))
-            print("length", wbt.duration, label, sec, flush=True)
-    fits = {}
-    for label, rows14 in fig14.items():
-        dur, sec, passes, _ = (np.array(c, dtype=float) for c in zip(*rows14, strict=True))
-        slope, intercept = np.polyfit(dur, sec, 1)
-        # the slope in passes: seconds of equilibration per second of motion over a pass's
-        pass_per_s = float(np.median(sec / passes / dur))  # one pass, s per second of motion
-        resid = float(np.max(np.abs(sec - (slope * dur + intercept)) / sec))
-        fits[label] = {
-            "duration_s": dur.tolist(),
-            "elapsed_s": sec.tolist(),
-            "passes": passes.tolist(),
-            "slope_s_per_s": slope,
-            "intercept_s": intercept,
-            "max_relative_residual": resid,
-            "slope_passes": slope / pass_per_s,
-        }
-    data["fig14"] = fits
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6.5, 4))
-    for label, fit in fits.items():
-        dur, sec = np.array(fit["duration_s"]), np.array(fit["elapsed_s"])
-        ax.plot(dur, sec * 1e3, "o", label=f"{label} (median of 5)")
-        ax.plot(
-            dur,
-            (fit["slope_s_per_s"] * dur + fit["intercept_s"]) * 1e3,
-            "-",
-            label=f"{label}: {fit['slope_s_per_s'] * 1e3:.2f} ms per s",
-        )
-    ax.set_xlabel("trajectory length (s)")
-    ax.set_ylabel("equilibration time (ms)")
-    ax.grid(alpha=0.3)
-    ax.legend()
-    ax.set_title("Computation time against walk length (fig. 14)")
-    fig.tight_layout()
-    (out / "img").mkdir(parents=True, exist_ok=True)
-    fig.savefig(out / "img" / "fig14_time_vs_length.png", dpi=110)
+    data.update(time_against_length(out, args.max_length_steps))
     (out / "paper.json").write_text(json.dumps(data, indent=1))
     update_section(out / "paper.md", "table1", table1_text)
-    update_section(
-        out / "paper.md",
-        "fig14",
-        "\n".join(
-            [
-                "## Fig. 14: computation time against trajectory length",
-                "",
-                table(
-                    ["walk (s)", *[f"{g} {c}" for g in fig14 for c in ("ms", "passes", "evaluations")]],
-                    [
-                        [round(fig14["auto"][i][0], 1)]
-                        + [
-                            v
-                            for g in fig14
-                            for v in (
-                                round(fig14[g][i][1] * 1e3, 1),
-                                round(fig14[g][i][2], 2),
-                                fig14[g][i][3],
-                            )
-                        ]
-                        for i in range(len(fig14["auto"]))
-                    ],
-                ),
-                "",
-                "A pass is one `pin.rneaInParallel` (one thread, full model) over the result trajectory, "
-                "measured in the same process: the cost in passes does not grow with the length, so the "
-                "time is linear in it.",
-                "",
-                *[
-                    f"{g}: {f['slope_s_per_s'] * 1e3:.2f} ms per second of motion "
-                    f"+ {f['intercept_s'] * 1e3:.1f} ms (largest relative residual "
-                    f"{f['max_relative_residual']:.1%}); slope {f['slope_passes']:.2f} passes."
-                    for g, f in fits.items()
-                ],
-                "",
-                "![time vs length](img/fig14_time_vs_length.png)",
-            ]
-        ),
-    )
     print(t1)
     return 0
 
