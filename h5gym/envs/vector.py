@@ -21,10 +21,11 @@ errors drawn per episode (``link_mass_error``, ``floor_height_error_m``), the ``
 ``torso+step`` actions, rendering, robots with numerically solved limbs.
 
 Per step, ``info`` holds per-environment arrays (each with Gymnasium's ``_key`` mask): ``time_s``,
-``zmp_measured``, ``zmp_desired``, ``cog``, ``cog_velocity``, ``cog_desired``,
-``cog_velocity_desired``, ``torso_position``, ``torso_position_desired``, ``torso_offset_m``,
-``normal_force``, ``contact_cop``, ``fallen``, ``ik_failed`` and the reward terms, as the single
-environment's keys of those names.
+``zmp_measured``, ``zmp_desired``, ``cog``, ``cog_desired``, ``cog_velocity_desired``,
+``torso_position``, ``torso_position_desired``, ``torso_offset_m``, ``normal_force``, ``fallen``,
+``ik_failed`` and the reward terms, as the single environment's keys of those names (the
+patches' centres of pressure: :meth:`MujocoBatch.cop <h5gym.sim.mujoco_vec.MujocoBatch.cop>` of
+:attr:`H5MotionVectorEnv.batch`; the measured COG velocity is not computed).
 """
 
 from __future__ import annotations
@@ -415,7 +416,7 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         configurations ``q`` (N, 7+n) after clipped actions (N, n_a), as :class:`H5MotionEnv
         <h5gym.envs.h5_motion.H5MotionEnv>` computes them one by one."""
         nenv = self.num_envs
-        v = self.batch.velocity(q)
+        v = self.batch.velocity()
         sensing = self.batch.sensing()
         s = np.minimum(self._k * self._sub, self._last)
         t = self._t_phys[s]
@@ -427,7 +428,7 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         zmp_desired, cog_desired, cog_velocity_desired, torso_desired, _, _ = (
             row[:, lo:hi] for lo, hi in self._row_slices
         )
-        zmp = sensing.zmp.copy()
+        zmp = sensing.zmp
         slanted = self._slanted[nearest]
         if slanted.any():
             zmp[slanted] = _plane_zmp(
@@ -437,14 +438,10 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
                 self._support_normal[nearest[slanted]],
             )
         force = sensing.normal_force
-        cop = sensing.cop
-        cop[cop != cop] = 0.0
         cog = np.empty((nenv, 3))
-        cog_velocity = np.empty((nenv, 3))
         model, data = self._pin_model, self._pin_data
         for j in range(nenv):
-            cog[j] = pin.centerOfMass(model, data, q[j], v[j])
-            cog_velocity[j] = data.vcom[0]
+            cog[j] = pin.centerOfMass(model, data, q[j])
         torso = q[:, :3]
         airborne = np.isnan(zmp[:, 0])
         w = self.template.reward_weights
@@ -490,14 +487,12 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             "zmp_measured": zmp,
             "zmp_desired": zmp_desired,
             "cog": cog,
-            "cog_velocity": cog_velocity,
             "cog_desired": cog_desired,
             "cog_velocity_desired": cog_velocity_desired,
             "torso_position": torso,
             "torso_position_desired": torso_desired,
             "torso_offset_m": self._offset.copy(),
             "normal_force": force,
-            "contact_cop": cop,
             "fallen": fallen,
             "ik_failed": self._ik_failed.copy(),
             **rewards,

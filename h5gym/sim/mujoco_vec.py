@@ -118,15 +118,12 @@ class BatchSensing:
         total_force: net contact force on each robot, N, (N, 3).
         total_moment: its moment about the world origin, N·m, (N, 3).
         normal_force: force along each contact patch's normal, N, (N, k).
-        cop: each patch's centre of pressure on its plane, m, (N, k, 3); NaN where the patch's
-            normal force is below ``CONTACT_FORCE_THRESHOLD_N``.
         zmp: ZMP on the floor, m, (N, 3) (NaN when the robot presses less than the threshold).
     """
 
     total_force: np.ndarray
     total_moment: np.ndarray
     normal_force: np.ndarray
-    cop: np.ndarray
     zmp: np.ndarray
 
 
@@ -222,54 +219,56 @@ class MujocoBatch:
         """q (N, 7+n): root position, m, quaternion (x, y, z, w), joint angles, rad."""
         return self.state[:, self._q_index]
 
-    def velocity(self, q: np.ndarray) -> np.ndarray:
-        """v (N, 6+n) at configurations ``q``: root linear velocity in the root frame, m/s, angular
-        velocity in the root frame, rad/s, joint rates, rad/s."""
-        v = self.state[:, self._v_index]
-        x, y, z, w = q[:, 3], q[:, 4], q[:, 5], q[:, 6]
-        # Rᵀ of the root's rotation times MuJoCo's world-frame linear velocity.
-        rows = np.stack(
-            [
-                np.stack([1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)], axis=-1),
-                np.stack([2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x)], axis=-1),
-                np.stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)], axis=-1),
-            ],
-            axis=1,
-        )
-        v[:, :3] = np.einsum("nij,nj->ni", rows, v[:, :3])
-        return v
+    def velocity(self) -> np.ndarray:
+        """v (N, 6+n) but for the root's linear velocity: MuJoCo's, in the world frame, m/s; then the
+        root's angular velocity in the root frame, rad/s, and the joint rates, rad/s."""
+        return self.state[:, self._v_index]
 
     def sensing(self) -> BatchSensing:
         """The contact sensors' readings of every world at its last physics step."""
         s = self.sensordata
         r = s[:, self._robot_slice]
-        found = r[:, 0] > 0
-        # The sensor reports what the robot exerts on its environment: the negated force on it.
-        force_s, torque_s, centroid = r[:, 1:4], r[:, 4:7], r[:, 7:10]
-        force = -force_s
-        moment = -(torque_s + np.cross(centroid, force_s))
-        moment[~found] = 0.0
+        # The sensor reports what the robot exerts on its environment: the negated force on it,
+        # and the torque about the contacts' centroid c: M_O = -(T + c × F_sensor).
+        force = -r[:, 1:4]
+        moment = _cross(r[:, 7:10], force) - r[:, 4:7]
+        moment[r[:, 0] == 0] = 0.0
         patch = s[:, self._patch_columns]  # (N, k, 15)
-        p_force, p_torque, p_centroid = patch[..., 0:3], patch[..., 3:6], patch[..., 6:9]
-        origin, normal = patch[..., 9:12], patch[..., 12:15]
-        normal_force = -np.einsum("nkj,nkj->nk", normal, p_force)
-        # The patch wrench's point on the patch plane: o + (n × M_o) / (n · f), with M_o its
-        # moment about the frame origin o (the sensor's signs cancel in the ratio).
-        moment_o = p_torque + np.cross(p_centroid - origin, p_force)
-        loaded = normal_force >= CONTACT_FORCE_THRESHOLD_N
-        cop = origin + np.cross(normal, moment_o) / np.where(loaded, -normal_force, 1.0)[..., None]
-        cop[~loaded] = np.nan
+        normal_force = -(patch[..., 12:15] * patch[..., 0:3]).sum(axis=-1)
         h = self.floor_height
         fz = force[:, 2]
         pressing = fz >= CONTACT_FORCE_THRESHOLD_N
         safe = np.where(pressing, fz, 1.0)
-        zmp = np.stack(
-            [
-                (h * force[:, 0] - moment[:, 1]) / safe,
-                (moment[:, 0] + h * force[:, 1]) / safe,
-                np.full_like(fz, h),
-            ],
-            axis=-1,
-        )
+        zmp = np.empty((self.num_worlds, 3))
+        zmp[:, 0] = (h * force[:, 0] - moment[:, 1]) / safe
+        zmp[:, 1] = (moment[:, 0] + h * force[:, 1]) / safe
+        zmp[:, 2] = h
         zmp[~pressing] = np.nan
-        return BatchSensing(force, moment, normal_force, cop, zmp)
+        return BatchSensing(force, moment, normal_force, zmp)
+
+    def cop(self) -> np.ndarray:
+        """Each patch's centre of pressure on its plane at the last physics step, world, m,
+        (N, k, 3): the point of the plane about which the patch's contact moment has no tangential
+        part; NaN where the patch's normal force is under ``CONTACT_FORCE_THRESHOLD_N``."""
+        patch = self.sensordata[:, self._patch_columns]
+        p_force, p_torque, p_centroid = patch[..., 0:3], patch[..., 3:6], patch[..., 6:9]
+        origin, normal = patch[..., 9:12], patch[..., 12:15]
+        normal_force = -(normal * p_force).sum(axis=-1)
+        # o + (n × M_o) / (n · f), M_o the moment about the frame origin o (the sensor's signs
+        # cancel in the ratio).
+        moment_o = p_torque + _cross(p_centroid - origin, p_force)
+        loaded = normal_force >= CONTACT_FORCE_THRESHOLD_N
+        cop = origin + _cross(normal, moment_o) / np.where(loaded, -normal_force, 1.0)[..., None]
+        cop[~loaded] = np.nan
+        return cop
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b over the last axis (3) (np.cross's axis handling costs more than the products)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    out[..., 0] = a1 * b2 - a2 * b1
+    out[..., 1] = a2 * b0 - a0 * b2
+    out[..., 2] = a0 * b1 - a1 * b0
+    return out
