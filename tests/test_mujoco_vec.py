@@ -1,0 +1,184 @@
+"""The vectorised MuJoCo environment plays the same episodes as N single MuJoCo environments.
+
+The reference is Gymnasium's own :class:`~gymnasium.vector.SyncVectorEnv` (``vectorization_mode="sync"``)
+of the single environment in bare playback with the vectorised one's physics
+(``world_options={"cold_start_runs": True}``): the same seeds and actions give the same
+observations and terminations bit for bit, with Gymnasium's next-step autoreset, and the same
+rewards to 1e-12 (the ZMP's contact wrench comes from MuJoCo's contact sensor there and from
+MuJoCo's contact list here, summed in another order: they differ in the last bits).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from h5gym.errors import EnvConfigError, H5GymError
+from h5gym.sim import engine_available
+
+if not engine_available("mujoco"):
+    pytest.skip("the mujoco extra is not installed (make setup-mujoco)", allow_module_level=True)
+
+from gymnasium.vector import AutoresetMode
+from gymnasium.vector.utils import batch_space
+
+import h5gym.envs.vector as vector
+from h5gym.envs import make_env
+
+#: Reward agreement with the single environments (see the module docstring).
+REWARD_TOL = 1e-12
+
+
+def vector_env(motion: Path, num_envs: int, **kwargs: Any) -> gym.vector.VectorEnv:
+    return gym.make_vec(
+        "H5Motion-v0",
+        num_envs=num_envs,
+        vectorization_mode="vector_entry_point",
+        motion=str(motion),
+        engine="mujoco",
+        **kwargs,
+    )
+
+
+def single_envs(motion: Path, num_envs: int, **kwargs: Any) -> gym.vector.VectorEnv:
+    return gym.make_vec(
+        "H5Motion-v0",
+        num_envs=num_envs,
+        vectorization_mode="sync",
+        motion=str(motion),
+        engine="mujoco",
+        controller=None,
+        world_options={"cold_start_runs": True},
+        **kwargs,
+    )
+
+
+def actions(num_envs: int, steps: int, moving: list[int], seed: int = 0) -> np.ndarray:
+    """(steps, N, 2) float32: white noise over the whole action box for the ``moving`` envs (it
+    makes the walk fall), zero for the others."""
+    out = np.zeros((steps, num_envs, 2), dtype=np.float32)
+    out[:, moving] = np.random.default_rng(seed).uniform(-1.0, 1.0, (steps, len(moving), 2))
+    return out
+
+
+def test_same_episodes_as_single_envs(short_walk: Path) -> None:
+    """Seven environments, one still and six with random actions (the batched IK: six or more
+    moving torsos), random pushes, one and a half episodes' worth of steps: the same observations,
+    terminations and truncations as seven single environments bit for bit, through falls,
+    truncations and autoresets, and the same rewards and sensed quantities to rounding."""
+    n = 7
+    kwargs = {"push_impulse_Ns": 8.0}
+    venv, senv = vector_env(short_walk, n, **kwargs), single_envs(short_walk, n, **kwargs)
+    steps = int(venv.unwrapped.template.max_episode_steps * 1.5)  # type: ignore[attr-defined]
+    obs_v, info_v = venv.reset(seed=11)
+    obs_s, info_s = senv.reset(seed=11)
+    assert np.array_equal(obs_v, obs_s)
+    ends = {"terminated": 0, "truncated": 0}
+    for a in actions(n, steps, list(range(1, n))):
+        obs_v, rew_v, term_v, trunc_v, info_v = venv.step(a)
+        obs_s, rew_s, term_s, trunc_s, info_s = senv.step(a)
+        assert np.array_equal(obs_v, obs_s)
+        assert np.array_equal(term_v, term_s) and np.array_equal(trunc_v, trunc_s)
+        np.testing.assert_allclose(rew_v, rew_s, rtol=0, atol=REWARD_TOL)
+        for key in ("cog", "torso_position", "torso_offset_m", "zmp_desired", "ik_failed", "fallen"):
+            assert np.array_equal(info_v[key], info_s[key]), key
+        np.testing.assert_allclose(info_v["zmp_measured"], info_s["zmp_measured"], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(info_v["normal_force"], info_s["normal_force"], rtol=1e-12, atol=1e-9)
+        ends["terminated"] += int(term_v.sum())
+        ends["truncated"] += int(trunc_v.sum())
+    # The run went through both kinds of ends (and so through autoresets).
+    assert ends["terminated"] > 0 and ends["truncated"] > 0, ends
+    venv.close()
+    senv.close()
+
+
+def test_spaces_and_autoreset_mode(short_walk: Path) -> None:
+    """The single spaces are the single environment's, the batched ones Gymnasium's batch of them;
+    the autoreset mode is next-step; observations are in their space."""
+    venv = vector_env(short_walk, 3)
+    single = make_env(short_walk, controller=None, engine="mujoco")
+    assert venv.single_observation_space == single.observation_space
+    assert venv.single_action_space == single.action_space
+    assert venv.observation_space == batch_space(single.observation_space, 3)
+    assert venv.action_space == batch_space(single.action_space, 3)
+    assert venv.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+    obs, _ = venv.reset(seed=0)
+    assert venv.observation_space.contains(obs)
+    single.close()
+    venv.close()
+
+
+def test_a_fall_leaves_the_others_alone(short_walk: Path) -> None:
+    """Environment 1 falls under white-noise actions while 0 and 2 stand still: their observations
+    are those of a run in which environment 1 stands still too, bit for bit."""
+    steps = 400
+    falling = actions(3, steps, [1], seed=3)
+    runs = []
+    for a_run in (falling, np.zeros_like(falling)):
+        venv = vector_env(short_walk, 3)
+        venv.reset(seed=0)
+        observed, fell = [], np.zeros(3, dtype=bool)
+        for a in a_run:
+            obs, _, terminated, _, _ = venv.step(a)
+            observed.append(obs)
+            fell |= terminated
+        runs.append((np.array(observed), fell))
+        venv.close()
+    (obs_fall, fell), (obs_still, still_fell) = runs
+    assert fell.tolist() == [False, True, False] and not still_fell.any()
+    assert np.array_equal(obs_fall[:, [0, 2]], obs_still[:, [0, 2]])
+    assert not np.array_equal(obs_fall[:, 1], obs_still[:, 1])
+
+
+def test_centres_of_pressure_match_the_world(short_walk: Path) -> None:
+    """MujocoBatch.cop (from MuJoCo's contact sensors) against the world's sensing (from its contact
+    list) after the same steps: the same loaded patches, the points within 0.05 mm (the world's
+    centre of pressure is the contact points' own, at their depth in the floor; the sensors' the
+    point of the patch plane)."""
+    venv = vector_env(short_walk, 1)
+    single = make_env(short_walk, controller=None, engine="mujoco", world_options={"cold_start_runs": True})
+    venv.reset(seed=0)
+    single.reset(seed=0)
+    a = np.zeros((1, 2), dtype=np.float32)
+    for k in range(300):
+        venv.step(a)
+        single.step(a[0])
+        if k % 25 == 0:
+            cop = venv.unwrapped.batch.cop()[0]  # type: ignore[attr-defined]
+            world = single.unwrapped.world.sensing().cop  # type: ignore[attr-defined]
+            assert np.array_equal(np.isnan(cop), np.isnan(world))
+            loaded = ~np.isnan(world)
+            assert loaded.any()
+            np.testing.assert_allclose(cop[loaded], world[loaded], rtol=0, atol=5e-5)
+    single.close()
+    venv.close()
+
+
+def test_unsupported_options_fail_in_one_line(short_walk: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A controller, another engine, sensor noise or a missing MuJoCo: one clear line each."""
+    cases: list[tuple[dict[str, Any], type[Exception], str]] = [
+        ({"engine": "mujoco", "controller": "torso_compliance"}, H5GymError, "controller=None"),
+        ({"engine": "mujoco", "compensator": True}, H5GymError, "controller=None"),
+        ({}, H5GymError, "engine='mujoco'"),
+        ({"engine": "pybullet", "controller": None}, H5GymError, "engine='mujoco'"),
+        ({"engine": "mujoco", "sensor_noise": 0.01}, EnvConfigError, "sensor_noise"),
+        ({"engine": "mujoco", "actions": "torso+feet"}, EnvConfigError, "actions"),
+    ]
+    for kwargs, error, words in cases:
+        with pytest.raises(error) as info:
+            gym.make_vec(
+                "H5Motion-v0",
+                num_envs=2,
+                vectorization_mode="vector_entry_point",
+                motion=str(short_walk),
+                **kwargs,
+            )
+        message = str(info.value)
+        assert words in message and "\n" not in message, message
+    monkeypatch.setattr(vector, "engine_available", lambda engine: False)
+    with pytest.raises(H5GymError, match="make setup-mujoco"):
+        vector.make_vector_env(2, short_walk, engine="mujoco")
