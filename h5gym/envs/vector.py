@@ -300,8 +300,10 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             target[:, self._residual_columns] += a[:, self._joint_start :] * env.joint_residual_rad
         self._start_pushes(rows, self._t_phys[start] + sub / env.physics_hz - 1e-12)
         change = target - correction
-        for n in np.unique(end - start).tolist():
-            group = np.flatnonzero(end - start == n)
+        steps = end - start
+        lengths = [sub] if (steps == sub).all() else np.unique(steps).tolist()  # shorter: the last
+        for n in lengths:
+            group = np.flatnonzero(steps == n)
             idx = start[group, None] + np.arange(n)
             ramp = self._ramp if n == sub else (np.arange(n) / n)[:, None]
             dc = change[group, None, :]
