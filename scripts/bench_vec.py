@@ -1,0 +1,262 @@
+"""Benchmark: the vectorised MuJoCo environment against its mj_step floor and the single environments.
+
+In one process, for the walk at the default rates (1 kHz physics, 200 Hz control), bare playback:
+``gymnasium.make_vec("H5Walk-v0", num_envs=N, vectorization_mode="vector_entry_point",
+engine="mujoco")`` for each N, with zero actions and with random ones (one per environment,
+uniform in ±0.3 of the action box, held: every step solves the legs' IK), against
+
+- its floor, ``mj_step`` alone on the same model for the same N worlds and simulated time: the
+  run's controls (recorded from the batch's calls) replayed by one ``mujoco.rollout`` over the N
+  worlds, no Python between the steps (the solver warm-started from step to step, as ``mj_step``
+  in a loop does);
+- the same controls replayed by one rollout per control step (the environment's own physics:
+  the warm start cleared at each control step), checked to end in the run's final states bit for
+  bit: what the environment's Python adds is its time over this replay;
+- the single environments (``gymnasium.make``, one world per Python call), PyBullet and MuJoCo,
+  with the same kind of action.
+
+Every figure is this process's CPU time (``time.process_time``); the configurations alternate
+within each repeat and the medians are reported.
+
+    python scripts/bench_vec.py [--envs 1 8 16 32] [--steps 1000] [--repeat 3] [--out out/bench_vec.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _report import machine, table, update_section
+
+import h5gym  # noqa: F401  (registers the environments)
+
+DOC = Path(__file__).resolve().parents[1] / "docs" / "benchmarks.md"
+CLOCK = time.process_time
+ENV_ID = "H5Walk-v0"
+
+
+#: Largest entry of the constant random actions (white noise in the whole box makes the walk fall).
+ACTION_SCALE = 0.3
+
+
+def actions_for(kind: str, num_envs: int, steps: int, dim: int) -> np.ndarray:
+    """The actions of a run, (steps, N, dim) float32: zeros, or one action per environment drawn
+    uniform in ±``ACTION_SCALE`` (seed 0) and held (a torso offset of up to 9 mm)."""
+    if kind == "zero":
+        return np.zeros((steps, num_envs, dim), dtype=np.float32)
+    drawn = np.random.default_rng(0).uniform(-ACTION_SCALE, ACTION_SCALE, (1, num_envs, dim))
+    return np.repeat(drawn, steps, axis=0).astype(np.float32)
+
+
+def single_run(engine: str, kind: str, steps: int) -> float:
+    """CPU s per control step of the single bare environment of ``engine``."""
+    env = gym.make(ENV_ID, engine=engine, controller=None)
+    env.reset(seed=0)
+    actions = actions_for(kind, 1, steps, env.action_space.shape[0])[:, 0]
+    try:
+        start = CLOCK()
+        for a in actions:
+            _, _, terminated, truncated, _ = env.step(a)
+            if terminated or truncated:
+                raise RuntimeError(f"{engine} single env: the walk ended during the benchmark")
+        return (CLOCK() - start) / steps
+    finally:
+        env.close()
+
+
+def vector_run(num_envs: int, kind: str, steps: int) -> dict[str, float]:
+    """CPU s per environment and control step of the vectorised environment, of its floor (one
+    rollout for the whole run) and of its physics replayed (one rollout per control step)."""
+    import mujoco
+    from mujoco import rollout
+
+    venv = gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point", engine="mujoco")
+    venv.reset(seed=0)
+    batch = venv.unwrapped.batch  # type: ignore[attr-defined]
+    initial = batch.state.copy()
+    recorded: list[np.ndarray] = []
+    run = batch.run
+
+    def recording_run(rows: np.ndarray, controls: np.ndarray, pushed: Any = None) -> None:
+        if len(rows) != num_envs or pushed is not None:
+            raise RuntimeError("an environment was reset or pushed during the benchmark")
+        recorded.append(controls)
+        run(rows, controls, pushed)
+
+    batch.run = recording_run
+    actions = actions_for(kind, num_envs, steps, venv.single_action_space.shape[0])
+    try:
+        start = CLOCK()
+        for a in actions:
+            _, _, terminated, truncated, _ = venv.step(a)
+            if terminated.any() or truncated.any():
+                raise RuntimeError("an episode ended during the benchmark: use fewer --steps")
+        total = CLOCK() - start
+    finally:
+        batch.run = run
+    final = batch.state.copy()
+    model = batch.model
+    data = mujoco.MjData(model)
+    models = [model] * num_envs
+    control = np.ascontiguousarray(np.concatenate(recorded, axis=1))
+    roller = rollout.Rollout(nthread=0)
+    start = CLOCK()
+    roller.rollout(
+        models,
+        [data],
+        initial,
+        control,
+        skip_checks=True,
+        nstep=control.shape[1],
+        state=np.empty((num_envs, control.shape[1], batch.nstate)),
+        sensordata=np.empty((num_envs, control.shape[1], model.nsensordata)),
+    )
+    floor = CLOCK() - start
+    state = initial.copy()
+    sub = recorded[0].shape[1]
+    states = np.empty((num_envs, sub, batch.nstate))
+    sensordata = np.empty((num_envs, sub, model.nsensordata))
+    start = CLOCK()
+    for controls in recorded:
+        roller.rollout(
+            models, [data], state, controls, skip_checks=True, nstep=sub, state=states, sensordata=sensordata
+        )
+        state = np.ascontiguousarray(states[:, -1])
+    replay = CLOCK() - start
+    venv.close()
+    n = num_envs * steps
+    return {
+        "env": total / n,
+        "floor": floor / n,
+        "replay": replay / n,
+        "replay_identical": float(np.array_equal(state, final)),
+    }
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--envs", type=int, nargs="+", default=[1, 8, 16, 32], help="numbers of environments N")
+    ap.add_argument("--steps", type=int, default=1000, help="control steps per measurement")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--out", default="out/bench_vec.json")
+    ap.add_argument("--no-doc", action="store_true")
+    args = ap.parse_args()
+    load = os.getloadavg()[0]
+    kinds = ("zero", "random")
+    single: dict[str, list[float]] = {f"{e}/{k}": [] for e in ("pybullet", "mujoco") for k in kinds}
+    vector: dict[str, list[dict[str, float]]] = {f"{n}/{k}": [] for n in args.envs for k in kinds}
+    for _ in range(args.repeat):
+        for kind in kinds:
+            for engine in ("pybullet", "mujoco"):
+                single[f"{engine}/{kind}"].append(single_run(engine, kind, args.steps))
+            for n in args.envs:
+                vector[f"{n}/{kind}"].append(vector_run(n, kind, args.steps))
+            load = max(load, os.getloadavg()[0])
+    med = {key: float(np.median(v)) for key, v in single.items()}
+    rows, summary = [], {}
+    for key, runs in vector.items():
+        n, kind = key.split("/")
+
+        def median(name: str, runs: list[dict[str, float]] = runs) -> float:
+            return float(np.median([r[name] for r in runs]))
+
+        env, floor, replay = median("env"), median("floor"), median("replay")
+        ratio = float(np.median([r["env"] / r["floor"] for r in runs]))
+        summary[key] = {
+            "env_s": env,
+            "floor_s": floor,
+            "replay_s": replay,
+            "env_over_floor": ratio,
+            "replay_identical": all(r["replay_identical"] == 1.0 for r in runs),
+            "x_pybullet": med[f"pybullet/{kind}"] / env,
+            "x_mujoco": med[f"mujoco/{kind}"] / env,
+        }
+        rows.append(
+            [
+                n,
+                f"{kind} action",
+                round(1.0 / floor, 1),
+                round(1.0 / env, 1),
+                round(ratio, 3),
+                round(replay / floor, 3),
+                round(med[f"pybullet/{kind}"] / env, 2),
+                round(med[f"mujoco/{kind}"] / env, 2),
+                f"{floor * 1e6:.0f} / {(replay - floor) * 1e6:.0f} / {(env - replay) * 1e6:.0f}",
+            ]
+        )
+    singles = ", ".join(f"{key.replace('/', ', ')} action {1.0 / value:.1f}" for key, value in med.items())
+    text = table(
+        [
+            "N",
+            "actions",
+            "mj_step floor, control steps per CPU s per env",
+            "vector env, control steps per CPU s per env",
+            "vector env / floor",
+            "rollout per control step / floor",
+            "x PyBullet single env",
+            "x MuJoCo single env",
+            "CPU µs per env and control step: floor / rollout per step's extra / env's Python",
+        ],
+        rows,
+    )
+    identical = all(s["replay_identical"] for s in summary.values())
+    print(text)
+    print(f"single envs, control steps per CPU s: {singles}; replays identical: {identical}")
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(
+        json.dumps(
+            {
+                "machine": machine(),
+                "load_average": load,
+                "steps": args.steps,
+                "single_s": single,
+                "vector": vector,
+                "median": summary,
+            },
+            indent=1,
+        )
+    )
+    if not args.no_doc:
+        command = " ".join(["python scripts/bench_vec.py", *sys.argv[1:]])
+        update_section(
+            DOC,
+            "bench_vec",
+            "\n".join(
+                [
+                    "### The vectorised MuJoCo environment",
+                    "",
+                    f"`{command}` on {machine()} (load average up to {load:.1f} during the run; "
+                    "every figure is the process's CPU time): "
+                    f'`gymnasium.make_vec("{ENV_ID}", num_envs=N, vectorization_mode="vector_entry_point", '
+                    'engine="mujoco")`, bare playback, 1 kHz physics, 200 Hz control, '
+                    f"{args.steps} control steps per run, medians of {args.repeat} repeats (the "
+                    "configurations alternate within each repeat), zero actions or random ones "
+                    f"(one per environment, uniform in ±{ACTION_SCALE} of the action box, held: every "
+                    "step solves the legs' IK for a torso offset of up to "
+                    f"{ACTION_SCALE * 30:.0f} mm). Floor: `mj_step` alone on the same model for "
+                    "the same N worlds and simulated time, the run's controls replayed by one "
+                    "`mujoco.rollout` over the N worlds. 'Rollout per control step': the same "
+                    "controls replayed by one rollout call per control step (the environment's "
+                    "physics, warm start cleared at each call; it ends in the run's final states "
+                    f"bit for bit: {'yes' if identical else 'NO'}). Single environments "
+                    f"(`gymnasium.make`, bare), control steps per CPU s: {singles}.",
+                    "",
+                    text,
+                ]
+            ),
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
