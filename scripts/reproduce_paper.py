@@ -93,12 +93,14 @@ def time_against_length(out: Path, max_length_steps: int) -> dict[str, object]:
     fig, ax = plt.subplots(figsize=(6.5, 4))
     for label, fit in fits.items():
         dur, sec = np.array(fit["duration_s"]), np.array(fit["elapsed_s"])
-        ax.plot(dur, sec * 1e3, "o", label=f"{label} (median of 5)")
+        (points,) = ax.plot(dur, sec * 1e3, "o", label=f"{label} (median of 5)")
         ax.plot(
             dur,
             (fit["slope_s_per_s"] * dur + fit["intercept_s"]) * 1e3,
             "-",
-            label=f"{label}: {fit['slope_s_per_s'] * 1e3:.2f} ms = {fit['slope_passes']:.2f} passes per s",
+            color=points.get_color(),
+            label=f"{label}: {fit['slope_s_per_s'] * 1e3:.2f} ms ({fit['slope_passes']:.2f} passes) "
+            "per s of motion",
         )
     ax.set_xlabel("trajectory length (s)")
     ax.set_ylabel("equilibration CPU time, one thread (ms)")
@@ -141,7 +143,8 @@ def time_against_length(out: Path, max_length_steps: int) -> dict[str, object]:
                 "",
                 *[
                     f"{g}: {f['slope_s_per_s'] * 1e3:.2f} CPU ms per second of motion "
-                    f"+ {f['intercept_s'] * 1e3:.1f} ms (largest relative residual "
+                    f"{'+' if f['intercept_s'] >= 0 else '-'} {abs(f['intercept_s']) * 1e3:.1f} ms "
+                    "(largest relative residual "
                     f"{f['max_relative_residual']:.1%}); slope {f['slope_passes']:.2f} passes."
                     for g, f in fits.items()
                 ],
