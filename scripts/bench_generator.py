@@ -10,9 +10,10 @@ momentum with finite differences).
 
     python scripts/bench_generator.py [--steps 1 3 7 15 31] [--repeat 5] [--out out/bench_generator.json]
 
-Tables: the built-in motions by method; the 10.2 s walk by gain, estimator and thread count;
-walks of several lengths (fixed K and auto, with the slope in passes per second of motion); the
-start-up of ``h5gym generate``. Prints them, writes JSON, and updates the generator section of
+Tables: the built-in motions by method; the 10.2 s walk by gain, estimator and thread count; an
+equilibration of that walk by part (the main thread's CPU time); the reduced model's batched RNEA
+alone on 1 and several threads; walks of several lengths (fixed K and auto); the start-up of
+``h5gym generate``. Prints them, writes JSON, and updates the generator section of
 docs/benchmarks.md.
 """
 
@@ -34,6 +35,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # as h5gym generate sets it (h5gym.cli.generate)
 
 import numpy as np
+import pinocchio as pin
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _report import machine, table, update_section
@@ -41,8 +43,10 @@ from _rnea_floor import rnea_pass_s
 from h5gym_plugins.walk import Walk
 
 from h5gym.cli.generate import available_cores
+from h5gym.dynamics.kinematics import LimbTargets
 from h5gym.dynamics.wbt import WholeBodyTrajectory
-from h5gym.dynamics.zmp import multibody_zmp
+from h5gym.dynamics.zmp import ZmpEvaluator, multibody_zmp
+from h5gym.equilibrium import generator
 from h5gym.equilibrium.generator import (
     EquilibrationResult,
     _evaluate_input,
@@ -126,6 +130,106 @@ def evaluation_parts(wbt: WholeBodyTrajectory, repeat: int) -> dict[str, float]:
         "evaluation": best(lambda: _evaluate_path(wbt, evaluator, wbt.torso_pos, current.cog_height)),
         "start": best(lambda: _evaluate_input(replace(wbt))),
     }
+
+
+def rnea_threads(wbt: WholeBodyTrajectory, threads: int, repeat: int) -> dict[str, float]:
+    """The reduced model's batched RNEA alone over ``wbt``'s input on 1 and ``threads`` threads, ms:
+    wall time (best and median of ``repeat`` calls, interleaved) and CPU time (median, every
+    thread's), with the CPU time of the full model's one-thread pass (``pass_cpu_ms``)."""
+    evaluator, _ = _evaluate_input(wbt, threads)
+    q = wbt.configurations()
+    qr, v, a = evaluator._qr.T, evaluator._v.T, evaluator._a.T
+    tau = np.empty((evaluator.model.nv, len(q)), order="F")
+    pools = {n: pin.ModelPool(evaluator.model, n) for n in (1, threads)}
+    pin.rneaInParallel(threads, pools[threads], qr, v, a, tau)  # the OpenMP team is started once
+    wall: dict[int, list[float]] = {1: [], threads: []}
+    cpu: dict[int, list[float]] = {1: [], threads: []}
+    for _ in range(repeat):
+        for n in (1, threads):
+            w, c = time.perf_counter(), time.process_time()
+            pin.rneaInParallel(n, pools[n], qr, v, a, tau)
+            wall[n].append(time.perf_counter() - w)
+            cpu[n].append(time.process_time() - c)
+    out = {"pass_cpu_ms": round(rnea_pass_s(wbt.robot, q, wbt.dt, clock=time.process_time) * 1e3, 3)}
+    for n in (1, threads):
+        out[f"wall_best_ms_{n}"] = round(min(wall[n]) * 1e3, 3)
+        out[f"wall_median_ms_{n}"] = round(statistics.median(wall[n]) * 1e3, 3)
+        out[f"cpu_ms_{n}"] = round(statistics.median(cpu[n]) * 1e3, 3)
+    return out
+
+
+#: The parts of an equilibration :func:`time_parts` times: label -> (owner, attribute) of the
+#: function, each part's own time (the parts it calls are their own rows).
+PARTS: dict[str, tuple[object, str]] = {
+    "batched RNEA of the reduced model (`pin.rneaInParallel`)": (pin, "rneaInParallel"),
+    "finite differences, frame rotations, columns written (`ZmpEvaluator` wrench)": (ZmpEvaluator, "_wrench"),
+    "the same: the moved columns (`moved_wrench`)": (ZmpEvaluator, "moved_wrench"),
+    "the same: the input's columns (`wrench`)": (ZmpEvaluator, "wrench"),
+    "the limbs' closed-form IK (`LimbTargets.solve`)": (LimbTargets, "solve"),
+    "the IK targets of a fresh input (`LimbTargets.closed_form_targets`)": (
+        LimbTargets,
+        "closed_form_targets",
+    ),
+    "q assembled, input and result (`configurations_from`)": (WholeBodyTrajectory, "configurations_from"),
+    "the automatic gain's model: probes, COG and momentum (`auto_model`)": (generator, "auto_model"),
+    "reduced model and work arrays (`ZmpEvaluator.__init__`)": (ZmpEvaluator, "__init__"),
+    "COG heights every 50 ms (`_cog_height`)": (generator, "_cog_height"),
+    "plane ZMP and error (`_evaluation`)": (generator, "_evaluation"),
+    "tridiagonal solves (`cog_correction`)": (generator, "cog_correction"),
+    "input checks (`validate`)": (WholeBodyTrajectory, "validate"),
+}
+
+
+def time_parts(wbt: WholeBodyTrajectory, repeat: int) -> dict[str, float]:
+    """CPU time of the main thread in each part of one equilibration of ``wbt`` (automatic gain,
+    one thread, a fresh input every run), in passes (the full model's one-thread RNEA pass, CPU
+    time, measured after every run), median of ``repeat``; ``"total"`` and ``"the rest"`` (Python,
+    the secant, checks, copies) included. Each part counts its own time only."""
+    clock = time.thread_time
+    own: dict[str, float] = {}
+    stack: list[float] = []  # time spent in the parts the current one called
+    active = [False]
+    originals = {label: getattr(owner, name) for label, (owner, name) in PARTS.items()}
+
+    def timed(label: str, f: Callable[..., object]) -> Callable[..., object]:
+        def run(*args: object, **kwargs: object) -> object:
+            if not active[0]:
+                return f(*args, **kwargs)
+            stack.append(0.0)
+            start = clock()
+            try:
+                return f(*args, **kwargs)
+            finally:
+                spent = clock() - start
+                inner = stack.pop()
+                own[label] = own.get(label, 0.0) + spent - inner
+                if stack:
+                    stack[-1] += spent
+
+        return run
+
+    runs: list[dict[str, float]] = []
+    try:
+        for label, (owner, name) in PARTS.items():
+            setattr(owner, name, timed(label, originals[label]))
+        for _ in range(repeat + 1):
+            fresh = replace(wbt)
+            own.clear()
+            active[0] = True
+            start = clock()
+            result = equilibrate(fresh, progress=False)
+            total = clock() - start
+            active[0] = False
+            unit = rnea_pass_s(wbt.robot, result.q, wbt.dt, clock=clock)
+            row = {label: own.get(label, 0.0) / unit for label in PARTS}
+            row["the rest (Python, the secant, checks, copies)"] = (total - sum(own.values())) / unit
+            row["total"] = total / unit
+            runs.append(row)
+    finally:
+        for label, (owner, name) in PARTS.items():
+            setattr(owner, name, originals[label])
+    runs = runs[1:]  # the first run warms the caches of the process
+    return {label: round(statistics.median(r[label] for r in runs), 3) for label in runs[0]}
 
 
 def startup_s(repeat: int) -> dict[str, float]:
@@ -249,6 +353,16 @@ def main() -> int:
 
     parts = evaluation_parts(wbt, 3 * args.repeat)
     print("one evaluation of the walk, passes:", parts, flush=True)
+    split = time_parts(wbt, 3 * args.repeat)
+    print("an equilibration of the walk by part, CPU passes:", split, flush=True)
+    split_text = table(
+        ["part", "CPU passes", "share"],
+        [[label, v, f"{v / split['total']:.0%}"] for label, v in split.items() if label != "total"]
+        + [["total", split["total"], "100%"]],
+    )
+    nt = max(cores, 2)
+    threads = rnea_threads(wbt, nt, 3 * args.repeat)
+    print("the reduced model's RNEA alone by threads, ms:", threads, flush=True)
 
     lengths = []
     for steps in args.steps:
@@ -293,6 +407,8 @@ def main() -> int:
                 "motions": motions,
                 "walk": walk,
                 "evaluation_parts": parts,
+                "parts_cpu_passes": split,
+                "rnea_threads": threads,
                 "lengths": lengths,
                 "startup": start,
                 "load_average": load,
@@ -334,6 +450,19 @@ def main() -> int:
                     f"evaluation {parts['evaluation']}, of which the contact wrench (reduced model's "
                     f"batched RNEA, finite differences, frame rotations) {parts['wrench']} and the legs' "
                     f"IK {parts['ik']}; the start (reduced model, the input's evaluation) {parts['start']}.",
+                    "",
+                    f"An equilibration of this walk by part (automatic gain, one thread, fresh input; the "
+                    f"main thread's CPU time over a CPU pass, median of {3 * args.repeat}; each part "
+                    "counts its own time, not the parts it calls):",
+                    "",
+                    split_text,
+                    "",
+                    f"The reduced model's batched RNEA alone over this walk ({3 * args.repeat} calls "
+                    "on each thread count, interleaved; CPU: every thread's time): 1 thread "
+                    f"{threads['wall_best_ms_1']} ms at best, {threads['wall_median_ms_1']} ms median, "
+                    f"{threads['cpu_ms_1']} ms CPU; {nt} threads {threads[f'wall_best_ms_{nt}']} ms at "
+                    f"best, {threads[f'wall_median_ms_{nt}']} ms median, {threads[f'cpu_ms_{nt}']} ms "
+                    f"CPU; a pass (full model, one thread) {threads['pass_cpu_ms']} ms CPU.",
                     "",
                     "Walks of several lengths (fig. 14's data, also in [paper.md](paper.md)):",
                     "",
