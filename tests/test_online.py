@@ -256,40 +256,40 @@ def _same_state(running: OnlineReequilibration) -> OnlineReequilibration:
 @pytest.mark.slow
 def test_step_adjustment_moves_the_foothold_just_enough_for_the_support_to_hold_the_capture_point() -> None:
     """For a DCM error the planned step cannot capture, the next foothold moves so that the support
-    polygon at the touchdown (stance sole and landed sole) holds the DCM error predicted there
-    (LIPM, ZMP at the stance sole's edge) ``capture_margin_m`` inside its edge, and no further
-    (one-step capturability); or to the shift bound. An error the planned step captures moves
-    nothing. The soles never come closer sideways than the bound."""
+    polygon at the touchdown (stance sole and landed sole) holds the DCM predicted there
+    ``capture_margin_m`` inside its edge, and no further (one-step capturability); or to the
+    shift bound. The prediction is the measured DCM's (LIPM), the ZMP held at the point of the
+    stance sole nearest the one that would bring it to the reference at the touchdown. An error
+    the planned step captures moves nothing. The soles never come closer sideways than the bound."""
     running, info, plan = _mid_swing(max_step_shift_m=0.15, step_adjustment=0.0)
-    for velocity, axis, expect_move in (
-        ((0.05, 0.0), 0, False),
-        ((0.45, 0.0), 0, True),
-        ((0.0, -0.25), 1, True),
-        ((0.9, 0.0), 0, True),
+    for velocity, expect_move in (
+        ((0.05, 0.0), False),
+        ((0.45, 0.0), True),
+        ((0.0, -0.25), True),
+        ((0.9, 0.0), True),
     ):
         controller = _same_state(running)
         j = next(k for k, s in enumerate(controller._steps) if s.land_s > 4.5 + 0.15)
         step = controller._steps[j]
         assert step.limb == "right_leg"
         omega = np.sqrt(GRAVITY / info["cog_height_m"])
-        error = np.array(velocity) / omega
         moved = controller._adjust_step(info, info["time_s"], np.zeros(2), np.array(velocity))
         assert moved == expect_move
         shift = np.array(controller._steps[j].position) - np.array(controller._planned_steps[j].position)
-        # Independently: the stance sole's edge along the error, then the LIPM to the touchdown.
-        tau = step.land_s - info["time_s"]
-        growth = np.exp(omega * tau)
-        stance = info["contact_position_desired"][controller._names.index("l_sole"), :2]
-        half = 0.5 * np.array([0.22, 0.13]) - controller.params.zmp_margin_m
-        edge = stance[axis] + np.sign(error[axis]) * half[axis] - info["zmp_desired"][axis]
-        wanted = error[axis] * growth / (growth - 1.0)  # the ZMP shift that cancels it by then
-        reach = wanted if abs(wanted) <= abs(edge) else edge
-        predicted = np.zeros(2)
-        predicted[axis] = growth * (error[axis] - reach) + reach
-        # The plan's DCM and support at the touchdown, the landed sole moved by the shift.
+        # Independently: the measured DCM, the plan's DCM at the touchdown, the ZMP that would
+        # bring the one to the other clipped into the stance sole (axis-aligned on this walk),
+        # then the LIPM to the touchdown.
+        now, i = info["time_s"], round(info["time_s"] / plan.traj.dt)
+        dcm_now = np.array(
+            capture_point(plan.cog[i, :2].tolist(), (plan.cog_velocity[i, :2] + velocity).tolist(), omega)
+        )
         i = round(step.land_s / plan.traj.dt)
         dcm = capture_point(plan.cog[i, :2].tolist(), plan.cog_velocity[i, :2].tolist(), omega)
-
+        growth = np.exp(omega * (step.land_s - now))
+        stance = info["contact_position_desired"][controller._names.index("l_sole"), :2]
+        half = 0.5 * np.array([0.22, 0.13]) - controller.params.zmp_margin_m
+        zmp = np.clip((growth * dcm_now - dcm) / (growth - 1.0), stance - half, stance + half)
+        predicted = growth * dcm_now - (growth - 1.0) * zmp - dcm
         margin = controller.params.capture_margin_m
         planned_reserve = _touchdown_reserve(plan, i, np.zeros(2), dcm, predicted) - margin
         moved_reserve = _touchdown_reserve(plan, i, shift, dcm, predicted) - margin
@@ -311,12 +311,17 @@ def test_step_adjustment_moves_the_foothold_just_enough_for_the_support_to_hold_
 def test_step_timing_lands_a_step_at_its_bound_sooner() -> None:
     """With ``step_timing=1``, a DCM error the foothold cannot capture within its bound (0.15 m)
     also brings the touchdown forward to ``min_swing_s`` after the later of lift-off and now, on
-    the plan's grid, and every later step by as much; the base then gets the rebuilt contact
+    the plan's grid, the later steps kept at their times (``retime_later=1``: by as much); the base then gets the rebuilt contact
     schedule (the sole loaded from the new touchdown, where the plan still swings it) and the sole
     the rebuilt height (on the floor). An error the planned step captures re-times nothing."""
     running, info, plan = _mid_swing(step_adjustment=0.0, step_timing=1.0)
-    for velocity, expect_sooner in (((0.05, 0.0), False), ((0.9, 0.0), True)):
+    for velocity, expect_sooner, later in (
+        ((0.05, 0.0), False, 0.0),
+        ((0.9, 0.0), True, 0.0),
+        ((0.9, 0.0), True, 1.0),
+    ):
         controller = _same_state(running)
+        controller.params = replace(controller.params, retime_later=later)
         j = next(k for k, s in enumerate(controller._steps) if s.land_s > info["time_s"] + 0.15)
         before = list(controller._steps)
         controller._adjust_step(info, info["time_s"], np.zeros(2), np.array(velocity))
@@ -328,8 +333,8 @@ def test_step_timing_lands_a_step_at_its_bound_sooner() -> None:
         assert earliest - plan.traj.dt < controller._steps[j].land_s <= earliest + 1e-9
         assert sooner > 0.0 and controller._report["touchdown_sooner_s"] == pytest.approx(sooner)
         for old, new in zip(before[j + 1 :], controller._steps[j + 1 :], strict=True):
-            assert old.lift_s - new.lift_s == pytest.approx(sooner)
-            assert old.land_s - new.land_s == pytest.approx(sooner)
+            assert old.lift_s - new.lift_s == pytest.approx(later * sooner, abs=1e-12)
+            assert old.land_s - new.land_s == pytest.approx(later * sooner, abs=1e-12)
         t = controller._steps[j].land_s + 0.05
         i = round(t / plan.traj.dt)
         k = controller._names.index("r_sole")

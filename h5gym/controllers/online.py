@@ -18,9 +18,9 @@ This controller does it. At ``rate_hz`` (default 10 Hz), from the step's ``info`
    (:meth:`~h5gym.motion.MotionPlugin.with_footholds`). A foothold is not moved in the last
    ``min_adjust_time_s`` before its touchdown. With ``step_timing=1``, a step whose move is at
    its bound, or whose moved footholds the legs cannot follow (the move is then undone), lands
-   sooner: ``min_swing_s`` after the later of its lift-off and now, the later steps as much
-   sooner (the plugin re-times them, the soles get the rebuilt heights and the base the rebuilt
-   contact schedule).
+   sooner: ``min_swing_s`` after the later of its lift-off and now, the later steps at their
+   times (``retime_later=1``: as much sooner); the plugin re-times them, the soles get the
+   rebuilt heights and the base the rebuilt contact schedule.
 2. **Re-equilibration** of the next ``horizon_s`` of the plan from the measured COG position and
    velocity (:func:`h5gym.equilibrium.horizon.reequilibrate_horizon`): the recovery path that
    starts at the measured state and ends on the (re-footed) plan, then the paper's multibody
@@ -69,7 +69,7 @@ from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple
 import numpy as np
 
 from h5gym.controllers.base import Command, Controller, Gains, make_controller
-from h5gym.dynamics.stabilizer import capture_point, patch_hull, ray_distance, ray_fraction
+from h5gym.dynamics.stabilizer import capture_point, clamp_to_polygon, patch_hull, ray_distance
 from h5gym.dynamics.wbt import EndEffectorTrajectory
 from h5gym.dynamics.zmp import GRAVITY, central_difference
 from h5gym.envs.commands import FootAdjustment
@@ -133,9 +133,12 @@ class OnlineGains(Gains):
             there), 0 to move that one step only (default 1).
         step_timing: 1 to land the next step sooner when its foothold move is at its bound or
             beyond the legs' reach (the step's touchdown ``min_swing_s`` after the later of its
-            lift-off and now, the later steps as much sooner), 0 not to (default 0).
+            lift-off and now, the later steps as ``retime_later`` says), 0 not to (default 0).
         min_swing_s: the shortest swing a re-timed step is given, s (default 0.3,
             :data:`h5gym.eval.push.MIN_SWING_S`'s bound).
+        retime_later: 1 to bring every later step as much sooner as a re-timed one, 0 to keep
+            their times, the double support after the re-timed step longer (default 0: the
+            compressed walk runs ahead of a body that lags after the push, docs/benchmarks.md).
     """
 
     controller: ClassVar[str] = "online"
@@ -156,6 +159,7 @@ class OnlineGains(Gains):
     shift_later: float = 1.0
     step_timing: float = 0.0
     min_swing_s: float = 0.3
+    retime_later: float = 0.0
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -515,15 +519,6 @@ class OnlineReequilibration:
             max_iter=int(g.max_iter),
         )
 
-    def _support_polygon(self, info: MutableMapping[str, Any]) -> list[tuple[float, float]]:
-        """The convex hull of the soles and palms the plan loads now, world x, y, m ([] if none)."""
-        active = np.flatnonzero(info["contact_active_desired"])
-        return patch_hull(
-            info["contact_position_desired"][active],
-            info["contact_rotation_desired"][active],
-            self._sizes[active],
-        )
-
     def _foot_path(self, limb: str, time_s: float) -> np.ndarray:
         """A limb's offset path (T, 2) as it runs now (mid-blend: the blend frozen at ``time_s``)."""
         w = self._feet_weight(time_s)
@@ -547,20 +542,21 @@ class OnlineReequilibration:
             return False
         step, planned = self._steps[j], self._planned_steps[j]
         omega = math.sqrt(GRAVITY / max(float(info["cog_height_m"]), 1e-3))
-        # The DCM error against the reference of the footholds as they are now (the plan's COG
-        # plus what the moved footholds ask of it).
+        # The measured DCM (world) carried to the touchdown (LIPM), the ZMP held in the support of
+        # each phase (before the lift-off: as loaded now; in the swing: the stance sole) where it
+        # brings the DCM nearest the reference at the phase's end: the DCM error the touchdown's
+        # support must hold. What is measured against the reference is only that target, not the
+        # drift: after a move the reference is the re-footed plan's, which the body lags.
         f = time_s / plan.traj.dt
-        e = e0 - self._plan_row(f, self._foot_cog)
-        v = v0 - self._plan_row(f, self._foot_cog_rate)
-        error = np.array(capture_point(e.tolist(), v.tolist(), omega))
-        growth = math.exp(omega * (step.land_s - time_s))
-        # The ZMP shift that would bring the DCM error to zero at the touchdown, as far along it
-        # as the support polygon (footholds as they are now) allows; what it leaves grows until then.
-        zmp_d = np.asarray(info["zmp_desired"][:2], dtype=float) + self._plan_row(f, self._zmp_change)
-        wanted = error * growth / (growth - 1.0)
-        polygon = self._support_polygon(self._base_info(info, self._references(time_s)))
-        reach = wanted * ray_fraction(zmp_d.tolist(), wanted.tolist(), polygon, g.zmp_margin_m)
-        predicted = growth * (error - reach) + reach  # the DCM error at the touchdown, m
+        i = min(max(round(f), 0), len(plan.t) - 1)
+        dcm = np.array(
+            capture_point((plan.cog[i, :2] + e0).tolist(), (plan.cog_velocity[i, :2] + v0).tolist(), omega)
+        )
+        lift = max(step.lift_s, time_s)
+        dcm = self._carry(dcm, time_s, lift, omega)
+        dcm = self._carry(dcm, lift, step.land_s, omega)
+        dcm_ref, support = self._reference_dcm(step.land_s, omega), self._loaded_hull(step.land_s)
+        predicted = dcm - dcm_ref  # the DCM error at the touchdown, m
         # Move the foothold only when the support at the touchdown, footholds as they are now,
         # cannot hold the predicted DCM error ``capture_margin_m`` inside its edges (one-step
         # capturability, h5gym.dynamics.stabilizer.one_step_dcm_limit_m), and only as far as that
@@ -569,7 +565,6 @@ class OnlineReequilibration:
         size = float(np.linalg.norm(predicted))
         if size == 0.0:
             return False
-        dcm_ref, support = self._touchdown_support(step.land_s, omega)
         reserve = ray_distance(dcm_ref, predicted, support)
         shortfall = size - max(reserve - g.capture_margin_m, 0.0)
         if shortfall <= 0.0:
@@ -614,7 +609,8 @@ class OnlineReequilibration:
 
     def _retime(self, j: int, time_s: float) -> bool:
         """Land step j ``min_swing_s`` after the later of its lift-off and ``time_s`` (s, on the
-        plan's grid), every later step as much sooner; whether it comes sooner."""
+        plan's grid), the later steps at their times (a longer double support after it), or with
+        ``retime_later`` every later step as much sooner; whether it comes sooner."""
         plan = self._plan
         assert plan is not None
         step, dt = self._steps[j], plan.traj.dt
@@ -623,23 +619,44 @@ class OnlineReequilibration:
         if early < dt:
             return False
         self._steps[j] = replace(step, land_s=step.land_s - early)
-        self._steps[j + 1 :] = [
-            replace(s, lift_s=s.lift_s - early, land_s=s.land_s - early) for s in self._steps[j + 1 :]
-        ]
+        if self.params.retime_later > 0:
+            self._steps[j + 1 :] = [
+                replace(s, lift_s=s.lift_s - early, land_s=s.land_s - early) for s in self._steps[j + 1 :]
+            ]
         self._report["steps_retimed"] = int(self._report["steps_retimed"]) + 1
         self._report["touchdown_sooner_s"] = early
         return True
 
-    def _touchdown_support(self, land_s: float, omega: float) -> tuple[np.ndarray, list[tuple[float, float]]]:
-        """At a touchdown (s), footholds as they are now: the reference DCM (world x, y, m) and the
-        support polygon of the contacts the plan loads then, moved soles moved (CCW, m)."""
+    def _reference_dcm(self, time_s: float, omega: float) -> np.ndarray:
+        """The reference DCM (world x, y, m) at ``time_s`` (s), footholds as they are now: the
+        plan's COG plus what the moved footholds ask of it."""
         plan = self._plan
         assert plan is not None
-        i = min(round(land_s / plan.traj.dt), len(plan.t) - 1)
+        i = min(max(round(time_s / plan.traj.dt), 0), len(plan.t) - 1)
         cog = plan.cog[i, :2] + self._foot_cog[i]
-        dcm = np.array(
-            capture_point(cog.tolist(), (plan.cog_velocity[i, :2] + self._foot_cog_rate[i]).tolist(), omega)
-        )
+        rate = plan.cog_velocity[i, :2] + self._foot_cog_rate[i]
+        return np.array(capture_point(cog.tolist(), rate.tolist(), omega))
+
+    def _carry(self, dcm: np.ndarray, t0: float, t1: float, omega: float) -> np.ndarray:
+        """The DCM (world x, y, m) at ``t1`` from ``dcm`` at ``t0`` (s) by the LIPM,
+        ξ(t1) = g ξ − (g − 1) p with g = e^{ω (t1 − t0)}, the ZMP p held at the point of the
+        support loaded at the middle of the interval (its patches ``zmp_margin_m`` smaller on each
+        side) nearest the one that brings the DCM to the reference there, (g ξ − ξ*(t1)) / (g − 1)."""
+        growth = math.exp(omega * (t1 - t0))
+        if growth - 1.0 < 1e-9:
+            return dcm
+        ideal = (growth * dcm - self._reference_dcm(t1, omega)) / (growth - 1.0)
+        hull = self._loaded_hull(0.5 * (t0 + t1), self.params.zmp_margin_m)
+        zmp = np.array(clamp_to_polygon(ideal.tolist(), hull, 0.0))
+        return np.asarray(growth * dcm - (growth - 1.0) * zmp)
+
+    def _loaded_hull(self, time_s: float, shrink_m: float = 0.0) -> list[tuple[float, float]]:
+        """The support polygon (CCW, world x, y, m) of the contacts loaded at ``time_s`` (s) by the
+        contact schedule as it is now (re-timed steps re-timed), moved soles moved, each patch
+        ``shrink_m`` (m) smaller on every side."""
+        plan = self._plan
+        assert plan is not None
+        i = min(max(round(time_s / plan.traj.dt), 0), len(plan.t) - 1)
         schedule = plan.contact_active if self._schedule is None else self._schedule
         active = np.flatnonzero(schedule[i])
         centres = plan.contact_position[i, active].copy()
@@ -647,7 +664,8 @@ class OnlineReequilibration:
             limb = self._contacts.get(self._names[k])
             if limb is not None:
                 centres[row] += self._feet[limb][i]
-        return dcm, patch_hull(centres, plan.contact_rotation[i, active], self._sizes[active])
+        sizes = np.maximum(self._sizes[active] - 2.0 * shrink_m, 0.0)
+        return patch_hull(centres, plan.contact_rotation[i, active], sizes)
 
     def overlay_footholds(
         self, time_s: float, count: int = 2
