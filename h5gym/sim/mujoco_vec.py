@@ -151,6 +151,8 @@ class MujocoBatch:
         self._data = mujoco.MjData(m)
         self._rollout = rollout.Rollout(nthread=0)
         self._models: dict[int, list[Any]] = {}
+        #: The rollout's outputs (states, sensor data) by (worlds, steps), reused from call to call.
+        self._buffers: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
         self.state = np.zeros((self.num_worlds, self.nstate))
         self.sensordata = np.zeros((self.num_worlds, m.nsensordata))
         # Where q and v are in the state (time first, then qpos, qvel), in Pinocchio's order.
@@ -199,8 +201,13 @@ class MujocoBatch:
             models = self._models[a] = [self.model] * a
         every = a == self.num_worlds
         state0 = self.state if every else self.state[rows]
-        states = np.empty((a, steps, self.nstate))
-        sensordata = np.empty((a, steps, self.model.nsensordata))
+        buffers = self._buffers.get((a, steps))
+        if buffers is None:
+            buffers = self._buffers[a, steps] = (
+                np.empty((a, steps, self.nstate)),
+                np.empty((a, steps, self.model.nsensordata)),
+            )
+        states, sensordata = buffers
         self._rollout.rollout(
             models,
             [self._data],
