@@ -159,7 +159,8 @@ def test_centres_of_pressure_match_the_world(short_walk: Path) -> None:
 
 
 def test_unsupported_options_fail_in_one_line(short_walk: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """A controller, another engine, sensor noise or a missing MuJoCo: one clear line each."""
+    """A controller, another engine, sensor noise, a step before reset, a reset option that would
+    change the world or a missing MuJoCo: one clear line each."""
     cases: list[tuple[dict[str, Any], type[Exception], str]] = [
         ({"engine": "mujoco", "controller": "torso_compliance"}, H5GymError, "controller=None"),
         ({"engine": "mujoco", "compensator": True}, H5GymError, "controller=None"),
@@ -179,6 +180,14 @@ def test_unsupported_options_fail_in_one_line(short_walk: Path, monkeypatch: pyt
             )
         message = str(info.value)
         assert words in message and "\n" not in message, message
+    venv = vector_env(short_walk, 2)
+    with pytest.raises(H5GymError, match="reset"):
+        venv.step(np.zeros((2, 2), dtype=np.float32))
+    for option in ({"sensor_noise": 0.01}, {"link_mass_error": 0.1}, {"floor_friction": 0.5}):
+        with pytest.raises(EnvConfigError) as refused:
+            venv.reset(seed=0, options=option)
+        assert "push" in str(refused.value) and "\n" not in str(refused.value)
+    venv.close()
     monkeypatch.setattr(vector, "engine_available", lambda engine: False)
     with pytest.raises(H5GymError, match="make setup-mujoco"):
         vector.make_vector_env(2, short_walk, engine="mujoco")

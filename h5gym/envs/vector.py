@@ -54,6 +54,8 @@ __all__ = ["SUPPORTED", "H5MotionVectorEnv", "make_vector_env"]
 
 #: What the vectorised environment plays, for its error messages.
 SUPPORTED = "bare playback (controller=None) with actions='torso' (joint_residual allowed) and pushes"
+#: The reset options the vectorised environment takes (the others change the world per episode).
+RESET_OPTIONS_KEPT = ("push",)
 #: Fewest moved torsos solved by the batched IK (fewer: the single environment's IK one by one,
 #: the same bits; the batched one's numpy calls cost more than a few float solutions).
 _BATCHED_IK_FROM = 6
@@ -143,7 +145,6 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._settled_state, self._settled_sensordata = self.batch.read_state(world.data)  # type: ignore[attr-defined]
         self._floor_height = world.floor_height
         # The single environment's per-step tables (shared, read only).
-        self._servo = env._servo
         self._q_servo, _ = env._servo.servo_targets(world.kp.copy())
         self._v_plan = env._servo.targets.v
         self._t_phys = env._t_phys
@@ -176,8 +177,7 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         )
         self._torso_plan = np.asarray(env.plan.torso, dtype=float)
         self._plan_dt, self._n_samples = env.plan.traj.dt, len(env.plan.t)
-        n, k = len(env.plan.robot.joint_names), len(env.contact_names)
-        self._n_joints, self._n_contacts = n, k
+        n = self._n_joints = len(env.plan.robot.joint_names)
         self._n_actions = env._n_actions
         # Per-environment state.
         nenv = self.num_envs
@@ -191,6 +191,7 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._pending: list[list[Push]] = [[] for _ in range(nenv)]
         self._next_push = np.full(nenv, math.inf)
         self._rngs: list[np.random.Generator | None] = [None] * nenv
+        self._options: dict[str, Any] = {}
         self._all = np.arange(nenv)
         self._mask = np.ones(nenv, dtype=bool)
         self._mask.flags.writeable = False
@@ -205,9 +206,19 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
 
         ``seed``: an int seeds sub-environment i with ``seed + i`` (as Gymnasium's
         :class:`~gymnasium.vector.SyncVectorEnv`), a sequence gives each its own (None entries
-        leave one unseeded); ``options`` as the single environment's, the same for all (those
-        that would rebuild the world, a mass error, a box or a friction per episode, are refused).
+        leave one unseeded); ``options``: ``push`` as the single environment's, the same for all
+        (the others change the world or the sensors per episode, which the shared world does not).
+
+        Raises:
+            EnvConfigError: another option (nothing is reset).
         """
+        other = sorted(set(options or {}) - set(RESET_OPTIONS_KEPT))
+        if other:
+            raise EnvConfigError(
+                f"reset options: {', '.join(other)} not supported by the vectorised MuJoCo environment "
+                f"(it takes {', '.join(RESET_OPTIONS_KEPT)}: one world model for all episodes)",
+                field=other[0],
+            )
         if seed is None:
             seeds: list[int | None] = [None] * self.num_envs
         elif isinstance(seed, int | np.integer):
@@ -232,11 +243,7 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             rng = self._rngs[i]
             assert rng is not None
             episode = env._draw(rng, self._options)
-            if episode.world_key != self._settled_key:
-                raise H5GymError(
-                    "reset: the vectorised MuJoCo environment keeps one world for all episodes: no "
-                    "mass error, early-touchdown box or floor friction per episode"
-                )
+            assert episode.world_key == self._settled_key  # refused by _check_supported and reset
             self._pending[i] = list(episode.pushes)
             self._next_push[i] = self._pending[i][0].time_s if self._pending[i] else math.inf
         self.batch.state[rows] = self._settled_state
@@ -259,6 +266,8 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         Raises:
             H5GymError: an action of the wrong shape or with NaN or infinite entries.
         """
+        if self._rngs[0] is None:
+            raise H5GymError("call reset() before step()")
         a = np.asarray(actions, dtype=np.float64)
         if a.shape != (self.num_envs, self._n_actions):
             raise H5GymError(f"step: actions of shape {a.shape}, expected {(self.num_envs, self._n_actions)}")
