@@ -7,8 +7,8 @@ uniform in ±0.3 of the action box, held: every step solves the legs' IK), again
 
 - its floor, ``mj_step`` alone on the same model for the same N worlds and simulated time: the
   run's controls (recorded from the batch's calls) replayed by one ``mujoco.rollout`` over the N
-  worlds, no Python between the steps (the solver warm-started from step to step, as ``mj_step``
-  in a loop does);
+  worlds, no Python between the steps and no outputs (the solver warm-started from step to step,
+  as ``mj_step`` in a loop does);
 - the same controls replayed by one rollout per control step (the environment's own physics:
   the warm start cleared at each control step), checked to end in the run's final states bit for
   bit: what the environment's Python adds is its time over this replay;
@@ -109,6 +109,7 @@ def vector_run(num_envs: int, kind: str, steps: int) -> dict[str, float]:
     models = [model] * num_envs
     control = np.ascontiguousarray(np.concatenate(recorded, axis=1))
     roller = rollout.Rollout(nthread=0)
+    # No outputs: a state per step of every world would be memory traffic mj_step does not make.
     start = CLOCK()
     roller.rollout(
         models,
@@ -117,8 +118,8 @@ def vector_run(num_envs: int, kind: str, steps: int) -> dict[str, float]:
         control,
         skip_checks=True,
         nstep=control.shape[1],
-        state=np.empty((num_envs, control.shape[1], batch.nstate)),
-        sensordata=np.empty((num_envs, control.shape[1], model.nsensordata)),
+        state=None,
+        sensordata=None,
     )
     floor = CLOCK() - start
     state = initial.copy()
@@ -245,7 +246,8 @@ def main() -> int:
                     "step solves the legs' IK for a torso offset of up to "
                     f"{ACTION_SCALE * 30:.0f} mm). Floor: `mj_step` alone on the same model for "
                     "the same N worlds and simulated time, the run's controls replayed by one "
-                    "`mujoco.rollout` over the N worlds. 'Rollout per control step': the same "
+                    "`mujoco.rollout` over the N worlds, without outputs. 'Rollout per control step': "
+                    "the same "
                     "controls replayed by one rollout call per control step (the environment's "
                     "physics, warm start cleared at each call; it ends in the run's final states "
                     f"bit for bit: {'yes' if identical else 'NO'}). Single environments "
