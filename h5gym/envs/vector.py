@@ -365,11 +365,14 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         w_lo = np.where(single, 1.0, lo + 1.0 - f)[:, None]
         w_hi = (f - lo)[:, None]
         m, limbs = len(times), len(self._ik_limbs)
-        samples = np.concatenate([lo, hi])
+        # Each time's first sample, then the second of the times between two samples (a control
+        # step on the plan's grid has none), every limb's rows in one call, limb after limb.
+        between = np.flatnonzero(~single)
+        samples = np.concatenate([lo, hi[between]])
         torso = self._torso_plan[samples]
-        torso[:, :2] += np.concatenate([offset, offset])
-        # Every limb's rows at both samples in one call, limb after limb.
-        which = np.repeat(np.arange(limbs), 2 * m)
+        torso[:, :2] += np.concatenate([offset, offset[between]])
+        count = len(samples)
+        which = np.repeat(np.arange(limbs), count)
         solved = _limb_ik_rows(
             self._ik_rows[which, np.tile(samples, limbs)],
             np.tile(torso, (limbs, 1)),
@@ -377,11 +380,10 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         )
         out = np.zeros((m, self._n_joints))
         for j, ik in enumerate(self._ik_limbs):
-            angles = solved[2 * m * j : 2 * m * (j + 1)]
-            first = 0.0 + w_lo * (angles[:m] - ik.planned[lo])
-            out[:, ik.columns] = np.where(
-                single[:, None], first, first + w_hi * (angles[m:] - ik.planned[hi])
-            )
+            angles = solved[count * j : count * (j + 1)]
+            change = 0.0 + w_lo * (angles[:m] - ik.planned[lo])
+            change[between] += w_hi[between] * (angles[m:] - ik.planned[hi[between]])
+            out[:, ik.columns] = change
         return out
 
     def _start_pushes(self, rows: np.ndarray, before_s: np.ndarray) -> None:
