@@ -364,15 +364,22 @@ def test_play_policy_refuses_a_directory_without_a_policy(tmp_path: Path) -> Non
 
 @pytest.mark.parametrize("name", ["walk_dcm_feet", "multi_dcm_feet"])
 def test_committed_dcm_policies_load_and_name_their_base(name: str) -> None:
-    """The committed residuals on the DCM stabilizer: their base with every gain of today's
-    DcmGains defaults, their layout matching their environment, another base refused."""
+    """The committed residuals on the DCM stabilizer: trained on the DcmGains defaults of their day
+    (force difference gain 2e-4 in both phases; today's defaults differ in that only), played on
+    that base whatever today's defaults, their layout matching their environment, another base
+    refused."""
     pytest.importorskip("stable_baselines3")
     from h5gym.controllers import DcmGains
     from h5gym.rl import load_policy
+    from h5gym.rl.policy import base_of
 
     policy = load_policy(ROOT / "policies" / name)
-    assert policy.base == "dcm" and policy.settings["base"]["gains"] == DcmGains().__dict__
+    recorded = policy.settings["base"]["gains"]
+    defaults = DcmGains().__dict__
+    assert policy.base == "dcm" and recorded["force_gain"] == 2e-4
+    assert {k for k in defaults if recorded.get(k) != defaults[k]} == {"force_gain", "swing_force_gain"}
     env = policy.make_env(engine="pybullet")
+    assert base_of(env)["gains"] == {**recorded, "swing_force_gain": recorded["force_gain"]}
     obs, _ = env.reset(seed=0)
     action = policy(obs)
     assert action.shape == (6,) and np.abs(action).max() <= 1.0

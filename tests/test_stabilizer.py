@@ -417,3 +417,43 @@ def test_retimed_step_limit_is_the_best_touchdown_and_reduces_to_the_plans_step(
     free = {m: limits(m, None)["timed_step_limit_Ns"] for m in (0.2, 0.3, 0.4)}
     assert free[0.2] >= free[0.3] >= free[0.4] >= fixed["one_step_limit_Ns"] - 1e-9
     assert free[0.3] >= retimed - 1e-9
+
+
+def test_force_difference_gain_per_phase_and_one_gain_for_both() -> None:
+    """The sole heights move apart at ``force_gain`` per N of force-difference error while the plan
+    loads both soles, at ``swing_force_gain`` while it loads one (a swing sole loaded early: its
+    commanded force is 0): ż = k (Δf* − Δf), the step's z to 1e-12 m. ``force_gain`` given
+    alone sets both, as before the two were apart."""
+    from h5gym.controllers import DcmGains, DcmStabilizer
+
+    env = gym.make("H5Walk-v0", controller=None)
+    try:
+        _, info = env.reset(seed=0)
+        dt = 1.0 / env.unwrapped.control_hz
+    finally:
+        env.close()
+    soles = [i for i, limb in enumerate(info["contact_limbs"]) if limb in ("left_leg", "right_leg")]
+    a, b = soles
+
+    def step_height(active: list[int], force_a: float, force_b: float, **gains: float) -> float:
+        controller = DcmStabilizer(height_leak_s=1e9, **gains)
+        step = dict(info)
+        step["contact_active_desired"] = np.isin(np.arange(len(info["contact_names"])), active)
+        force = np.zeros(len(info["contact_names"]))
+        step["normal_force"] = force
+        controller.reset(step, dt)  # no force yet: the height stays 0
+        assert controller._height == 0.0
+        force[a], force[b] = force_a, force_b
+        controller.command(step)
+        return controller._height
+
+    # Single support on sole b, sole a touching down early with 100 N of 400: Δf* = −400, Δf = −200.
+    z = step_height([b], 100.0, 300.0, force_gain=1e-5, swing_force_gain=3e-4)
+    assert z == pytest.approx(dt * 3e-4 * (-400.0 + 200.0), abs=1e-12)
+    # Double support: the plan's split at the commanded ZMP against the measured one.
+    z2 = step_height([a, b], 100.0, 300.0, force_gain=1e-5, swing_force_gain=3e-4)
+    z3 = step_height([a, b], 100.0, 300.0, force_gain=2e-5, swing_force_gain=0.0)
+    assert z2 != 0.0 and z3 == pytest.approx(2.0 * z2, rel=1e-9)
+    assert DcmGains.from_mapping({"force_gain": 7e-5}).swing_force_gain == 7e-5
+    assert DcmGains.from_mapping({"force_gain": 7e-5, "swing_force_gain": 0.0}).swing_force_gain == 0.0
+    assert DcmGains().swing_force_gain == DcmGains.swing_force_gain

@@ -23,7 +23,13 @@ Per control step Δt, from the step's ``info``:
    (:func:`~h5gym.dynamics.feedforward.contact_split`) at the commanded ZMP. In single support the
    swing sole's commanded force is 0, so a swing foot that touches down early is raised:
    ``ż = k_f (Δf* − Δf) − z / T``, sole A at −z/2 and sole B at +z/2 (bounded by
-   ``max_height_m``).
+   ``max_height_m``). k_f is ``force_gain`` while the plan loads both soles and
+   ``swing_force_gain`` while it loads one. In double support the loop closes through both
+   soles' contact, where a fraction of a millimetre moves the whole weight from one sole to the
+   other: 2e-4 m/s per N there let the weight swing between the soles at every touchdown
+   (PyBullet) or all through the double supports (MuJoCo), so the default is 5e-5; the swing
+   sole's loop is one-sided (it only ever unloads the sole) and keeps 2e-4, which the early
+   touchdown needs.
 
 Foot damping is off by default (``cop_gain = 0``): at every gain tried (0.3 to 3 rad/s per m) it
 made the walk worse on this rigid-contact simulation. The defaults were chosen on the walk, nominal
@@ -33,7 +39,7 @@ and with a 10 mm early touchdown (docs/benchmarks.md gives the figures).
 from __future__ import annotations
 
 import math
-from collections.abc import MutableMapping, Sequence
+from collections.abc import Mapping, MutableMapping, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any, ClassVar
 
@@ -76,7 +82,11 @@ class DcmGains(Gains):
         cop_gain: foot damping admittance A, rad/s per m of CoP error (default 0: off).
         tilt_leak_s: time constant of the sole tilts' return to zero, s (default 2).
         max_tilt_rad: bound on each sole tilt, rad (default 0.1).
-        force_gain: foot force difference gain k_f, m/s per N (default 0.0002).
+        force_gain: foot force difference gain k_f while the plan loads both soles, m/s per N
+            (default 0.00005).
+        swing_force_gain: the same gain while the plan loads one sole (the swing sole's force
+            is then kept at zero: an early touchdown raises it), m/s per N (default 0.0002;
+            ``force_gain``'s value when only that is given, :meth:`from_mapping`).
         height_leak_s: time constant of the sole heights' return to zero, s (default 2).
         max_height_m: bound on the sole height difference z, m (default 0.03).
     """
@@ -95,7 +105,8 @@ class DcmGains(Gains):
     cop_gain: float = 0.0
     tilt_leak_s: float = 2.0
     max_tilt_rad: float = 0.1
-    force_gain: float = 0.0002
+    force_gain: float = 0.00005
+    swing_force_gain: float = 0.0002
     height_leak_s: float = 2.0
     max_height_m: float = 0.03
 
@@ -103,6 +114,16 @@ class DcmGains(Gains):
         super().__post_init__()
         if self.tilt_leak_s == 0 or self.height_leak_s == 0:
             raise H5GymError("dcm: tilt_leak_s and height_leak_s must be positive")
+
+    @classmethod
+    def from_mapping(cls, gains: Mapping[str, Any]) -> DcmGains:
+        """Gains by name; ``force_gain`` given without ``swing_force_gain`` sets both (one gain
+        for both phases, as before the two were apart: motion files, tuned gains and trained
+        policies' records keep their behaviour)."""
+        given = dict(gains)
+        if "force_gain" in given and "swing_force_gain" not in given:
+            given["swing_force_gain"] = given["force_gain"]
+        return super().from_mapping(given)
 
 
 #: The tuning ranges (low, high) of the gains ``scripts/tune_controller.py`` searches, in the units
@@ -113,7 +134,8 @@ TUNABLE: dict[str, tuple[float, float]] = {
     "k_i": (0.0, 5.0),
     "k_zmp": (0.3, 1.5),
     "leak_rad_s": (1.0, 8.0),
-    "force_gain": (0.0, 0.0006),
+    "force_gain": (0.0, 0.0002),
+    "swing_force_gain": (0.0, 0.0006),
 }
 
 
@@ -262,7 +284,8 @@ class DcmStabilizer:
             total = float(force[a] + force[b])
             if total > LOADED_FORCE_N:
                 wanted = (force_shares[a] - force_shares[b]) * total
-                self._height += dt * g.force_gain * (wanted - float(force[a] - force[b]))
+                gain = g.force_gain if len(active) == 2 else g.swing_force_gain
+                self._height += dt * gain * (wanted - float(force[a] - force[b]))
             self._height = _clip(self._height, g.max_height_m)
             feet[names[a]][0] = -0.5 * self._height
             feet[names[b]][0] = 0.5 * self._height

@@ -22,6 +22,8 @@ from typing import TYPE_CHECKING, Any
 import gymnasium as gym
 import numpy as np
 
+from h5gym.controllers import DEFAULT_CONTROLLER
+from h5gym.envs import BUILTIN_ENVS, motion_controller_gains
 from h5gym.errors import H5GymError
 from h5gym.rl.multi import MultiMotionEnv
 from h5gym.rl.observation import BalanceObservation, CompensatorObservation
@@ -53,6 +55,7 @@ def make_residual_env(
     *,
     omega_rad_s: float = DEFAULT_OMEGA_RAD_S,
     observation: str = "balance",
+    base_gains: Mapping[str, float] | None = None,
     **kwargs: Any,
 ) -> gym.Env[np.ndarray, np.ndarray]:
     """The environment a residual acts in.
@@ -63,7 +66,9 @@ def make_residual_env(
     (a motion per episode). Then the action smoothed (:class:`ResidualFilter`, natural frequency
     ``omega_rad_s``, rad/s) and the observation extended with the compensator's state
     (:class:`CompensatorObservation`) and, for ``observation="balance"``, the balance state
-    (:class:`BalanceObservation`).
+    (:class:`BalanceObservation`). ``base_gains``, without ``controller_gains``: each
+    environment's controller gains are these under its motion file's ``controller:`` block (in
+    place of the controller's defaults).
 
     Raises:
         H5GymError: an unknown observation layout, or what the environments refuse.
@@ -73,7 +78,13 @@ def make_residual_env(
     ids = [env_id] if isinstance(env_id, str) else list(env_id)
     envs: list[gym.Env[np.ndarray, np.ndarray]] = []
     for one in ids:
-        env: gym.Env[np.ndarray, np.ndarray] = gym.make(one, **kwargs)
+        given = dict(kwargs)
+        if base_gains is not None and given.get("controller_gains") is None:
+            controller = given.get("controller", DEFAULT_CONTROLLER)
+            motion = given.get("motion", BUILTIN_ENVS.get(one))
+            on_file = motion_controller_gains(motion, controller) if motion and controller else {}
+            given["controller_gains"] = {**base_gains, **on_file}
+        env: gym.Env[np.ndarray, np.ndarray] = gym.make(one, **given)
         envs.append(PerturbationRandomizer(env, randomization) if randomization is not None else env)
     env = envs[0] if len(envs) == 1 else MultiMotionEnv(envs)
     env = CompensatorObservation(ResidualFilter(env, omega_rad_s))
@@ -92,6 +103,20 @@ def base_of(env: gym.Env[Any, Any]) -> dict[str, Any]:
             env = env.env
         else:
             return {"controller": NO_BASE, "gains": {}}
+
+
+def recorded_gains(base: Mapping[str, Any]) -> dict[str, float] | None:
+    """Every gain of a recorded base (``settings.json``'s ``base``): its controller built from the
+    record, so that a gain added after the training takes the value its controller gives such a
+    record (the DCM stabilizer's ``swing_force_gain`` that of ``force_gain``); None when the
+    controller cannot be built from the record (bare playback, the online controller's
+    ``base.*`` entries)."""
+    from h5gym.controllers import make_controller
+
+    try:
+        return dict(make_controller(str(base["controller"]), **base["gains"]).gains())
+    except (H5GymError, TypeError):
+        return None
 
 
 def gains_mismatch(trained: Mapping[str, float], now: Mapping[str, float]) -> str | None:
@@ -190,11 +215,20 @@ class ResidualPolicy:
         for key in ("actions", "engine"):
             if key in trained:
                 base.setdefault(key, trained[key])
+        # The training's base gains under the motion files', whatever the defaults are now.
+        record = self.settings.get("base")
+        pinned = (
+            record is not None
+            and not {"controller_gains", "compensator_gains"} & set(base)
+            and bool(record["gains"])
+            and recorded_gains(record) is not None
+        )
         env = make_residual_env(
             env_id or self.env_ids,
             None,
             omega_rad_s=self.settings["residual_omega_rad_s"],
             observation=self.settings.get("observation", {}).get("layout", "compensator"),
+            base_gains=dict(record["gains"]) if pinned and record is not None else None,
             **{**base, **kwargs},
         )
         try:
@@ -216,7 +250,7 @@ class ResidualPolicy:
             now = base_of(env)
             if now["controller"] != recorded["controller"]:
                 raise self._refuse(f"trained on base {recorded['controller']!r}, not {now['controller']!r}")
-            diff = gains_mismatch(recorded["gains"], now["gains"])
+            diff = gains_mismatch(recorded_gains(recorded) or recorded["gains"], now["gains"])
             if diff is not None:
                 raise self._refuse(f"trained on base {recorded['controller']!r} with other gains: {diff}")
         obs_shape, act_shape = self.model.observation_space.shape, self.model.action_space.shape
