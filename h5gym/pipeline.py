@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 from pydantic import ValidationError
 
-from h5gym.errors import SettingError
+from h5gym.errors import NotConvergedError, SettingError
 from h5gym.motion.messages import describe_error, field_name
 from h5gym.motion.spec import GeneratorSettings
 
@@ -70,7 +70,7 @@ def generate(
         SettingError: a setting given here is out of range (names it: ``gain``, ``tol_mm``...).
         MotionSpecError: the file is malformed (file, line, field).
         InfeasibleMotionFileError: the motion cannot be realised (file, parameters, limb, time).
-        NotConvergedError: the equilibration diverges (error history).
+        NotConvergedError: the equilibration diverges (the file, the error history).
     """
     from h5gym.equilibrium.generator import equilibrate, equilibrate_preview_control
     from h5gym.motion.loader import load_motion
@@ -81,20 +81,23 @@ def generate(
     settings = generator_settings(
         motion.generator, {"gain": gain, "tol_mm": tol_mm, "max_iter": max_iter, "method": method}
     )
-    wbt = build_motion(motion, settings.dt)
-    with motion.locating_infeasibility():  # a limb that cannot follow the corrected torso
-        if settings.method in ("preview_control", "preview_control2"):
-            stages = 2 if settings.method == "preview_control2" else 1
-            result = equilibrate_preview_control(wbt, stages=stages, threads=threads)
-        else:
-            result = equilibrate(
-                wbt,
-                gain=settings.gain,
-                tol_mm=settings.tol_mm,
-                max_iter=settings.max_iter,
-                progress=progress,
-                threads=threads,
-            )
+    try:
+        wbt = build_motion(motion, settings.dt)
+        with motion.locating_infeasibility():  # a limb that cannot follow the corrected torso
+            if settings.method in ("preview_control", "preview_control2"):
+                stages = 2 if settings.method == "preview_control2" else 1
+                result = equilibrate_preview_control(wbt, stages=stages, threads=threads)
+            else:
+                result = equilibrate(
+                    wbt,
+                    gain=settings.gain,
+                    tol_mm=settings.tol_mm,
+                    max_iter=settings.max_iter,
+                    progress=progress,
+                    threads=threads,
+                )
+    except NotConvergedError as exc:  # name the file, as every other error of the motion does
+        raise NotConvergedError(f"{motion.path}: {exc.reason}", exc.error_history_mm) from exc
     meta = {
         "plugin": motion.file.plugin,
         "params": motion.params.model_dump(),

@@ -92,12 +92,7 @@ class LimbTargets:
         if not reached.all():
             k = int(np.argmin(reached))
             when = None if t is None else float(t[k])
-            raise InfeasibleMotionError(
-                f"end effector {limb.end_effector} out of reach: {c[k]:.3f} m from the proximal "
-                f"joint, the limb reaches {abs(a - b):.3f} to {a + b:.3f} m",
-                time_s=when,
-                limb=limb.name,
-            )
+            raise InfeasibleMotionError(out_of_reach(limb, float(c[k])), time_s=when, limb=limb.name)
         mid = limb.bend * np.arccos(cos_mid)
         # Distal roll on the branch |roll| <= pi/2; then the distal->proximal vector lies in the
         # pitch plane, and the distal pitch is its angle minus the angle of the bent segment pair.
@@ -218,12 +213,26 @@ def check_joint_limits(limb: Limb, q: np.ndarray, t: np.ndarray | None = None) -
         k = int(np.argmax(bad))
         j = int(np.argmax(low[k] | high[k]))
         when = None if t is None else float(t[k])
+        past = limb.lower[j] - q[k, j] if low[k, j] else q[k, j] - limb.upper[j]
         raise InfeasibleMotionError(
-            f"joint {limb.joints[j]} needs {q[k, j]:.3f} rad, outside its limits "
-            f"[{limb.lower[j]:.3f}, {limb.upper[j]:.3f}]",
+            f"joint {limb.joints[j]} needs {q[k, j]:.3f} rad, {past:.2g} rad past its "
+            f"{'lower' if low[k, j] else 'upper'} limit (limits [{limb.lower[j]:.3f}, {limb.upper[j]:.3f}])",
             time_s=when,
             limb=limb.name,
         )
+
+
+def out_of_reach(limb: Limb, distance_m: float) -> str:
+    """Why an end effector whose distal joint is ``distance_m`` m from the limb's proximal joint is
+    out of reach: the distance and by how much it misses the limb's reach (|a - b| to a + b), so
+    that a miss smaller than the printed precision still reads as a miss."""
+    a, b = limb.upper_length, limb.lower_length
+    near, far = abs(a - b), a + b
+    miss, side = (distance_m - far, "beyond") if distance_m > far else (near - distance_m, "short of")
+    return (
+        f"end effector {limb.end_effector} out of reach: {distance_m:.4f} m from the proximal joint, "
+        f"{miss * 1e3:.2g} mm {side} the limb's reach of {near:.3f} to {far:.3f} m"
+    )
 
 
 def rotation_to_quaternion(rot: np.ndarray) -> np.ndarray:

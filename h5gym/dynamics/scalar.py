@@ -22,7 +22,7 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
-from h5gym.dynamics.kinematics import LIMIT_TOL_RAD
+from h5gym.dynamics.kinematics import LIMIT_TOL_RAD, out_of_reach
 from h5gym.dynamics.robot import Limb
 from h5gym.dynamics.support import _DEGENERATE_M
 from h5gym.errors import InfeasibleMotionError
@@ -55,12 +55,7 @@ def limb_ik_sample(
     c = math.sqrt(rx * rx + ry * ry + rz * rz)
     cos_mid = (c * c - a * a - b * b) / (2.0 * a * b)
     if not abs(cos_mid) <= 1.0:
-        raise InfeasibleMotionError(
-            f"end effector {limb.end_effector} out of reach: {c:.3f} m from the proximal "
-            f"joint, the limb reaches {abs(a - b):.3f} to {a + b:.3f} m",
-            time_s=time_s,
-            limb=limb.name,
-        )
+        raise InfeasibleMotionError(out_of_reach(limb, c), time_s=time_s, limb=limb.name)
     mid = limb.bend * math.acos(cos_mid)
     side = -1.0 if rz < 0.0 else 1.0
     roll = math.atan2(side * ry, side * rz)
