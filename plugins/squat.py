@@ -36,7 +36,13 @@ class SquatParams(MotionParams):
     step_width: float = Field(0.18, gt=0.0, le=0.28, description="lateral distance between the soles, m")
     step_height: float = Field(0.04, ge=0.0, le=0.3, description="swing foot clearance, m")
     depth: float = Field(0.18, ge=0.0, le=0.2, description="how far the torso goes down, m")
-    shift_time: float = Field(0.5, ge=0.2, le=5.0, description="duration of each weight shift, s")
+    shift_time: float = Field(
+        0.5,
+        ge=0.2,
+        le=4.5,
+        description="duration of each weight shift, s (the torso goes down over the swing and the "
+        "next shift: the slower the shift, the less it is down when the foot lands ahead)",
+    )
     swing_time: float = Field(1.0, ge=0.2, le=10.0, description="duration of each swing of the right foot, s")
     hold_time: float = Field(1.0, ge=0.0, le=20.0, description="time spent at the bottom, s")
     return_foot: bool = Field(True, description="bring the right foot back beside the left one at the end")

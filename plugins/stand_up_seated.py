@@ -118,22 +118,31 @@ class StandUpSeatedParams(RiseParams):
     )
     step_width: float | None = Field(
         None,
-        gt=0.0,
-        le=0.58,
+        ge=0.11,
+        le=0.25,
         description="lateral distance between the soles, m (default: the hip joints', the thighs parallel)",
     )
     palm_forward: float = Field(
-        0.10, ge=-0.3, le=0.3, description="how far ahead of the hip joints the palms rest on the seat, m"
+        0.10, ge=0.05, le=0.13, description="how far ahead of the hip joints the palms rest on the seat, m"
+    )
+    # The ranges of the rise's parameters that H5 reaches from sitting (tighter than standing up
+    # from the front of the seat): each bound a little inside the limit with the others at the
+    # built-in motion's values.
+    palm_width: float = Field(
+        0.44, ge=0.23, le=0.68, description="lateral distance between the palm centres, m"
+    )
+    push_pitch: float = Field(
+        0.8, ge=0.35, le=0.92, description="forward pitch of the torso at the end of the push, rad"
     )
     hand_raise: float = Field(
         0.08, ge=0.0, le=0.2, description="palms above their places on the seat while seated, m"
     )
     sit_pitch: float = Field(0.1, ge=0.0, le=0.7, description="forward pitch of the torso seated, rad")
     lean_pitch: float = Field(
-        0.2, ge=0.0, le=1.0, description="forward pitch of the torso when the hands take the weight, rad"
+        0.2, ge=0.0, le=0.7, description="forward pitch of the torso when the hands take the weight, rad"
     )
     push_rise: float = Field(
-        0.03, ge=0.0, le=0.1, description="how much the pelvis rises while the hands and feet carry it, m"
+        0.03, ge=0.0, le=0.07, description="how much the pelvis rises while the hands and feet carry it, m"
     )
     lean_time: float = Field(
         3.0, ge=0.2, le=20.0, description="duration of the lean and the hands' placing, s"

@@ -39,7 +39,7 @@ from pydantic import Field
 from h5gym.dynamics.robot import Robot
 from h5gym.dynamics.wbt import WholeBodyTrajectory
 from h5gym.equilibrium.static import static_balance
-from h5gym.errors import InfeasibleMotionError, MotionSpecError
+from h5gym.errors import MotionSpecError
 from h5gym.motion.authoring import (
     arms_down,
     assemble,
@@ -83,7 +83,11 @@ class StepDownParams(MotionParams):
         0.04, gt=0.0, le=0.075, description="swing foot clearance above the surface it leaves and the edge, m"
     )
     double_support_ratio: float = Field(
-        0.2, gt=0.0, lt=1.0, description="fraction of each step with both feet supporting"
+        0.2,
+        ge=0.08,
+        le=0.97,
+        description="fraction of each step with both feet supporting (a shorter weight transfer needs "
+        "torso excursions beyond the legs' reach)",
     )
     crouch: float = Field(
         0.06, ge=0.0, le=0.09, description="how far below its walking height the torso goes to step down, m"
@@ -224,16 +228,16 @@ def _platform_edge(p: StepDownParams, half_len: float, scene: Scene) -> float:
     """x of the platform's front edge, m: the scene's platform's, else the default one's.
 
     Raises:
-        InfeasibleMotionError: the soles (``half_len`` m from centre to heel or toe) cannot clear the
-            edge by :data:`EDGE_GAP_M` on both sides.
-        MotionSpecError: the scene's platform does not have the motion's height, or its front edge is
-            not between the last foot on the platform and the first on the floor.
+        MotionSpecError: ``params.down_step_length`` is too short for the soles (``half_len`` m from
+            centre to heel or toe) to clear the edge by :data:`EDGE_GAP_M` on both sides; or the
+            scene's platform does not have the motion's height, or its front edge is not between
+            the last foot on the platform and the first on the floor.
     """
     if p.down_step_length < 2.0 * (half_len + EDGE_GAP_M):
-        raise InfeasibleMotionError(
-            f"down_step_length {p.down_step_length:.3f} m is too short: both soles ({2 * half_len:.3f} m "
-            f"long) must clear the platform edge by {EDGE_GAP_M} m; use at least "
-            f"{2 * (half_len + EDGE_GAP_M):.3f} m"
+        raise MotionSpecError(
+            f"{p.down_step_length:.3f} m is too short: both soles ({2 * half_len:.3f} m long) must clear "
+            f"the platform edge by {EDGE_GAP_M} m; use at least {2 * (half_len + EDGE_GAP_M):.3f} m",
+            field="params.down_step_length",
         )
     platforms = [box for box in scene if box.name == "platform"]
     if not platforms:
