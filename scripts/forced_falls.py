@@ -67,7 +67,13 @@ def load_episodes(
     return fell, largest
 
 
+def _key(controller: str, motion: str, limit: PushLimit, impulse: float) -> tuple[str, str, str, float, int]:
+    """The :func:`load_episodes` key of the push episode of ``limit`` at ``impulse`` (N·s)."""
+    return (controller, motion, limit.direction, impulse, limit.seed)
+
+
 def _range(values: list[float]) -> str:
+    """``mean (min–max)`` of ``values``, one decimal."""
     return f"{np.mean(values):.1f} ({min(values):.1f}–{max(values):.1f})"
 
 
@@ -101,28 +107,25 @@ def main() -> None:
         limits = [push_limit(plan, d, s, swing_rad=args.swing) for d in PUSH_DIRECTIONS for s in args.seeds]
         episodes = [(lim, j) for lim in limits for j in levels]
 
-        def key(c: str, lim: PushLimit, j: float) -> tuple[str, str, str, float, int]:
-            return (c, motion, lim.direction, j, lim.seed)
-
         forced = {name: forced_falls(limits, levels, **kw) for name, kw in bounds.items()}
-        falls = {c: sum(fell.get(key(c, lim, j), False) for lim, j in episodes) for c in controllers}
-        played = {c: sum(key(c, lim, j) in fell for lim, j in episodes) for c in controllers}
+        falls = {c: sum(fell.get(_key(c, motion, lim, j), False) for lim, j in episodes) for c in controllers}
+        played = {c: sum(_key(c, motion, lim, j) in fell for lim, j in episodes) for c in controllers}
         within = {
-            c: [(lim, j) for lim, j in episodes if fell.get(key(c, lim, j)) and j <= lim.planned_Ns]
+            c: [(lim, j) for lim, j in episodes if fell.get(_key(c, motion, lim, j)) and j <= lim.planned_Ns]
             for c in controllers
         }
         within_hip = {
             c: sum(
                 1
                 for lim, j in episodes
-                if fell.get(key(c, lim, j)) and j <= lim.limit_Ns(timing=False, hip=True)
+                if fell.get(_key(c, motion, lim, j)) and j <= lim.limit_Ns(timing=False, hip=True)
             )
             for c in controllers
         }
         # How far above its limit (the plan's times, point mass) each controller survived, N·s.
         excess = {
             c: max(
-                (j - lim.planned_Ns for lim, j in episodes if fell.get(key(c, lim, j)) is False),
+                (j - lim.planned_Ns for lim, j in episodes if fell.get(_key(c, motion, lim, j)) is False),
                 default=-math.inf,
             )
             for c in controllers
