@@ -5,11 +5,13 @@ This controller does it. At ``rate_hz`` (default 10 Hz), from the step's ``info`
 
 1. **Step adjustment** (``step_adjustment=1``; off by default, see below; motions whose plugin
    steps, :meth:`~h5gym.motion.MotionPlugin.footholds`):
-   the measured DCM error Δξ = ξ − ξ* is propagated to the next touchdown, τ s away, with the ZMP
-   pushed as far towards it as the current support polygon allows (Δp):
-   ``Δξ(τ) = e^{ωτ} (Δξ − Δp) + Δp``. When the support polygon at the touchdown (the stance sole
-   and the landed one) would not hold that error ``capture_margin_m`` inside its edge, measured
-   from the reference DCM there (one-step capturability,
+   the measured DCM ξ is carried to the next touchdown, τ s away, by the LIPM,
+   ``ξ(t₁) = g ξ(t₀) − (g − 1) p`` with g = e^{ω (t₁ − t₀)}, through each phase (to the lift-off
+   in the support loaded now, then in the stance sole), the ZMP p held at the point of the
+   phase's support (``zmp_margin_m`` inside) nearest the one that would bring ξ to the reference
+   DCM ξ* at the phase's end. When the support polygon at the touchdown (the stance sole and the
+   landed one) would not hold the error ξ(τ) − ξ*(τ) ``capture_margin_m`` inside its edge,
+   measured from ξ*(τ) (one-step capturability,
    :func:`h5gym.dynamics.stabilizer.one_step_dcm_limit_m`), the foothold (and every later one)
    moves along the error just far enough that it does, within ``max_step_shift_m`` per axis and
    with the soles at least
@@ -42,9 +44,11 @@ adjustment against the capture limits of the walk"): the horizons meet their tol
 the DCM error the base feeds back at every replan). With ``state_weight=0`` and
 ``step_adjustment=1`` (the benchmark's ``online_step``) the largest walk push survived is
 14–15 N·s against the DCM's 13.7, where the LIPM limit of one moved step is 17.8 N·s; falls on the
-benchmark's walk are the DCM's (18 against 17 of 40). Step timing (``step_timing=1``) does not
-raise the largest push: the moved and re-timed steps fail the walk's nearly straight legs' IK.
-Stepping stays off by default.
+benchmark's walk are the DCM's (18 against 17 of 40). Step timing (``step_timing=1``) adds little
+(14.1 N·s): the moved and re-timed steps fail the walk's nearly straight legs' IK; with the torso
+8 cm lower (bent knees) it is 14.9 against the DCM's 14.7 and the torso compliance's 16.4 there
+("A lower torso for stepping walks"): the body rolls over a moved sole, and the steps land early
+or late against the timed contact schedule. Stepping stays off by default.
 
 ``info`` gains the base's entries and, per replan (constant until the next): ``replan_time_s``,
 ``replan_error_before_mm`` (the horizon's multibody ZMP error after the linear recovery step),
