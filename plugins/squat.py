@@ -24,7 +24,16 @@ from pydantic import Field
 from h5gym.dynamics.robot import Robot
 from h5gym.dynamics.wbt import WholeBodyTrajectory
 from h5gym.equilibrium.static import static_balance
-from h5gym.motion.authoring import arms_down, assemble, bump, flat, keyframes, smoothstep, time_grid
+from h5gym.motion.authoring import (
+    arms_down,
+    assemble,
+    bump,
+    check_step_width,
+    flat,
+    keyframes,
+    smoothstep,
+    time_grid,
+)
 from h5gym.motion.plugin import MotionParams, MotionPlugin
 from h5gym.scene import Scene
 
@@ -61,6 +70,7 @@ class Squat(MotionPlugin):
 
     def build(self, params: MotionParams, robot: Robot, scene: Scene, dt: float) -> WholeBodyTrajectory:
         p = cast(SquatParams, params)
+        check_step_width(robot, p.step_width)
         left, right = robot.limb_for("left_leg"), robot.limb_for("right_leg")
         half_w = 0.5 * p.step_width
         on_left = [0.0, half_w]

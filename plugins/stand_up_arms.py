@@ -63,6 +63,7 @@ from h5gym.motion.authoring import (
     assemble,
     blend_normals,
     bump,
+    check_step_width,
     contact_plane,
     flat,
     keyframes,
@@ -178,6 +179,7 @@ class StandUpArms(MotionPlugin):
 
     def build(self, params: MotionParams, robot: Robot, scene: Scene, dt: float) -> WholeBodyTrajectory:
         p = cast(StandUpArmsParams, params)
+        check_step_width(robot, p.step_width)
         legs = [robot.limb_for("left_leg"), robot.limb_for("right_leg")]
         arms = [robot.limb_for("left_arm"), robot.limb_for("right_arm")]
         push_start = p.settle_time

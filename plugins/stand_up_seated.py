@@ -67,6 +67,7 @@ from h5gym.motion.authoring import (
     arms_down,
     assemble,
     blend_normals,
+    check_step_width,
     contact_plane,
     flat,
     keyframes,
@@ -118,7 +119,7 @@ class StandUpSeatedParams(RiseParams):
     )
     step_width: float | None = Field(
         None,
-        ge=0.11,
+        ge=0.13,
         le=0.25,
         description="lateral distance between the soles, m (default: the hip joints', the thighs parallel)",
     )
@@ -386,6 +387,7 @@ def _seated_pose(
             high for the feet to reach the floor, too low for the knees to fold).
     """
     width = abs(legs[0].root_offset[1] - legs[1].root_offset[1]) if p.step_width is None else p.step_width
+    check_step_width(robot, width)
     feet = {leg.name: np.array([0.0, s * 0.5 * width, 0.0]) for leg, s in zip(legs, (1.0, -1.0), strict=True)}
     names = list(seat_names)
 

@@ -45,6 +45,7 @@ from h5gym.motion.authoring import (
     assemble,
     blend_normals,
     bump,
+    check_step_width,
     contact_plane,
     flat,
     keyframes,
@@ -127,6 +128,7 @@ class StepDown(MotionPlugin):
 
     def build(self, params: MotionParams, robot: Robot, scene: Scene, dt: float) -> WholeBodyTrajectory:
         p = cast(StepDownParams, params)
+        check_step_width(robot, p.step_width)
         left, right = robot.limb_for("left_leg"), robot.limb_for("right_leg")
         h = p.platform_height
         half_len = 0.5 * float(robot.contacts[left.end_effector].size[0])

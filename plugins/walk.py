@@ -19,7 +19,16 @@ from h5gym.dynamics.robot import Robot
 from h5gym.dynamics.wbt import WholeBodyTrajectory
 from h5gym.equilibrium.static import static_balance
 from h5gym.errors import H5GymError
-from h5gym.motion.authoring import arms_down, assemble, bump, flat, keyframes, smoothstep, time_grid
+from h5gym.motion.authoring import (
+    arms_down,
+    assemble,
+    bump,
+    check_step_width,
+    flat,
+    keyframes,
+    smoothstep,
+    time_grid,
+)
 from h5gym.motion.plugin import Foothold, MotionParams, MotionPlugin
 from h5gym.scene import Scene
 
@@ -51,6 +60,7 @@ class Walk(MotionPlugin):
     pose_params = ("step_length", "step_width", "step_height", "torso_height")
 
     def build(self, params: MotionParams, robot: Robot, scene: Scene, dt: float) -> WholeBodyTrajectory:
+        check_step_width(robot, cast(WalkParams, params).step_width)
         return self.with_footholds(params, robot, scene, dt, self.footholds(params, robot, scene))
 
     def footholds(self, params: MotionParams, robot: Robot, scene: Scene) -> tuple[Foothold, ...]:

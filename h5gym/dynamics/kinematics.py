@@ -229,9 +229,10 @@ def out_of_reach(limb: Limb, distance_m: float) -> str:
     a, b = limb.upper_length, limb.lower_length
     near, far = abs(a - b), a + b
     miss, side = (distance_m - far, "beyond") if distance_m > far else (near - distance_m, "short of")
+    miss_mm = f"{miss * 1e3:.0f}" if miss >= 0.01 else f"{miss * 1e3:.2g}"  # 1234, 12, 0.4, 0.0091
     return (
         f"end effector {limb.end_effector} out of reach: {distance_m:.4f} m from the proximal joint, "
-        f"{miss * 1e3:.2g} mm {side} the limb's reach of {near:.3f} to {far:.3f} m"
+        f"{miss_mm} mm {side} the limb's reach of {near:.3f} to {far:.3f} m"
     )
 
 

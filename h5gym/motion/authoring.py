@@ -14,6 +14,7 @@ from numpy.typing import ArrayLike
 from h5gym.dynamics.robot import Robot
 from h5gym.dynamics.support import candidate_planes
 from h5gym.dynamics.wbt import EndEffectorTrajectory, WholeBodyTrajectory
+from h5gym.errors import MotionSpecError
 
 
 def smoothstep(tau: np.ndarray) -> np.ndarray:
@@ -174,3 +175,16 @@ def blend_normals(start: np.ndarray, end: np.ndarray, weight: np.ndarray) -> np.
     """
     n = (1.0 - weight)[:, None] * start + weight[:, None] * end
     return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
+def check_step_width(robot: Robot, width_m: float, field: str = "params.step_width") -> None:
+    """Raise :class:`~h5gym.errors.MotionSpecError` on ``field`` when soles side by side, their
+    centres ``width_m`` m apart, would overlap (closer than the mean of the two soles' widths, m)."""
+    legs = (robot.limb_for("left_leg"), robot.limb_for("right_leg"))
+    soles = 0.5 * sum(float(robot.contacts[leg.end_effector].size[1]) for leg in legs)
+    if width_m < soles:
+        raise MotionSpecError(
+            f"{width_m:.3f} m puts the soles ({soles:.3f} m wide) into each other; "
+            f"use at least {soles:.3f} m",
+            field=field,
+        )
