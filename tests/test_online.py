@@ -311,9 +311,10 @@ def test_step_adjustment_moves_the_foothold_just_enough_for_the_support_to_hold_
 def test_step_timing_lands_a_step_at_its_bound_sooner() -> None:
     """With ``step_timing=1``, a DCM error the foothold cannot capture within its bound (0.15 m)
     also brings the touchdown forward to ``min_swing_s`` after the later of lift-off and now, on
-    the plan's grid, the later steps kept at their times (``retime_later=1``: by as much); the base then gets the rebuilt contact
-    schedule (the sole loaded from the new touchdown, where the plan still swings it) and the sole
-    the rebuilt height (on the floor). An error the planned step captures re-times nothing."""
+    the plan's grid, the later steps kept at their times (``retime_later=1``: by as much); the
+    base then gets the rebuilt contact schedule (the sole loaded from the new touchdown, where the
+    plan still swings it) and the sole the rebuilt height (on the floor). An error the planned
+    step captures re-times nothing."""
     running, info, plan = _mid_swing(step_adjustment=0.0, step_timing=1.0)
     for velocity, expect_sooner, later in (
         ((0.05, 0.0), False, 0.0),
