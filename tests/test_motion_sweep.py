@@ -111,14 +111,19 @@ def test_short_step_down_names_the_field(tmp_path: Path) -> None:
     )
 
 
-def test_divergence_names_the_file(tmp_path: Path) -> None:
-    """An equilibration that diverges (a 0.2 s push at the file's K = 0.5) names the motion file."""
+def test_divergence_names_the_file_and_what_to_try(tmp_path: Path) -> None:
+    """An equilibration that diverges (a 0.2 s push at the file's K = 0.5, and at K = 0.3) names
+    the motion file and the automatic gain, which converges (was "K = 0.3 too high?" without the
+    file: a lower K diverges sooner here)."""
     path = motion_file(tmp_path, "stand_up_arms", push_time=0.2)
-    with pytest.raises(NotConvergedError) as info:
-        generate(path)
-    message = str(info.value)
-    assert message.startswith(f"{path}: stand_up_arms: the ZMP error grows at iteration ")
-    assert "\n" not in message and len(info.value.error_history_mm) >= 2
+    for gain in (0.5, 0.3):
+        with pytest.raises(NotConvergedError) as info:
+            generate(path, gain=gain)
+        message = str(info.value)
+        assert message.startswith(f"{path}: stand_up_arms: the ZMP error grows at iteration ")
+        assert f"(fixed gain K = {gain}; try gain auto or another K)" in message
+        assert "\n" not in message and len(info.value.error_history_mm) >= 2
+    assert generate(path, gain="auto").result.stop_reason == "tolerance"
 
 
 def _sweep() -> Any:

@@ -274,6 +274,14 @@ def _subsample(wbt: WholeBodyTrajectory, idx: np.ndarray) -> WholeBodyTrajectory
     return wbt.at(idx)
 
 
+def _gain_advice(mode: GainMode, gain: float) -> str:
+    """What to try when the fixed-gain iteration diverges: the automatic gain, or another K (a
+    lower K is no cure: a fast motion's error can grow at any K; the automatic gain measures it)."""
+    if mode == "fixed":
+        return f"fixed gain K = {gain}; try gain auto or another K"
+    return f"K = {gain}, the automatic gain's fallback; try a fixed gain K"
+
+
 def equilibrate(
     wbt: WholeBodyTrajectory,
     gain: float | Literal["auto"] = "auto",
@@ -400,7 +408,7 @@ def equilibrate(
                 continue
             if e > DIVERGENCE_FACTOR * e_current or e > DIVERGENCE_FACTOR * history[0]:
                 raise NotConvergedError(
-                    f"{wbt.name}: the ZMP error grows at iteration {j} (gain K = {fixed_gain} too high?)",
+                    f"{wbt.name}: the ZMP error grows at iteration {j} ({_gain_advice(mode, fixed_gain)})",
                     history,
                 )
             torso, current, e_previous, e_current = trial, evaluation, e_current, e
@@ -413,7 +421,7 @@ def equilibrate(
                 if iterations == 0:
                     raise NotConvergedError(
                         f"{wbt.name}: the first iteration does not reduce the ZMP error "
-                        f"(gain K = {fixed_gain} too high for this motion?)",
+                        f"({_gain_advice(mode, fixed_gain)})",
                         history,
                     )
                 reason = "stalled"
