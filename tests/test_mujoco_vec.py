@@ -2,10 +2,11 @@
 
 The reference is Gymnasium's own :class:`~gymnasium.vector.SyncVectorEnv` (``vectorization_mode="sync"``)
 of the single environment in bare playback with the vectorised one's physics
-(``world_options={"cold_start_runs": True}``): the same seeds and actions give the same
-observations and terminations bit for bit, with Gymnasium's next-step autoreset, and the same
+(``world_options={"cold_start_runs": True}``): the same seeds and actions give the same states,
+terminations and truncations bit for bit, with Gymnasium's next-step autoreset, and the same
 rewards to 1e-12 (the ZMP's contact wrench comes from MuJoCo's contact sensor there and from
-MuJoCo's contact list here, summed in another order: they differ in the last bits).
+MuJoCo's contact list here, summed in another order: they differ in the last bits); on these
+walks the float32 observations are equal bit for bit too.
 """
 
 from __future__ import annotations

@@ -610,14 +610,15 @@ def _plane_zmp(force: np.ndarray, moment: np.ndarray, point: np.ndarray, normal:
     m0 = moment[:, 0] - (y * f2 - z * f1)
     m1 = moment[:, 1] - (z * f0 - x * f2)
     m2 = moment[:, 2] - (x * f1 - y * f0)
-    out = np.stack(
-        [
-            x + (n1 * m2 - n2 * m1) / pressing,
-            y + (n2 * m0 - n0 * m2) / pressing,
-            z + (n0 * m1 - n1 * m0) / pressing,
-        ],
-        axis=-1,
-    )
+    with np.errstate(divide="ignore", invalid="ignore"):  # the rows under the threshold: NaN below
+        out = np.stack(
+            [
+                x + (n1 * m2 - n2 * m1) / pressing,
+                y + (n2 * m0 - n0 * m2) / pressing,
+                z + (n0 * m1 - n1 * m0) / pressing,
+            ],
+            axis=-1,
+        )
     out[pressing < CONTACT_FORCE_THRESHOLD_N] = np.nan
     return out
 
