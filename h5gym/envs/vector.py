@@ -143,6 +143,10 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._settled_key = env.episode.world_key if env.episode is not None else None
         self.batch = MujocoBatch(world, self.num_envs)  # type: ignore[arg-type]
         self._settled_state, self._settled_sensordata = self.batch.read_state(world.data)  # type: ignore[attr-defined]
+        #: The state columns of the observation's first rows: joint angles, joint rates, root
+        #: quaternion, root angular velocity (the single environment's order).
+        q_col, v_col = self.batch.q_columns, self.batch.v_columns
+        self._obs_state_columns = np.concatenate([q_col[7:], v_col[6:], q_col[3:7], v_col[3:6]])
         self._floor_height = world.floor_height
         # The single environment's per-step tables (shared, read only).
         self._q_servo, _ = env._servo.servo_targets(world.kp.copy())
@@ -151,12 +155,15 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._last = env._last_step
         self._sub = env.substeps
         self._ramp = env._ramp
+        self._step_range = np.arange(self._sub)
         self._kp, self._kd = world.kp.copy(), world.kd.copy()
         self._plan_rows, self._row_slices = env._plan_rows, env._plan_row_slices
         self._slanted, self._support_normal = env._slanted, env._support_normal
         self._obs_ends = env._obs_ends
         self._weight = env._weight
         self._fall = env._fall
+        #: Cosines of the tilt above this are no fall for certain (the limit's cosine + 1e-9).
+        self._tilt_cos_bound = math.cos(self._fall.max_tilt_rad) + 1e-9
         q_plan = np.asarray(env._planned_quaternion)
         self._planned_z = _z_axes(q_plan)
         self._pin_model = env.plan.robot.model
@@ -284,9 +291,12 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             self._reset_rows(self._all[resetting])
             a[resetting] = 0.0
         q = self.batch.configuration()
-        fallen = np.zeros(self.num_envs, dtype=bool)
-        if len(active):
-            fallen[active] = self._fallen(q[active], active)
+        if len(active) == self.num_envs:
+            fallen = self._fallen(q, active)
+        else:
+            fallen = np.zeros(self.num_envs, dtype=bool)
+            if len(active):
+                fallen[active] = self._fallen(q[active], active)
         obs, info, reward = self._observe(q, a, fallen)
         end = np.minimum(self._k * self._sub, self._last)
         truncated = (end >= self._last) & ~fallen & ~resetting
@@ -307,23 +317,34 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         offset[failed] = self._offset[rows][failed]
         if env.joint_residual:
             target[:, self._residual_columns] += a[:, self._joint_start :] * env.joint_residual_rad
-        self._start_pushes(rows, self._t_phys[start] + sub / env.physics_hz - 1e-12)
+        if self._next_push[rows].min() < math.inf:
+            self._start_pushes(rows, self._t_phys[start] + sub / env.physics_hz - 1e-12)
         change = target - correction
         steps = end - start
-        lengths = [sub] if (steps == sub).all() else np.unique(steps).tolist()  # shorter: the last
-        for n in lengths:
-            group = np.flatnonzero(steps == n)
-            idx = start[group, None] + np.arange(n)
+        every = len(rows) == self.num_envs
+        if (steps == sub).all():  # one group, no copies of its rows
+            groups: list[tuple[int, Any]] = [(sub, slice(None))]
+        else:  # shorter: the last step
+            groups = [(n, np.flatnonzero(steps == n)) for n in np.unique(steps).tolist()]
+        for n, group in groups:
+            idx = start[group, None] + self._step_range[:n]
             ramp = self._ramp if n == sub else (np.arange(n) / n)[:, None]
             dc = change[group, None, :]
-            q_servo = self._q_servo[idx] + (correction[group, None, :] + ramp * dc)
-            v_servo = self._v_plan[idx] + dc * env.control_hz
-            controls = self._kp * q_servo + self._kd * v_servo
+            q_servo = self._q_servo[idx]
+            q_servo += correction[group, None, :] + ramp * dc
+            v_servo = self._v_plan[idx]
+            v_servo += dc * env.control_hz
+            controls = np.multiply(self._kp, q_servo, out=q_servo)
+            controls += np.multiply(self._kd, v_servo, out=v_servo)
             self.batch.run(rows[group], controls, self._pushed(rows[group], n))
-        self._correction[rows] = target
-        self._offset[rows] = offset
-        self._ik_failed[rows] = failed
-        self._k[rows] += 1
+        if every:  # the arrays of this step are new: kept, not copied
+            self._correction, self._offset, self._ik_failed = target, offset, failed
+            self._k += 1
+        else:
+            self._correction[rows] = target
+            self._offset[rows] = offset
+            self._ik_failed[rows] = failed
+            self._k[rows] += 1
 
     def _targets(
         self, times: np.ndarray, offset: np.ndarray, correction: np.ndarray
@@ -413,11 +434,19 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         configurations ``q`` (A, 7+n) of ``rows`` after their step, against the plan's torso
         orientation at the step's end."""
         end = np.minimum(self._k[rows] * self._sub, self._last)
-        a, b = _z_axes(q[:, 3:7]), self._planned_z[end]
-        cos = a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1] + a[:, 2] * b[:, 2]
-        tilt = _math(math.acos, np.clip(cos, -1.0, 1.0))
-        low = q[:, 2] - self._floor_height < self._fall.min_torso_height_m
-        return np.asarray(low | (tilt > self._fall.max_tilt_rad))
+        b0, b1, b2 = self._planned_z[end].T
+        x, y, z, w = q[:, 3], q[:, 4], q[:, 5], q[:, 6]
+        s = 2.0 / (x * x + y * y + z * z + w * w)  # _z_axes's arithmetic, its (M, 3) not stacked
+        cos = s * (x * z + w * y) * b0 + s * (y * z - w * x) * b1 + (1.0 - s * (x * x + y * y)) * b2
+        fallen = q[:, 2] - self._floor_height < self._fall.min_torso_height_m
+        # The arc cosine (through math, as the single environment's) only where the tilt can
+        # exceed its limit: elsewhere the cosine is above the limit's by far more than math.acos's
+        # rounding moves the angle.
+        near = np.flatnonzero(cos < self._tilt_cos_bound)
+        if len(near):
+            tilt = _math(math.acos, np.clip(cos[near], -1.0, 1.0))
+            fallen[near] |= tilt > self._fall.max_tilt_rad
+        return fallen
 
     # ----------------------------------------------------------------------------------------------
     # sensing
@@ -429,7 +458,6 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         configurations ``q`` (N, 7+n) after clipped actions (N, n_a), as :class:`H5MotionEnv
         <h5gym.envs.h5_motion.H5MotionEnv>` computes them one by one."""
         nenv = self.num_envs
-        v = self.batch.velocity()
         sensing = self.batch.sensing()
         s = np.minimum(self._k * self._sub, self._last)
         t = self._t_phys[s]
@@ -451,46 +479,31 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
                 self._support_normal[nearest[slanted]],
             )
         force = sensing.normal_force
-        cog = np.empty((nenv, 3))
-        model, data = self._pin_model, self._pin_data
-        for j in range(nenv):
-            cog[j] = pin.centerOfMass(model, data, q[j])
+        model, data, center_of_mass = self._pin_model, self._pin_data, pin.centerOfMass
+        cog = np.array([center_of_mass(model, data, qj) for qj in q])
         torso = q[:, :3]
         airborne = np.isnan(zmp[:, 0])
         w = self.template.reward_weights
-        zmp_error = np.fromiter(
-            map(
-                math.hypot, (zmp[:, 0] - zmp_desired[:, 0]).tolist(), (zmp[:, 1] - zmp_desired[:, 1]).tolist()
-            ),
-            float,
-            nenv,
-        )
+        # The ZMP's and the COG's horizontal errors, through math.hypot (as the single
+        # environment's) in one pass: the ZMP's N, then the COG's N.
+        dx, dy = np.concatenate([zmp[:, :2] - zmp_desired[:, :2], cog[:, :2] - cog_desired[:, :2]]).T
+        errors = np.fromiter(map(math.hypot, dx.tolist(), dy.tolist()), float, 2 * nenv)
+        zmp_error, cog_error = errors[:nenv], errors[nenv:]
         zmp_error[airborne] = math.inf
-        cog_error = np.fromiter(
-            map(
-                math.hypot, (cog[:, 0] - cog_desired[:, 0]).tolist(), (cog[:, 1] - cog_desired[:, 1]).tolist()
-            ),
-            float,
-            nenv,
-        )
         squares = np.zeros(nenv)
         for column in action.T:  # Python's left-to-right sum of the single environment
             squares += column * column
-        rewards = {
-            "reward_alive": np.where(fallen, 0.0, w.healthy_reward),
-            "reward_zmp": -w.zmp_cost_weight * np.minimum(zmp_error, w.zmp_error_cap_m),
-            "reward_cog": -w.cog_cost_weight * cog_error,
-            "reward_action": -w.ctrl_cost_weight * squares,
-        }
-        reward = (
-            rewards["reward_alive"] + rewards["reward_zmp"] + rewards["reward_cog"] + rewards["reward_action"]
+        terms = (
+            np.where(fallen, 0.0, w.healthy_reward),
+            -w.zmp_cost_weight * np.minimum(zmp_error, w.zmp_error_cap_m),
+            -w.cog_cost_weight * cog_error,
+            -w.ctrl_cost_weight * squares,
         )
-        e0, e1, e2, e3, e4, e5, e6, e7 = self._obs_ends
+        rewards = dict(zip(REWARD_TERMS, terms, strict=True))  # alive, ZMP, COG, action
+        reward = terms[0] + terms[1] + terms[2] + terms[3]
+        e3, e4, e5, e6, e7 = self._obs_ends[3:]
         obs = np.empty((nenv, e7), dtype=np.float32)
-        obs[:, :e0] = q[:, 7:]
-        obs[:, e0:e1] = v[:, 6:]
-        obs[:, e1:e2] = q[:, 3:7]
-        obs[:, e2:e3] = v[:, 3:6]
+        obs[:, :e3] = self.batch.state[:, self._obs_state_columns]  # joints, rates, quaternion, ω
         obs[:, e3:e4] = np.where(airborne[:, None], 0.0, zmp[:, :2] - torso[:, :2])
         obs[:, e4:e5] = zmp_desired[:, :2] - torso[:, :2]
         obs[:, e5:e6] = force / self._weight
@@ -511,10 +524,10 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             **rewards,
         }
         info: dict[str, Any] = {}
+        mask = self._mask
         for key, value in values.items():
             info[key] = value
-            info[f"_{key}"] = self._mask
-        assert set(REWARD_TERMS) <= set(info)
+            info["_" + key] = mask
         return obs, info, reward
 
     def close_extras(self, **kwargs: Any) -> None:

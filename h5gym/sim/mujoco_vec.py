@@ -155,9 +155,9 @@ class MujocoBatch:
         self._buffers: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
         self.state = np.zeros((self.num_worlds, self.nstate))
         self.sensordata = np.zeros((self.num_worlds, m.nsensordata))
-        # Where q and v are in the state (time first, then qpos, qvel), in Pinocchio's order.
-        self._q_index = 1 + world._q_index
-        self._v_index = 1 + m.nq + world._v_index
+        #: The state columns of q and v (Pinocchio's order; time first, then qpos, qvel).
+        self.q_columns = 1 + world._q_index
+        self.v_columns = 1 + m.nq + world._v_index
         #: The root body's push (xfrc_applied) columns in an XFRC control row.
         self.push_columns = slice(self.nu + 6 * world._root, self.nu + 6 * world._root + 3)
 
@@ -219,17 +219,21 @@ class MujocoBatch:
             state=states,
             sensordata=sensordata,
         )
-        self.state[rows] = states[:, -1]
-        self.sensordata[rows] = sensordata[:, -1]
+        if every:
+            self.state[...] = states[:, -1]
+            self.sensordata[...] = sensordata[:, -1]
+        else:
+            self.state[rows] = states[:, -1]
+            self.sensordata[rows] = sensordata[:, -1]
 
     def configuration(self) -> np.ndarray:
         """q (N, 7+n): root position, m, quaternion (x, y, z, w), joint angles, rad."""
-        return self.state[:, self._q_index]
+        return self.state[:, self.q_columns]
 
     def velocity(self) -> np.ndarray:
         """v (N, 6+n) but for the root's linear velocity: MuJoCo's, in the world frame, m/s; then the
         root's angular velocity in the root frame, rad/s, and the joint rates, rad/s."""
-        return self.state[:, self._v_index]
+        return self.state[:, self.v_columns]
 
     def sensing(self) -> BatchSensing:
         """The contact sensors' readings of every world at its last physics step."""
