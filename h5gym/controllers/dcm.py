@@ -9,7 +9,11 @@ Per control step Δt, from the step's ``info``:
    (:func:`~h5gym.dynamics.stabilizer.dcm_feedback_zmp`): the DCM error decays at rate k_p.
    p_cmd is kept ``zmp_margin_m`` inside the support polygon of the contacts the plan loads.
 2. **Torso (COM) admittance.** The torso moves so that the measured ZMP tracks p_cmd: the paper's
-   ZMP tracking (:class:`~h5gym.controllers.torso_compliance.ZmpTracker`).
+   ZMP tracking (:class:`~h5gym.controllers.torso_compliance.ZmpTracker`). Where the clamp moved
+   p_cmd, the tracked ZMP is the point of the segment from the clamped to the unclamped p_cmd
+   nearest to the measured ZMP: a measured ZMP at the sole's edge, beyond the margin towards where
+   the DCM feedback wants it, is left there. Tracking the clamped p_cmd alone would pull it back by
+   the margin, by moving the COM the way the DCM diverges (the step-down's lateral pushes fell so).
 3. **ZMP distribution.** In double support p_cmd is split into each sole's share of the normal
    force and its CoP (:func:`~h5gym.dynamics.stabilizer.distribute_zmp`); in single support the
    stance sole takes all of it and the swing sole none. (While hands or other contacts are loaded
@@ -53,6 +57,7 @@ from h5gym.dynamics.stabilizer import (
     clamp_to_polygon,
     dcm_feedback_zmp,
     distribute_zmp,
+    nearest_on_segment,
     patch_hull,
 )
 from h5gym.dynamics.zmp import GRAVITY
@@ -179,7 +184,8 @@ class DcmStabilizer:
     Reads from ``info`` what the torso compliance reads, plus (at reset) ``contact_names``,
     ``contact_limbs`` and ``contact_size_m``, and ``contact_active_desired``, ``contact_position_desired``,
     ``contact_rotation_desired``, ``contact_cop`` and ``normal_force``. Adds ``dcm`` and
-    ``dcm_desired`` (m, (2,)), ``zmp_command`` (m, (2,)), ``zmp_filtered`` (m, (2,)),
+    ``dcm_desired`` (m, (2,)), ``zmp_command`` (m, (2,)), ``zmp_feedback`` (the DCM feedback's
+    ZMP before the clamp, m, (2,)), ``zmp_filtered`` (m, (2,)),
     ``contact_share_command`` (each contact's commanded share of the normal force, (k,)),
     ``contact_cop_command`` (m, (k, 3), zeros where the share is 0) and ``compensation_next_m``.
     """
@@ -238,12 +244,16 @@ class DcmStabilizer:
         # The clamp returns a ZMP that deep inside one loaded patch as it is (the patch lies in the
         # support polygon): the polygon is built only when none holds it so.
         deep = g.zmp_margin_m + INSIDE_SLACK_M
+        zmp_feedback = zmp_cmd
         if len(active) and not any(
             depth_in_patch(zmp_cmd, c, r, s) >= deep
             for c, r, s in zip(centres, rotations, sizes, strict=True)
         ):
             zmp_cmd = clamp_to_polygon(zmp_cmd, patch_hull(centres, rotations, sizes), g.zmp_margin_m)
-        offset = self.tracker.track(list(zmp_cmd), info)
+        # The torso tracks the clamped ZMP, but a measured ZMP between it and the feedback's is
+        # left there: the admittance never pulls the ZMP back from where the DCM wants it (which
+        # it would do by moving the COM the way the DCM diverges).
+        offset = self.tracker.track(nearest_on_segment(zmp_filtered, zmp_cmd, zmp_feedback), info)
 
         k = len(names)
         shares = np.zeros(k)
@@ -295,6 +305,7 @@ class DcmStabilizer:
                 "dcm": np.array(dcm),
                 "dcm_desired": np.array(dcm_d),
                 "zmp_command": np.array(zmp_cmd),
+                "zmp_feedback": np.array(zmp_feedback),
                 "zmp_filtered": np.array(zmp_filtered),
                 "contact_share_command": shares,
                 "contact_cop_command": cop_cmd,

@@ -52,6 +52,19 @@ def dcm_feedback_zmp(
     )
 
 
+def nearest_on_segment(point: Sequence[float], a: Sequence[float], b: Sequence[float]) -> list[float]:
+    """The point of the segment from ``a`` to ``b`` nearest to ``point`` (x, y, m); ``a`` when the
+    segment is a point."""
+    ex, ey = b[0] - a[0], b[1] - a[1]
+    length2 = ex * ex + ey * ey
+    s = (
+        0.0
+        if length2 == 0.0
+        else min(max(((point[0] - a[0]) * ex + (point[1] - a[1]) * ey) / length2, 0.0), 1.0)
+    )
+    return [a[0] + s * ex, a[1] + s * ey]
+
+
 def patch_hull(centres: np.ndarray, rotations: np.ndarray, sizes: np.ndarray) -> list[tuple[float, float]]:
     """Counter-clockwise convex hull (world x, y, m) of rectangular contact patches: centres (k, 3),
     m; rotations (k, 3, 3), the patch frames in the world; sizes (k, 2), length along the patch's x
