@@ -171,10 +171,12 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._residual_columns = env._residual_columns
         self._joint_start = env._joint_start
         self._ik_limbs = env.plan.ik_limbs
-        #: Per IK limb, per sample, the 21 floats of its closed form (:func:`limb_ik_sample`'s
-        #: rows), (L, T, 21); per limb its segment lengths, bend and joint limits with tolerance.
-        self._ik_rows = np.array([ik.targets.sample_rows() for ik in self._ik_limbs])
+        #: Per sample, per IK limb, the 21 floats of its closed form (:func:`limb_ik_sample`'s
+        #: rows), (T, L, 21); per limb its segment lengths, bend and joint limits with tolerance.
+        self._ik_rows = np.stack([ik.targets.sample_rows() for ik in self._ik_limbs], axis=1)
         limbs = [ik.limb for ik in self._ik_limbs]
+        #: The limb parameters repeated for a number of samples (each sample's limbs in turn).
+        self._ik_params_for: dict[int, tuple[np.ndarray, ...]] = {}
         self._ik_params = (
             np.array([limb.upper_length for limb in limbs]),
             np.array([limb.lower_length for limb in limbs]),
@@ -387,21 +389,23 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         w_hi = (f - lo)[:, None]
         m, limbs = len(times), len(self._ik_limbs)
         # Each time's first sample, then the second of the times between two samples (a control
-        # step on the plan's grid has none), every limb's rows in one call, limb after limb.
+        # step on the plan's grid has none), every limb's rows in one call, sample after sample.
         between = np.flatnonzero(~single)
         samples = np.concatenate([lo, hi[between]])
         torso = self._torso_plan[samples]
         torso[:, :2] += np.concatenate([offset, offset[between]])
         count = len(samples)
-        which = np.repeat(np.arange(limbs), count)
+        params = self._ik_params_for.get(count)
+        if params is None:
+            params = self._ik_params_for[count] = tuple(
+                np.tile(p, (count, 1)) if p.ndim > 1 else np.tile(p, count) for p in self._ik_params
+            )
         solved = _limb_ik_rows(
-            self._ik_rows[which, np.tile(samples, limbs)],
-            np.tile(torso, (limbs, 1)),
-            *(p[which] for p in self._ik_params),
-        )
+            self._ik_rows[samples].reshape(count * limbs, -1), np.repeat(torso, limbs, axis=0), *params
+        ).reshape(count, limbs, -1)
         out = np.zeros((m, self._n_joints))
         for j, ik in enumerate(self._ik_limbs):
-            angles = solved[count * j : count * (j + 1)]
+            angles = solved[:, j]
             change = 0.0 + w_lo * (angles[:m] - ik.planned[lo])
             change[between] += w_hi[between] * (angles[m:] - ik.planned[hi[between]])
             out[:, ik.columns] = change
@@ -567,9 +571,13 @@ def _limb_ik_rows(
         raise InfeasibleMotionError("an end effector is out of reach of its limb")
     mid = bend * _math(math.acos, cos_mid)
     side = np.where(rz < 0.0, -1.0, 1.0)
-    roll = _math(math.atan2, side * ry, side * rz)
-    alpha = _math(math.atan2, a * np.sin(mid), b + a * np.cos(mid))
-    pitch = _wrap(-_math(math.atan2, rx, side * np.sqrt(ry * ry + rz * rz)) - alpha)
+    # Three independent arc tangents of the M samples in one pass: roll, alpha, the pitch's.
+    roll, alpha, lean = _math(
+        math.atan2,
+        np.concatenate([side * ry, a * np.sin(mid), rx]),
+        np.concatenate([side * rz, b + a * np.cos(mid), side * np.sqrt(ry * ry + rz * rz)]),
+    ).reshape(3, -1)
+    pitch = _wrap(-lean - alpha)
     cr, sr = np.cos(roll), np.sin(roll)
     phi = mid + pitch
     cp, sp = np.cos(phi), np.sin(phi)
@@ -579,9 +587,10 @@ def _limb_ik_rows(
     r21 = m21 * cr - m22 * sr
     r20 = m20 * cp + m21 * (sr * sp) + m22 * (cr * sp)
     r22 = -m20 * sp + m21 * sr * cp + m22 * cr * cp
-    yaw = _math(math.atan2, -r01, r11)
+    yaw, hip_pitch = _math(math.atan2, np.concatenate([-r01, -r20]), np.concatenate([r11, r22])).reshape(
+        2, -1
+    )
     hip_roll = _math(math.atan2, r21, -r01 * np.sin(yaw) + r11 * np.cos(yaw))
-    hip_pitch = _math(math.atan2, -r20, r22)
     q = np.stack([yaw, hip_roll, hip_pitch, mid, pitch, roll], axis=-1)
     outside = ~((low <= q) & (q <= high)).all(axis=1)
     if outside.any():
