@@ -159,6 +159,7 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._kp, self._kd = world.kp.copy(), world.kd.copy()
         self._plan_rows, self._row_slices = env._plan_rows, env._plan_row_slices
         self._slanted, self._support_normal = env._slanted, env._support_normal
+        self._any_slanted = bool(self._slanted.any())
         self._obs_ends = env._obs_ends
         self._weight = env._weight
         self._fall = env._fall
@@ -242,7 +243,8 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._options = dict(options or {})
         self._reset_rows(self._all)
         zero = np.zeros((self.num_envs, self._n_actions))
-        obs, info, _ = self._observe(self.batch.configuration(), zero, np.zeros(self.num_envs, dtype=bool))
+        start = np.zeros(self.num_envs, dtype=np.int64)  # every one at its first physics step
+        obs, info, _ = self._observe(self.batch.configuration(), zero, start.astype(bool), start)
         return obs, info
 
     def _reset_rows(self, rows: np.ndarray) -> None:
@@ -293,14 +295,14 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             self._reset_rows(self._all[resetting])
             a[resetting] = 0.0
         q = self.batch.configuration()
+        end = np.minimum(self._k * self._sub, self._last)  # each one's physics step
         if len(active) == self.num_envs:
-            fallen = self._fallen(q, active)
+            fallen = self._fallen(q, end)
         else:
             fallen = np.zeros(self.num_envs, dtype=bool)
             if len(active):
-                fallen[active] = self._fallen(q[active], active)
-        obs, info, reward = self._observe(q, a, fallen)
-        end = np.minimum(self._k * self._sub, self._last)
+                fallen[active] = self._fallen(q[active], end[active])
+        obs, info, reward = self._observe(q, a, fallen, end)
         truncated = (end >= self._last) & ~fallen & ~resetting
         terminated = fallen
         reward[resetting] = 0.0
@@ -433,11 +435,10 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         on = np.arange(n)[None, :] < pushed[:, None]
         return np.where(on[..., None], self._push_force[rows][:, None, :], 0.0)
 
-    def _fallen(self, q: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    def _fallen(self, q: np.ndarray, end: np.ndarray) -> np.ndarray:
         """:meth:`FallCriterion.fallen <h5gym.sim.playback.FallCriterion.fallen>` of
-        configurations ``q`` (A, 7+n) of ``rows`` after their step, against the plan's torso
-        orientation at the step's end."""
-        end = np.minimum(self._k[rows] * self._sub, self._last)
+        configurations ``q`` (A, 7+n) after their step, against the plan's torso orientation at
+        the step's end (physics step indices ``end``, (A,))."""
         b0, b1, b2 = self._planned_z[end].T
         x, y, z, w = q[:, 3], q[:, 4], q[:, 5], q[:, 6]
         s = 2.0 / (x * x + y * y + z * z + w * w)  # _z_axes's arithmetic, its (M, 3) not stacked
@@ -456,26 +457,25 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     # sensing
 
     def _observe(
-        self, q: np.ndarray, action: np.ndarray, fallen: np.ndarray
+        self, q: np.ndarray, action: np.ndarray, fallen: np.ndarray, s: np.ndarray
     ) -> tuple[np.ndarray, dict[str, Any], np.ndarray]:
         """Observations (N, n_obs) float32, info and rewards (N,) of every sub-environment at
-        configurations ``q`` (N, 7+n) after clipped actions (N, n_a), as :class:`H5MotionEnv
-        <h5gym.envs.h5_motion.H5MotionEnv>` computes them one by one."""
+        configurations ``q`` (N, 7+n) after clipped actions (N, n_a), at physics steps ``s``
+        (N,), as :class:`H5MotionEnv <h5gym.envs.h5_motion.H5MotionEnv>` computes them one by one."""
         nenv = self.num_envs
         sensing = self.batch.sensing()
-        s = np.minimum(self._k * self._sub, self._last)
         t = self._t_phys[s]
         f = t / self._plan_dt
         i = np.minimum(f.astype(np.int64), self._n_samples - 2)
         frac = (f - i)[:, None]
         row = (1.0 - frac) * self._plan_rows[i] + frac * self._plan_rows[i + 1]
-        nearest = np.where(frac[:, 0] > 0.5, i + 1, i)
+        nearest = i + (frac[:, 0] > 0.5)
         zmp_desired, cog_desired, cog_velocity_desired, torso_desired, _, _ = (
             row[:, lo:hi] for lo, hi in self._row_slices
         )
         zmp = sensing.zmp
-        slanted = self._slanted[nearest]
-        if slanted.any():
+        slanted = self._slanted[nearest] if self._any_slanted else None
+        if slanted is not None and slanted.any():
             zmp[slanted] = _plane_zmp(
                 sensing.total_force[slanted],
                 sensing.total_moment[slanted],
