@@ -286,12 +286,11 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             raise H5GymError("step: the actions have non-finite entries")
         a = np.minimum(np.maximum(a, -1.0), 1.0)
         resetting = self._autoreset.copy()
-        active = self._all[~resetting]
-        if len(active) == self.num_envs:
-            active = self._all
+        any_resetting = bool(resetting.any())
+        active = self._all[~resetting] if any_resetting else self._all
         if len(active):
-            self._advance(active, a[active] if len(active) < self.num_envs else a)
-        if resetting.any():
+            self._advance(active, a[active] if any_resetting else a)
+        if any_resetting:
             self._reset_rows(self._all[resetting])
             a[resetting] = 0.0
         q = self.batch.configuration()
@@ -305,7 +304,8 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         obs, info, reward = self._observe(q, a, fallen, end)
         truncated = (end >= self._last) & ~fallen & ~resetting
         terminated = fallen
-        reward[resetting] = 0.0
+        if any_resetting:
+            reward[resetting] = 0.0
         self._autoreset = terminated | truncated
         return obs, reward, terminated, truncated, info
 
