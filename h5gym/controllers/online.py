@@ -46,7 +46,8 @@ the DCM error the base feeds back at every replan). With ``state_weight=0`` and
 14–15 N·s against the DCM's 13.7, where the LIPM limit of one moved step is 17.8 N·s; falls on the
 benchmark's walk are the DCM's (18 against 17 of 40). Step timing (``step_timing=1``) adds little
 (14.1 N·s): the moved and re-timed steps fail the walk's nearly straight legs' IK; with the torso
-8 cm lower (bent knees) it is 14.9 against the DCM's 14.7 and the torso compliance's 16.4 there
+8 cm lower (bent knees) it is 14.1–14.9 against the DCM's 14.5–14.7 (the DCM base after and
+before its per-phase force gain) and the torso compliance's 16.4 there
 ("A lower torso for stepping walks"): the body rolls over a moved sole, and the steps land early
 or late against the timed contact schedule. Stepping stays off by default.
 
