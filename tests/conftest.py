@@ -12,7 +12,9 @@ import os
 import xml.etree.ElementTree as ET
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
+import gymnasium as gym
 import pytest
 import yaml
 
@@ -131,3 +133,16 @@ def _library_scratch(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]
         for name in SCRATCH_ENV:
             mp.setenv(name, str(tmp_path_factory.mktemp(name.lower())))
         yield
+
+
+@pytest.fixture(scope="session")
+def walk_info() -> tuple[dict[str, Any], float]:
+    """The bare built-in walk's ``info`` after ``reset(seed=0)`` and its control period, s (for
+    tests that drive a controller's ``command`` with hand-made steps)."""
+    env = gym.make("H5Walk-v0", controller=None)
+    try:
+        _, info = env.reset(seed=0)
+        dt = 1.0 / env.unwrapped.control_hz
+    finally:
+        env.close()
+    return dict(info), dt

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -24,17 +23,6 @@ def test_nearest_on_segment_is_the_projection_clipped_to_the_ends() -> None:
     # Off the axes: the foot of the perpendicular, which is as far from the ends as Pythagoras says.
     q = nearest_on_segment((1.0, 2.0), (0.0, 0.0), (3.0, 1.0))
     assert q == pytest.approx([1.5, 0.5], abs=1e-15)
-
-
-@pytest.fixture(scope="module")
-def walk_info() -> tuple[dict[str, Any], float]:
-    env = gym.make("H5Walk-v0", controller=None)
-    try:
-        _, info = env.reset(seed=0)
-        dt = 1.0 / env.unwrapped.control_hz
-    finally:
-        env.close()
-    return dict(info), dt
 
 
 def _single_support_beyond_the_edge(

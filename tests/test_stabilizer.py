@@ -419,19 +419,16 @@ def test_retimed_step_limit_is_the_best_touchdown_and_reduces_to_the_plans_step(
     assert free[0.3] >= retimed - 1e-9
 
 
-def test_force_difference_gain_per_phase_and_one_gain_for_both() -> None:
+def test_force_difference_gain_per_phase_and_one_gain_for_both(
+    walk_info: tuple[dict[str, Any], float],
+) -> None:
     """The sole heights move apart at ``force_gain`` per N of force-difference error while the plan
     loads both soles, at ``swing_force_gain`` while it loads one (a swing sole loaded early: its
     commanded force is 0): ż = k (Δf* − Δf), the step's z to 1e-12 m. ``force_gain`` given
     alone sets both, as before the two were apart."""
     from h5gym.controllers import DcmGains, DcmStabilizer
 
-    env = gym.make("H5Walk-v0", controller=None)
-    try:
-        _, info = env.reset(seed=0)
-        dt = 1.0 / env.unwrapped.control_hz
-    finally:
-        env.close()
+    info, dt = walk_info
     soles = [i for i, limb in enumerate(info["contact_limbs"]) if limb in ("left_leg", "right_leg")]
     a, b = soles
 
