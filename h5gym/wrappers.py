@@ -3,8 +3,9 @@
 :class:`ControlledEnv` runs any :class:`~h5gym.controllers.Controller`: after ``reset`` and after
 every step it hands the controller the step's ``info`` and applies the returned command during the
 next step (the torso offset goes to the environment's ``compensation_m``, added to the agent's
-action). :class:`TorsoCompliance` is the paper's online torso-position compliance (section 4.4)
-as such a wrapper, kept under its public name.
+action; the foot adjustments and the torso tilt to ``foot_adjustment`` and ``torso_tilt_rad``).
+:class:`TorsoCompliance` is the paper's online torso-position compliance (section 4.4) as such a
+wrapper, kept under its public name.
 """
 
 from __future__ import annotations
@@ -120,6 +121,7 @@ class ControlledEnv(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray])
         info["controller"] = self.controller.name
         self._base.compensation_m = np.asarray(command.torso_offset_m, dtype=float)
         self._base.foot_adjustment = dict(command.feet)
+        self._base.torso_tilt_rad = np.asarray(command.torso_tilt_rad, dtype=float)
         if self._base.render_mode is not None and self._base.config.render_overlay:
             # The video draws the measured capture point and the coming footholds, where known.
             marks: dict[str, Any] = {}

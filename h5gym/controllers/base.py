@@ -31,11 +31,17 @@ class Command:
         entries: quantities the controller reports, added to the step's ``info`` under their names.
         feet: end-effector adjustments by contact name (height, sole tilts;
             :class:`~h5gym.envs.commands.FootAdjustment`); empty: the planned poses.
+        torso_tilt_rad: rotation of the torso about its origin from its planned orientation,
+            (pitch about the world y axis, roll about the world x axis), rad, (2,) (positive pitch
+            leans the torso towards +x, positive roll towards −y; the rotation is
+            R_y(pitch) R_x(roll)); the contact limbs follow by inverse kinematics, the other
+            limbs (arms, head) ride on the torso. Default zeros: the planned orientation.
     """
 
     torso_offset_m: np.ndarray
     entries: dict[str, Any] = field(default_factory=dict)
     feet: Mapping[str, FootAdjustment] = field(default_factory=dict)
+    torso_tilt_rad: np.ndarray = field(default_factory=lambda: np.zeros(2))
 
 
 @runtime_checkable

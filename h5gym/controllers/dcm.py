@@ -35,6 +35,16 @@ Per control step Δt, from the step's ``info``:
    sole's loop is one-sided (it only ever unloads the sole) and keeps 2e-4, which the early
    touchdown needs.
 
+6. **Hip strategy** (:class:`HipStrategy`). Where the clamp moved p_cmd, the excess
+   e = p_feedback − p_cmd is a moment m g e the ankles cannot give: the torso tilts about its
+   origin (:attr:`~h5gym.controllers.base.Command.torso_tilt_rad`) with the angular acceleration
+   whose torque is ``hip_gain`` of it, leaning towards where the ZMP could not go (the reaction
+   moves the CMP out there: Pratt et al. 2006's flywheel, Stephens 2007's hip strategy). A PD
+   returns the tilt to zero, the ankles making up its torque's CMP shift, and the torso moves
+   back by the COG shift of the upper body's turn (``upper_body_cog_lever_m`` of the reset's
+   info, times k_cog), so that the tilt is angular momentum and not a COG move. Off by default
+   (``hip_gain = 0``: no tilt, the episodes of before).
+
 Foot damping is off by default (``cop_gain = 0``): at every gain tried (0.3 to 3 rad/s per m) it
 made the walk worse on this rigid-contact simulation. The defaults were chosen on the walk, nominal
 and with a 10 mm early touchdown (docs/benchmarks.md gives the figures).
@@ -68,6 +78,8 @@ from h5gym.errors import H5GymError
 LOADED_FORCE_N = 15.0
 #: The limbs (robot-file roles) whose contacts are the soles the stabilizer distributes over.
 SOLE_LIMBS = ("left_leg", "right_leg")
+#: What the hip strategy reads from the reset's info (:class:`~h5gym.envs.actuation.UpperBody`).
+HIP_INFO = ("mass_kg", "upper_body_inertia_kgm2", "upper_body_cog_lever_m")
 
 
 @dataclass(frozen=True)
@@ -94,6 +106,16 @@ class DcmGains(Gains):
             ``force_gain``'s value when only that is given, :meth:`from_mapping`).
         height_leak_s: time constant of the sole heights' return to zero, s (default 2).
         max_height_m: bound on the sole height difference z, m (default 0.03).
+        hip_gain: share of the moment m g e the clamp leaves out (e the DCM feedback's ZMP beyond
+            the support, m) that the upper body's tilt acceleration supplies (default 0: the hip
+            strategy is off; 1: all of it, for the upper body as a rigid flywheel).
+        hip_torque_max_Nm: bound on that torque (excess and return), N·m (default 60).
+        max_torso_tilt_rad: bound on each torso tilt, rad (default 0.3).
+        max_torso_tilt_rate_rad_s: bound on each tilt rate, rad/s (default 3).
+        tilt_return_rad_s: natural frequency of the PD that returns the tilt to zero, rad/s
+            (default 3).
+        tilt_return_damping: damping ratio of that PD (default 1).
+        tilt_cog_gain: share of the tilt's COG shift the torso offset cancels (default 1).
     """
 
     controller: ClassVar[str] = "dcm"
@@ -114,6 +136,13 @@ class DcmGains(Gains):
     swing_force_gain: float = 0.0002
     height_leak_s: float = 2.0
     max_height_m: float = 0.03
+    hip_gain: float = 0.0
+    hip_torque_max_Nm: float = 60.0
+    max_torso_tilt_rad: float = 0.3
+    max_torso_tilt_rate_rad_s: float = 3.0
+    tilt_return_rad_s: float = 3.0
+    tilt_return_damping: float = 1.0
+    tilt_cog_gain: float = 1.0
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -153,6 +182,71 @@ INSIDE_SLACK_M = 1e-6
 
 def _clip(x: float, bound: float) -> float:
     return min(max(x, -bound), bound)
+
+
+class HipStrategy:
+    """The upper body as a flywheel beside the LIPM: a torso tilt whose acceleration moves the CMP
+    beyond the support polygon (Pratt et al. 2006, "Capture point"; Stephens 2007).
+
+    With the upper body's inertia I about the tilt axis, a pitch acceleration θ̈ (about world y)
+    is a torque τ = I θ̈ whose reaction moves the CMP by +τ / (m g) along x; a roll acceleration
+    (about world x) moves it by −τ / (m g) along y: ξ̇ = ω (ξ − p − δ), δ = (τ_p, −τ_r) / (m g).
+    A ZMP wanted a distance e beyond the support's edge is the torque τ = k m g (e_x, −e_y)
+    (k = ``hip_gain``): the torso leans towards where the ZMP could not go. A PD
+    (``tilt_return_rad_s``, ``tilt_return_damping``) brings the tilt back to zero; its torque's
+    CMP shift is what the ankles must make up (:meth:`return_shift`). The torque is bounded by
+    ``hip_torque_max_Nm``, the rate by ``max_torso_tilt_rate_rad_s`` and by what the torque can
+    stop before ``max_torso_tilt_rad`` (|θ̇| ≤ √(2 τ_max / I · (θ_max ∓ θ))). World frame; m, s,
+    rad, kg.
+    """
+
+    def __init__(self, gains: DcmGains) -> None:
+        self.params = gains
+        self.tilt = [0.0, 0.0]
+        self.rate = [0.0, 0.0]
+        self._weight = 1.0
+        self._inertia = (1.0, 1.0)
+        self._accel_max = (0.0, 0.0)
+
+    def reset(self, mass_kg: float, inertia_kgm2: Sequence[float]) -> None:
+        """Zero tilt and rate for a robot of ``mass_kg`` whose upper body has ``inertia_kgm2``
+        (pitch, roll), kg·m²."""
+        self.tilt, self.rate = [0.0, 0.0], [0.0, 0.0]
+        self._weight = float(mass_kg) * GRAVITY
+        self._inertia = (float(inertia_kgm2[0]), float(inertia_kgm2[1]))
+        self._accel_max = tuple(self.params.hip_torque_max_Nm / i for i in self._inertia)  # type: ignore[assignment]
+
+    def _return_torque(self) -> list[float]:
+        """The PD's torques (pitch, roll), N·m, at the current tilt and rate."""
+        g = self.params
+        w = g.tilt_return_rad_s
+        return [
+            -i * (w * w * t + 2.0 * g.tilt_return_damping * w * r)
+            for i, t, r in zip(self._inertia, self.tilt, self.rate, strict=True)
+        ]
+
+    def return_shift(self) -> tuple[float, float]:
+        """The CMP shift δ (world x, y, m) of the return PD's torque this step."""
+        tp, tr = self._return_torque()
+        return tp / self._weight, -tr / self._weight
+
+    def step(self, excess: Sequence[float], dt: float) -> None:
+        """Advance the tilt over ``dt`` (s) with the torque of a ZMP ``excess`` (world x, y, m)
+        beyond the support plus the return PD's."""
+        g = self.params
+        tp, tr = self._return_torque()
+        wanted = (tp + g.hip_gain * self._weight * excess[0], tr - g.hip_gain * self._weight * excess[1])
+        for axis in range(2):
+            a_max, theta_max = self._accel_max[axis], g.max_torso_tilt_rad
+            accel = _clip(wanted[axis] / self._inertia[axis], a_max)
+            theta = self.tilt[axis]
+            rate = _clip(self.rate[axis] + dt * accel, g.max_torso_tilt_rate_rad_s)
+            rate = min(
+                max(rate, -math.sqrt(2.0 * a_max * max(theta_max + theta, 0.0))),
+                math.sqrt(2.0 * a_max * max(theta_max - theta, 0.0)),
+            )
+            self.rate[axis] = rate
+            self.tilt[axis] = _clip(theta + dt * rate, theta_max)
 
 
 def depth_in_patch(
@@ -203,6 +297,9 @@ class DcmStabilizer:
         self._names: tuple[str, ...] = ()
         self._sizes = np.zeros((0, 2))
         self._soles: list[int] = []
+        self.hip = HipStrategy(g)
+        #: The COG shift per radian of torso tilt, m/rad (from the reset's info).
+        self._cog_lever = 0.0
 
     def gains(self) -> dict[str, float]:
         """The gains by name."""
@@ -218,6 +315,12 @@ class DcmStabilizer:
         self._soles = [i for i, limb in enumerate(info["contact_limbs"]) if limb in SOLE_LIMBS]
         self._tilt = {name: [0.0, 0.0] for name in self._names}
         self._height = 0.0
+        if self.params.hip_gain > 0.0:
+            missing = [k for k in HIP_INFO if k not in info]
+            if missing:
+                raise H5GymError(f"dcm: hip_gain > 0 needs the reset's info to give {', '.join(missing)}")
+            self.hip.reset(info["mass_kg"], info["upper_body_inertia_kgm2"])
+            self._cog_lever = float(info["upper_body_cog_lever_m"])
         return self.command(info)
 
     def command(self, info: MutableMapping[str, Any]) -> Command:
@@ -244,6 +347,10 @@ class DcmStabilizer:
         # The clamp returns a ZMP that deep inside one loaded patch as it is (the patch lies in the
         # support polygon): the polygon is built only when none holds it so.
         deep = g.zmp_margin_m + INSIDE_SLACK_M
+        hip = g.hip_gain > 0.0
+        if hip:  # the ankles make up the CMP shift of the tilt's return
+            shift = self.hip.return_shift()
+            zmp_cmd = (zmp_cmd[0] - shift[0], zmp_cmd[1] - shift[1])
         zmp_feedback = zmp_cmd
         if len(active) and not any(
             depth_in_patch(zmp_cmd, c, r, s) >= deep
@@ -254,6 +361,18 @@ class DcmStabilizer:
         # left there: the admittance never pulls the ZMP back from where the DCM wants it (which
         # it would do by moving the COM the way the DCM diverges).
         offset = self.tracker.track(nearest_on_segment(zmp_filtered, zmp_cmd, zmp_feedback), info)
+        torso_tilt = np.zeros(2)
+        if hip:
+            self.hip.step((zmp_feedback[0] - zmp_cmd[0], zmp_feedback[1] - zmp_cmd[1]), dt)
+            torso_tilt = np.array(self.hip.tilt)
+            # The upper body's COM turns with the torso: the torso moves back by what that shifts
+            # the COG (k_cog: torso per COG), so the tilt is angular momentum, not a COG move.
+            lever = g.tilt_cog_gain * self._cog_lever
+            k_cog = info["k_cog"]
+            offset = [
+                offset[0] - k_cog[0] * lever * math.sin(torso_tilt[0]),
+                offset[1] + k_cog[1] * lever * math.sin(torso_tilt[1]),
+            ]
 
         k = len(names)
         shares = np.zeros(k)
@@ -310,6 +429,8 @@ class DcmStabilizer:
                 "contact_share_command": shares,
                 "contact_cop_command": cop_cmd,
                 "compensation_next_m": np.array(offset),
+                "torso_tilt_command_rad": torso_tilt,
             },
             {name: FootAdjustment(*v) for name, v in feet.items() if any(v)},
+            torso_tilt,
         )

@@ -6,7 +6,8 @@
 - :class:`TorsoOffsetIK`: the joint-angle change that moves the torso horizontally by an offset
   while the end effectors of the contact limbs stay at their planned poses (the closed-form limb
   IK of one sample, in floats; every other joint keeps its planned angle), and optionally moves
-  single end effectors: a height offset and a tilt of the sole (:class:`FootAdjustment`).
+  single end effectors: a height offset and a tilt of the sole (:class:`FootAdjustment`), and
+  rotates the torso about its origin (the upper body's hip strategy; :func:`tilt_rotation`).
 
 World frame, z up; m, s, rad, N·m.
 """
@@ -14,15 +15,18 @@ World frame, z up; m, s, rad, N·m.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+import pinocchio as pin
 
-from h5gym.dynamics.kinematics import LimbTargets
+from h5gym.dynamics.kinematics import LimbTargets, quaternion_to_rotation
 from h5gym.dynamics.numeric_ik import NumericLimbTargets
 from h5gym.dynamics.scalar import limb_ik_sample
 from h5gym.envs.commands import FootAdjustment
 from h5gym.envs.plan import MotionPlan
+from h5gym.errors import H5GymError
 from h5gym.sim.playback import JointTargets
 
 
@@ -60,6 +64,11 @@ class TorsoOffsetIK:
     The IK limbs of the plan (every limb whose end effector touches the environment at some
     sample) are re-solved at the samples on either side of a time and the changes interpolated;
     a time within 1e-9 of a sample takes that sample alone.
+
+    A torso rotated by δR about its origin (R_t' = δR R_t) changes two parts of the closed form's
+    rows (R_dᵀ, anchor = R_dᵀ (R_t o − p_d), rel0 = R_tᵀ R_d; o the limb's root in the torso
+    frame): anchor' = anchor + R_dᵀ (δR − I) R_t o and rel0' = R_t'ᵀ R_d = (R_tᵀ δRᵀ R_t) rel0,
+    computed per call for the samples it solves (the plan's rows are left as they are).
     """
 
     def __init__(self, plan: MotionPlan) -> None:
@@ -73,6 +82,10 @@ class TorsoOffsetIK:
         ]
         self._torso: list[list[float]] = plan.torso.tolist()
         self._times: list[float] = plan.t.tolist()
+        #: The planned torso orientations R_t, (T, 3, 3), and per IK limb its root in the world
+        #: frame relative to the torso origin, R_t o, m, (T, 3): what a torso tilt changes.
+        self._torso_rot = quaternion_to_rotation(np.asarray(plan.traj.q[:, 3:7]))
+        self._roots = [self._torso_rot @ ik.limb.root_offset for ik in plan.ik_limbs]
 
     @property
     def limb_names(self) -> tuple[str, ...]:
@@ -84,35 +97,54 @@ class TorsoOffsetIK:
         time_s: float,
         offset: Sequence[float] | npt.NDArray[np.float64],
         feet: Mapping[str, FootAdjustment] | None = None,
+        *,
+        torso_tilt_rad: Sequence[float] | npt.NDArray[np.float64] | None = None,
     ) -> np.ndarray:
         """Joint-angle change (n,), rad, that moves the torso by ``offset`` (world x, y, m) at ``time_s``.
 
         ``feet`` moves single end effectors by limb name (:class:`FootAdjustment`): a limb's IK
         is solved with its end effector moved by (``x_m``, ``y_m``, ``height_m``) (the torso
         moved the other way for that limb alone), and its tilts are added to its two distal
-        joints.
+        joints. ``torso_tilt_rad`` (pitch about world y, roll about world x, rad; None or zeros:
+        none) rotates the torso about its origin by :func:`tilt_rotation`; the joints of the
+        limbs that are not re-solved keep their planned angles, so they turn with it.
 
         Raises:
             InfeasibleMotionError: an end effector is out of reach (names the limb and the time).
+            H5GymError: a torso tilt with a limb solved by the numeric IK (which takes the
+                plan's torso orientation).
         """
         out = np.zeros(self.n_joints)
         dx, dy = float(offset[0]), float(offset[1])
-        if dx == 0.0 and dy == 0.0 and not feet:
+        tilt = (0.0, 0.0) if torso_tilt_rad is None else (float(torso_tilt_rad[0]), float(torso_tilt_rad[1]))
+        tilted = tilt != (0.0, 0.0)
+        if dx == 0.0 and dy == 0.0 and not feet and not tilted:
             return out
         feet = feet or {}
         samples, weights = self._samples(time_s)
-        for limb, columns, rows, planned in self._limbs:
+        # Per sample, δR in the planned torso frame transposed: R_tᵀ δRᵀ R_t (rel0' = it · rel0).
+        delta, turns = np.eye(3), {}
+        if tilted:
+            delta = tilt_rotation(*tilt)
+            turns = {k: self._torso_rot[k].T @ delta.T @ self._torso_rot[k] for k in samples}
+        for (limb, columns, rows, planned), roots in zip(self._limbs, self._roots, strict=True):
             foot = feet.get(limb.name)
             fx, fy, fz = (foot.x_m, foot.y_m, foot.height_m) if foot is not None else (0.0, 0.0, 0.0)
             change = [0.0] * 6
             for k, w in zip(samples, weights, strict=True):
                 x, y, z = self._torso[k]
                 if isinstance(rows, NumericLimbTargets):  # warm-started at the planned angles
+                    if tilted:
+                        raise H5GymError(
+                            f"torso tilt: limb {limb.name!r} uses the numeric IK, which keeps the "
+                            "plan's torso orientation (hip strategy off: hip_gain 0)"
+                        )
                     angles = tuple(
                         rows.solve_sample(k, (x + dx - fx, y + dy - fy, z - fz), np.array(planned[k]))
                     )
                 else:
-                    angles = limb_ik_sample(limb, rows[k], (x + dx - fx, y + dy - fy, z - fz), self._times[k])
+                    row = rows[k] if not tilted else _tilted_row(rows[k], roots[k], delta, turns[k])
+                    angles = limb_ik_sample(limb, row, (x + dx - fx, y + dy - fy, z - fz), self._times[k])
                 for j, (solved, before) in enumerate(zip(angles, planned[k], strict=True)):
                     change[j] += w * (solved - before)
             if foot is not None:
@@ -132,7 +164,60 @@ class TorsoOffsetIK:
         return (i, i + 1), (i + 1.0 - f, f - i)
 
 
+def tilt_rotation(pitch_rad: float, roll_rad: float) -> np.ndarray:
+    """δR = R_y(pitch) R_x(roll), (3, 3): the torso tilt of
+    :attr:`~h5gym.controllers.base.Command.torso_tilt_rad` (world axes; positive pitch turns +z
+    towards +x, positive roll turns +z towards −y)."""
+    cp, sp = np.cos(pitch_rad), np.sin(pitch_rad)
+    cr, sr = np.cos(roll_rad), np.sin(roll_rad)
+    return np.array([[cp, sp * sr, sp * cr], [0.0, cr, -sr], [-sp, cp * sr, cp * cr]])
+
+
+def _tilted_row(row: Sequence[float], root: np.ndarray, delta: np.ndarray, turn: np.ndarray) -> list[float]:
+    """A closed-form row (R_dᵀ, anchor, rel0) for the torso turned by ``delta`` about its origin:
+    ``root`` = R_t o (m, (3,)), ``turn`` = R_tᵀ δRᵀ R_t (see :class:`TorsoOffsetIK`)."""
+    r = np.asarray(row)
+    distal_t = r[:9].reshape(3, 3)
+    anchor = r[9:12] + distal_t @ (delta @ root - root)
+    rel0 = turn @ r[12:].reshape(3, 3)
+    return [*row[:9], *anchor.tolist(), *rel0.ravel().tolist()]
+
+
 def _sample_solver(targets: LimbTargets) -> list[tuple[float, ...]] | NumericLimbTargets:
     """What :meth:`TorsoOffsetIK.correction` solves one sample with: the closed form's rows
     (:func:`limb_ik_sample`), or the numeric targets themselves."""
     return targets if isinstance(targets, NumericLimbTargets) else targets.sample_rows()
+
+
+@dataclass(frozen=True)
+class UpperBody:
+    """What a torso tilt turns: every body but those of the IK limbs (the upper body), at a posture.
+
+    Attributes:
+        mass_kg: the whole robot's mass m, kg.
+        inertia_kgm2: the upper body's moment of inertia about the lines through the torso origin
+            along the world y and x axes (pitch, roll), kg·m².
+        cog_lever_m: the horizontal COG shift per radian of tilt, m_u h / m, m/rad (m_u the upper
+            body's mass, h the height of its COM above the torso origin).
+    """
+
+    mass_kg: float
+    inertia_kgm2: tuple[float, float]
+    cog_lever_m: float
+
+    @classmethod
+    def of_plan(cls, plan: MotionPlan, sample: int = 0) -> UpperBody:
+        """The upper body of ``plan`` at its sample ``sample`` (Pinocchio's inertias)."""
+        model = plan.robot.model
+        data = model.createData()
+        q = np.concatenate([plan.traj.q[sample, :7], plan.joints[sample]])
+        pin.forwardKinematics(model, data, q)
+        limb_joints = {model.getJointId(name) for ik in plan.ik_limbs for name in ik.limb.joints}
+        body = pin.Inertia.Zero()
+        for j in range(1, model.njoints):
+            if not limb_joints.intersection(model.supports[j]):
+                body += data.oMi[j].act(model.inertias[j])
+        c = np.asarray(body.lever) - q[:3]  # its COM from the torso origin, world, m
+        about = np.asarray(body.inertia) + body.mass * (float(c @ c) * np.eye(3) - np.outer(c, c))
+        mass = float(sum(inertia.mass for inertia in model.inertias))
+        return cls(mass, (float(about[1, 1]), float(about[0, 0])), float(body.mass * c[2] / mass))

@@ -26,7 +26,7 @@ from gymnasium import spaces
 from h5gym.dynamics.scalar import floor_margin
 from h5gym.dynamics.support import ZMP_ON_SUPPORT_PLANE
 from h5gym.dynamics.zmp import GRAVITY
-from h5gym.envs.actuation import ServoPlan, TorsoOffsetIK
+from h5gym.envs.actuation import ServoPlan, TorsoOffsetIK, UpperBody
 from h5gym.envs.commands import FootAdjustment
 from h5gym.envs.config import EnvConfig
 from h5gym.envs.perturbations import (
@@ -114,9 +114,10 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
     controller's own step limits (the leg's reach).
 
     Besides the action, :attr:`compensation_m` (m, (2,)) is added to the torso offset unclipped
-    and unscaled, and :attr:`foot_adjustment` (by contact name,
-    :class:`~h5gym.envs.commands.FootAdjustment`) raises or tilts single end effectors; the
-    controller (:class:`~h5gym.wrappers.ControlledEnv`) sets both at each step (0 otherwise).
+    and unscaled, :attr:`foot_adjustment` (by contact name,
+    :class:`~h5gym.envs.commands.FootAdjustment`) raises or tilts single end effectors and
+    :attr:`torso_tilt_rad` turns the torso about its origin (the hip strategy); the controller
+    (:class:`~h5gym.wrappers.ControlledEnv`) sets them at each step (0 otherwise).
     The offset is applied at the end of the control step and ramped linearly over its physics
     steps (targets and target rates), like the interpolation of the plan itself.
 
@@ -150,7 +151,9 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
     truncates itself; the registrations add no ``TimeLimit``).
 
     **Info** of ``reset`` only: ``contact_names``, ``contact_limbs`` and ``contact_size_m`` (m, (k, 2)),
-    what does not change during an episode. **Info** of every step: ``time_s`` (motion time, s),
+    ``mass_kg``, ``upper_body_inertia_kgm2`` and ``upper_body_cog_lever_m`` (what a torso tilt turns,
+    at the first sample: :class:`~h5gym.envs.actuation.UpperBody`), what does not change during an
+    episode. **Info** of every step: ``time_s`` (motion time, s),
     ``zmp_measured`` and ``zmp_desired`` (world, m, (3,); measured with the sensor noise, NaN when
     airborne; for a motion whose trajectory meta has ``zmp_plane: support`` (the stand-up with arms),
     ``zmp_measured`` is on the desired ZMP's plane: the slanted or plural-plane ZMP of all the contact
@@ -162,13 +165,14 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
     ``k_cog`` (Δtorso/Δcog of the plan, (2,)), ``zmp_margin_m`` (signed distance, m, of the true floor ZMP
     inside the floor support polygon of the loaded contact patches, corners from the robot's actual link
     poses; −inf when airborne), ``torso_position`` (true, m, (3,)), ``torso_position_desired``,
-    ``torso_offset_m`` (applied, m, (2,)), ``compensation_m``, ``normal_force`` (N, (k,)), ``contact_cop``
-    (each patch's measured centre of pressure, world, m, (k, 3); zeros where the patch carries less than
-    the sensing threshold, see ``normal_force``), ``contact_active_desired`` (the plan's contact schedule
-    at the nearest sample, bool, (k,)), ``contact_position_desired`` and ``contact_rotation_desired`` (the
-    planned patch frames, world, m, (k, 3) and (k, 3, 3)), ``fallen``, ``ik_failed`` (the offset put an
-    end effector out of reach, the previous correction was kept), the four reward terms and, with
-    ``actions="torso+step"``, ``step_request_m`` (:attr:`step_request_m`).
+    ``torso_offset_m`` (applied, m, (2,)), ``torso_tilt_rad`` (applied, rad, (2,)), ``compensation_m``,
+    ``normal_force`` (N, (k,)), ``contact_cop`` (each patch's measured centre of pressure, world, m,
+    (k, 3); zeros where the patch carries less than the sensing threshold, see ``normal_force``),
+    ``contact_active_desired`` (the plan's contact schedule at the nearest sample, bool, (k,)),
+    ``contact_position_desired`` and ``contact_rotation_desired`` (the planned patch frames, world, m,
+    (k, 3) and (k, 3, 3)), ``fallen``, ``ik_failed`` (the offset put an end effector out of reach, the
+    previous correction was kept), the four reward terms and, with ``actions="torso+step"``,
+    ``step_request_m`` (:attr:`step_request_m`).
 
     Args:
         motion: a built-in motion name (``walk``, ``step_down``, ``squat``, ``stand_up_arms``), a
@@ -307,12 +311,16 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         self.compensation_m = np.zeros(2)
         #: End-effector adjustments by contact name (height, tilts); set by a controller.
         self.foot_adjustment: dict[str, FootAdjustment] = {}
+        #: Torso rotation about its origin, (pitch about world y, roll about world x), rad; set by
+        #: a controller (:attr:`~h5gym.controllers.base.Command.torso_tilt_rad`).
+        self.torso_tilt_rad = np.zeros(2)
         #: Extra marks of the video overlay, set by a controller's wrapper: ``capture_point``
         #: (world x, y, m) and ``footholds`` (each a sole's corners (4, 3), m, and its colour).
         self.overlay_marks: dict[str, Any] = {}
 
         self._servo = ServoPlan(plan, self.physics_hz, feedforward=cfg.feedforward)
         self._ik = TorsoOffsetIK(plan)
+        self._upper_body = UpperBody.of_plan(plan)
         self._t_phys = self._servo.t
         self._t_list: list[float] = self._t_phys.tolist()
         #: The plan's torso orientation at the sample nearest each physics step (the fall test's).
@@ -520,8 +528,10 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         self._k = 0
         self._correction = np.zeros(self._n_joints)
         self._offset = np.zeros(2)
+        self._tilt = np.zeros(2)
         self.compensation_m = np.zeros(2)
         self.foot_adjustment = {}
+        self.torso_tilt_rad = np.zeros(2)
         self.overlay_marks = {}
         self._ik_failed = False
         obs, info = self._observe(np.zeros(self._n_actions), *world.state(), fallen=False)
@@ -532,6 +542,9 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
             contact_names=self.contact_names,
             contact_limbs=self.contact_limbs,
             contact_size_m=self.contact_size_m.copy(),
+            mass_kg=self._upper_body.mass_kg,
+            upper_body_inertia_kgm2=np.array(self._upper_body.inertia_kgm2),
+            upper_body_cog_lever_m=self._upper_body.cog_lever_m,
         )
         return obs, info
 
@@ -558,11 +571,12 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         try:
             adjustment = self._feet_with_action(a)
             feet = {self._limb_of_contact[c]: adj for c, adj in adjustment.items()} if adjustment else None
-            target = self._ik.correction(self._t_list[end], offset, feet)
+            tilt = np.asarray(self.torso_tilt_rad, dtype=np.float64).reshape(2)
+            target = self._ik.correction(self._t_list[end], offset, feet, torso_tilt_rad=tilt)
             self._ik_failed = False
         except InfeasibleMotionError:
             target = self._correction.copy()  # keep the last reachable correction
-            offset = self._offset
+            offset, tilt = self._offset, self._tilt
             self._ik_failed = True
         if self.joint_residual:
             target[self._residual_columns] += a[self._joint_start :] * self.joint_residual_rad
@@ -578,6 +592,7 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         world.run(q_servo, v_servo)
         self._correction = target
         self._offset = offset
+        self._tilt = tilt
         self._k += 1
         q, v = world.state()
         fallen = self._fall.fallen(q, world.floor_height, self._planned_quaternion[end])
@@ -678,6 +693,7 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
             "torso_position": torso.copy(),
             "torso_position_desired": torso_desired,
             "torso_offset_m": self._offset.copy(),
+            "torso_tilt_rad": self._tilt.copy(),
             "compensation_m": np.asarray(self.compensation_m, dtype=float).copy(),
             "normal_force": force,
             "contact_cop": cop,

@@ -1,0 +1,157 @@
+"""The DCM stabilizer's hip strategy (issue 13): the torso tilt's IK, the law on a LIPM with a
+flywheel, and a pushed walk in PyBullet."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pinocchio as pin
+import pytest
+from scipy.spatial.transform import Rotation
+
+from h5gym.controllers import make_controller
+from h5gym.controllers.dcm import DcmStabilizer
+from h5gym.dynamics.kinematics import frame_poses, quaternion_to_rotation
+from h5gym.dynamics.zmp import GRAVITY
+from h5gym.envs.actuation import TorsoOffsetIK, UpperBody, tilt_rotation
+from h5gym.envs.commands import FootAdjustment
+from h5gym.envs.plan import load_plan
+
+#: A tilt with both axes (pitch, roll), rad.
+TILT = (0.15, -0.1)
+
+
+@pytest.mark.parametrize("k", [0, 700, 905])  # double support at rest, single support, mid-walk
+def test_tilted_torso_keeps_the_end_effectors_and_has_the_commanded_rotation(k: int) -> None:
+    """The correction with a torso tilt, applied to the plan's joints with the torso turned by
+    R_y(pitch) R_x(roll) (scipy's intrinsic "YX") and moved by the offset: Pinocchio's forward
+    kinematics puts every contact limb's end effector at its planned pose, to 1e-9."""
+    plan = load_plan("walk")
+    ik = TorsoOffsetIK(plan)
+    offset = (0.01, -0.005)
+    feet = {"right_leg": FootAdjustment(height_m=0.004)}
+    change = ik.correction(float(plan.t[k]), offset, feet, torso_tilt_rad=TILT)
+    turn = Rotation.from_euler("YX", TILT).as_matrix()
+    assert np.allclose(tilt_rotation(*TILT), turn, atol=1e-15)
+    rotation = turn @ quaternion_to_rotation(plan.traj.q[k : k + 1, 3:7])[0]
+    q = np.concatenate(
+        [
+            plan.traj.q[k, :3] + [*offset, 0.0],
+            Rotation.from_matrix(rotation).as_quat(),
+            plan.joints[k] + change,
+        ]
+    )
+    names = list(plan.robot.contacts)
+    frames = [plan.robot.contacts[n].frame for n in ("l_sole", "r_sole")]
+    data = plan.robot.model.createData()
+    pin.forwardKinematics(plan.robot.model, data, q)
+    assert np.allclose(data.oMi[1].rotation, rotation, atol=1e-9)  # the torso's commanded rotation
+    position, orientation = frame_poses(plan.robot, q[None], frames)
+    for j, name in enumerate(("l_sole", "r_sole")):
+        i = names.index(name)
+        lift = [0.0, 0.0, 0.004 if name == "r_sole" else 0.0]
+        assert np.allclose(position[0, j], plan.contact_position[k, i] + lift, atol=1e-9)
+        assert np.allclose(orientation[0, j], plan.contact_rotation[k, i], atol=1e-9)
+
+
+def test_zero_tilt_is_exactly_the_old_correction() -> None:
+    """A zero tilt (or none) gives the correction without a tilt, bit for bit; a tilt changes it."""
+    plan = load_plan("walk")
+    ik = TorsoOffsetIK(plan)
+    for time_s in (1.2, 3.5025):  # a sample, and between two
+        before = ik.correction(time_s, (0.01, 0.003))
+        assert np.array_equal(ik.correction(time_s, (0.01, 0.003), torso_tilt_rad=(0.0, 0.0)), before)
+        assert np.array_equal(ik.correction(time_s, (0.01, 0.003), None, torso_tilt_rad=None), before)
+        assert np.abs(ik.correction(time_s, (0.01, 0.003), torso_tilt_rad=(0.05, 0.0)) - before).max() > 0.01
+    assert not ik.correction(1.2, (0.0, 0.0), torso_tilt_rad=(0.0, 0.0)).any()
+
+
+def _lipm_with_flywheel(info: dict[str, Any], dt: float, xi0_beyond_m: float, *, sign: float, **gains: float):
+    """The sagittal LIPM with the upper body as a flywheel, driven by the DCM stabilizer from
+    hand-made steps of the walk's reset ``info`` (the plan's standing posture).
+
+    The ankles give the commanded ZMP p exactly (``zmp_command``); the tilt's acceleration θ̈
+    (from the hip strategy's rate) is a torque I θ̈ moving the CMP by sign · I θ̈ / (m g) (sign
+    +1: the physics; −1: the controller's sign flipped). The DCM starts ``xi0_beyond_m`` beyond
+    what the ankles can give (the front edge of the soles less the ZMP margin), at rest.
+    Returns the DCM's distance from the plan's and the tilts, over 3 s.
+    """
+    controller = make_controller("dcm", **gains)
+    assert isinstance(controller, DcmStabilizer)
+    base = dict(info)
+    z_c = float(base["cog_height_m"])
+    omega = math.sqrt(GRAVITY / z_c)
+    active = np.flatnonzero(base["contact_active_desired"])
+    front = max(
+        float(base["contact_position_desired"][i, 0] + 0.5 * base["contact_size_m"][i, 0]) for i in active
+    )
+    x = front - controller.params.zmp_margin_m + xi0_beyond_m
+    v = 0.0
+    m, inertia = float(base["mass_kg"]), float(base["upper_body_inertia_kgm2"][0])
+    cog = np.array(base["cog_desired"], dtype=float)
+    p = float(base["zmp_desired"][0])
+    dcm_error, tilts = [], []
+    for k in range(int(3.0 / dt)):
+        step = dict(base)
+        step["cog"] = np.array([x, cog[1], cog[2]])
+        step["cog_velocity"] = np.array([v, 0.0, 0.0])
+        step["zmp_measured"] = np.array([p, base["zmp_desired"][1], base["zmp_desired"][2]])
+        rate_before = controller.hip.rate[0]
+        command = controller.reset(step, dt) if k == 0 else controller.command(step)
+        p = float(command.entries["zmp_command"][0])
+        accel = (controller.hip.rate[0] - rate_before) / dt
+        cmp = p + sign * inertia * accel / (m * GRAVITY)
+        v += dt * omega**2 * (x - cmp)
+        x += dt * v
+        dcm_error.append(abs(x + v / omega - float(cog[0])))
+        tilts.append(float(command.torso_tilt_rad[0]))
+    return np.array(dcm_error), np.array(tilts)
+
+
+def test_hip_strategy_captures_a_dcm_the_ankles_cannot(walk_info: tuple[dict[str, Any], float]) -> None:
+    """A DCM 4 mm beyond what the ankles can give diverges without the hip strategy and with its
+    sign flipped; with it the DCM comes back to the plan's and the tilt back to zero."""
+    info, dt = walk_info
+    off, _ = _lipm_with_flywheel(info, dt, 0.004, sign=1.0, hip_gain=0.0)
+    assert off[-1] > 0.5
+    flipped, _ = _lipm_with_flywheel(info, dt, 0.004, sign=-1.0, hip_gain=1.0)
+    assert flipped[-1] > 0.5
+    on, tilt = _lipm_with_flywheel(info, dt, 0.004, sign=1.0, hip_gain=1.0)
+    assert on[-1] < 0.002
+    assert tilt.max() > 0.05  # the torso leaned forward (towards the push) ...
+    assert abs(tilt[-1]) < 0.005  # ... and came back
+
+
+def test_upper_body_is_what_the_legs_carry() -> None:
+    """The upper body of H5's walk: the mass above the legs (everything but the two legs), its COM
+    above the torso origin, inertias positive."""
+    plan = load_plan("walk")
+    body = UpperBody.of_plan(plan)
+    assert body.mass_kg == pytest.approx(sum(i.mass for i in plan.robot.model.inertias))
+    assert 0.0 < body.cog_lever_m < 0.2
+    assert min(body.inertia_kgm2) > 0.1
+
+
+def _walk_falls(seed: int, **gains: float) -> bool:
+    env = gym.make(
+        "H5Walk-v0", controller="dcm", controller_gains=gains, push_impulse_Ns=15.0, push_direction="sagittal"
+    )
+    try:
+        env.reset(seed=seed)
+        while True:
+            _, _, terminated, truncated, _ = env.step(np.zeros(env.action_space.shape))
+            if terminated or truncated:
+                return bool(terminated)
+    finally:
+        env.close()
+
+
+@pytest.mark.slow
+def test_hip_strategy_survives_a_push_the_dcm_alone_falls_from() -> None:
+    """PyBullet: the benchmark's 15 N·s sagittal push of seed 0 on the walk: the DCM stabilizer
+    without the hip strategy falls, with it (hip_gain 1) the robot walks to the end."""
+    assert _walk_falls(0, hip_gain=0.0)
+    assert not _walk_falls(0, hip_gain=1.0)
