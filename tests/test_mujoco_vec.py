@@ -58,28 +58,39 @@ def single_envs(motion: Path, num_envs: int, **kwargs: Any) -> gym.vector.Vector
     )
 
 
-def actions(num_envs: int, steps: int, moving: list[int], seed: int = 0) -> np.ndarray:
+def actions(num_envs: int, steps: int, moving: list[int], seed: int = 0, held: float = 0.0) -> np.ndarray:
     """(steps, N, 2) float32: white noise over the whole action box for the ``moving`` envs (it
-    makes the walk fall), zero for the others."""
+    makes the walk fall), for the others zero or, with ``held``, one action in ± ``held`` of the
+    box held for the whole run (a torso offset the walk survives)."""
+    rng = np.random.default_rng(seed)
     out = np.zeros((steps, num_envs, 2), dtype=np.float32)
-    out[:, moving] = np.random.default_rng(seed).uniform(-1.0, 1.0, (steps, len(moving), 2))
+    out[:] = rng.uniform(-held, held, (1, num_envs, 2))
+    out[:, moving] = rng.uniform(-1.0, 1.0, (steps, len(moving), 2))
     return out
 
 
-def test_same_episodes_as_single_envs(short_walk: Path) -> None:
-    """Seven environments, one still and six with random actions (the batched IK: six or more
-    moving torsos), random pushes, one and a half episodes' worth of steps: the same observations,
-    terminations and truncations as seven single environments bit for bit, through falls,
-    truncations and autoresets, and the same rewards and sensed quantities to rounding."""
+@pytest.mark.parametrize(
+    ("held", "control_hz"),
+    [(0.0, 200.0), (0.3, 250.0)],
+    ids=["one still, on the plan's grid", "one held, between the plan's samples"],
+)
+def test_same_episodes_as_single_envs(short_walk: Path, held: float, control_hz: float) -> None:
+    """Seven environments, six with white-noise actions and one still or with a held action (the
+    batched IK: six or more moving torsos, or all seven), random pushes, one and a half
+    episodes' worth of steps: the same observations, terminations and truncations as seven
+    single environments bit for bit, through falls, truncations and autoresets, and the same
+    rewards and sensed quantities to rounding. At 200 Hz every control step ends on the plan's
+    5 ms grid (the IK solves one sample); at 250 Hz most end between two samples (it solves both
+    and blends them)."""
     n = 7
-    kwargs = {"push_impulse_Ns": 8.0}
+    kwargs = {"push_impulse_Ns": 8.0, "control_hz": control_hz}
     venv, senv = vector_env(short_walk, n, **kwargs), single_envs(short_walk, n, **kwargs)
     steps = int(venv.unwrapped.template.max_episode_steps * 1.5)  # type: ignore[attr-defined]
     obs_v, info_v = venv.reset(seed=11)
     obs_s, info_s = senv.reset(seed=11)
     assert np.array_equal(obs_v, obs_s)
     ends = {"terminated": 0, "truncated": 0}
-    for a in actions(n, steps, list(range(1, n))):
+    for a in actions(n, steps, list(range(1, n)), held=held):
         obs_v, rew_v, term_v, trunc_v, info_v = venv.step(a)
         obs_s, rew_s, term_s, trunc_s, info_s = senv.step(a)
         assert np.array_equal(obs_v, obs_s)

@@ -45,6 +45,7 @@ from h5gym.dynamics.kinematics import LIMIT_TOL_RAD
 from h5gym.envs.config import EnvConfig
 from h5gym.envs.h5_motion import H5MotionEnv
 from h5gym.envs.perturbations import Push
+from h5gym.envs.plan import IkLimb
 from h5gym.envs.reward import REWARD_TERMS
 from h5gym.envs.sensors import SensorNoise
 from h5gym.errors import EnvConfigError, H5GymError, InfeasibleMotionError
@@ -161,6 +162,20 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._slanted, self._support_normal = env._slanted, env._support_normal
         self._any_slanted = bool(self._slanted.any())
         self._obs_ends = env._obs_ends
+        # The plan's rows interpolated at the physics steps that end control steps (the first
+        # and every sub-th, the last), as the single environment interpolates them each step.
+        ends = np.unique(np.minimum(np.arange(env.max_episode_steps + 1) * self._sub, self._last))
+        #: Row of those tables of each physics step (-1: a step no control step ends at).
+        self._control_index = np.full(len(self._t_phys), -1, dtype=np.int64)
+        self._control_index[ends] = np.arange(len(ends))
+        t_end = self._t_phys[ends]
+        f = t_end / env.plan.traj.dt
+        i = np.minimum(f.astype(np.int64), len(env.plan.t) - 2)
+        frac = (f - i)[:, None]
+        self._rows_at = (1.0 - frac) * self._plan_rows[i] + frac * self._plan_rows[i + 1]
+        self._nearest_at = i + (frac[:, 0] > 0.5)
+        #: The observation's phase (time over the motion's duration).
+        self._phase_at = t_end / self._t_phys[-1]
         self._weight = env._weight
         self._fall = env._fall
         #: Cosines of the tilt above this are no fall for certain (the limit's cosine + 1e-9).
@@ -171,23 +186,11 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._pin_data = self._pin_model.createData()
         self._residual_columns = env._residual_columns
         self._joint_start = env._joint_start
-        self._ik_limbs = env.plan.ik_limbs
-        #: Per sample, per IK limb, the 21 floats of its closed form (:func:`limb_ik_sample`'s
-        #: rows), (T, L, 21); per limb its segment lengths, bend and joint limits with tolerance.
-        self._ik_rows = np.stack([ik.targets.sample_rows() for ik in self._ik_limbs], axis=1)
-        limbs = [ik.limb for ik in self._ik_limbs]
-        #: The limb parameters repeated for a number of samples (each sample's limbs in turn).
-        self._ik_params_for: dict[int, tuple[np.ndarray, ...]] = {}
-        self._ik_params = (
-            np.array([limb.upper_length for limb in limbs]),
-            np.array([limb.lower_length for limb in limbs]),
-            np.array([float(limb.bend) for limb in limbs]),
-            np.array([limb.lower - LIMIT_TOL_RAD for limb in limbs]),
-            np.array([limb.upper + LIMIT_TOL_RAD for limb in limbs]),
-        )
-        self._torso_plan = np.asarray(env.plan.torso, dtype=float)
-        self._plan_dt, self._n_samples = env.plan.traj.dt, len(env.plan.t)
         n = self._n_joints = len(env.plan.robot.joint_names)
+        #: The torso-offset IK of all moved environments at once.
+        self._ik = _BatchedOffsetIK(
+            env.plan.ik_limbs, np.asarray(env.plan.torso, dtype=float), env.plan.traj.dt, self._t_phys, n
+        )
         self._n_actions = env._n_actions
         # Per-environment state.
         nenv = self.num_envs
@@ -317,7 +320,7 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         start = self._k[rows] * sub
         end = np.minimum(start + sub, last)
         correction = self._correction[rows]
-        target, failed = self._targets(self._t_phys[end], offset, correction)
+        target, failed = self._targets(end, offset, correction)
         offset[failed] = self._offset[rows][failed]
         if env.joint_residual:
             target[:, self._residual_columns] += a[:, self._joint_start :] * env.joint_residual_rad
@@ -351,67 +354,32 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             self._k[rows] += 1
 
     def _targets(
-        self, times: np.ndarray, offset: np.ndarray, correction: np.ndarray
+        self, steps: np.ndarray, offset: np.ndarray, correction: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """The IK's joint-angle corrections (A, n), rad, for torso offsets (A, 2), m, at motion
-        times (A,), s, and which failed (an end effector out of reach: the last correction kept)."""
-        out = np.zeros_like(correction)
-        failed = np.zeros(len(times), dtype=bool)
+        """The IK's joint-angle corrections (A, n), rad, for torso offsets (A, 2), m, at physics
+        steps ``steps`` (A,), and which failed (an end effector out of reach: the last correction
+        kept)."""
+        failed = np.zeros(len(steps), dtype=bool)
         moved = np.flatnonzero((offset[:, 0] != 0.0) | (offset[:, 1] != 0.0))
         if len(moved) == 0:
-            return out, failed
+            return np.zeros_like(correction), failed
         try:
             if len(moved) < _BATCHED_IK_FROM:
                 raise InfeasibleMotionError("few environments: the single environment's IK")
-            out[moved] = self._corrections(times[moved], offset[moved])
+            if len(moved) == len(steps):  # every torso moved: no gather, no scatter
+                return self._ik.correction(steps, offset), failed
+            out = np.zeros_like(correction)
+            out[moved] = self._ik.correction(steps[moved], offset[moved])
         except InfeasibleMotionError:  # which one: the single environment's IK, one by one
-            ik = self.template._ik
+            ik, times = self.template._ik, self._t_phys
+            out = np.zeros_like(correction)
             for i in moved.tolist():
                 try:
-                    out[i] = ik.correction(float(times[i]), offset[i])
+                    out[i] = ik.correction(float(times[steps[i]]), offset[i])
                 except InfeasibleMotionError:
                     out[i] = correction[i]
                     failed[i] = True
         return out, failed
-
-    def _corrections(self, times: np.ndarray, offset: np.ndarray) -> np.ndarray:
-        """:meth:`TorsoOffsetIK.correction <h5gym.envs.actuation.TorsoOffsetIK.correction>` for
-        many times (M,), s, and torso offsets (M, 2), m, at once, bit for bit: the same samples
-        around each time and weights, each limb solved by :func:`_limb_ik_rows`.
-
-        Raises:
-            InfeasibleMotionError: an end effector is out of reach at one of the times.
-        """
-        f = times / self._plan_dt
-        nearest = np.minimum(np.round(f), self._n_samples - 1).astype(np.int64)
-        single = np.abs(f - nearest) <= 1e-9
-        lo = np.where(single, nearest, np.minimum(f.astype(np.int64), self._n_samples - 2))
-        hi = np.where(single, lo, lo + 1)
-        w_lo = np.where(single, 1.0, lo + 1.0 - f)[:, None]
-        w_hi = (f - lo)[:, None]
-        m, limbs = len(times), len(self._ik_limbs)
-        # Each time's first sample, then the second of the times between two samples (a control
-        # step on the plan's grid has none), every limb's rows in one call, sample after sample.
-        between = np.flatnonzero(~single)
-        samples = np.concatenate([lo, hi[between]])
-        torso = self._torso_plan[samples]
-        torso[:, :2] += np.concatenate([offset, offset[between]])
-        count = len(samples)
-        params = self._ik_params_for.get(count)
-        if params is None:
-            params = self._ik_params_for[count] = tuple(
-                np.tile(p, (count, 1)) if p.ndim > 1 else np.tile(p, count) for p in self._ik_params
-            )
-        solved = _limb_ik_rows(
-            self._ik_rows[samples].reshape(count * limbs, -1), np.repeat(torso, limbs, axis=0), *params
-        ).reshape(count, limbs, -1)
-        out = np.zeros((m, self._n_joints))
-        for j, ik in enumerate(self._ik_limbs):
-            angles = solved[:, j]
-            change = 0.0 + w_lo * (angles[:m] - ik.planned[lo])
-            change[between] += w_hi[between] * (angles[m:] - ik.planned[hi[between]])
-            out[:, ik.columns] = change
-        return out
 
     def _start_pushes(self, rows: np.ndarray, before_s: np.ndarray) -> None:
         """Start the pending pushes of ``rows`` due before the times ``before_s`` (s)."""
@@ -465,11 +433,8 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         nenv = self.num_envs
         sensing = self.batch.sensing()
         t = self._t_phys[s]
-        f = t / self._plan_dt
-        i = np.minimum(f.astype(np.int64), self._n_samples - 2)
-        frac = (f - i)[:, None]
-        row = (1.0 - frac) * self._plan_rows[i] + frac * self._plan_rows[i + 1]
-        nearest = i + (frac[:, 0] > 0.5)
+        at = self._control_index[s]
+        row, nearest = self._rows_at[at], self._nearest_at[at]
         zmp_desired, cog_desired, cog_velocity_desired, torso_desired, _, _ = (
             row[:, lo:hi] for lo, hi in self._row_slices
         )
@@ -484,7 +449,7 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             )
         force = sensing.normal_force
         model, data, center_of_mass = self._pin_model, self._pin_data, pin.centerOfMass
-        cog = np.array([center_of_mass(model, data, qj) for qj in q])
+        cog = np.array([center_of_mass(model, data, qj, False) for qj in q])  # no subtree COMs
         torso = q[:, :3]
         airborne = np.isnan(zmp[:, 0])
         w = self.template.reward_weights
@@ -511,7 +476,7 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         obs[:, e3:e4] = np.where(airborne[:, None], 0.0, zmp[:, :2] - torso[:, :2])
         obs[:, e4:e5] = zmp_desired[:, :2] - torso[:, :2]
         obs[:, e5:e6] = force / self._weight
-        obs[:, e6] = t / self._t_phys[-1]
+        obs[:, e6] = self._phase_at[at]
         values = {
             "time_s": t,
             "zmp_measured": zmp,
@@ -539,67 +504,188 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self.template.close()
 
 
-def _limb_ik_rows(
-    rows: np.ndarray,
-    torso: np.ndarray,
-    a: np.ndarray,
-    b: np.ndarray,
-    bend: np.ndarray,
-    low: np.ndarray,
-    high: np.ndarray,
-) -> np.ndarray:
-    """:func:`~h5gym.dynamics.scalar.limb_ik_sample` of M samples at once, each of its own limb:
-    joint angles (M, 6), rad, for the samples' rows (M, 21) and torso positions (M, 3), m, with
-    each row's limb's upper and lower segment lengths (M,), m, bend sign (M,) and joint limits
-    widened by ``LIMIT_TOL_RAD`` (M, 6), rad.
+class _BatchedOffsetIK:
+    """:meth:`TorsoOffsetIK.correction <h5gym.envs.actuation.TorsoOffsetIK.correction>` of M
+    environments at once (no foot adjustments), bit for bit: the same samples around each time,
+    the same weights and, per limb and sample, :func:`~h5gym.dynamics.scalar.limb_ik_sample`'s
+    arithmetic elementwise in its order.
 
-    The float function's arithmetic elementwise, in its order, so the same bits: numpy's products,
-    sums, square roots, sines and cosines round as Python's floats do, its arc tangent and arc
-    cosine do not (SIMD versions), so those go through :mod:`math`.
+    Its cost is numpy's per-call overhead (a few dozen elements per array), so the quantities are
+    laid out (quantity, sample, limb): the three coordinates of a vector, or two quantities that
+    go through the same operation, are one numpy call, and the results are written into buffers
+    kept per number of samples. What does not depend on the torso offset (the closed form's rows,
+    their products with the planned torso height, the planned angles) is tabled per plan sample
+    at construction and gathered by one indexing per step. numpy's products, sums, square roots,
+    sines and cosines round as Python's floats do, its arc tangent and arc cosine do not (SIMD
+    versions), so those go through :mod:`math`.
 
-    Raises:
-        InfeasibleMotionError: an end effector is out of reach at one of the samples.
+    Args:
+        ik_limbs: the plan's IK limbs (closed-form targets).
+        torso: the planned torso positions, world, m, (T, 3).
+        dt: the plan's sample period, s.
+        times: the times of the environment's physics steps, s, (S,): :meth:`correction` takes
+            indices into them.
+        n_joints: the number of joints n.
     """
-    d = rows.T
-    x, y, z = torso[:, 0], torso[:, 1], torso[:, 2]
-    rx = d[0] * x + d[1] * y + d[2] * z + d[9]
-    ry = d[3] * x + d[4] * y + d[5] * z + d[10]
-    rz = d[6] * x + d[7] * y + d[8] * z + d[11]
-    c = np.sqrt(rx * rx + ry * ry + rz * rz)
-    cos_mid = (c * c - a * a - b * b) / (2.0 * a * b)
-    if not (np.abs(cos_mid) <= 1.0).all():
-        raise InfeasibleMotionError("an end effector is out of reach of its limb")
-    mid = bend * _math(math.acos, cos_mid)
-    side = np.where(rz < 0.0, -1.0, 1.0)
-    # Three independent arc tangents of the M samples in one pass: roll, alpha, the pitch's.
-    roll, alpha, lean = _math(
-        math.atan2,
-        np.concatenate([side * ry, a * np.sin(mid), rx]),
-        np.concatenate([side * rz, b + a * np.cos(mid), side * np.sqrt(ry * ry + rz * rz)]),
-    ).reshape(3, -1)
-    pitch = _wrap(-lean - alpha)
-    cr, sr = np.cos(roll), np.sin(roll)
-    phi = mid + pitch
-    cp, sp = np.cos(phi), np.sin(phi)
-    m01, m02, m11, m12, m20, m21, m22 = d[13], d[14], d[16], d[17], d[18], d[19], d[20]
-    r01 = m01 * cr - m02 * sr
-    r11 = m11 * cr - m12 * sr
-    r21 = m21 * cr - m22 * sr
-    r20 = m20 * cp + m21 * (sr * sp) + m22 * (cr * sp)
-    r22 = -m20 * sp + m21 * sr * cp + m22 * cr * cp
-    yaw, hip_pitch = _math(math.atan2, np.concatenate([-r01, -r20]), np.concatenate([r11, r22])).reshape(
-        2, -1
-    )
-    hip_roll = _math(math.atan2, r21, -r01 * np.sin(yaw) + r11 * np.cos(yaw))
-    q = np.stack([yaw, hip_roll, hip_pitch, mid, pitch, roll], axis=-1)
-    outside = ~((low <= q) & (q <= high)).all(axis=1)
-    if outside.any():
-        other = np.stack(
-            [_wrap(yaw + math.pi), _wrap(math.pi - hip_roll), _wrap(hip_pitch + math.pi)], axis=-1
+
+    #: The rows of the angles in the buffers (yaw, hip pitch, hip roll, mid, pitch, roll), in the
+    #: joint order of the limb (yaw, hip roll, hip pitch, mid, pitch, roll).
+    _JOINT_ROWS = (0, 2, 1, 3, 4, 5)
+
+    def __init__(
+        self, ik_limbs: Sequence[IkLimb], torso: np.ndarray, dt: float, times: np.ndarray, n_joints: int
+    ) -> None:
+        rows = np.stack([np.asarray(ik.targets.sample_rows()) for ik in ik_limbs], axis=-1)  # (T, 21, L)
+        planned = np.stack([ik.planned for ik in ik_limbs], axis=-1)[:, self._JOINT_ROWS]  # (T, 6, L)
+        order = [0, 3, 6, 1, 4, 7]
+        #: Per plan sample (R, T, L): the x and y coefficients of the end effector's position in
+        #: the distal frame (rows 0-2, 3-5), the z terms at the planned height (6-8), the anchor
+        #: (9-11), the distal rotation's m01, m11, m21 (12-14), m02, m12, m22 (15-17), m20, -m20
+        #: (18, 19), m21, m22 (20, 21), then the planned angles in the buffers' order (22-27).
+        self._table = np.ascontiguousarray(
+            np.concatenate(
+                [
+                    rows[:, order],
+                    rows[:, [2, 5, 8]] * torso[:, 2, None, None],
+                    rows[:, 9:12],
+                    rows[:, [13, 16, 19, 14, 17, 20, 18]],
+                    -rows[:, 18:19],
+                    rows[:, [19, 20]],
+                    planned,
+                ],
+                axis=1,
+            ).transpose(1, 0, 2)
         )
-        ok = ((low[:, :3] <= other) & (other <= high[:, :3])).all(axis=1)
-        q[outside & ok, :3] = other[outside & ok]
-    return q
+        self._xy = np.ascontiguousarray(torso[:, :2])
+        limbs = [ik.limb for ik in ik_limbs]
+        upper = [limb.upper_length for limb in limbs]
+        lower = [limb.lower_length for limb in limbs]
+        self._a, self._b = np.array(upper), np.array(lower)
+        self._aa = np.array([a * a for a in upper])
+        self._bb = np.array([b * b for b in lower])
+        self._ab2 = np.array([2.0 * a * b for a, b in zip(upper, lower, strict=True)])
+        self._bend = np.array([float(limb.bend) for limb in limbs])
+        #: Joint limits widened by LIMIT_TOL_RAD, rad, (6, 1, L), in the buffers' order.
+        self._low = np.stack([limb.lower - LIMIT_TOL_RAD for limb in limbs], axis=-1)[self._JOINT_ROWS, None]
+        self._high = np.stack([limb.upper + LIMIT_TOL_RAD for limb in limbs], axis=-1)[self._JOINT_ROWS, None]
+        #: The joint columns of the angles (6, L), in the buffers' order.
+        self._columns = np.stack([ik.columns for ik in ik_limbs], axis=-1)[self._JOINT_ROWS, :]
+        self._n_joints = n_joints
+        # Per physics step: the samples on either side and their weights (TorsoOffsetIK._samples).
+        f = times / dt
+        nearest = np.minimum(np.rint(f), len(torso) - 1).astype(np.int64)  # rint: round's halves
+        #: Whether each physics step's time is on the plan's grid (one sample, weight 1), (S,).
+        self._on_grid = np.abs(f - nearest) <= 1e-9
+        #: The first sample (the nearest on the grid) and the weights of the first and second, (S,).
+        self._lo = np.where(self._on_grid, nearest, np.minimum(f.astype(np.int64), len(torso) - 2))
+        self._w_lo = np.where(self._on_grid, 1.0, self._lo + 1.0 - f)
+        self._w_hi = f - self._lo
+        self._buffers: dict[int, tuple[np.ndarray, ...]] = {}
+
+    def correction(self, steps: np.ndarray, offset: np.ndarray) -> np.ndarray:
+        """Joint-angle changes (M, n), rad, that move the torso by ``offset`` (M, 2) (world x, y,
+        m) at the times of physics steps ``steps`` (M,).
+
+        Raises:
+            InfeasibleMotionError: an end effector is out of reach at one of the times.
+        """
+        m = len(steps)
+        out = np.zeros((m, self._n_joints))
+        lo = self._lo[steps]
+        if self._on_grid[steps].all():  # one sample each, weight 1: no second sample's work
+            change = self._solve(lo, offset)
+            change += 0.0
+        else:
+            between = np.flatnonzero(~self._on_grid[steps])
+            # Each time's first sample, then the second of the times between two samples.
+            diff = self._solve(
+                np.concatenate([lo, lo[between] + 1]), np.concatenate([offset, offset[between]])
+            )
+            change = 0.0 + self._w_lo[steps][:, None] * diff[:, :m]
+            change[:, between] += self._w_hi[steps[between]][:, None] * diff[:, m:]
+        out.T[self._columns] = change.transpose(0, 2, 1)
+        return out
+
+    def _solve(self, samples: np.ndarray, offset: np.ndarray) -> np.ndarray:
+        """Each limb's joint angles at plan samples ``samples`` (K,) for the torso moved by
+        ``offset`` (K, 2), m, less the planned ones: (6, K, L), rad, in the buffers' order."""
+        k = len(samples)
+        buffers = self._buffers.get(k)
+        if buffers is None:
+            limbs = self._table.shape[2]
+            buffers = self._buffers[k] = tuple(
+                np.empty(shape) for shape in ((3, k, limbs), (3, k, limbs), (7, k, limbs))
+            )
+        y, x, q = buffers  # the first arc tangents' arguments, then the angles and phi
+        g = np.take(self._table, samples, axis=1)  # (R, K, L)
+        xy = (self._xy[samples] + offset).T[:, :, None]  # x + dx, y + dy, (2, K, 1)
+        r = g[0:3] * xy[0]
+        r += g[3:6] * xy[1]
+        r += g[6:9]
+        r += g[9:12]  # (3, K, L): rx, ry, rz
+        rx, ry, rz = r
+        sq = r * r
+        c = sq[0] + sq[1]
+        c += sq[2]
+        np.sqrt(c, out=c)
+        cos_mid = c * c
+        cos_mid -= self._aa
+        cos_mid -= self._bb
+        cos_mid /= self._ab2
+        if not np.abs(cos_mid).max() <= 1.0:
+            raise InfeasibleMotionError("an end effector is out of reach of its limb")
+        mid = np.multiply(self._bend, _math(math.acos, cos_mid.ravel()).reshape(cos_mid.shape), out=q[3])
+        side = np.where(rz < 0.0, -1.0, 1.0)
+        a = self._a
+        # Three independent arc tangents in one pass: roll, alpha, the pitch's.
+        np.multiply(side, ry, out=y[0])
+        np.multiply(side, rz, out=x[0])
+        np.multiply(a, np.sin(mid), out=y[1])
+        np.multiply(a, np.cos(mid), out=x[1])
+        x[1] += self._b
+        y[2] = rx
+        ryz = sq[1] + sq[2]
+        np.sqrt(ryz, out=ryz)
+        np.multiply(side, ryz, out=x[2])
+        roll, alpha, lean = _math(math.atan2, y.ravel(), x.ravel()).reshape(y.shape)
+        pitch = np.negative(lean, out=q[4])
+        pitch -= alpha
+        _wrap_in_place(pitch)
+        q[5] = roll
+        np.add(mid, pitch, out=q[6])
+        angle = q[5:7]  # roll, phi
+        trig = np.concatenate([np.cos(angle), np.sin(angle)])  # cr, cp, sr, sp
+        cr, cp, sr, sp = trig
+        r_1 = g[12:15] * cr
+        r_1 -= g[15:18] * sr  # r01, r11, r21
+        r01, r11, r21 = r_1
+        ends = g[18:20] * trig[1::2]  # m20 cp, -m20 sp
+        sine = trig[2::-2] * sp  # sr sp, cr sp
+        sine *= g[20:22]
+        r20 = ends[0] + sine[0]
+        r20 += sine[1]
+        cosine = g[20:22] * trig[2::-2]  # m21 sr, m22 cr
+        cosine *= cp
+        r22 = ends[1] + cosine[0]
+        r22 += cosine[1]
+        np.negative(r01, out=y[0])
+        np.negative(r20, out=y[1])
+        x[0] = r11
+        x[1] = r22
+        q[0:2] = _math(math.atan2, y[:2].ravel(), x[:2].ravel()).reshape(2, *r01.shape)  # yaw, hip pitch
+        yaw = q[0]
+        hip = y[0] * np.sin(yaw)
+        hip += r11 * np.cos(yaw)
+        q[2] = _math(math.atan2, r21.ravel(), hip.ravel()).reshape(r21.shape)  # hip roll
+        angles = q[:6]
+        inside = self._low <= angles
+        inside &= angles <= self._high
+        if not inside.all():
+            outside = ~inside.all(axis=0)  # (K, L)
+            other = np.stack([_wrap(q[0] + math.pi), _wrap(q[1] + math.pi), _wrap(math.pi - q[2])])
+            ok = ((self._low[:3] <= other) & (other <= self._high[:3])).all(axis=0)
+            angles[:3] = np.where(outside & ok, other, angles[:3])
+        return angles - g[22:28]
 
 
 def _math(function: Any, *args: np.ndarray) -> np.ndarray:
@@ -610,6 +696,13 @@ def _math(function: Any, *args: np.ndarray) -> np.ndarray:
 def _wrap(angle: np.ndarray) -> np.ndarray:
     """:func:`~h5gym.dynamics.scalar.wrap_angle` elementwise (numpy's float modulo is Python's)."""
     return np.mod(angle + math.pi, 2.0 * math.pi) - math.pi
+
+
+def _wrap_in_place(angle: np.ndarray) -> None:
+    """:func:`_wrap` of ``angle`` written into it."""
+    angle += math.pi
+    np.mod(angle, 2.0 * math.pi, out=angle)
+    angle -= math.pi
 
 
 def _z_axes(quaternion: np.ndarray) -> np.ndarray:

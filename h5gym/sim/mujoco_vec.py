@@ -167,6 +167,15 @@ class MujocoBatch:
 
         robot = sensor(ROBOT_CONTACTS)
         self._robot_slice = robot
+        # The net sensor's rows: found, force F (3), torque T (3), centroid c (3). Gathered for
+        # the moment: c's and F's columns permuted for c x F (two products), and T.
+        c0, f0, t0 = robot.start + 7, robot.start + 1, robot.start + 4
+        self._moment_columns = np.array(
+            [
+                [start + (i + shift) % 3 for i in range(3)]
+                for start, shift in ((c0, 1), (f0, 2), (c0, 2), (f0, 1), (t0, 0))
+            ]
+        )
         names = world.contact_names
         #: Per patch the columns of its net force, torque, centroid, frame origin and normal.
         self._patch_columns = np.array(
@@ -240,9 +249,13 @@ class MujocoBatch:
         s = self.sensordata
         r = s[:, self._robot_slice]
         # The sensor reports what the robot exerts on its environment: the negated force on it,
-        # and the torque about the contacts' centroid c: M_O = -(T + c × F_sensor).
+        # and the torque about the contacts' centroid c: M_O = -(T + c × F_sensor), computed
+        # as c × (-F_sensor) - T (negation is exact: (-p) - (-q) is q - p).
         force = -r[:, 1:4]
-        moment = _cross(r[:, 7:10], force) - r[:, 4:7]
+        g = s[:, self._moment_columns]  # (N, 5, 3)
+        moment = g[:, 2] * g[:, 3]
+        moment -= g[:, 0] * g[:, 1]
+        moment -= g[:, 4]
         moment[r[:, 0] == 0] = 0.0
         patch = s[:, self._patch_columns]  # (N, k, 15)
         normal_force = -(patch[..., 12:15] * patch[..., 0:3]).sum(axis=-1)
