@@ -220,12 +220,25 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         ``seed``: an int seeds sub-environment i with ``seed + i`` (as Gymnasium's
         :class:`~gymnasium.vector.SyncVectorEnv`), a sequence gives each its own (None entries
         leave one unseeded); ``options``: ``push`` as the single environment's, the same for all
-        (the others change the world or the sensors per episode, which the shared world does not).
+        (the others change the world or the sensors per episode, which the shared world does not),
+        and Gymnasium's ``reset_mask``, a bool array (N,): only those sub-environments are reset
+        (their pending autoreset cancelled; the seeds of the others are ignored), the others'
+        observations are their current ones and ``info``'s masks are ``reset_mask``.
 
         Raises:
             EnvConfigError: another option (nothing is reset).
+            H5GymError: a ``reset_mask`` of another shape or type, or with no True entry.
         """
-        other = sorted(set(options or {}) - set(RESET_OPTIONS_KEPT))
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
+        if mask is not None:
+            mask = np.array(mask)  # a copy: made read-only for info's masks
+            if mask.shape != (self.num_envs,) or mask.dtype != np.bool_ or not mask.any():
+                raise H5GymError(
+                    f"reset: options['reset_mask'] must be a bool array of shape ({self.num_envs},) with a "
+                    f"True entry, got {mask.dtype} of shape {mask.shape}"
+                )
+        other = sorted(set(options) - set(RESET_OPTIONS_KEPT))
         if other:
             raise EnvConfigError(
                 f"reset options: {', '.join(other)} not supported by the vectorised MuJoCo environment "
@@ -240,14 +253,22 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             seeds = list(seed)
             if len(seeds) != self.num_envs:
                 raise H5GymError(f"reset: {len(seeds)} seeds for {self.num_envs} environments")
-        for i, s in enumerate(seeds):
-            if s is not None or self._rngs[i] is None:
-                self._rngs[i], _ = seeding.np_random(s)
-        self._options = dict(options or {})
-        self._reset_rows(self._all)
+        if mask is not None and self._rngs[0] is None:
+            raise H5GymError("reset: options['reset_mask'] before a first reset() of every environment")
+        rows = self._all if mask is None else np.flatnonzero(mask)
+        for i in rows.tolist():
+            if seeds[i] is not None or self._rngs[i] is None:
+                self._rngs[i], _ = seeding.np_random(seeds[i])
+        self._options = options
+        self._reset_rows(rows)
         zero = np.zeros((self.num_envs, self._n_actions))
-        start = np.zeros(self.num_envs, dtype=np.int64)  # every one at its first physics step
-        obs, info, _ = self._observe(self.batch.configuration(), zero, start.astype(bool), start)
+        now = np.minimum(self._k * self._sub, self._last)  # the reset ones at their first physics step
+        obs, info, _ = self._observe(
+            self.batch.configuration(), zero, np.zeros(self.num_envs, dtype=bool), now
+        )
+        if mask is not None:
+            mask.flags.writeable = False
+            info.update({key: mask for key in info if key.startswith("_")})
         return obs, info
 
     def _reset_rows(self, rows: np.ndarray) -> None:
