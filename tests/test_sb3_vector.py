@@ -27,22 +27,12 @@ if not engine_available("mujoco"):
 pytest.importorskip("stable_baselines3", reason="the rl extra is not installed (make setup-rl)")
 
 from gymnasium.vector import AutoresetMode
+from test_mujoco_vec import vector_env
 
 from h5gym.rl.sb3_vector import SB3VecEnv, infos_per_env
 
 N = 3
 SEED = 5
-
-
-def vector_env(motion: Path, **kwargs: Any) -> gym.vector.VectorEnv:
-    return gym.make_vec(
-        "H5Motion-v0",
-        num_envs=N,
-        vectorization_mode="vector_entry_point",
-        motion=str(motion),
-        engine="mujoco",
-        **kwargs,
-    )
 
 
 def action_streams(steps: int) -> np.ndarray:
@@ -60,7 +50,7 @@ def direct_run(motion: Path, streams: np.ndarray) -> list[list[tuple[Any, ...]]]
     next action of ``streams`` except at its autoreset steps (action ignored): per environment,
     per action taken, (observation, reward, terminated, truncated, the observation of the
     autoreset step that follows an end or None)."""
-    venv = vector_env(motion)
+    venv = vector_env(motion, N)
     venv.reset(seed=SEED)
     steps = streams.shape[1]
     taken = np.zeros(N, dtype=np.int64)
@@ -92,11 +82,11 @@ def test_episodes_match_the_vector_env_stepped_directly(short_walk: Path) -> Non
     observation is the next episode's first (the vector environment's autoreset observation,
     and the first observation of every episode here) and ``terminal_observation`` the ended
     episode's last; through falls and truncations."""
-    length = vector_env(short_walk).unwrapped.template.max_episode_steps  # type: ignore[attr-defined]
+    length = vector_env(short_walk, N).unwrapped.template.max_episode_steps  # type: ignore[attr-defined]
     steps = int(length * 1.6)
     streams = action_streams(steps)
     direct = direct_run(short_walk, streams)
-    adapter = SB3VecEnv(vector_env(short_walk))
+    adapter = SB3VecEnv(vector_env(short_walk, N))
     adapter.seed(SEED)
     first = adapter.reset()
     ends = {"terminated": 0, "truncated": 0}
@@ -163,7 +153,7 @@ def test_ppo_learns_through_autoresets(short_walk: Path) -> None:
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecMonitor
 
-    venv = vector_env(short_walk)
+    venv = vector_env(short_walk, N)
     length = venv.unwrapped.template.max_episode_steps  # type: ignore[attr-defined]
     monitored = VecMonitor(SB3VecEnv(venv))
     model = PPO("MlpPolicy", monitored, n_steps=128, batch_size=128, n_epochs=1, seed=0, device="cpu")
@@ -202,7 +192,7 @@ def test_refusals(short_walk: Path, monkeypatch: pytest.MonkeyPatch) -> None:
         SB3VecEnv(same_step)
     assert "\n" not in str(refused.value)
     same_step.close()
-    venv = vector_env(short_walk)
+    venv = vector_env(short_walk, N)
     venv.reset(seed=0)
     for mask in (np.ones(N + 1, dtype=bool), np.ones(N), np.zeros(N, dtype=bool)):
         with pytest.raises(H5GymError, match="reset_mask") as bad:
