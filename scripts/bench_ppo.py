@@ -1,14 +1,24 @@
 """Benchmark: PPO training steps per second with each physics engine.
 
-The residual's training as ``scripts/train_residual.py`` builds it (:mod:`h5gym.rl.training`: the
-residual environment of ``H5Walk-v0`` over the torso compliance, ``VecNormalize``, the same PPO and
-hyperparameters, CPU), with ``engine=`` each engine, one environment in this process and N in
-subprocesses. Per run, the floor is the same vectorised environment stepped with zero actions for
-the same number of steps, in the same minutes, without the learner: the PPO steps/s over it shows
-what the learner costs, and the rollouts' share (collecting, the policy's forward passes included)
-against the updates (the gradient epochs).
+``--suite residual`` (the default): the residual's training as ``scripts/train_residual.py``
+builds it (:mod:`h5gym.rl.training`: the residual environment of ``H5Walk-v0`` over the torso
+compliance, ``VecNormalize``, the same PPO and hyperparameters, CPU), with ``engine=`` each
+engine, one environment in this process and N in subprocesses.
+
+``--suite vector``: the same PPO and hyperparameters on the bare walk (``H5Walk-v0``,
+``controller=None``: the vectorised MuJoCo environment plays no controller), side by side in one
+run: the single PyBullet and the single MuJoCo environment (SB3's ``DummyVecEnv`` in this
+process) and the vectorised MuJoCo environment of N worlds
+(``gymnasium.make_vec(..., vectorization_mode="vector_entry_point", engine="mujoco")`` through
+:class:`~h5gym.rl.sb3_vector.SB3VecEnv` and ``VecMonitor``), each under ``VecNormalize``.
+
+Per run, the floor is the same vectorised environment stepped with zero actions for the same
+number of steps, in the same minutes, without the learner: the PPO steps/s over it shows what the
+learner costs, and the rollouts' share (collecting, the policy's forward passes included) against
+the updates (the gradient epochs).
 
     python scripts/bench_ppo.py [--steps 8192] [--n-envs 1 2] [--out out/bench_ppo.json]
+    python scripts/bench_ppo.py --suite vector [--steps 16384] [--vector-envs 8 16]
 
 Needs the ``rl`` extra (``make setup-rl``) and, for MuJoCo, ``make setup-mujoco``.
 """
@@ -28,10 +38,75 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _report import machine, table, update_section
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "benchmarks.md"
+#: The environment of the vector suite (bare playback).
+BARE_ID = "H5Walk-v0"
 
 
 def ppo_run(engine: str, n_envs: int, steps: int, seed: int = 0) -> dict[str, float]:
-    """One PPO run of ``steps`` environment steps and its zero-action floor.
+    """One PPO run of the residual's training, ``steps`` environment steps, and its floor
+    (:func:`measure`)."""
+    from h5gym.rl.training import Hyperparameters, TrainingRun, make_vec_env
+
+    with tempfile.TemporaryDirectory() as tmp:
+        hyper = Hyperparameters(n_envs=n_envs, n_steps=max(256, 2048 // n_envs))
+        run = TrainingRun(
+            env_id="H5Walk-v0",
+            env_kwargs={"engine": engine},
+            randomization=None,
+            out=Path(tmp),
+            work=Path(tmp),
+            timesteps=steps,
+            seed=seed,
+            hyper=hyper,
+            progress_bar=False,
+        )
+        return measure(run, lambda: make_vec_env(run, n_envs, seed), n_envs, steps)
+
+
+def bare_run(kind: str, n_envs: int, steps: int, seed: int = 0) -> dict[str, float]:
+    """One PPO run on the bare walk, ``steps`` environment steps, and its floor (:func:`measure`):
+    ``kind`` ``"pybullet"`` or ``"mujoco"``, ``n_envs`` single environments in a ``DummyVecEnv``;
+    ``"vector"``, the vectorised MuJoCo environment of ``n_envs`` worlds through ``SB3VecEnv``."""
+    import gymnasium as gym
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor
+
+    from h5gym.rl.sb3_vector import SB3VecEnv
+    from h5gym.rl.training import Hyperparameters, TrainingRun
+
+    def make() -> VecEnv:
+        venv: VecEnv
+        if kind == "vector":
+            vector = gym.make_vec(
+                BARE_ID, num_envs=n_envs, vectorization_mode="vector_entry_point", engine="mujoco"
+            )
+            venv = VecMonitor(SB3VecEnv(vector))
+        else:
+            factories = [
+                lambda: Monitor(gym.make(BARE_ID, engine=kind, controller=None)) for _ in range(n_envs)
+            ]
+            venv = DummyVecEnv(factories)  # type: ignore[arg-type]
+        venv.seed(seed)
+        return venv
+
+    with tempfile.TemporaryDirectory() as tmp:
+        run = TrainingRun(
+            env_id=BARE_ID,
+            env_kwargs={"controller": None},
+            randomization=None,
+            out=Path(tmp),
+            work=Path(tmp),
+            timesteps=steps,
+            seed=seed,
+            hyper=Hyperparameters(n_envs=n_envs, n_steps=max(128, 2048 // n_envs)),
+            progress_bar=False,
+        )
+        return measure(run, make, n_envs, steps)
+
+
+def measure(run: Any, make_venv: Any, n_envs: int, steps: int) -> dict[str, float]:
+    """PPO of ``run`` for ``steps`` environment steps on ``make_venv()`` under ``VecNormalize``,
+    then the zero-action floor on a fresh one.
 
     Returns, in s of wall-clock time: ``learn`` (``model.learn``), ``rollouts`` (inside its
     rollouts), ``floor`` (the same number of zero-action steps of a fresh vectorised environment);
@@ -42,7 +117,7 @@ def ppo_run(engine: str, n_envs: int, steps: int, seed: int = 0) -> dict[str, fl
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from h5gym.rl.training import Hyperparameters, TrainingRun, build_model, make_vec_env
+    from h5gym.rl.training import build_model
 
     class RolloutClock(BaseCallback):
         """Wall time inside the rollouts (collection) of a run, s."""
@@ -61,38 +136,26 @@ def ppo_run(engine: str, n_envs: int, steps: int, seed: int = 0) -> dict[str, fl
         def _on_step(self) -> bool:
             return True
 
-    with tempfile.TemporaryDirectory() as tmp:
-        hyper = Hyperparameters(n_envs=n_envs, n_steps=max(256, 2048 // n_envs))
-        run = TrainingRun(
-            env_id="H5Walk-v0",
-            env_kwargs={"engine": engine},
-            randomization=None,
-            out=Path(tmp),
-            work=Path(tmp),
-            timesteps=steps,
-            seed=seed,
-            hyper=hyper,
-            progress_bar=False,
-        )
-        venv = VecNormalize(make_vec_env(run, n_envs, seed), norm_reward=hyper.norm_reward)
-        model = build_model(run, venv)
-        model.verbose = 0
-        clock = RolloutClock()
-        start, cpu = time.perf_counter(), cpu_time() + workers_cpu_time(venv)
-        model.learn(total_timesteps=steps, callback=clock)
-        learn = time.perf_counter() - start
-        learn_cpu = cpu_time() + workers_cpu_time(venv) - cpu
-        done = int(model.num_timesteps)
-        venv.close()
-        floor_env = VecNormalize(make_vec_env(run, n_envs, seed), norm_reward=hyper.norm_reward)
-        floor_env.reset()
-        zero = np.zeros((n_envs, *floor_env.action_space.shape), dtype=np.float32)
-        start, cpu = time.perf_counter(), cpu_time() + workers_cpu_time(floor_env)
-        for _ in range(done // n_envs):
-            floor_env.step(zero)
-        floor = time.perf_counter() - start
-        floor_cpu = cpu_time() + workers_cpu_time(floor_env) - cpu
-        floor_env.close()
+    norm_reward = run.hyper.norm_reward
+    venv = VecNormalize(make_venv(), norm_reward=norm_reward)
+    model = build_model(run, venv)
+    model.verbose = 0
+    clock = RolloutClock()
+    start, cpu = time.perf_counter(), cpu_time() + workers_cpu_time(venv)
+    model.learn(total_timesteps=steps, callback=clock)
+    learn = time.perf_counter() - start
+    learn_cpu = cpu_time() + workers_cpu_time(venv) - cpu
+    done = int(model.num_timesteps)
+    venv.close()
+    floor_env = VecNormalize(make_venv(), norm_reward=norm_reward)
+    floor_env.reset()
+    zero = np.zeros((n_envs, *floor_env.action_space.shape), dtype=np.float32)
+    start, cpu = time.perf_counter(), cpu_time() + workers_cpu_time(floor_env)
+    for _ in range(done // n_envs):
+        floor_env.step(zero)
+    floor = time.perf_counter() - start
+    floor_cpu = cpu_time() + workers_cpu_time(floor_env) - cpu
+    floor_env.close()
     return {
         "learn": learn,
         "learn_cpu": learn_cpu,
@@ -128,9 +191,22 @@ def main() -> int:
     ap.add_argument("--n-envs", type=int, nargs="+", default=[1, 2], help="environments per run")
     ap.add_argument("--engines", nargs="+", choices=["pybullet", "mujoco"], default=["pybullet", "mujoco"])
     ap.add_argument("--threads", type=int, default=1, help="torch threads (default 1: a shared machine)")
-    ap.add_argument("--out", default="out/bench_ppo.json")
+    ap.add_argument(
+        "--suite", choices=["residual", "vector"], default="residual", help="see the module docstring"
+    )
+    ap.add_argument(
+        "--vector-envs",
+        type=int,
+        nargs="+",
+        default=[8, 16],
+        help="vector suite: worlds of the vectorised env",
+    )
+    ap.add_argument("--repeat", type=int, default=1, help="vector suite: runs per configuration (medians)")
+    ap.add_argument("--out", default=None, help="JSON (default out/bench_ppo.json, out/bench_ppo_vec.json)")
     ap.add_argument("--no-doc", action="store_true")
     args = ap.parse_args()
+    if args.suite == "vector":
+        args.engines = ["pybullet", "mujoco"]
     try:
         import stable_baselines3  # noqa: F401
         import torch
@@ -146,6 +222,8 @@ def main() -> int:
     torch.set_num_threads(args.threads)
     os.environ.setdefault("OMP_NUM_THREADS", str(args.threads))
     load = os.getloadavg()[0]
+    if args.suite == "vector":
+        return vector_suite(args, load)
     results: dict[str, dict[str, float]] = {}
     for n_envs in args.n_envs:
         for engine in args.engines:
@@ -190,7 +268,7 @@ def main() -> int:
     ]
     text = table(header, rows)
     print(text)
-    out = Path(args.out)
+    out = Path(args.out or "out/bench_ppo.json")
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(
         json.dumps(
@@ -214,6 +292,107 @@ def main() -> int:
                     "the same vectorised environments stepped with zero actions for as many steps, "
                     "right after the run, no learner. Steps/s are wall-clock; CPU s count this "
                     "process and the environments' subprocesses.",
+                    "",
+                    text,
+                ]
+            ),
+        )
+    return 0
+
+
+def vector_suite(args: argparse.Namespace, load: float) -> int:
+    """The bare walk's PPO on the single PyBullet and MuJoCo environments and the vectorised
+    MuJoCo one, side by side (the configurations alternate within each repeat; medians)."""
+    import numpy as np
+
+    configs = [("pybullet", 1), ("mujoco", 1), *(("vector", n) for n in args.vector_envs)]
+    runs: dict[str, list[dict[str, float]]] = {f"{kind}, {n}": [] for kind, n in configs}
+    for _ in range(args.repeat):
+        for kind, n in configs:
+            runs[f"{kind}, {n}"].append(bare_run(kind, n, args.steps))
+            load = max(load, os.getloadavg()[0])
+    med: dict[str, dict[str, float]] = {}
+    for label, rs in runs.items():
+        m = {key: float(np.median([r[key] for r in rs])) for key in rs[0]}
+        m["ppo_steps_per_s"] = float(np.median([r["steps"] / r["learn"] for r in rs]))
+        m["ppo_steps_per_cpu_s"] = float(np.median([r["steps"] / r["learn_cpu"] for r in rs]))
+        m["floor_steps_per_s"] = float(np.median([r["steps"] / r["floor"] for r in rs]))
+        m["floor_steps_per_cpu_s"] = float(np.median([r["steps"] / r["floor_cpu"] for r in rs]))
+        m["ppo_over_floor_cpu"] = float(np.median([r["learn_cpu"] / r["floor_cpu"] for r in rs]))
+        m["rollouts_share"] = float(np.median([r["rollouts"] / r["learn"] for r in rs]))
+        med[label] = m
+    pybullet, mujoco = med["pybullet, 1"], med["mujoco, 1"]
+    rows: list[list[Any]] = []
+    names = {"pybullet": "PyBullet single env", "mujoco": "MuJoCo single env", "vector": "MuJoCo vector env"}
+    for label, m in med.items():
+        kind, n = label.split(", ")
+        m["x_pybullet_cpu"] = m["ppo_steps_per_cpu_s"] / pybullet["ppo_steps_per_cpu_s"]
+        m["x_mujoco_cpu"] = m["ppo_steps_per_cpu_s"] / mujoco["ppo_steps_per_cpu_s"]
+        m["x_pybullet_wall"] = m["ppo_steps_per_s"] / pybullet["ppo_steps_per_s"]
+        rows.append(
+            [
+                names[kind],
+                n,
+                int(m["steps"]),
+                round(m["floor_steps_per_cpu_s"], 1),
+                round(m["ppo_steps_per_cpu_s"], 1),
+                round(m["ppo_steps_per_s"], 1),
+                f"{m['x_pybullet_cpu']:.2f}",
+                f"{m['x_mujoco_cpu']:.2f}",
+                f"{m['x_pybullet_wall']:.2f}",
+                round(m["ppo_over_floor_cpu"], 2),
+                f"{m['rollouts_share']:.0%}",
+            ]
+        )
+    header = [
+        "environment",
+        "envs / worlds",
+        "PPO steps",
+        "envs alone (zero action), steps per CPU s",
+        "PPO, steps per CPU s",
+        "PPO, steps/s (wall)",
+        "PPO x PyBullet (CPU)",
+        "PPO x MuJoCo single (CPU)",
+        "PPO x PyBullet (wall)",
+        "PPO / envs alone, CPU time",
+        "rollouts' share of PPO wall time",
+    ]
+    text = table(header, rows)
+    print(text)
+    out = Path(args.out or "out/bench_ppo_vec.json")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(
+        json.dumps(
+            {
+                "machine": machine(),
+                "load_average": load,
+                "threads": args.threads,
+                "runs": runs,
+                "median": med,
+            },
+            indent=1,
+        )
+    )
+    if not args.no_doc:
+        command = " ".join(["python scripts/bench_ppo.py", *sys.argv[1:]])
+        update_section(
+            DOC,
+            "bench_ppo_vec",
+            "\n".join(
+                [
+                    "### PPO on the vectorised MuJoCo environment",
+                    "",
+                    f"`{command}` on {machine()} (load average up to {load:.1f} during the run), "
+                    f"torch on {args.threads} thread(s), medians of {args.repeat} run(s) per "
+                    "configuration (alternating): PPO on the bare walk (`H5Walk-v0`, "
+                    "`controller=None`), VecNormalize, 64-64 MLP, 10 epochs, batch 256, 2048 steps "
+                    "per rollout over all environments, all in this process: the single "
+                    "environments in SB3's `DummyVecEnv`, the vectorised MuJoCo environment "
+                    '(`gymnasium.make_vec(..., vectorization_mode="vector_entry_point", engine="mujoco")`) '
+                    "through `h5gym.rl.sb3_vector.SB3VecEnv` and `VecMonitor`. 'Envs alone': the "
+                    "same vectorised environments stepped with zero actions for as many steps right "
+                    "after each run, no learner. The ratios are of steps per CPU second of this "
+                    "process (all the work is in it).",
                     "",
                     text,
                 ]
