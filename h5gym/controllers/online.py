@@ -67,13 +67,14 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping, MutableMapping
+from collections.abc import Callable, Mapping, MutableMapping, Sequence
 from dataclasses import asdict, dataclass, replace
 from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple
 
 import numpy as np
 
 from h5gym.controllers.base import Command, Controller, Gains, make_controller
+from h5gym.controllers.dcm import depth_in_patch
 from h5gym.dynamics.stabilizer import capture_point, clamp_to_polygon, patch_hull, ray_distance
 from h5gym.dynamics.wbt import EndEffectorTrajectory
 from h5gym.dynamics.zmp import GRAVITY, central_difference
@@ -104,6 +105,8 @@ _FOOTING = (
 )
 #: The report's entries that follow the footholds (put back with them).
 _FOOTING_REPORT = ("footholds_moved", "foothold_shift_m", "steps_retimed", "touchdown_sooner_s")
+#: A sole's commanded position (world x, y, z, m, (3,)) at a time (s), by contact index.
+SoleAt = Callable[[int, float], np.ndarray]
 #: How many times a replan halves a pending foothold move the legs cannot follow before it keeps
 #: the previous path.
 MAX_SHRINKS = 3
@@ -144,6 +147,27 @@ class OnlineGains(Gains):
         retime_later: 1 to bring every later step as much sooner as a re-timed one, 0 to keep
             their times, the double support after the re-timed step longer (default 0: the
             compressed walk runs ahead of a body that lags after the push, docs/benchmarks.md).
+        contact_timing: 1 to run the base's contact schedule on the soles' measured forces (see
+            :class:`ContactTiming`), 0 on the clock (default 0).
+        touchdown_force_N: a swing sole carrying more normal force than this, in the second half
+            of its swing or later, has touched down, N (default 5).
+        liftoff_share: a sole lifts off only when the other sole carries this share of the two
+            soles' normal force, or after ``max_hold_s`` (default 0.8).
+        max_hold_s: the longest a lift-off is held, s (default 0.4).
+        liftoff_dcm_depth_m: a sole lifts off only when the measured DCM lies this deep inside
+            the other sole, m (default 0.02).
+        refoot_touchdown: 1 to move a foothold to where its sole touched down (and the later
+            ones with it, as ``shift_later`` says), 0 to keep it (default 1; with
+            ``contact_timing``).
+        foot_blend_s: time over which a moved foothold's swing path replaces the running one, s
+            (default 0: until the step's touchdown).
+        late_margin_s: a swing sole still unloaded this long after its scheduled touchdown is
+            late, s (default 0.1: on the nominal walk the landed sole carries 5 N 0.07-0.09 s after
+            its scheduled touchdown).
+        lower_rate_m_s: speed at which a late swing sole is lowered further, m/s (default 0.1).
+        max_lower_m: how far a late swing sole is lowered at the most, m (default 0.03).
+        lower_leak_s: time constant of the lowering's return to zero after the touchdown, s
+            (default 0.5).
     """
 
     controller: ClassVar[str] = "online"
@@ -165,6 +189,17 @@ class OnlineGains(Gains):
     step_timing: float = 0.0
     min_swing_s: float = 0.3
     retime_later: float = 0.0
+    contact_timing: float = 0.0
+    touchdown_force_N: float = 5.0
+    liftoff_share: float = 0.8
+    max_hold_s: float = 0.4
+    liftoff_dcm_depth_m: float = 0.02
+    refoot_touchdown: float = 1.0
+    foot_blend_s: float = 0.0
+    late_margin_s: float = 0.1
+    lower_rate_m_s: float = 0.1
+    max_lower_m: float = 0.03
+    lower_leak_s: float = 0.5
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -210,6 +245,176 @@ class _References(NamedTuple):
 def _smoothstep(x: float) -> float:
     x = min(max(x, 0.0), 1.0)
     return x * x * (3.0 - 2.0 * x)
+
+
+@dataclass(eq=False)
+class _StepContact:
+    """What :class:`ContactTiming` measured of one step (times in s, positions world x, y, z, m)."""
+
+    pin: np.ndarray | None = None  # the lifting sole's commanded position at its scheduled lift-off
+    held: bool = False  # whether the lift-off was held
+    released_s: float | None = None  # when the lift-off was let go
+    release_offset: np.ndarray | None = None  # the hold's offset then
+    landed_s: float | None = None  # the measured touchdown
+    touch: np.ndarray | None = None  # the sole's commanded position at the measured touchdown
+
+
+class ContactTiming:
+    """The contact schedule of a stepping motion from the soles' measured normal forces.
+
+    Per control step, for every step of the motion (a :class:`~h5gym.motion.Foothold`: its limb's
+    sole lifts at ``lift_s`` and lands at ``land_s`` on the clock):
+
+    - **Lift-off**: from ``lift_s`` on, the sole stays loaded in the schedule, and held where it
+      is commanded at ``lift_s``, until the other sole carries ``liftoff_share`` of the two soles'
+      normal force with the measured DCM ``liftoff_dcm_depth_m`` inside it (on the plan, 5.3 cm
+      at every lift-off of the walk), or until ``max_hold_s`` has passed. Once let go, the hold's
+      offset decays to zero by the touchdown (smoothstep), never taking the sole under the height
+      it was held at.
+    - **Touchdown**: the swing sole has landed when its normal force exceeds
+      ``touchdown_force_N`` in the second half of its swing (from the lift-off it was let go at)
+      or later. Landed early, the schedule loads it at once; still unloaded ``late_margin_s``
+      after ``land_s``, it is late: the schedule keeps it unloaded and the sole is lowered
+      further at ``lower_rate_m_s``, ``max_lower_m`` at the most, until it lands (until the
+      limb's next lift-off at the latest).
+    - **Stance**: a landed sole stays where it was commanded at its touchdown (the rest of the
+      planned swing does not slide or press a loaded sole), until the limb's next lift-off; its
+      height offset from the plan returns to zero from the later of the touchdown and ``land_s``
+      with the time constant ``lower_leak_s``.
+
+    Args:
+        params: the controller's settings (:class:`OnlineGains`).
+        soles: the contact index of each stepping limb's sole (its position in ``info``'s
+            ``contact_names``), by limb name.
+    """
+
+    def __init__(self, params: OnlineGains, soles: Mapping[str, int]) -> None:
+        self.params = params
+        self.soles = dict(soles)
+        self.state: list[_StepContact] = []
+        self._applied: dict[int, np.ndarray] = {}
+
+    def reset(self, n_steps: int) -> None:
+        """Forget every measurement (a new episode of ``n_steps`` steps)."""
+        self.state = [_StepContact() for _ in range(n_steps)]
+        self._applied = {}
+
+    def update(
+        self,
+        time_s: float,
+        force: np.ndarray,
+        steps: Sequence[Foothold],
+        active: np.ndarray,
+        sole_at: SoleAt,
+        dcm_depth: Callable[[int], float],
+    ) -> tuple[np.ndarray, dict[int, np.ndarray], dict[str, float]]:
+        """The schedule and the soles' offsets at ``time_s`` (s) from the measured ``force`` (N,
+        (k,), by contact).
+
+        Args:
+            steps: the steps as they are now (moved, re-timed), one :class:`_StepContact` each.
+            active: the clock's schedule at ``time_s`` (bool, (k,)).
+            sole_at: a sole's commanded position (world x, y, z, m, (3,)) at a time, without this
+                class's offsets, by contact index.
+            dcm_depth: how deep the measured DCM lies in a sole's patch, by contact index (m,
+                negative outside, :func:`h5gym.controllers.dcm.depth_in_patch`).
+
+        Returns:
+            The schedule (bool, (k,), a copy), the offsets (world x, y, z, m, (3,)) to add to the
+            soles' commands by contact index, and the events of this step (``touchdown_s``, the
+            measured touchdown's time, and ``late_s``, that time minus the scheduled one, when a
+            sole landed now; ``held_s`` when a held lift-off was let go now: how long it held).
+        """
+        active = np.array(active, dtype=bool)
+        offsets: dict[int, np.ndarray] = {}
+        events: dict[str, float] = {}
+        for j, (step, state) in enumerate(zip(steps, self.state, strict=True)):
+            k = self.soles.get(step.limb)
+            if k is None or time_s < step.lift_s:
+                continue
+            if any(s.limb == step.limb and s.lift_s <= time_s for s in steps[j + 1 :]):
+                continue  # the limb's next step has begun
+            others = [i for i in self.soles.values() if i != k]
+            offset = self._step(state, step, (k, others), time_s, force, (sole_at, dcm_depth), events)
+            if offset.any():
+                offsets[k] = offset
+            if state.released_s is None:
+                active[k] = True  # held
+            elif state.landed_s is None:
+                if time_s - step.land_s > self.params.late_margin_s:
+                    active[k] = False  # late: not loaded until it carries
+            elif time_s < step.land_s:
+                active[k] = True  # landed early
+        self._applied = offsets
+        return active, offsets, events
+
+    def _step(
+        self,
+        state: _StepContact,
+        step: Foothold,
+        soles: tuple[int, list[int]],
+        time_s: float,
+        force: np.ndarray,
+        measure: tuple[SoleAt, Callable[[int], float]],
+        events: dict[str, float],
+    ) -> np.ndarray:
+        """One step's contact at ``time_s`` (:meth:`update`'s arguments; ``soles``: the step's
+        sole and the others): updates ``state`` and ``events``; the sole's offset."""
+        g = self.params
+        (k, others), (sole_at, dcm_depth) = soles, measure
+        if state.released_s is None:
+            if state.pin is None:
+                state.pin = sole_at(k, time_s) + self._applied.get(k, 0.0)
+            other = float(sum(force[i] for i in others))
+            total = other + float(force[k])
+            share = other / total if total > 0.0 else 0.0
+            ready = share >= g.liftoff_share and max(map(dcm_depth, others)) >= g.liftoff_dcm_depth_m
+            if not ready and time_s - step.lift_s < g.max_hold_s:
+                state.held = True
+                return state.pin - sole_at(k, time_s)
+            state.released_s = time_s
+            state.release_offset = state.pin - sole_at(k, time_s)
+            if state.held:
+                events["held_s"] = time_s - step.lift_s
+        if state.landed_s is None:
+            offset = self._released_offset(state, step, k, time_s, sole_at)
+            late = time_s - step.land_s - g.late_margin_s
+            if late > 0.0:
+                offset[2] -= min(g.lower_rate_m_s * late, g.max_lower_m)
+            if time_s < 0.5 * (state.released_s + step.land_s) or force[k] <= g.touchdown_force_N:
+                return offset
+            state.landed_s = time_s
+            state.touch = sole_at(k, time_s) + offset
+            events["touchdown_s"], events["late_s"] = time_s, time_s - step.land_s
+            events["step"] = float(next(j for j, s in enumerate(self.state) if s is state))
+        return self.stance_offset(state, step, k, time_s, sole_at)
+
+    def stance_offset(
+        self, state: _StepContact, step: Foothold, k: int, time_s: float, sole_at: SoleAt
+    ) -> np.ndarray:
+        """A landed sole's offset (world x, y, z, m, (3,)): where it touched down, its height
+        offset leaking from the later of the touchdown and ``land_s``."""
+        assert state.touch is not None and state.landed_s is not None
+        offset = state.touch - sole_at(k, time_s)
+        settle = max(state.landed_s, step.land_s)
+        if time_s > settle:
+            offset[2] *= math.exp(-(time_s - settle) / self.params.lower_leak_s)
+        return offset
+
+    @staticmethod
+    def _released_offset(
+        state: _StepContact, step: Foothold, k: int, time_s: float, sole_at: SoleAt
+    ) -> np.ndarray:
+        """The offset of a lift-off after its release: smoothstep to zero by the touchdown, the
+        sole never under the height it lifted from."""
+        assert state.release_offset is not None and state.released_s is not None and state.pin is not None
+        if not state.release_offset.any():
+            return np.zeros(3)
+        span = step.land_s - state.released_s
+        weight = 1.0 - (_smoothstep((time_s - state.released_s) / span) if span > 0 else 1.0)
+        offset = state.release_offset * weight
+        offset[2] = max(offset[2], min(state.pin[2] - sole_at(k, time_s)[2], 0.0))
+        return offset
 
 
 class OnlineReequilibration:
@@ -319,7 +524,20 @@ class OnlineReequilibration:
             "steps_retimed": 0,
             "touchdown_sooner_s": 0.0,
         }
-        refs = self._references(float(info["time_s"]))
+        self._contact: ContactTiming | None = None
+        self._active: np.ndarray | None = None
+        if g.contact_timing > 0 and self._stepping is not None:
+            stepping = {step.limb for step in self._planned_steps}
+            soles = {limb: self._names.index(c) for c, limb in self._contacts.items() if limb in stepping}
+            self._contact = ContactTiming(g, soles)
+            self._contact.reset(len(self._steps))
+            self._report.update(
+                touchdown_measured_s=-1.0,
+                touchdown_late_s=0.0,
+                liftoff_held_s=0.0,
+                contact_active_base=np.asarray(info["contact_active_desired"], dtype=bool).copy(),
+            )
+        refs = self._measured_references(info)
         return self._compose(info, self.base.reset(self._base_info(info, refs), control_dt_s), refs)
 
     def command(self, info: MutableMapping[str, Any]) -> Command:
@@ -327,8 +545,63 @@ class OnlineReequilibration:
         self._k += 1
         if self._k % self._every == 0:
             self._replan(info)
-        refs = self._references(float(info["time_s"]))
+        refs = self._measured_references(info)
         return self._compose(info, self.base.command(self._base_info(info, refs)), refs)
+
+    def _measured_references(self, info: MutableMapping[str, Any]) -> _References:
+        """The references at ``info``'s time; with ``contact_timing``, the contact schedule the
+        base gets from the measured sole forces (:class:`ContactTiming`) and its soles' offsets."""
+        time_s = float(info["time_s"])
+        refs = self._references(time_s)
+        if self._contact is None:
+            return refs
+        plan = self._plan
+        assert plan is not None
+        if self._schedule is None:
+            clock = np.asarray(info["contact_active_desired"], dtype=bool)
+        else:
+            clock = self._schedule[min(max(round(time_s / plan.traj.dt), 0), len(self._schedule) - 1)]
+
+        def sole_at(k: int, t: float) -> np.ndarray:
+            row = self._plan_row(t / plan.traj.dt, plan.contact_position[:, k])
+            return row + self._foot_offsets(t).get(self._names[k], 0.0)
+
+        omega = math.sqrt(GRAVITY / max(float(info["cog_height_m"]), 1e-3))
+        dcm = capture_point(info["cog"][:2].tolist(), info["cog_velocity"][:2].tolist(), omega)
+        rotation = info["contact_rotation_desired"]
+
+        def dcm_depth(k: int) -> float:
+            return depth_in_patch(dcm, sole_at(k, time_s), rotation[k], self._sizes[k])
+
+        active, offsets, events = self._contact.update(
+            time_s, np.asarray(info["normal_force"], dtype=float), self._steps, clock, sole_at, dcm_depth
+        )
+        self._active = active
+        self._report["contact_active_base"] = active.copy()
+        if "touchdown_s" in events:
+            self._report.update(touchdown_measured_s=events["touchdown_s"], touchdown_late_s=events["late_s"])
+            j = int(events["step"])
+            k = self._contact.soles[self._steps[j].limb]
+            state = self._contact.state[j]
+            assert state.touch is not None
+            shift = state.touch[:2] - np.asarray(self._steps[j].position)
+            if self._stepping is not None and self.params.refoot_touchdown > 0 and np.abs(shift).max() > 1e-3:
+                # The foothold is where the sole landed: the plan's desired ZMP and the later
+                # footholds follow it (the next replan re-equilibrates them).
+                try:
+                    self.move_footholds(j, (float(shift[0]), float(shift[1])), time_s)
+                    offsets[k] = self._contact.stance_offset(state, self._steps[j], k, time_s, sole_at)
+                except H5GymError:
+                    pass  # the plugin cannot rebuild there: the plan keeps the foothold
+        if "held_s" in events:
+            self._report["liftoff_held_s"] = events["held_s"]
+        if not offsets:
+            return refs
+        feet = dict(refs.feet)
+        for k, offset in offsets.items():
+            name = self._names[k]
+            feet[name] = feet.get(name, np.zeros(3)) + offset
+        return refs._replace(feet=feet)
 
     # ----------------------------------------------------------------------------------------------
 
@@ -379,7 +652,7 @@ class OnlineReequilibration:
     def _base_info(self, info: MutableMapping[str, Any], refs: _References) -> MutableMapping[str, Any]:
         """``info`` with the re-planned references in place of the plan's (a shallow copy)."""
         _, cog, rate, zmp, feet = refs
-        if zmp is None and not feet and self._schedule is None:
+        if zmp is None and not feet and self._schedule is None and self._active is None:
             return info
         out = dict(info)
         out["cog_desired"] = info["cog_desired"] + np.r_[cog, 0.0]
@@ -391,7 +664,9 @@ class OnlineReequilibration:
             for contact, offset in feet.items():
                 position[self._names.index(contact)] += offset
             out["contact_position_desired"] = position
-        if self._schedule is not None:
+        if self._active is not None:
+            out["contact_active_desired"] = self._active.copy()
+        elif self._schedule is not None:
             assert self._plan is not None
             i = min(max(round(float(info["time_s"]) / self._plan.traj.dt), 0), len(self._schedule) - 1)
             out["contact_active_desired"] = self._schedule[i].copy()
@@ -598,9 +873,17 @@ class OnlineReequilibration:
 
     def _next_adjustable(self, time_s: float) -> int | None:
         """The index of the next step that may still change at ``time_s`` (s): the first landing
-        at least ``min_adjust_time_s`` later; None when there is none."""
+        at least ``min_adjust_time_s`` later (and, with ``contact_timing``, not landed yet by the
+        measured forces); None when there is none."""
+        landed = self._contact.state if self._contact is not None else None
         return next(
-            (k for k, s in enumerate(self._steps) if s.land_s - time_s >= self.params.min_adjust_time_s), None
+            (
+                k
+                for k, s in enumerate(self._steps)
+                if s.land_s - time_s >= self.params.min_adjust_time_s
+                and (landed is None or landed[k].landed_s is None)
+            ),
+            None,
         )
 
     def _retime_next(self, time_s: float) -> bool:
@@ -710,6 +993,8 @@ class OnlineReequilibration:
         planned, target = self._planned_steps[first], self._steps[first].position
         self._feet_before = {limb: self._foot_path(limb, time_s) for limb in self._feet}
         self._feet_since, self._feet_until = time_s, self._steps[first].land_s
+        if g.foot_blend_s > 0:
+            self._feet_until = min(self._feet_until, time_s + g.foot_blend_s)
         plugin, params = self._stepping
         rebuilt = plugin.with_footholds(
             params, plan.robot, list(plan.scene), plan.traj.dt, self._steps, balance=False

@@ -26,7 +26,17 @@ if TYPE_CHECKING:
     from h5gym.rl.policy import ResidualPolicy
 
 #: The setups, in the order of the benchmark's rows.
-SETUPS = ("input", "open_loop", "compensator", "residual", "dcm", "online", "online_step", "online_timing")
+SETUPS = (
+    "input",
+    "open_loop",
+    "compensator",
+    "residual",
+    "dcm",
+    "online",
+    "online_step",
+    "online_timing",
+    "online_contact",
+)
 #: The setups the benchmark compares unless told otherwise.
 DEFAULT_SETUPS = ("input", "open_loop", "compensator", "residual")
 #: Environment kwargs of the setups played by ``gymnasium.make`` (the residual's are its policy's).
@@ -43,6 +53,15 @@ SETUP_KWARGS: dict[str, dict[str, Any]] = {
     "online_timing": {
         "controller": "online",
         "controller_gains": {"step_adjustment": 1.0, "state_weight": 0.0, "step_timing": 1.0},
+    },
+    "online_contact": {
+        "controller": "online",
+        "controller_gains": {
+            "step_adjustment": 1.0,
+            "state_weight": 0.0,
+            "contact_timing": 1.0,
+            "foot_blend_s": 0.1,
+        },
     },
 }
 
