@@ -203,3 +203,44 @@ def test_unsupported_options_fail_in_one_line(short_walk: Path, monkeypatch: pyt
     monkeypatch.setattr(vector, "engine_available", lambda engine: False)
     with pytest.raises(H5GymError, match="make setup-mujoco"):
         vector.make_vector_env(2, short_walk, engine="mujoco")
+
+
+def test_batched_ik_is_the_float_ik(short_walk: Path) -> None:
+    """The vectorised environment's torso-offset IK against :func:`limb_ik_sample`, limb by limb
+    and sample by sample, bit for bit, with joint limits that exclude the usual proximal
+    solution at random (the second solution taken where it fits, as the float IK takes it)."""
+    import dataclasses
+
+    from h5gym.dynamics.scalar import limb_ik_sample
+
+    env = make_env(short_walk, controller=None, engine="mujoco").unwrapped
+    plan, times = env.plan, env._t_phys  # type: ignore[attr-defined]
+    rng = np.random.default_rng(5)
+    swapped = 0
+    for _ in range(20):
+        limbs = []
+        for ik in plan.ik_limbs:
+            lower, upper = ik.limb.lower.copy(), ik.limb.upper.copy()
+            for j in np.flatnonzero(rng.random(3) < 0.5):  # yaw, hip roll, hip pitch
+                lower[j], upper[j] = (2.0, 4.0) if rng.random() < 0.5 else (-4.0, -2.0)
+            limbs.append(dataclasses.replace(ik, limb=dataclasses.replace(ik.limb, lower=lower, upper=upper)))
+        batched = vector._BatchedOffsetIK(
+            limbs, np.asarray(plan.torso), plan.traj.dt, times, len(plan.robot.joint_names)
+        )
+        steps = rng.integers(0, len(times), 12)
+        offset = rng.uniform(-0.02, 0.02, (12, 2))
+        change = batched.correction(steps, offset)
+        for k, step in enumerate(steps.tolist()):
+            samples, weights = env._ik._samples(float(times[step]))  # type: ignore[attr-defined]
+            for ik in limbs:
+                expected = np.zeros(6)
+                for sample, weight in zip(samples, weights, strict=True):
+                    x, y, z = plan.torso[sample]
+                    row = ik.targets.sample_rows()[sample]
+                    angles = limb_ik_sample(ik.limb, row, (x + offset[k, 0], y + offset[k, 1], z))
+                    free = dataclasses.replace(ik.limb, lower=ik.limb.lower - 9.0, upper=ik.limb.upper + 9.0)
+                    swapped += angles != limb_ik_sample(free, row, (x + offset[k, 0], y + offset[k, 1], z))
+                    expected += weight * (np.array(angles) - ik.planned[sample])
+                assert np.array_equal(change[k, ik.columns], 0.0 + expected)
+    assert swapped > 0
+    env.close()

@@ -381,7 +381,7 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         steps ``steps`` (A,), and which failed (an end effector out of reach: the last correction
         kept)."""
         failed = np.zeros(len(steps), dtype=bool)
-        moved = np.flatnonzero((offset[:, 0] != 0.0) | (offset[:, 1] != 0.0))
+        moved = np.flatnonzero(offset.any(axis=1))  # an entry other than ±0
         if len(moved) == 0:
             return np.zeros_like(correction), failed
         try:
@@ -675,7 +675,9 @@ class _BatchedOffsetIK:
         q[5] = roll
         np.add(mid, pitch, out=q[6])
         angle = q[5:7]  # roll, phi
-        trig = np.concatenate([np.cos(angle), np.sin(angle)])  # cr, cp, sr, sp
+        trig = np.empty((4, *angle.shape[1:]))  # cr, cp, sr, sp
+        np.cos(angle, out=trig[0:2])
+        np.sin(angle, out=trig[2:4])
         cr, cp, sr, sp = trig
         r_1 = g[12:15] * cr
         r_1 -= g[15:18] * sr  # r01, r11, r21
