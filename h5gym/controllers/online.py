@@ -684,7 +684,7 @@ class OnlineReequilibration:
         entries["foothold_shift_m"] = np.array(self._report["foothold_shift_m"])
         offset = np.asarray(base.torso_offset_m, dtype=float) + self.params.torso_feedforward * torso
         entries["compensation_next_m"] = offset.copy()
-        return Command(offset, entries, feet)
+        return Command(offset, entries, feet, np.array(base.torso_tilt_rad, dtype=float))
 
     # ----------------------------------------------------------------------------------------------
 
