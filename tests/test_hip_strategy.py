@@ -93,15 +93,19 @@ def _lipm_with_flywheel(info: dict[str, Any], dt: float, xi0_beyond_m: float, *,
     m, inertia = float(base["mass_kg"]), float(base["upper_body_inertia_kgm2"][0])
     cog = np.array(base["cog_desired"], dtype=float)
     p = float(base["zmp_desired"][0])
-    dcm_error, tilts = [], []
+    dcm_error: list[float] = []
+    tilts: list[float] = []
+    applied = np.zeros(2)
     for k in range(int(3.0 / dt)):
         step = dict(base)
         step["cog"] = np.array([x, cog[1], cog[2]])
         step["cog_velocity"] = np.array([v, 0.0, 0.0])
         step["zmp_measured"] = np.array([p, base["zmp_desired"][1], base["zmp_desired"][2]])
+        step["torso_tilt_rad"] = applied  # the environment applied the last command's tilt
         rate_before = controller.hip.rate[0]
         command = controller.reset(step, dt) if k == 0 else controller.command(step)
         p = float(command.entries["zmp_command"][0])
+        applied = np.array(command.torso_tilt_rad)
         accel = (controller.hip.rate[0] - rate_before) / dt
         cmp = p + sign * inertia * accel / (m * GRAVITY)
         v += dt * omega**2 * (x - cmp)

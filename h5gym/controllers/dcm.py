@@ -110,7 +110,8 @@ class DcmGains(Gains):
             the support, m) that the upper body's tilt acceleration supplies (default 0: the hip
             strategy is off; 1: all of it, for the upper body as a rigid flywheel).
         hip_torque_max_Nm: bound on that torque (excess and return), N·m (default 60).
-        max_torso_tilt_rad: bound on each torso tilt, rad (default 0.3).
+        max_torso_pitch_rad: bound on the torso's pitch, rad (default 0.3).
+        max_torso_roll_rad: bound on the torso's roll, rad (default 0.3).
         max_torso_tilt_rate_rad_s: bound on each tilt rate, rad/s (default 3).
         tilt_return_rad_s: natural frequency of the PD that returns the tilt to zero, rad/s
             (default 3).
@@ -138,7 +139,8 @@ class DcmGains(Gains):
     max_height_m: float = 0.03
     hip_gain: float = 0.0
     hip_torque_max_Nm: float = 60.0
-    max_torso_tilt_rad: float = 0.3
+    max_torso_pitch_rad: float = 0.3
+    max_torso_roll_rad: float = 0.3
     max_torso_tilt_rate_rad_s: float = 3.0
     tilt_return_rad_s: float = 3.0
     tilt_return_damping: float = 1.0
@@ -196,8 +198,9 @@ class HipStrategy:
     (``tilt_return_rad_s``, ``tilt_return_damping``) brings the tilt back to zero; its torque's
     CMP shift is what the ankles must make up (:meth:`return_shift`). The torque is bounded by
     ``hip_torque_max_Nm``, the rate by ``max_torso_tilt_rate_rad_s`` and by what the torque can
-    stop before ``max_torso_tilt_rad`` (|θ̇| ≤ √(2 τ_max / I · (θ_max ∓ θ))). World frame; m, s,
-    rad, kg.
+    stop before ``max_torso_pitch_rad`` / ``max_torso_roll_rad`` (|θ̇| ≤ √(2 τ_max / I · (θ_max ∓ θ))).
+    The state follows the tilt the environment reports applied (:meth:`follow`). World frame; m,
+    s, rad, kg.
     """
 
     def __init__(self, gains: DcmGains) -> None:
@@ -230,6 +233,14 @@ class HipStrategy:
         tp, tr = self._return_torque()
         return tp / self._weight, -tr / self._weight
 
+    def follow(self, applied: Sequence[float]) -> None:
+        """Take the tilt the environment applied (pitch, roll, rad) where it is not the one
+        commanded (an IK miss kept the last reachable one, or a wrapper did not pass the tilt on):
+        the tilt is then that, at rest."""
+        for axis in range(2):
+            if applied[axis] != self.tilt[axis]:
+                self.tilt[axis], self.rate[axis] = float(applied[axis]), 0.0
+
     def step(self, excess: Sequence[float], dt: float) -> None:
         """Advance the tilt over ``dt`` (s) with the torque of a ZMP ``excess`` (world x, y, m)
         beyond the support plus the return PD's."""
@@ -237,7 +248,8 @@ class HipStrategy:
         tp, tr = self._return_torque()
         wanted = (tp + g.hip_gain * self._weight * excess[0], tr - g.hip_gain * self._weight * excess[1])
         for axis in range(2):
-            a_max, theta_max = self._accel_max[axis], g.max_torso_tilt_rad
+            a_max = self._accel_max[axis]
+            theta_max = g.max_torso_roll_rad if axis else g.max_torso_pitch_rad
             accel = _clip(wanted[axis] / self._inertia[axis], a_max)
             theta = self.tilt[axis]
             rate = _clip(self.rate[axis] + dt * accel, g.max_torso_tilt_rate_rad_s)
@@ -349,6 +361,7 @@ class DcmStabilizer:
         deep = g.zmp_margin_m + INSIDE_SLACK_M
         hip = g.hip_gain > 0.0
         if hip:  # the ankles make up the CMP shift of the tilt's return
+            self.hip.follow(info.get("torso_tilt_rad", self.hip.tilt))
             shift = self.hip.return_shift()
             zmp_cmd = (zmp_cmd[0] - shift[0], zmp_cmd[1] - shift[1])
         zmp_feedback = zmp_cmd
