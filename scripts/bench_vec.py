@@ -7,18 +7,20 @@ uniform in ±0.3 of the action box, held: every step solves the legs' IK), again
 
 - its floor, ``mj_step`` alone on the same model for the same N worlds and simulated time: the
   run's controls (recorded from the batch's calls) replayed by one ``mujoco.rollout`` over the N
-  worlds, no Python between the steps and no outputs (the solver warm-started from step to step,
-  as ``mj_step`` in a loop does);
+  worlds per chunk of ``--chunk`` control steps, no Python between the steps and no outputs (the
+  solver warm-started from step to step, as ``mj_step`` in a loop does);
 - the same controls replayed by one rollout per control step (the environment's own physics:
   the warm start cleared at each control step), checked to end in the run's final states bit for
   bit: what the environment's Python adds is its time over this replay;
 - the single environments (``gymnasium.make``, one world per Python call), PyBullet and MuJoCo,
   with the same kind of action.
 
-Every figure is this process's CPU time (``time.process_time``); the configurations alternate
-within each repeat and the medians are reported.
+Every figure is this process's CPU time (``time.process_time``); the environment, its floor and
+the replay are measured chunk by chunk in turn (a shared machine's load weighs on the three
+alike), the configurations alternate within each repeat and the medians are reported.
 
-    python scripts/bench_vec.py [--envs 1 8 16 32] [--steps 1000] [--repeat 3] [--out out/bench_vec.json]
+    python scripts/bench_vec.py [--envs 1 8 16 32] [--steps 1000] [--repeat 3] [--chunk 50]
+                                [--out out/bench_vec.json]
 """
 
 from __future__ import annotations
@@ -73,74 +75,83 @@ def single_run(engine: str, kind: str, steps: int) -> float:
         env.close()
 
 
-def vector_run(num_envs: int, kind: str, steps: int) -> dict[str, float]:
+def vector_run(num_envs: int, kind: str, steps: int, chunk: int) -> dict[str, float]:
     """CPU s per environment and control step of the vectorised environment, of its floor (one
-    rollout for the whole run) and of its physics replayed (one rollout per control step)."""
+    rollout per chunk of ``chunk`` control steps) and of its physics replayed (one rollout per
+    control step), the three measured chunk by chunk in turn (each chunk's floor and replay right
+    after the environment's steps, from the chunk's first states), so that the machine's load
+    weighs on the three alike."""
     import mujoco
     from mujoco import rollout
 
     venv = gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point", engine="mujoco")
     venv.reset(seed=0)
     batch = venv.unwrapped.batch  # type: ignore[attr-defined]
-    initial = batch.state.copy()
     recorded: list[np.ndarray] = []
     run = batch.run
 
     def recording_run(rows: np.ndarray, controls: np.ndarray, pushed: Any = None) -> None:
         if len(rows) != num_envs or pushed is not None:
             raise RuntimeError("an environment was reset or pushed during the benchmark")
-        recorded.append(controls)
+        recorded.append(controls)  # a new array each step
         run(rows, controls, pushed)
 
     batch.run = recording_run
     actions = actions_for(kind, num_envs, steps, venv.single_action_space.shape[0])
-    try:
-        start = CLOCK()
-        for a in actions:
-            _, _, terminated, truncated, _ = venv.step(a)
-            if terminated.any() or truncated.any():
-                raise RuntimeError("an episode ended during the benchmark: use fewer --steps")
-        total = CLOCK() - start
-    finally:
-        batch.run = run
-    final = batch.state.copy()
     model = batch.model
     data = mujoco.MjData(model)
     models = [model] * num_envs
-    control = np.ascontiguousarray(np.concatenate(recorded, axis=1))
     roller = rollout.Rollout(nthread=0)
-    # No outputs: a state per step of every world would be memory traffic mj_step does not make.
-    start = CLOCK()
-    roller.rollout(
-        models,
-        [data],
-        initial,
-        control,
-        skip_checks=True,
-        nstep=control.shape[1],
-        state=None,
-        sensordata=None,
-    )
-    floor = CLOCK() - start
-    state = initial.copy()
-    sub = recorded[0].shape[1]
+    sub = venv.unwrapped.template.substeps  # type: ignore[attr-defined]
     states = np.empty((num_envs, sub, batch.nstate))
     sensordata = np.empty((num_envs, sub, model.nsensordata))
-    start = CLOCK()
-    for controls in recorded:
-        roller.rollout(
-            models, [data], state, controls, skip_checks=True, nstep=sub, state=states, sensordata=sensordata
-        )
-        state = np.ascontiguousarray(states[:, -1])
-    replay = CLOCK() - start
+    total = floor = replay = 0.0
+    identical = True
+    try:
+        for first in range(0, steps, chunk):
+            initial = batch.state.copy()
+            recorded.clear()
+            start = CLOCK()
+            for a in actions[first : first + chunk]:
+                _, _, terminated, truncated, _ = venv.step(a)
+                if terminated.any() or truncated.any():
+                    raise RuntimeError("an episode ended during the benchmark: use fewer --steps")
+            total += CLOCK() - start
+            control = np.ascontiguousarray(np.concatenate(recorded, axis=1))
+            # No outputs: a state per step of every world would be memory traffic mj_step does not make.
+            start = CLOCK()
+            roller.rollout(
+                models,
+                [data],
+                initial,
+                control,
+                skip_checks=True,
+                nstep=control.shape[1],
+                state=None,
+                sensordata=None,
+            )
+            floor += CLOCK() - start
+            state = initial
+            start = CLOCK()
+            for controls in recorded:
+                roller.rollout(
+                    models,
+                    [data],
+                    state,
+                    controls,
+                    skip_checks=True,
+                    nstep=sub,
+                    state=states,
+                    sensordata=sensordata,
+                )
+                state = np.ascontiguousarray(states[:, -1])
+            replay += CLOCK() - start
+            identical &= bool(np.array_equal(state, batch.state))
+    finally:
+        batch.run = run
     venv.close()
     n = num_envs * steps
-    return {
-        "env": total / n,
-        "floor": floor / n,
-        "replay": replay / n,
-        "replay_identical": float(np.array_equal(state, final)),
-    }
+    return {"env": total / n, "floor": floor / n, "replay": replay / n, "replay_identical": float(identical)}
 
 
 def main() -> int:
@@ -148,6 +159,9 @@ def main() -> int:
     ap.add_argument("--envs", type=int, nargs="+", default=[1, 8, 16, 32], help="numbers of environments N")
     ap.add_argument("--steps", type=int, default=1000, help="control steps per measurement")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument(
+        "--chunk", type=int, default=50, help="control steps per chunk of the env, floor and replay in turn"
+    )
     ap.add_argument("--out", default="out/bench_vec.json")
     ap.add_argument("--no-doc", action="store_true")
     args = ap.parse_args()
@@ -160,7 +174,7 @@ def main() -> int:
             for engine in ("pybullet", "mujoco"):
                 single[f"{engine}/{kind}"].append(single_run(engine, kind, args.steps))
             for n in args.envs:
-                vector[f"{n}/{kind}"].append(vector_run(n, kind, args.steps))
+                vector[f"{n}/{kind}"].append(vector_run(n, kind, args.steps, args.chunk))
             load = max(load, os.getloadavg()[0])
     med = {key: float(np.median(v)) for key, v in single.items()}
     rows, summary = [], {}
@@ -246,7 +260,10 @@ def main() -> int:
                     "step solves the legs' IK for a torso offset of up to "
                     f"{ACTION_SCALE * 30:.0f} mm). Floor: `mj_step` alone on the same model for "
                     "the same N worlds and simulated time, the run's controls replayed by one "
-                    "`mujoco.rollout` over the N worlds, without outputs. 'Rollout per control step': "
+                    f"`mujoco.rollout` over the N worlds per chunk of {args.chunk} control steps, "
+                    "without outputs, each chunk's floor and replay measured right after the "
+                    "environment's steps of that chunk (the load weighs on the three alike). "
+                    "'Rollout per control step': "
                     "the same "
                     "controls replayed by one rollout call per control step (the environment's "
                     "physics, warm start cleared at each call; it ends in the run's final states "
