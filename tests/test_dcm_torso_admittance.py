@@ -65,7 +65,7 @@ def test_the_torso_does_not_pull_the_zmp_back_from_the_edge_towards_the_clamp(
     command alone would move it outwards, the way the DCM diverges."""
     info, dt = walk_info
     step, outward, _, _ = _single_support_beyond_the_edge(info, depth_m=0.0)
-    controller = DcmStabilizer()
+    controller = DcmStabilizer(hip_gain=0.0)  # the admittance alone (the hip tilt moves the torso too)
     controller.reset(step, dt)
     command = controller.command(step)
     margin = controller.params.zmp_margin_m
@@ -91,7 +91,7 @@ def test_the_torso_still_pushes_a_zmp_inside_the_clamp_outwards(
     divergence, which moves the ZMP outwards)."""
     info, dt = walk_info
     step, outward, _, _ = _single_support_beyond_the_edge(info, depth_m=0.02)
-    controller = DcmStabilizer()
+    controller = DcmStabilizer(hip_gain=0.0)  # the admittance alone (the hip tilt moves the torso too)
     controller.reset(step, dt)
     command = controller.command(step)
     g = controller.params

@@ -42,12 +42,14 @@ Per control step Δt, from the step's ``info``:
    moves the CMP out there: Pratt et al. 2006's flywheel, Stephens 2007's hip strategy). A PD
    returns the tilt to zero, the ankles making up its torque's CMP shift, and the torso moves
    back by the COG shift of the upper body's turn (``upper_body_cog_lever_m`` of the reset's
-   info, times k_cog), so that the tilt is angular momentum and not a COG move. Off by default
-   (``hip_gain = 0``: no tilt, the episodes of before).
+   info, times k_cog), so that the tilt is angular momentum and not a COG move. On by default
+   (``hip_gain = 1``); an episode in which the clamp never moves the ZMP has no tilt and is the
+   same, bit for bit, as with ``hip_gain = 0`` (the episodes of before the hip strategy).
 
 Foot damping is off by default (``cop_gain = 0``): at every gain tried (0.3 to 3 rad/s per m) it
 made the walk worse on this rigid-contact simulation. The defaults were chosen on the walk, nominal
-and with a 10 mm early touchdown (docs/benchmarks.md gives the figures).
+and with a 10 mm early touchdown, the hip strategy's on the walk's pushes (docs/benchmarks.md gives
+the figures).
 """
 
 from __future__ import annotations
@@ -107,8 +109,8 @@ class DcmGains(Gains):
         height_leak_s: time constant of the sole heights' return to zero, s (default 2).
         max_height_m: bound on the sole height difference z, m (default 0.03).
         hip_gain: share of the moment m g e the clamp leaves out (e the DCM feedback's ZMP beyond
-            the support, m) that the upper body's tilt acceleration supplies (default 0: the hip
-            strategy is off; 1: all of it, for the upper body as a rigid flywheel).
+            the support, m) that the upper body's tilt acceleration supplies (default 1: all of
+            it, for the upper body as a rigid flywheel; 0: the hip strategy is off).
         hip_torque_max_Nm: bound on that torque (excess and return), N·m (default 60).
         max_torso_pitch_rad: bound on the torso's pitch, rad (default 0.3).
         max_torso_roll_rad: bound on the torso's roll, rad (default 0.3).
@@ -137,7 +139,7 @@ class DcmGains(Gains):
     swing_force_gain: float = 0.0002
     height_leak_s: float = 2.0
     max_height_m: float = 0.03
-    hip_gain: float = 0.0
+    hip_gain: float = 1.0
     hip_torque_max_Nm: float = 60.0
     max_torso_pitch_rad: float = 0.3
     max_torso_roll_rad: float = 0.3
