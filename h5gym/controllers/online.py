@@ -33,6 +33,12 @@ This controller does it. At ``rate_hz`` (default 10 Hz), from the step's ``info`
    doubles it); the new COG, COG-rate and ZMP references replace the running ones over ``blend_s``
    (smoothstep weights), without a jump.
 
+With ``contact_timing=1`` (off by default) the contact schedule the base gets comes, at the
+control rate, from the soles' measured normal forces, not from the clock (:class:`ContactTiming`):
+a touchdown early or late against the plan loads the sole when it carries, a late sole is lowered
+until it does, a landed sole stays where it touched down and its foothold moves there, and a
+lift-off waits until the other sole carries the body with the DCM inside it.
+
 Between replans, the **base** controller (default ``"dcm"``, :class:`~h5gym.controllers.dcm.DcmStabilizer`)
 runs at the control rate on the re-planned references: its ``info`` has the horizon's COG,
 COG velocity, desired ZMP and footholds in place of the plan's. The command is the base's plus the
@@ -49,7 +55,14 @@ benchmark's walk are the DCM's (18 against 17 of 40). Step timing (``step_timing
 8 cm lower (bent knees) it is 14.1–14.9 against the DCM's 14.5–14.7 (the DCM base after and
 before its per-phase force gain) and the torso compliance's 16.4 there
 ("A lower torso for stepping walks"): the body rolls over a moved sole, and the steps land early
-or late against the timed contact schedule. Stepping stays off by default.
+or late against the timed contact schedule. With the schedule from the measured contact
+(``contact_timing=1``, ``foot_blend_s=0.1``: the benchmark's ``online_contact``; "Touchdown from
+measured contact") the largest walk push survived is 16.6 N·s over seeds 0–5 (15.6 with a
+non-monotone seed taken below its first fall) against the torso compliance's 15.4, the DCM's 14.0
+and ``online_step``'s 13.9, falls 16 of 40 against 17; the LIPM limit of one step moved within
+0.15 m is 18.7 N·s. What stops it now: a swing sole that lands early, short of its moved foothold,
+when the body tips towards it, and the straight legs' reach. Stepping and the contact schedule
+stay off by default.
 
 ``info`` gains the base's entries and, per replan (constant until the next): ``replan_time_s``,
 ``replan_error_before_mm`` (the horizon's multibody ZMP error after the linear recovery step),
@@ -57,7 +70,11 @@ or late against the timed contact schedule. Stepping stays off by default.
 ``replan_elapsed_ms``, ``replan_ok`` (False: the replan failed and the previous path is kept;
 ``replan_status`` says why), ``replans`` (count), ``footholds_moved`` (count),
 ``foothold_shift_m`` (the last move, world x, y, m), ``steps_retimed`` (count) and
-``touchdown_sooner_s`` (the last re-timing, s).
+``touchdown_sooner_s`` (the last re-timing, s); with ``contact_timing``, per control step:
+``touchdown_measured_s`` (the last measured touchdown's time, s; −1 before the first),
+``touchdown_late_s`` (its time minus the scheduled one, s; negative: early), ``liftoff_held_s``
+(how long the last held lift-off was held, s) and ``contact_active_base`` (the schedule the base
+got, bool, by contact).
 
 The controller needs the motion plan: :class:`~h5gym.wrappers.ControlledEnv` hands it over
 (:meth:`OnlineReequilibration.bind`) before the first reset.
