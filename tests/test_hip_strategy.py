@@ -4,6 +4,7 @@ flywheel, and a pushed walk in PyBullet."""
 from __future__ import annotations
 
 import math
+from dataclasses import asdict
 from typing import Any
 
 import gymnasium as gym
@@ -13,7 +14,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from h5gym.controllers import make_controller
-from h5gym.controllers.dcm import DcmStabilizer
+from h5gym.controllers.dcm import HIP_GAINS, DcmGains, DcmStabilizer
 from h5gym.dynamics.kinematics import frame_poses, quaternion_to_rotation
 from h5gym.dynamics.zmp import GRAVITY
 from h5gym.envs.actuation import TorsoOffsetIK, UpperBody, tilt_rotation
@@ -159,3 +160,14 @@ def test_hip_strategy_survives_a_push_the_dcm_alone_falls_from() -> None:
     without the hip strategy falls, with it (hip_gain 1) the robot walks to the end."""
     assert _walk_falls(0, hip_gain=0.0)
     assert not _walk_falls(0, hip_gain=1.0)
+
+
+def test_records_of_gains_from_before_the_hip_strategy_keep_it_off() -> None:
+    """A full record of the gains of before (a trained policy's base) plays without the hip
+    strategy; partial gains (a motion file's) and today's full record take it as given or default."""
+    today = asdict(DcmGains())
+    old = {k: v for k, v in today.items() if k not in HIP_GAINS and k != "swing_force_gain"}
+    assert DcmGains.from_mapping(old).hip_gain == 0.0
+    assert DcmGains.from_mapping({"k_p": 4.0}).hip_gain == DcmGains().hip_gain == 1.0
+    assert DcmGains.from_mapping({**old, "hip_gain": 0.5}).hip_gain == 0.5
+    assert DcmGains.from_mapping(today) == DcmGains()

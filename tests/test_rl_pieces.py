@@ -365,11 +365,12 @@ def test_play_policy_refuses_a_directory_without_a_policy(tmp_path: Path) -> Non
 @pytest.mark.parametrize("name", ["walk_dcm_feet", "multi_dcm_feet"])
 def test_committed_dcm_policies_load_and_name_their_base(name: str) -> None:
     """The committed residuals on the DCM stabilizer: trained on the DcmGains defaults of their day
-    (force difference gain 2e-4 in both phases; today's defaults differ in that only), played on
-    that base whatever today's defaults, their layout matching their environment, another base
-    refused."""
+    (force difference gain 2e-4 in both phases, no hip strategy; today's defaults differ in that
+    only), played on that base whatever today's defaults, their layout matching their environment,
+    another base refused."""
     pytest.importorskip("stable_baselines3")
     from h5gym.controllers import DcmGains
+    from h5gym.controllers.dcm import HIP_GAINS
     from h5gym.rl import load_policy
     from h5gym.rl.policy import base_of
 
@@ -377,9 +378,11 @@ def test_committed_dcm_policies_load_and_name_their_base(name: str) -> None:
     recorded = policy.settings["base"]["gains"]
     defaults = DcmGains().__dict__
     assert policy.base == "dcm" and recorded["force_gain"] == 2e-4
-    assert {k for k in defaults if recorded.get(k) != defaults[k]} == {"force_gain", "swing_force_gain"}
+    changed = {"force_gain", "swing_force_gain", *HIP_GAINS}  # the hip strategy came later
+    assert {k for k in defaults if recorded.get(k) != defaults[k]} == changed
     env = policy.make_env(engine="pybullet")
-    assert base_of(env)["gains"] == {**recorded, "swing_force_gain": recorded["force_gain"]}
+    hip_off = {**{k: defaults[k] for k in HIP_GAINS}, "hip_gain": 0.0}
+    assert base_of(env)["gains"] == {**recorded, "swing_force_gain": recorded["force_gain"], **hip_off}
     obs, _ = env.reset(seed=0)
     action = policy(obs)
     assert action.shape == (6,) and np.abs(action).max() <= 1.0

@@ -56,7 +56,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, MutableMapping, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from typing import Any, ClassVar
 
 import numpy as np
@@ -157,11 +157,29 @@ class DcmGains(Gains):
     def from_mapping(cls, gains: Mapping[str, Any]) -> DcmGains:
         """Gains by name; ``force_gain`` given without ``swing_force_gain`` sets both (one gain
         for both phases, as before the two were apart: motion files, tuned gains and trained
-        policies' records keep their behaviour)."""
+        policies' records keep their behaviour). A full record of the gains of before the hip
+        strategy (every gain but :data:`HIP_GAINS`: a trained policy's or a tuning result's)
+        keeps the hip strategy off (``hip_gain`` 0), as it was recorded."""
         given = dict(gains)
         if "force_gain" in given and "swing_force_gain" not in given:
             given["swing_force_gain"] = given["force_gain"]
+        before = {f.name for f in fields(cls)} - set(HIP_GAINS) - {"swing_force_gain"}
+        if before <= set(given) and not set(HIP_GAINS) & set(given):
+            given["hip_gain"] = 0.0
         return super().from_mapping(given)
+
+
+#: The hip strategy's gains (:class:`HipStrategy`), which records of older gains do not hold.
+HIP_GAINS = (
+    "hip_gain",
+    "hip_torque_max_Nm",
+    "max_torso_pitch_rad",
+    "max_torso_roll_rad",
+    "max_torso_tilt_rate_rad_s",
+    "tilt_return_rad_s",
+    "tilt_return_damping",
+    "tilt_cog_gain",
+)
 
 
 #: The tuning ranges (low, high) of the gains ``scripts/tune_controller.py`` searches, in the units
