@@ -204,12 +204,17 @@ def test_the_base_gets_the_measured_touchdown_not_the_clocks() -> None:
 @pytest.mark.slow
 def test_a_pushed_walk_the_timed_schedule_falls_and_the_measured_one_survives() -> None:
     """Physics: the walk pushed by 16 N·s (``--max-push``'s seed 1: 4.69 s, −18°, in the right
-    sole's swing). With step adjustment on the clock's contact schedule (``online_step``) the robot
-    falls; with the schedule from the measured sole forces (``online_contact``) it walks on."""
+    sole's swing), the DCM base without its hip strategy (``hip_gain`` 0, the base of the figures
+    in docs/benchmarks.md, "Touchdown from measured contact"). With step adjustment on the clock's
+    contact schedule (``online_step``'s gains) the robot falls; with the schedule from the measured
+    sole forces (``online_contact``'s) it walks on."""
     outcomes = {}
     for setup in ("online_step", "online_contact"):
-        kwargs = {**SETUP_KWARGS[setup], "push_impulse_Ns": 16.0, "push_direction": "any"}
-        env = gym.make("H5Motion-v0", motion="walk", **kwargs)
+        gains = SETUP_KWARGS[setup]["controller_gains"]
+        controller = OnlineReequilibration(base_gains={"hip_gain": 0.0}, **gains)
+        env = gym.make(
+            "H5Motion-v0", motion="walk", controller=controller, push_impulse_Ns=16.0, push_direction="any"
+        )
         record, _ = rollout(env, None, seed=1)
         outcomes[setup] = record.fell
         env.close()
