@@ -60,10 +60,10 @@ or late against the timed contact schedule. With the schedule from the measured 
 measured contact") the largest walk push survived is 16.6 N·s over seeds 0–5 (15.6 with a
 non-monotone seed taken below its first fall) against the torso compliance's 15.4, the DCM's 14.0
 and ``online_step``'s 13.9, falls 16 of 40 against 17, all with the DCM base's hip strategy off;
-with it on (the DCM's default now) 15.6 against the DCM's 15.4 on seeds 0–2. The LIPM limit of
-one step moved within 0.15 m is 18.7 N·s. What stops it now: a swing sole that lands early,
-short of its moved foothold, when the body tips towards it, and the straight legs' reach.
-Stepping and the contact schedule stay off by default.
+with it on (the DCM's default now) 15.4 against the DCM's 15.3 and the torso compliance's 15.4
+(seeds 0–5): level. The LIPM limit of one step moved within 0.15 m is 18.7 N·s. What stops it
+now: a swing sole that lands early, short of its moved foothold, when the body tips towards it,
+and the straight legs' reach. Stepping and the contact schedule stay off by default.
 
 ``info`` gains the base's entries and, per replan (constant until the next): ``replan_time_s``,
 ``replan_error_before_mm`` (the horizon's multibody ZMP error after the linear recovery step),
