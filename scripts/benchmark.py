@@ -432,7 +432,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--floor-error-mm", type=float, default=10.0, help="height of the early-touchdown box, mm")
     p.add_argument("--mass-error", type=float, default=0.1, help="link-mass error e (masses × U(1 ± e))")
     p.add_argument("--max-push", action="store_true", help="also the maximum survived push, by bisection")
-    p.add_argument("--max-push-seeds", type=int, default=3, help="seeds per motion of --max-push")
+    p.add_argument(
+        "--max-push-seeds",
+        type=int,
+        default=3,
+        help="seeds per motion of --max-push (from --seed on, whatever --episodes)",
+    )
     p.add_argument(
         "--jobs",
         type=int,
@@ -512,9 +517,9 @@ def main(argv: list[str] | None = None) -> int:
     commit = git_commit()  # the code the episodes run, not what HEAD is when they end
     where = "processes" if args.backend == "process" else "Ray CPUs"
     print(f"benchmark: {len(tasks)} episodes on {backend.workers} {where}", flush=True)
-    push_tasks = [
-        (c, m, s, policy) for m in motions for c in controllers for s in seeds[: args.max_push_seeds]
-    ]
+    # The --max-push seeds are their own range (the episodes' seeds and then more when asked for).
+    push_seeds = range(args.seed, args.seed + args.max_push_seeds)
+    push_tasks = [(c, m, s, policy) for m in motions for c in controllers for s in push_seeds]
     args.out.mkdir(parents=True, exist_ok=True)
     log = args.out / "episodes.jsonl"
     if not args.resume:
@@ -586,7 +591,7 @@ def main(argv: list[str] | None = None) -> int:
         text += [
             "",
             f"Largest push survived (N·s, direction and time from the seed, bisection to "
-            f"{MAX_PUSH_TOL_NS:g} N·s in [0, {MAX_PUSH_NS:g}], mean over {args.max_push_seeds} seeds):",
+            f"{MAX_PUSH_TOL_NS:g} N·s in [0, {MAX_PUSH_NS:g}], mean over {len(push_seeds)} seeds):",
             "",
             push_md,
         ]
