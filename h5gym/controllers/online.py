@@ -61,9 +61,11 @@ measured contact") the largest walk push survived is 16.6 N·s over seeds 0–5 
 non-monotone seed taken below its first fall) against the torso compliance's 15.4, the DCM's 14.0
 and ``online_step``'s 13.9, falls 16 of 40 against 17, all with the DCM base's hip strategy off;
 with it on (the DCM's default now) 15.4 against the DCM's 15.3 and the torso compliance's 15.4
-(seeds 0–5): level. The LIPM limit of one step moved within 0.15 m is 18.7 N·s. What stops it
-now: a swing sole that lands early, short of its moved foothold, when the body tips towards it,
-and the straight legs' reach. Stepping and the contact schedule stay off by default.
+(seeds 0–5): level, and falls under the 40 walk scenarios (seeds 0–2) 17 against ``online_step``'s
+15 and the DCM's 14: over the hip-on base neither stepping nor the measured schedule helps. The
+LIPM limit of one step moved within 0.15 m is 18.7 N·s. What stops it now: a swing sole that
+lands early, short of its moved foothold, when the body tips towards it, and the straight legs'
+reach. Stepping and the contact schedule stay off by default.
 
 ``info`` gains the base's entries and, per replan (constant until the next): ``replan_time_s``,
 ``replan_error_before_mm`` (the horizon's multibody ZMP error after the linear recovery step),
