@@ -237,7 +237,8 @@ class HipStrategy:
         self.tilt, self.rate = [0.0, 0.0], [0.0, 0.0]
         self._weight = float(mass_kg) * GRAVITY
         self._inertia = (float(inertia_kgm2[0]), float(inertia_kgm2[1]))
-        self._accel_max = tuple(self.params.hip_torque_max_Nm / i for i in self._inertia)  # type: ignore[assignment]
+        torque = self.params.hip_torque_max_Nm
+        self._accel_max = (torque / self._inertia[0], torque / self._inertia[1])
 
     def _return_torque(self) -> list[float]:
         """The PD's torques (pitch, roll), N·m, at the current tilt and rate."""

@@ -219,5 +219,5 @@ class UpperBody:
                 body += data.oMi[j].act(model.inertias[j])
         c = np.asarray(body.lever) - q[:3]  # its COM from the torso origin, world, m
         about = np.asarray(body.inertia) + body.mass * (float(c @ c) * np.eye(3) - np.outer(c, c))
-        mass = float(sum(inertia.mass for inertia in model.inertias))
+        mass = plan.robot.mass
         return cls(mass, (float(about[1, 1]), float(about[0, 0])), float(body.mass * c[2] / mass))
