@@ -355,7 +355,7 @@ class ContactTiming:
             if any(s.limb == step.limb and s.lift_s <= time_s for s in steps[j + 1 :]):
                 continue  # the limb's next step has begun
             others = [i for i in self.soles.values() if i != k]
-            offset = self._step(state, step, (k, others), time_s, force, (sole_at, dcm_depth), events)
+            offset = self._step(j, step, (k, others), time_s, force, (sole_at, dcm_depth), events)
             if offset.any():
                 offsets[k] = offset
             if state.released_s is None:
@@ -370,7 +370,7 @@ class ContactTiming:
 
     def _step(
         self,
-        state: _StepContact,
+        j: int,
         step: Foothold,
         soles: tuple[int, list[int]],
         time_s: float,
@@ -378,9 +378,10 @@ class ContactTiming:
         measure: tuple[SoleAt, Callable[[int], float]],
         events: dict[str, float],
     ) -> np.ndarray:
-        """One step's contact at ``time_s`` (:meth:`update`'s arguments; ``soles``: the step's
-        sole and the others): updates ``state`` and ``events``; the sole's offset."""
+        """Step ``j``'s contact at ``time_s`` (:meth:`update`'s arguments; ``soles``: the step's
+        sole and the others): updates its state and ``events``; the sole's offset."""
         g = self.params
+        state = self.state[j]
         (k, others), (sole_at, dcm_depth) = soles, measure
         if state.released_s is None:
             if state.pin is None:
@@ -406,7 +407,7 @@ class ContactTiming:
             state.landed_s = time_s
             state.touch = sole_at(k, time_s) + offset
             events["touchdown_s"], events["late_s"] = time_s, time_s - step.land_s
-            events["step"] = float(next(j for j, s in enumerate(self.state) if s is state))
+            events["step"] = float(j)
         return self.stance_offset(state, step, k, time_s, sole_at)
 
     def stance_offset(
