@@ -185,6 +185,31 @@ def workers_cpu_time(venv: Any) -> float:
     return total
 
 
+def publish(
+    args: argparse.Namespace,
+    load: float,
+    text: str,
+    figures: dict[str, Any],
+    section: tuple[str, str],
+    setup: str,
+) -> int:
+    """Print a suite's table, write its JSON (``--out``, else ``out/<section>.json``: the machine,
+    the load, torch's threads and ``figures``) and, unless ``--no-doc``, its docs/benchmarks.md
+    section ``section`` = (name, heading), the command, machine and load before ``setup``."""
+    name, heading = section
+    print(text)
+    out = Path(args.out or f"out/{name}.json")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(
+        json.dumps({"machine": machine(), "load_average": load, "threads": args.threads, **figures}, indent=1)
+    )
+    if not args.no_doc:
+        command = " ".join(["python scripts/bench_ppo.py", *sys.argv[1:]])
+        intro = f"`{command}` on {machine()} (load average up to {load:.1f} during the run), {setup}"
+        update_section(DOC, name, "\n".join([f"### {heading}", "", intro, "", text]))
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=8192, help="PPO environment steps per run")
@@ -266,38 +291,20 @@ def main() -> int:
         "PPO / envs alone, CPU time",
         "rollouts' share of PPO wall time",
     ]
-    text = table(header, rows)
-    print(text)
-    out = Path(args.out or "out/bench_ppo.json")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(
-        json.dumps(
-            {"machine": machine(), "load_average": load, "threads": args.threads, "runs": results}, indent=1
-        )
+    return publish(
+        args,
+        load,
+        table(header, rows),
+        {"runs": results},
+        ("bench_ppo", "PPO training speed with each engine"),
+        f"torch on {args.threads} thread(s): the residual's PPO of "
+        "`scripts/train_residual.py` (H5Walk-v0 over the torso compliance, "
+        "VecNormalize, 64-64 MLP, 10 epochs, batch 256, 2048 steps per rollout over "
+        "all environments), N environments in subprocesses when N > 1. 'Envs alone': "
+        "the same vectorised environments stepped with zero actions for as many steps, "
+        "right after the run, no learner. Steps/s are wall-clock; CPU s count this "
+        "process and the environments' subprocesses.",
     )
-    if not args.no_doc:
-        command = " ".join(["python scripts/bench_ppo.py", *sys.argv[1:]])
-        update_section(
-            DOC,
-            "bench_ppo",
-            "\n".join(
-                [
-                    "### PPO training speed with each engine",
-                    "",
-                    f"`{command}` on {machine()} (load average up to {load:.1f} during the run), "
-                    f"torch on {args.threads} thread(s): the residual's PPO of "
-                    "`scripts/train_residual.py` (H5Walk-v0 over the torso compliance, "
-                    "VecNormalize, 64-64 MLP, 10 epochs, batch 256, 2048 steps per rollout over "
-                    "all environments), N environments in subprocesses when N > 1. 'Envs alone': "
-                    "the same vectorised environments stepped with zero actions for as many steps, "
-                    "right after the run, no learner. Steps/s are wall-clock; CPU s count this "
-                    "process and the environments' subprocesses.",
-                    "",
-                    text,
-                ]
-            ),
-        )
-    return 0
 
 
 def vector_suite(args: argparse.Namespace, load: float) -> int:
@@ -357,48 +364,23 @@ def vector_suite(args: argparse.Namespace, load: float) -> int:
         "PPO / envs alone, CPU time",
         "rollouts' share of PPO wall time",
     ]
-    text = table(header, rows)
-    print(text)
-    out = Path(args.out or "out/bench_ppo_vec.json")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(
-        json.dumps(
-            {
-                "machine": machine(),
-                "load_average": load,
-                "threads": args.threads,
-                "runs": runs,
-                "median": med,
-            },
-            indent=1,
-        )
+    return publish(
+        args,
+        load,
+        table(header, rows),
+        {"runs": runs, "median": med},
+        ("bench_ppo_vec", "PPO on the vectorised MuJoCo environment"),
+        f"torch on {args.threads} thread(s), medians of {args.repeat} run(s) per "
+        "configuration (alternating): PPO on the bare walk (`H5Walk-v0`, "
+        "`controller=None`), VecNormalize, 64-64 MLP, 10 epochs, batch 256, 2048 steps "
+        "per rollout over all environments, all in this process: the single "
+        "environments in SB3's `DummyVecEnv`, the vectorised MuJoCo environment "
+        '(`gymnasium.make_vec(..., vectorization_mode="vector_entry_point", engine="mujoco")`) '
+        "through `h5gym.rl.sb3_vector.SB3VecEnv` and `VecMonitor`. 'Envs alone': the "
+        "same vectorised environments stepped with zero actions for as many steps right "
+        "after each run, no learner. The ratios are of steps per CPU second of this "
+        "process (all the work is in it).",
     )
-    if not args.no_doc:
-        command = " ".join(["python scripts/bench_ppo.py", *sys.argv[1:]])
-        update_section(
-            DOC,
-            "bench_ppo_vec",
-            "\n".join(
-                [
-                    "### PPO on the vectorised MuJoCo environment",
-                    "",
-                    f"`{command}` on {machine()} (load average up to {load:.1f} during the run), "
-                    f"torch on {args.threads} thread(s), medians of {args.repeat} run(s) per "
-                    "configuration (alternating): PPO on the bare walk (`H5Walk-v0`, "
-                    "`controller=None`), VecNormalize, 64-64 MLP, 10 epochs, batch 256, 2048 steps "
-                    "per rollout over all environments, all in this process: the single "
-                    "environments in SB3's `DummyVecEnv`, the vectorised MuJoCo environment "
-                    '(`gymnasium.make_vec(..., vectorization_mode="vector_entry_point", engine="mujoco")`) '
-                    "through `h5gym.rl.sb3_vector.SB3VecEnv` and `VecMonitor`. 'Envs alone': the "
-                    "same vectorised environments stepped with zero actions for as many steps right "
-                    "after each run, no learner. The ratios are of steps per CPU second of this "
-                    "process (all the work is in it).",
-                    "",
-                    text,
-                ]
-            ),
-        )
-    return 0
 
 
 if __name__ == "__main__":
