@@ -20,6 +20,7 @@ from h5gym.dynamics.zmp import GRAVITY
 from h5gym.envs.actuation import TorsoOffsetIK, UpperBody, tilt_rotation
 from h5gym.envs.commands import FootAdjustment
 from h5gym.envs.plan import load_plan
+from h5gym.errors import H5GymError
 
 #: A tilt with both axes (pitch, roll), rad.
 TILT = (0.15, -0.1)
@@ -171,3 +172,15 @@ def test_records_of_gains_from_before_the_hip_strategy_keep_it_off() -> None:
     assert DcmGains.from_mapping({"k_p": 4.0}).hip_gain == DcmGains().hip_gain == 1.0
     assert DcmGains.from_mapping({**old, "hip_gain": 0.5}).hip_gain == 0.5
     assert DcmGains.from_mapping(today) == DcmGains()
+
+
+def test_hip_strategy_without_the_upper_body_in_the_reset_info_says_what_is_missing(
+    walk_info: tuple[dict[str, Any], float],
+) -> None:
+    """A reset info without the upper body's figures (an environment that does not give them) is
+    refused in one line naming them while the hip strategy is on, and accepted with it off."""
+    info, dt = walk_info
+    partial = {k: v for k, v in info.items() if k not in ("mass_kg", "upper_body_inertia_kgm2")}
+    with pytest.raises(H5GymError, match=r"hip_gain > 0 needs .*mass_kg, upper_body_inertia_kgm2$"):
+        DcmStabilizer().reset(dict(partial), dt)
+    DcmStabilizer(hip_gain=0.0).reset(dict(partial), dt)
