@@ -149,7 +149,9 @@ def measure(run: Any, make_venv: Any, n_envs: int, steps: int) -> dict[str, floa
     venv.close()
     floor_env = VecNormalize(make_venv(), norm_reward=norm_reward)
     floor_env.reset()
-    zero = np.zeros((n_envs, *floor_env.action_space.shape), dtype=np.float32)
+    action_shape = floor_env.action_space.shape
+    assert action_shape is not None, "the env's action space is a Box"
+    zero = np.zeros((n_envs, *action_shape), dtype=np.float32)
     start, cpu = time.perf_counter(), cpu_time() + workers_cpu_time(floor_env)
     for _ in range(done // n_envs):
         floor_env.step(zero)
