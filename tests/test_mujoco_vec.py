@@ -5,8 +5,9 @@ of the single environment in bare playback with the vectorised one's physics
 (``world_options={"cold_start_runs": True}``): the same seeds and actions give the same states,
 terminations and truncations bit for bit, with Gymnasium's next-step autoreset, and the same
 rewards to 1e-12 (the ZMP's contact wrench comes from MuJoCo's contact sensor there and from
-MuJoCo's contact list here, summed in another order: they differ in the last bits); on these
-walks the float32 observations are equal bit for bit too.
+MuJoCo's contact list here, summed in another order, and the COG from compiled forward
+kinematics there and Pinocchio's here: they differ in the last bits); on these walks the float32
+observations are equal bit for bit too.
 """
 
 from __future__ import annotations
@@ -32,6 +33,8 @@ from h5gym.envs import make_env
 
 #: Reward agreement with the single environments (see the module docstring).
 REWARD_TOL = 1e-12
+#: COG agreement, m: the compiled forward kinematics against Pinocchio's, another order of operations.
+COG_TOL = 1e-12
 
 
 def vector_env(motion: Path, num_envs: int, **kwargs: Any) -> gym.vector.VectorEnv:
@@ -96,8 +99,9 @@ def test_same_episodes_as_single_envs(short_walk: Path, held: float, control_hz:
         assert np.array_equal(obs_v, obs_s)
         assert np.array_equal(term_v, term_s) and np.array_equal(trunc_v, trunc_s)
         np.testing.assert_allclose(rew_v, rew_s, rtol=0, atol=REWARD_TOL)
-        for key in ("cog", "torso_position", "torso_offset_m", "zmp_desired", "ik_failed", "fallen"):
+        for key in ("torso_position", "torso_offset_m", "zmp_desired", "ik_failed", "fallen"):
             assert np.array_equal(info_v[key], info_s[key]), key
+        np.testing.assert_allclose(info_v["cog"], info_s["cog"], rtol=0, atol=COG_TOL)
         np.testing.assert_allclose(info_v["zmp_measured"], info_s["zmp_measured"], rtol=0, atol=1e-12)
         np.testing.assert_allclose(info_v["normal_force"], info_s["normal_force"], rtol=1e-12, atol=1e-9)
         ends["terminated"] += int(term_v.sum())
@@ -229,7 +233,8 @@ def test_batched_ik_is_the_float_ik(short_walk: Path) -> None:
         )
         steps = rng.integers(0, len(times), 12)
         offset = rng.uniform(-0.02, 0.02, (12, 2))
-        change = batched.correction(steps, offset)
+        change, failed = batched.correction(steps, offset)
+        assert not failed.any()
         for k, step in enumerate(steps.tolist()):
             samples, weights = env._ik._samples(float(times[step]))  # type: ignore[attr-defined]
             for ik in limbs:

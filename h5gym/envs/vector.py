@@ -30,6 +30,7 @@ patches' centres of pressure: :meth:`MujocoBatch.cop <h5gym.sim.mujoco_vec.Mujoc
 
 from __future__ import annotations
 
+import importlib.util
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -48,7 +49,7 @@ from h5gym.envs.perturbations import Push
 from h5gym.envs.plan import IkLimb
 from h5gym.envs.reward import REWARD_TERMS
 from h5gym.envs.sensors import SensorNoise
-from h5gym.errors import EnvConfigError, H5GymError, InfeasibleMotionError
+from h5gym.errors import EnvConfigError, H5GymError
 from h5gym.sim.engine import EngineUnavailableError, engine_available
 
 __all__ = ["SUPPORTED", "H5MotionVectorEnv", "make_vector_env"]
@@ -57,9 +58,6 @@ __all__ = ["SUPPORTED", "H5MotionVectorEnv", "make_vector_env"]
 SUPPORTED = "bare playback (controller=None) with actions='torso' (joint_residual allowed) and pushes"
 #: The reset options the vectorised environment takes (the others change the world per episode).
 RESET_OPTIONS_KEPT = ("push",)
-#: Fewest moved torsos solved by the batched IK (fewer: the single environment's IK one by one,
-#: the same bits; the batched one's numpy calls cost more than a few float solutions).
-_BATCHED_IK_FROM = 6
 #: Marks "argument not given" (None is a value of ``controller``).
 _UNSET: Any = object()
 
@@ -95,10 +93,10 @@ def make_vector_env(
             "vectorization_mode='vector_entry_point' steps MuJoCo worlds: pass engine='mujoco' "
             "(the PyBullet environments vectorise with vectorization_mode='sync' or 'async')"
         )
-    if not engine_available("mujoco"):
+    if not engine_available("mujoco") or importlib.util.find_spec("numba") is None:
         raise EngineUnavailableError(
             "the vectorised MuJoCo environment needs the optional extra h5gym[mujoco] (the mujoco "
-            "package): run `make setup-mujoco`"
+            "and numba packages): run `make setup-mujoco`"
         )
     return H5MotionVectorEnv(num_envs, motion, **kwargs)
 
@@ -120,6 +118,7 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     metadata: dict[str, Any] = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}  # noqa: RUF012
 
     def __init__(self, num_envs: int, motion: str | Path = "walk", **kwargs: Any) -> None:
+        from h5gym.envs.vector_kernels import center_of_mass, servo_controls
         from h5gym.sim.mujoco_vec import MujocoBatch, add_env_sensors
 
         if int(num_envs) < 1:
@@ -155,8 +154,8 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._t_phys = env._t_phys
         self._last = env._last_step
         self._sub = env.substeps
-        self._ramp = env._ramp
-        self._step_range = np.arange(self._sub)
+        self._ramp = np.ascontiguousarray(env._ramp[:, 0])
+        self._servo_controls: Any = servo_controls  # numba dispatchers: untyped calls
         self._kp, self._kd = world.kp.copy(), world.kd.copy()
         self._plan_rows, self._row_slices = env._plan_rows, env._plan_row_slices
         self._slanted, self._support_normal = env._slanted, env._support_normal
@@ -182,8 +181,9 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._tilt_cos_bound = math.cos(self._fall.max_tilt_rad) + 1e-9
         q_plan = np.asarray(env._planned_quaternion)
         self._planned_z = _z_axes(q_plan)
-        self._pin_model = env.plan.robot.model
-        self._pin_data = self._pin_model.createData()
+        #: The tables of the compiled whole-body COG (Pinocchio's model).
+        self._cog_tables = _cog_tables(env.plan.robot.model, env.plan.robot.name)
+        self._center_of_mass: Any = center_of_mass
         self._residual_columns = env._residual_columns
         self._joint_start = env._joint_start
         n = self._n_joints = len(env.plan.robot.joint_names)
@@ -208,6 +208,19 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._all = np.arange(nenv)
         self._mask = np.ones(nenv, dtype=bool)
         self._mask.flags.writeable = False
+        self._warm_up()
+
+    def _warm_up(self) -> None:
+        """Compile the kernels (or load them from numba's cache) on one world's data, so that no
+        step pays for it."""
+        self._ik.correction(np.zeros(1, dtype=np.int64), np.full((1, 2), 1e-3))
+        controls = np.empty((1, self._sub, self._n_joints))
+        zero = np.zeros((1, self._n_joints))
+        self._servo_controls(
+            self._q_servo, self._v_plan, np.zeros(1, dtype=np.int64), self._ramp, zero, zero,
+            self._kp, self._kd, self.template.control_hz, controls,
+        )  # fmt: skip
+        self._center_of_mass(self.batch.configuration()[:1], *self._cog_tables, np.empty((1, 3)))
 
     # ----------------------------------------------------------------------------------------------
     # episodes
@@ -347,7 +360,6 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             target[:, self._residual_columns] += a[:, self._joint_start :] * env.joint_residual_rad
         if self._next_push[rows].min() < math.inf:
             self._start_pushes(rows, self._t_phys[start] + sub / env.physics_hz - 1e-12)
-        change = target - correction
         steps = end - start
         every = len(rows) == self.num_envs
         if (steps == sub).all():  # one group, no copies of its rows
@@ -355,15 +367,12 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         else:  # shorter: the last step
             groups = [(n, np.flatnonzero(steps == n)) for n in np.unique(steps).tolist()]
         for n, group in groups:
-            idx = start[group, None] + self._step_range[:n]
-            ramp = self._ramp if n == sub else (np.arange(n) / n)[:, None]
-            dc = change[group, None, :]
-            q_servo = self._q_servo[idx]
-            q_servo += correction[group, None, :] + ramp * dc
-            v_servo = self._v_plan[idx]
-            v_servo += dc * env.control_hz
-            controls = np.multiply(self._kp, q_servo, out=q_servo)
-            controls += np.multiply(self._kd, v_servo, out=v_servo)
+            ramp = self._ramp if n == sub else np.arange(n) / n
+            controls = np.empty((len(start[group]), n, self._n_joints))
+            self._servo_controls(
+                self._q_servo, self._v_plan, start[group], ramp, correction[group], target[group],
+                self._kp, self._kd, env.control_hz, controls,
+            )  # fmt: skip
             self.batch.run(rows[group], controls, self._pushed(rows[group], n))
         if every:  # the arrays of this step are new: kept, not copied
             self._correction, self._offset, self._ik_failed = target, offset, failed
@@ -380,27 +389,10 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         """The IK's joint-angle corrections (A, n), rad, for torso offsets (A, 2), m, at physics
         steps ``steps`` (A,), and which failed (an end effector out of reach: the last correction
         kept)."""
-        failed = np.zeros(len(steps), dtype=bool)
-        moved = np.flatnonzero(offset.any(axis=1))  # an entry other than ±0
-        if len(moved) == 0:
-            return np.zeros_like(correction), failed
-        try:
-            if len(moved) < _BATCHED_IK_FROM:
-                raise InfeasibleMotionError("few environments: the single environment's IK")
-            if len(moved) == len(steps):  # every torso moved: no gather, no scatter
-                return self._ik.correction(steps, offset), failed
-            out = np.zeros_like(correction)
-            out[moved] = self._ik.correction(steps[moved], offset[moved])
-        except InfeasibleMotionError:  # which one: the single environment's IK, one by one
-            ik, times = self.template._ik, self._t_phys
-            out = np.zeros_like(correction)
-            for i in moved.tolist():
-                try:
-                    out[i] = ik.correction(float(times[steps[i]]), offset[i])
-                except InfeasibleMotionError:
-                    out[i] = correction[i]
-                    failed[i] = True
-        return out, failed
+        target, failed = self._ik.correction(steps, offset)
+        if failed.any():
+            target[failed] = correction[failed]
+        return target, failed
 
     def _start_pushes(self, rows: np.ndarray, before_s: np.ndarray) -> None:
         """Start the pending pushes of ``rows`` due before the times ``before_s`` (s)."""
@@ -469,8 +461,8 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
                 self._support_normal[nearest[slanted]],
             )
         force = sensing.normal_force
-        model, data, center_of_mass = self._pin_model, self._pin_data, pin.centerOfMass
-        cog = np.array([center_of_mass(model, data, qj, False) for qj in q])  # no subtree COMs
+        cog = np.empty((nenv, 3))
+        self._center_of_mass(q, *self._cog_tables, cog)
         torso = q[:, :3]
         airborne = np.isnan(zmp[:, 0])
         w = self.template.reward_weights
@@ -529,16 +521,7 @@ class _BatchedOffsetIK:
     """:meth:`TorsoOffsetIK.correction <h5gym.envs.actuation.TorsoOffsetIK.correction>` of M
     environments at once (no foot adjustments), bit for bit: the same samples around each time,
     the same weights and, per limb and sample, :func:`~h5gym.dynamics.scalar.limb_ik_sample`'s
-    arithmetic elementwise in its order.
-
-    Its cost is numpy's per-call overhead (a few dozen elements per array), so the quantities are
-    laid out (quantity, sample, limb): the three coordinates of a vector, or two quantities that
-    go through the same operation, are one numpy call, and the results are written into buffers
-    kept per number of samples. What does not depend on the torso offset (the closed form's rows,
-    their products with the planned torso height, the planned angles) is tabled per plan sample
-    at construction and gathered by one indexing per step. numpy's products, sums, square roots,
-    sines and cosines round as Python's floats do, its arc tangent and arc cosine do not (SIMD
-    versions), so those go through :mod:`math`.
+    arithmetic, compiled (:func:`~h5gym.envs.vector_kernels.limb_ik_blend`).
 
     Args:
         ik_limbs: the plan's IK limbs (closed-form targets).
@@ -549,48 +532,22 @@ class _BatchedOffsetIK:
         n_joints: the number of joints n.
     """
 
-    #: The rows of the angles in the buffers (yaw, hip pitch, hip roll, mid, pitch, roll), in the
-    #: joint order of the limb (yaw, hip roll, hip pitch, mid, pitch, roll).
-    _JOINT_ROWS = (0, 2, 1, 3, 4, 5)
-
     def __init__(
         self, ik_limbs: Sequence[IkLimb], torso: np.ndarray, dt: float, times: np.ndarray, n_joints: int
     ) -> None:
-        rows = np.stack([np.asarray(ik.targets.sample_rows()) for ik in ik_limbs], axis=-1)  # (T, 21, L)
-        planned = np.stack([ik.planned for ik in ik_limbs], axis=-1)[:, self._JOINT_ROWS]  # (T, 6, L)
-        order = [0, 3, 6, 1, 4, 7]
-        #: Per plan sample (R, T, L): the x and y coefficients of the end effector's position in
-        #: the distal frame (rows 0-2, 3-5), the z terms at the planned height (6-8), the anchor
-        #: (9-11), the distal rotation's m01, m11, m21 (12-14), m02, m12, m22 (15-17), m20, -m20
-        #: (18, 19), m21, m22 (20, 21), then the planned angles in the buffers' order (22-27).
-        self._table = np.ascontiguousarray(
-            np.concatenate(
-                [
-                    rows[:, order],
-                    rows[:, [2, 5, 8]] * torso[:, 2, None, None],
-                    rows[:, 9:12],
-                    rows[:, [13, 16, 19, 14, 17, 20, 18]],
-                    -rows[:, 18:19],
-                    rows[:, [19, 20]],
-                    planned,
-                ],
-                axis=1,
-            ).transpose(1, 0, 2)
-        )
-        self._xy = np.ascontiguousarray(torso[:, :2])
+        from h5gym.envs.vector_kernels import limb_ik_blend
+
+        self._blend: Any = limb_ik_blend
         limbs = [ik.limb for ik in ik_limbs]
-        upper = [limb.upper_length for limb in limbs]
-        lower = [limb.lower_length for limb in limbs]
-        self._a, self._b = np.array(upper), np.array(lower)
-        self._aa = np.array([a * a for a in upper])
-        self._bb = np.array([b * b for b in lower])
-        self._ab2 = np.array([2.0 * a * b for a, b in zip(upper, lower, strict=True)])
+        self._torso = np.ascontiguousarray(torso, dtype=float)
+        self._rows = np.ascontiguousarray(np.stack([np.asarray(ik.targets.sample_rows()) for ik in ik_limbs]))
+        self._planned = np.ascontiguousarray(np.stack([ik.planned for ik in ik_limbs]), dtype=float)
+        self._columns = np.stack([ik.columns for ik in ik_limbs]).astype(np.int64)
+        self._lengths = np.array([[limb.upper_length, limb.lower_length] for limb in limbs], dtype=float)
         self._bend = np.array([float(limb.bend) for limb in limbs])
-        #: Joint limits widened by LIMIT_TOL_RAD, rad, (6, 1, L), in the buffers' order.
-        self._low = np.stack([limb.lower - LIMIT_TOL_RAD for limb in limbs], axis=-1)[self._JOINT_ROWS, None]
-        self._high = np.stack([limb.upper + LIMIT_TOL_RAD for limb in limbs], axis=-1)[self._JOINT_ROWS, None]
-        #: The joint columns of the angles (6, L), in the buffers' order.
-        self._columns = np.stack([ik.columns for ik in ik_limbs], axis=-1)[self._JOINT_ROWS, :]
+        #: Joint limits widened by LIMIT_TOL_RAD, rad, (L, 6).
+        self._low = np.stack([limb.lower - LIMIT_TOL_RAD for limb in limbs])
+        self._high = np.stack([limb.upper + LIMIT_TOL_RAD for limb in limbs])
         self._n_joints = n_joints
         # Per physics step: the samples on either side and their weights (TorsoOffsetIK._samples).
         f = times / dt
@@ -601,131 +558,37 @@ class _BatchedOffsetIK:
         self._lo = np.where(self._on_grid, nearest, np.minimum(f.astype(np.int64), len(torso) - 2))
         self._w_lo = np.where(self._on_grid, 1.0, self._lo + 1.0 - f)
         self._w_hi = f - self._lo
-        self._buffers: dict[int, tuple[np.ndarray, ...]] = {}
 
-    def correction(self, steps: np.ndarray, offset: np.ndarray) -> np.ndarray:
+    def correction(self, steps: np.ndarray, offset: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Joint-angle changes (M, n), rad, that move the torso by ``offset`` (M, 2) (world x, y,
-        m) at the times of physics steps ``steps`` (M,).
-
-        Raises:
-            InfeasibleMotionError: an end effector is out of reach at one of the times.
-        """
-        m = len(steps)
-        out = np.zeros((m, self._n_joints))
-        lo = self._lo[steps]
-        if self._on_grid[steps].all():  # one sample each, weight 1: no second sample's work
-            change = self._solve(lo, offset)
-            change += 0.0
-        else:
-            between = np.flatnonzero(~self._on_grid[steps])
-            # Each time's first sample, then the second of the times between two samples.
-            diff = self._solve(
-                np.concatenate([lo, lo[between] + 1]), np.concatenate([offset, offset[between]])
-            )
-            change = 0.0 + self._w_lo[steps][:, None] * diff[:, :m]
-            change[:, between] += self._w_hi[steps[between]][:, None] * diff[:, m:]
-        out.T[self._columns] = change.transpose(0, 2, 1)
-        return out
-
-    def _solve(self, samples: np.ndarray, offset: np.ndarray) -> np.ndarray:
-        """Each limb's joint angles at plan samples ``samples`` (K,) for the torso moved by
-        ``offset`` (K, 2), m, less the planned ones: (6, K, L), rad, in the buffers' order."""
-        k = len(samples)
-        buffers = self._buffers.get(k)
-        if buffers is None:
-            limbs = self._table.shape[2]
-            buffers = self._buffers[k] = tuple(
-                np.empty(shape) for shape in ((3, k, limbs), (3, k, limbs), (7, k, limbs))
-            )
-        y, x, q = buffers  # the first arc tangents' arguments, then the angles and phi
-        g = np.take(self._table, samples, axis=1)  # (R, K, L)
-        xy = (self._xy[samples] + offset).T[:, :, None]  # x + dx, y + dy, (2, K, 1)
-        r = g[0:3] * xy[0]
-        r += g[3:6] * xy[1]
-        r += g[6:9]
-        r += g[9:12]  # (3, K, L): rx, ry, rz
-        rx, ry, rz = r
-        sq = r * r
-        c = sq[0] + sq[1]
-        c += sq[2]
-        np.sqrt(c, out=c)
-        cos_mid = c * c
-        cos_mid -= self._aa
-        cos_mid -= self._bb
-        cos_mid /= self._ab2
-        if not np.abs(cos_mid).max() <= 1.0:
-            raise InfeasibleMotionError("an end effector is out of reach of its limb")
-        mid = np.multiply(self._bend, _math(math.acos, cos_mid.ravel()).reshape(cos_mid.shape), out=q[3])
-        side = np.where(rz < 0.0, -1.0, 1.0)
-        a = self._a
-        # Three independent arc tangents in one pass: roll, alpha, the pitch's.
-        np.multiply(side, ry, out=y[0])
-        np.multiply(side, rz, out=x[0])
-        np.multiply(a, np.sin(mid), out=y[1])
-        np.multiply(a, np.cos(mid), out=x[1])
-        x[1] += self._b
-        y[2] = rx
-        ryz = sq[1] + sq[2]
-        np.sqrt(ryz, out=ryz)
-        np.multiply(side, ryz, out=x[2])
-        roll, alpha, lean = _math(math.atan2, y.ravel(), x.ravel()).reshape(y.shape)
-        pitch = np.negative(lean, out=q[4])
-        pitch -= alpha
-        _wrap_in_place(pitch)
-        q[5] = roll
-        np.add(mid, pitch, out=q[6])
-        angle = q[5:7]  # roll, phi
-        trig = np.empty((4, *angle.shape[1:]))  # cr, cp, sr, sp
-        np.cos(angle, out=trig[0:2])
-        np.sin(angle, out=trig[2:4])
-        cr, cp, sr, sp = trig
-        r_1 = g[12:15] * cr
-        r_1 -= g[15:18] * sr  # r01, r11, r21
-        r01, r11, r21 = r_1
-        ends = g[18:20] * trig[1::2]  # m20 cp, -m20 sp
-        sine = trig[2::-2] * sp  # sr sp, cr sp
-        sine *= g[20:22]
-        r20 = ends[0] + sine[0]
-        r20 += sine[1]
-        cosine = g[20:22] * trig[2::-2]  # m21 sr, m22 cr
-        cosine *= cp
-        r22 = ends[1] + cosine[0]
-        r22 += cosine[1]
-        np.negative(r01, out=y[0])
-        np.negative(r20, out=y[1])
-        x[0] = r11
-        x[1] = r22
-        q[0:2] = _math(math.atan2, y[:2].ravel(), x[:2].ravel()).reshape(2, *r01.shape)  # yaw, hip pitch
-        yaw = q[0]
-        hip = y[0] * np.sin(yaw)
-        hip += r11 * np.cos(yaw)
-        q[2] = _math(math.atan2, r21.ravel(), hip.ravel()).reshape(r21.shape)  # hip roll
-        angles = q[:6]
-        inside = self._low <= angles
-        inside &= angles <= self._high
-        if not inside.all():
-            outside = ~inside.all(axis=0)  # (K, L)
-            other = np.stack([_wrap(q[0] + math.pi), _wrap(q[1] + math.pi), _wrap(math.pi - q[2])])
-            ok = ((self._low[:3] <= other) & (other <= self._high[:3])).all(axis=0)
-            angles[:3] = np.where(outside & ok, other, angles[:3])
-        return angles - g[22:28]
+        m) at the times of physics steps ``steps`` (M,), and which environments have an end
+        effector out of reach at one of the times, (M,) (their rows zero)."""
+        out = np.empty((len(steps), self._n_joints))
+        failed = np.empty(len(steps), dtype=bool)
+        self._blend(
+            np.ascontiguousarray(steps, dtype=np.int64),
+            np.ascontiguousarray(offset, dtype=float),
+            self._lo,
+            self._on_grid,
+            self._w_lo,
+            self._w_hi,
+            self._torso,
+            self._rows,
+            self._planned,
+            self._columns,
+            self._lengths,
+            self._bend,
+            self._low,
+            self._high,
+            out,
+            failed,
+        )
+        return out, failed
 
 
 def _math(function: Any, *args: np.ndarray) -> np.ndarray:
     """``function`` of :mod:`math` elementwise over arrays of one length."""
     return np.fromiter(map(function, *(x.tolist() for x in args)), float, len(args[0]))
-
-
-def _wrap(angle: np.ndarray) -> np.ndarray:
-    """:func:`~h5gym.dynamics.scalar.wrap_angle` elementwise (numpy's float modulo is Python's)."""
-    return np.mod(angle + math.pi, 2.0 * math.pi) - math.pi
-
-
-def _wrap_in_place(angle: np.ndarray) -> None:
-    """:func:`_wrap` of ``angle`` written into it."""
-    angle += math.pi
-    np.mod(angle, 2.0 * math.pi, out=angle)
-    angle -= math.pi
 
 
 def _z_axes(quaternion: np.ndarray) -> np.ndarray:
@@ -759,6 +622,42 @@ def _plane_zmp(force: np.ndarray, moment: np.ndarray, point: np.ndarray, normal:
         )
     out[pressing < CONTACT_FORCE_THRESHOLD_N] = np.nan
     return out
+
+
+def _cog_tables(model: pin.Model, robot: str) -> tuple[np.ndarray, ...]:
+    """The joint tables of :func:`~h5gym.envs.vector_kernels.center_of_mass` for Pinocchio model
+    ``model`` (parent, kind, q index, placement rotation and translation, axis, mass, lever).
+
+    Raises:
+        H5GymError: a joint other than a free flyer (the root) or a revolute one.
+    """
+    from h5gym.envs.vector_kernels import FREE_FLYER, REVOLUTE
+
+    unit = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0), "JointModelRZ": (0.0, 0.0, 1.0)}
+    n = model.njoints
+    kind, axis = np.zeros(n, dtype=np.int64), np.zeros((n, 3))
+    for j in range(1, n):
+        name = model.joints[j].shortname()
+        if name == "JointModelFreeFlyer" and j == 1:
+            kind[j] = FREE_FLYER
+        elif name in unit or name == "JointModelRevoluteUnaligned":
+            kind[j] = REVOLUTE
+            axis[j] = unit[name] if name in unit else model.joints[j].extract().axis
+        else:
+            raise H5GymError(
+                f"H5MotionVectorEnv: robot {robot!r} has joint {model.names[j]!r} of kind {name}; the "
+                "vectorised environment takes a free-flyer root and revolute joints"
+            )
+    return (
+        np.array(model.parents, dtype=np.int64),
+        kind,
+        np.array([model.joints[j].idx_q for j in range(n)], dtype=np.int64),
+        np.array([p.rotation for p in model.jointPlacements]),
+        np.array([p.translation for p in model.jointPlacements]),
+        axis,
+        np.array([inertia.mass for inertia in model.inertias]),
+        np.array([inertia.lever for inertia in model.inertias]),
+    )
 
 
 def _check_supported(cfg: EnvConfig) -> None:

@@ -1,0 +1,286 @@
+"""The per-world loops of the vectorised MuJoCo environment, compiled by numba.
+
+:class:`~h5gym.envs.vector.H5MotionVectorEnv` steps N worlds per Python call; what it computes per
+world and control step (the torso-offset IK of the legs, the servo's control term of each physics
+step, the whole-body COG) costs a few dozen floating-point operations per limb or body, far less
+than one numpy call on arrays of N rows. These kernels loop over the worlds in compiled code,
+one call per step for all of them.
+
+Bits: numba compiles ``math.atan2``, ``acos``, ``sin``, ``cos`` and ``sqrt`` to the C library's
+functions, which :mod:`math` calls too, and applies no fused multiply-adds or reassociation
+(``fastmath`` off), so the kernels written in the float code's order give its bits:
+:func:`limb_ik_blend` is :func:`~h5gym.dynamics.scalar.limb_ik_sample` and
+:meth:`TorsoOffsetIK.correction <h5gym.envs.actuation.TorsoOffsetIK.correction>`'s blend,
+:func:`servo_controls` the numpy expression of the environment's servo targets. :func:`center_of_mass`
+is Pinocchio's ``centerOfMass`` written again (forward kinematics, then the mass-weighted sum)
+in another order of operations: equal to it to rounding, not bit for bit (the test states the
+tolerance). ``math.hypot`` is not compiled here (numba's is not CPython's algorithm).
+
+Compiled at the first call and cached on disk (``cache=True``); the environment warms them up
+at construction.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = ["center_of_mass", "limb_ik_blend", "servo_controls"]
+
+#: Joint kinds of :func:`center_of_mass`'s tables.
+FREE_FLYER, REVOLUTE = 0, 1
+
+
+@njit(cache=True)
+def _wrap(angle: float) -> float:
+    """:func:`~h5gym.dynamics.scalar.wrap_angle` (numba's float modulo is Python's)."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@njit(cache=True)
+def _limb_ik(
+    rows: np.ndarray,
+    sample: int,
+    x: float,
+    y: float,
+    z: float,
+    a: float,
+    b: float,
+    bend: float,
+    low: np.ndarray,
+    high: np.ndarray,
+    q: np.ndarray,
+) -> bool:
+    """:func:`~h5gym.dynamics.scalar.limb_ik_sample` of one limb at plan sample ``sample`` of its
+    rows (T, 21) for the torso at (x, y, z), m, written into ``q`` (6,) (yaw, hip roll, hip pitch,
+    mid, pitch, roll, rad); ``low``/``high`` the limits widened by LIMIT_TOL_RAD. False: out of
+    reach (``q`` not written)."""
+    d = rows[sample]
+    rx = d[0] * x + d[1] * y + d[2] * z + d[9]
+    ry = d[3] * x + d[4] * y + d[5] * z + d[10]
+    rz = d[6] * x + d[7] * y + d[8] * z + d[11]
+    c = math.sqrt(rx * rx + ry * ry + rz * rz)
+    cos_mid = (c * c - a * a - b * b) / (2.0 * a * b)
+    if not abs(cos_mid) <= 1.0:
+        return False
+    mid = bend * math.acos(cos_mid)
+    side = -1.0 if rz < 0.0 else 1.0
+    roll = math.atan2(side * ry, side * rz)
+    alpha = math.atan2(a * math.sin(mid), b + a * math.cos(mid))
+    pitch = _wrap(-math.atan2(rx, side * math.sqrt(ry * ry + rz * rz)) - alpha)
+    cr, sr = math.cos(roll), math.sin(roll)
+    phi = mid + pitch
+    cp, sp = math.cos(phi), math.sin(phi)
+    m01, m02, m11, m12, m20, m21, m22 = d[13], d[14], d[16], d[17], d[18], d[19], d[20]
+    r01 = m01 * cr - m02 * sr
+    r11 = m11 * cr - m12 * sr
+    r21 = m21 * cr - m22 * sr
+    r20 = m20 * cp + m21 * (sr * sp) + m22 * (cr * sp)
+    r22 = -m20 * sp + m21 * sr * cp + m22 * cr * cp
+    yaw = math.atan2(-r01, r11)
+    hip_roll = math.atan2(r21, -r01 * math.sin(yaw) + r11 * math.cos(yaw))
+    hip_pitch = math.atan2(-r20, r22)
+    q[0], q[1], q[2], q[3], q[4], q[5] = yaw, hip_roll, hip_pitch, mid, pitch, roll
+    inside = True
+    for j in range(6):
+        if not (low[j] <= q[j] <= high[j]):
+            inside = False
+    if not inside:
+        o0, o1, o2 = _wrap(yaw + math.pi), _wrap(math.pi - hip_roll), _wrap(hip_pitch + math.pi)
+        if low[0] <= o0 <= high[0] and low[1] <= o1 <= high[1] and low[2] <= o2 <= high[2]:
+            q[0], q[1], q[2] = o0, o1, o2
+    return True
+
+
+@njit(cache=True)
+def limb_ik_blend(
+    steps: np.ndarray,
+    offset: np.ndarray,
+    first: np.ndarray,
+    on_grid: np.ndarray,
+    w_first: np.ndarray,
+    w_second: np.ndarray,
+    torso: np.ndarray,
+    rows: np.ndarray,
+    planned: np.ndarray,
+    columns: np.ndarray,
+    lengths: np.ndarray,
+    bend: np.ndarray,
+    low: np.ndarray,
+    high: np.ndarray,
+    out: np.ndarray,
+    failed: np.ndarray,
+) -> None:
+    """:meth:`TorsoOffsetIK.correction <h5gym.envs.actuation.TorsoOffsetIK.correction>` (no foot
+    adjustments, no tilt) of M environments, bit for bit.
+
+    Args:
+        steps: the physics step of each environment, (M,).
+        offset: the torso offsets, world x, y, m, (M, 2).
+        first, on_grid, w_first, w_second: per physics step, its first plan sample, whether it is
+            on the plan's grid (that sample alone, weight 1) and the two samples' weights, (S,).
+        torso: the planned torso positions, world, m, (T, 3).
+        rows: per IK limb its closed form's rows, (L, T, 21) (:meth:`LimbTargets.sample_rows`).
+        planned: per IK limb its planned angles, rad, (L, T, 6).
+        columns: per IK limb its joint columns, (L, 6).
+        lengths: per IK limb its upper and lower lengths, m, (L, 2).
+        bend: per IK limb its knee's bend sign, (L,).
+        low, high: per IK limb its joint limits widened by LIMIT_TOL_RAD, rad, (L, 6).
+        out: the joint-angle changes, rad, (M, n), written here (zero where the offset is).
+        failed: whether an end effector of each environment is out of reach, (M,) (its row of
+            ``out`` left zero).
+    """
+    q = np.empty(6)
+    change = np.empty(6)
+    for i in range(len(steps)):
+        s = steps[i]
+        dx, dy = offset[i, 0], offset[i, 1]
+        failed[i] = False
+        for j in range(out.shape[1]):
+            out[i, j] = 0.0
+        if dx == 0.0 and dy == 0.0:  # not moved (either zero's sign): no change
+            continue
+        n_samples = 1 if on_grid[s] else 2
+        for limb in range(rows.shape[0]):
+            for j in range(6):
+                change[j] = 0.0
+            for k in range(n_samples):
+                sample = first[s] + k
+                w = 1.0 if n_samples == 1 else (w_first[s] if k == 0 else w_second[s])
+                x, y, z = torso[sample, 0], torso[sample, 1], torso[sample, 2]
+                if not _limb_ik(
+                    rows[limb], sample, x + dx, y + dy, z, lengths[limb, 0], lengths[limb, 1],
+                    bend[limb], low[limb], high[limb], q,
+                ):  # fmt: skip
+                    failed[i] = True
+                    break
+                for j in range(6):
+                    change[j] += w * (q[j] - planned[limb, sample, j])
+            if failed[i]:
+                break
+            for j in range(6):
+                out[i, columns[limb, j]] = change[j]
+        if failed[i]:
+            for j in range(out.shape[1]):
+                out[i, j] = 0.0
+
+
+@njit(cache=True)
+def servo_controls(
+    q_table: np.ndarray,
+    v_table: np.ndarray,
+    start: np.ndarray,
+    ramp: np.ndarray,
+    correction: np.ndarray,
+    target: np.ndarray,
+    kp: np.ndarray,
+    kd: np.ndarray,
+    control_hz: float,
+    out: np.ndarray,
+) -> None:
+    """The servo's control term k_p q* + k_d q̇* of A environments over one control step's m
+    physics steps, written into ``out`` (A, m, n): the servo targets of physics step
+    ``start[a] + s`` (``q_table``, ``v_table``, (S, n)) plus the joint correction ramped from
+    ``correction`` (A, n) to ``target`` (A, n) by ``ramp`` (m,) and its rate, rad, rad/s."""
+    for a in range(out.shape[0]):
+        for s in range(out.shape[1]):
+            row = start[a] + s
+            for j in range(out.shape[2]):
+                dc = target[a, j] - correction[a, j]
+                q = q_table[row, j] + (correction[a, j] + ramp[s] * dc)
+                v = v_table[row, j] + dc * control_hz
+                out[a, s, j] = kp[j] * q + kd[j] * v
+
+
+@njit(cache=True)
+def center_of_mass(
+    q: np.ndarray,
+    parent: np.ndarray,
+    kind: np.ndarray,
+    q_index: np.ndarray,
+    placement_rotation: np.ndarray,
+    placement_translation: np.ndarray,
+    axis: np.ndarray,
+    mass: np.ndarray,
+    lever: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """The whole-body COG (world, m) of configurations ``q`` (N, nq) (Pinocchio's order), written
+    into ``out`` (N, 3): Pinocchio's forward kinematics and ``centerOfMass``.
+
+    Per joint j ≥ 1 of the tables (Pinocchio's joint order, parents before children):
+    ``parent`` (its parent joint, 0 the universe), ``kind`` (FREE_FLYER or REVOLUTE), ``q_index``
+    (its first column of q), its placement in the parent's frame (``placement_rotation`` (J, 3, 3),
+    ``placement_translation`` (J, 3), m), its unit axis (``axis`` (J, 3), joint frame; revolute)
+    and its body's mass (kg) and COM in the joint frame (``lever`` (J, 3), m).
+    """
+    n_joints = len(parent)
+    rot = np.empty((n_joints, 3, 3))
+    pos = np.empty((n_joints, 3))
+    motion = np.empty((3, 3))
+    local = np.empty((3, 3))
+    total = 0.0
+    for j in range(1, n_joints):
+        total += mass[j]
+    for i in range(q.shape[0]):
+        for r in range(3):
+            pos[0, r] = 0.0
+            for c in range(3):
+                rot[0, r, c] = 1.0 if r == c else 0.0
+        cx = cy = cz = 0.0
+        for j in range(1, n_joints):
+            k = q_index[j]
+            if kind[j] == FREE_FLYER:  # translation, then the quaternion (x, y, z, w) as Eigen's
+                x, y, z, w = q[i, k + 3], q[i, k + 4], q[i, k + 5], q[i, k + 6]
+                tx, ty, tz = 2.0 * x, 2.0 * y, 2.0 * z
+                twx, twy, twz = tx * w, ty * w, tz * w
+                txx, txy, txz = tx * x, ty * x, tz * x
+                tyy, tyz, tzz = ty * y, tz * y, tz * z
+                motion[0, 0], motion[0, 1], motion[0, 2] = 1.0 - (tyy + tzz), txy - twz, txz + twy
+                motion[1, 0], motion[1, 1], motion[1, 2] = txy + twz, 1.0 - (txx + tzz), tyz - twx
+                motion[2, 0], motion[2, 1], motion[2, 2] = txz - twy, tyz + twx, 1.0 - (txx + tyy)
+                jx, jy, jz = q[i, k], q[i, k + 1], q[i, k + 2]
+            else:  # Rodrigues: I + sin K + (1 - cos) K², K the axis's cross-product matrix
+                ux, uy, uz = axis[j, 0], axis[j, 1], axis[j, 2]
+                sine, cosine = math.sin(q[i, k]), math.cos(q[i, k])
+                t = 1.0 - cosine
+                motion[0, 0], motion[0, 1], motion[0, 2] = (
+                    cosine + t * ux * ux,
+                    t * ux * uy - sine * uz,
+                    t * ux * uz + sine * uy,
+                )
+                motion[1, 0], motion[1, 1], motion[1, 2] = (
+                    t * ux * uy + sine * uz,
+                    cosine + t * uy * uy,
+                    t * uy * uz - sine * ux,
+                )
+                motion[2, 0], motion[2, 1], motion[2, 2] = (
+                    t * ux * uz - sine * uy,
+                    t * uy * uz + sine * ux,
+                    cosine + t * uz * uz,
+                )
+                jx = jy = jz = 0.0
+            p = parent[j]
+            pr = placement_rotation[j]
+            pt = placement_translation[j]
+            # The joint's frame, parent ∘ placement ∘ motion: R = R_p R_pl R_m,
+            # p = p_p + R_p (t_pl + R_pl t_m).
+            for r in range(3):
+                for c in range(3):
+                    local[r, c] = pr[r, 0] * motion[0, c] + pr[r, 1] * motion[1, c] + pr[r, 2] * motion[2, c]
+            lx = pt[0] + pr[0, 0] * jx + pr[0, 1] * jy + pr[0, 2] * jz
+            ly = pt[1] + pr[1, 0] * jx + pr[1, 1] * jy + pr[1, 2] * jz
+            lz = pt[2] + pr[2, 0] * jx + pr[2, 1] * jy + pr[2, 2] * jz
+            for r in range(3):
+                rp0, rp1, rp2 = rot[p, r, 0], rot[p, r, 1], rot[p, r, 2]
+                for c in range(3):
+                    rot[j, r, c] = rp0 * local[0, c] + rp1 * local[1, c] + rp2 * local[2, c]
+                pos[j, r] = pos[p, r] + rp0 * lx + rp1 * ly + rp2 * lz
+            m = mass[j]
+            bx, by, bz = lever[j, 0], lever[j, 1], lever[j, 2]
+            cx += m * (pos[j, 0] + rot[j, 0, 0] * bx + rot[j, 0, 1] * by + rot[j, 0, 2] * bz)
+            cy += m * (pos[j, 1] + rot[j, 1, 0] * bx + rot[j, 1, 1] * by + rot[j, 1, 2] * bz)
+            cz += m * (pos[j, 2] + rot[j, 2, 0] * bx + rot[j, 2, 1] * by + rot[j, 2, 2] * bz)
+        out[i, 0], out[i, 1], out[i, 2] = cx / total, cy / total, cz / total
