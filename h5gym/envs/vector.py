@@ -118,7 +118,7 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     metadata: dict[str, Any] = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}  # noqa: RUF012
 
     def __init__(self, num_envs: int, motion: str | Path = "walk", **kwargs: Any) -> None:
-        from h5gym.envs.vector_kernels import center_of_mass, servo_controls
+        from h5gym.envs.vector_kernels import center_of_mass, observe, servo_controls
         from h5gym.sim.mujoco_vec import MujocoBatch, add_env_sensors
 
         if int(num_envs) < 1:
@@ -147,7 +147,6 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         #: quaternion, root angular velocity (the single environment's order).
         q_col, v_col = self.batch.q_columns, self.batch.v_columns
         self._obs_state_columns = np.concatenate([q_col[7:], v_col[6:], q_col[3:7], v_col[3:6]])
-        self._floor_height = world.floor_height
         # The single environment's per-step tables (shared, read only).
         self._q_servo, _ = env._servo.servo_targets(world.kp.copy())
         self._v_plan = env._servo.targets.v
@@ -176,9 +175,13 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         #: The observation's phase (time over the motion's duration).
         self._phase_at = t_end / self._t_phys[-1]
         self._weight = env._weight
-        self._fall = env._fall
-        #: Cosines of the tilt above this are no fall for certain (the limit's cosine + 1e-9).
-        self._tilt_cos_bound = math.cos(self._fall.max_tilt_rad) + 1e-9
+        fall, w = env._fall, env.reward_weights
+        #: The fall criterion and the reward weights as the observation kernel takes them.
+        self._fall_params = np.array([world.floor_height, fall.min_torso_height_m, fall.max_tilt_rad])
+        self._reward_weights = np.array(
+            [w.healthy_reward, w.zmp_cost_weight, w.zmp_error_cap_m, w.cog_cost_weight, w.ctrl_cost_weight]
+        )
+        self._observe_kernel: Any = observe
         q_plan = np.asarray(env._planned_quaternion)
         self._planned_z = _z_axes(q_plan)
         #: The tables of the compiled whole-body COG (Pinocchio's model).
@@ -211,8 +214,10 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._warm_up()
 
     def _warm_up(self) -> None:
-        """Compile the kernels (or load them from numba's cache) on one world's data, so that no
-        step pays for it."""
+        """Compile the kernels (or load them from numba's cache) on the settled posture, so that
+        no step pays for it (reset puts every world there again)."""
+        self.batch.state[:] = self._settled_state
+        self.batch.sensordata[:] = self._settled_sensordata
         self._ik.correction(np.zeros(1, dtype=np.int64), np.full((1, 2), 1e-3))
         controls = np.empty((1, self._sub, self._n_joints))
         zero = np.zeros((1, self._n_joints))
@@ -220,7 +225,11 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             self._q_servo, self._v_plan, np.zeros(1, dtype=np.int64), self._ramp, zero, zero,
             self._kp, self._kd, self.template.control_hz, controls,
         )  # fmt: skip
-        self._center_of_mass(self.batch.configuration()[:1], *self._cog_tables, np.empty((1, 3)))
+        nenv = self.num_envs
+        self._observe(
+            self.batch.configuration(), np.zeros((nenv, self._n_actions)), np.zeros(nenv, dtype=np.int64),
+            np.zeros(nenv, dtype=bool),
+        )  # fmt: skip
 
     # ----------------------------------------------------------------------------------------------
     # episodes
@@ -276,8 +285,8 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._reset_rows(rows)
         zero = np.zeros((self.num_envs, self._n_actions))
         now = np.minimum(self._k * self._sub, self._last)  # the reset ones at their first physics step
-        obs, info, _ = self._observe(
-            self.batch.configuration(), zero, np.zeros(self.num_envs, dtype=bool), now
+        obs, info, _, _ = self._observe(
+            self.batch.configuration(), zero, now, np.ones(self.num_envs, dtype=bool)
         )
         if mask is not None:
             mask.flags.writeable = False
@@ -332,13 +341,7 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             a[resetting] = 0.0
         q = self.batch.configuration()
         end = np.minimum(self._k * self._sub, self._last)  # each one's physics step
-        if len(active) == self.num_envs:
-            fallen = self._fallen(q, end)
-        else:
-            fallen = np.zeros(self.num_envs, dtype=bool)
-            if len(active):
-                fallen[active] = self._fallen(q[active], end[active])
-        obs, info, reward = self._observe(q, a, fallen, end)
+        obs, info, reward, fallen = self._observe(q, a, end, resetting)
         truncated = (end >= self._last) & ~fallen & ~resetting
         terminated = fallen
         if any_resetting:
@@ -416,33 +419,16 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         on = np.arange(n)[None, :] < pushed[:, None]
         return np.where(on[..., None], self._push_force[rows][:, None, :], 0.0)
 
-    def _fallen(self, q: np.ndarray, end: np.ndarray) -> np.ndarray:
-        """:meth:`FallCriterion.fallen <h5gym.sim.playback.FallCriterion.fallen>` of
-        configurations ``q`` (A, 7+n) after their step, against the plan's torso orientation at
-        the step's end (physics step indices ``end``, (A,))."""
-        b0, b1, b2 = self._planned_z[end].T
-        x, y, z, w = q[:, 3], q[:, 4], q[:, 5], q[:, 6]
-        s = 2.0 / (x * x + y * y + z * z + w * w)  # _z_axes's arithmetic, its (M, 3) not stacked
-        cos = s * (x * z + w * y) * b0 + s * (y * z - w * x) * b1 + (1.0 - s * (x * x + y * y)) * b2
-        fallen = q[:, 2] - self._floor_height < self._fall.min_torso_height_m
-        # The arc cosine (through math, as the single environment's) only where the tilt can
-        # exceed its limit: elsewhere the cosine is above the limit's by far more than math.acos's
-        # rounding moves the angle.
-        near = np.flatnonzero(cos < self._tilt_cos_bound)
-        if len(near):
-            tilt = _math(math.acos, np.clip(cos[near], -1.0, 1.0))
-            fallen[near] |= tilt > self._fall.max_tilt_rad
-        return fallen
-
     # ----------------------------------------------------------------------------------------------
     # sensing
 
     def _observe(
-        self, q: np.ndarray, action: np.ndarray, fallen: np.ndarray, s: np.ndarray
-    ) -> tuple[np.ndarray, dict[str, Any], np.ndarray]:
-        """Observations (N, n_obs) float32, info and rewards (N,) of every sub-environment at
-        configurations ``q`` (N, 7+n) after clipped actions (N, n_a), at physics steps ``s``
-        (N,), as :class:`H5MotionEnv <h5gym.envs.h5_motion.H5MotionEnv>` computes them one by one."""
+        self, q: np.ndarray, action: np.ndarray, s: np.ndarray, resetting: np.ndarray
+    ) -> tuple[np.ndarray, dict[str, Any], np.ndarray, np.ndarray]:
+        """Observations (N, n_obs) float32, info, rewards (N,) and falls (N,) of every
+        sub-environment at configurations ``q`` (N, 7+n) after clipped actions (N, n_a), at
+        physics steps ``s`` (N,), as :class:`H5MotionEnv <h5gym.envs.h5_motion.H5MotionEnv>`
+        computes them one by one (no fall test for the ``resetting`` ones, (N,))."""
         nenv = self.num_envs
         sensing = self.batch.sensing()
         t = self._t_phys[s]
@@ -463,33 +449,17 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         force = sensing.normal_force
         cog = np.empty((nenv, 3))
         self._center_of_mass(q, *self._cog_tables, cog)
+        fallen = np.empty(nenv, dtype=bool)
+        terms = np.empty((len(REWARD_TERMS), nenv))
+        reward = np.empty(nenv)
+        obs = np.empty((nenv, self._obs_ends[-1]), dtype=np.float32)
+        self._observe_kernel(
+            self.batch.state, self._obs_state_columns, q, self._planned_z[s], resetting, self._fall_params,
+            zmp, zmp_desired, cog, cog_desired, force, self._weight, self._phase_at[at], action,
+            self._reward_weights, fallen, terms, reward, obs,
+        )  # fmt: skip
         torso = q[:, :3]
-        airborne = np.isnan(zmp[:, 0])
-        w = self.template.reward_weights
-        # The ZMP's and the COG's horizontal errors, through math.hypot (as the single
-        # environment's) in one pass: the ZMP's N, then the COG's N.
-        dx, dy = np.concatenate([zmp[:, :2] - zmp_desired[:, :2], cog[:, :2] - cog_desired[:, :2]]).T
-        errors = np.fromiter(map(math.hypot, dx.tolist(), dy.tolist()), float, 2 * nenv)
-        zmp_error, cog_error = errors[:nenv], errors[nenv:]
-        zmp_error[airborne] = math.inf
-        squares = np.zeros(nenv)
-        for column in action.T:  # Python's left-to-right sum of the single environment
-            squares += column * column
-        terms = (
-            np.where(fallen, 0.0, w.healthy_reward),
-            -w.zmp_cost_weight * np.minimum(zmp_error, w.zmp_error_cap_m),
-            -w.cog_cost_weight * cog_error,
-            -w.ctrl_cost_weight * squares,
-        )
         rewards = dict(zip(REWARD_TERMS, terms, strict=True))  # alive, ZMP, COG, action
-        reward = terms[0] + terms[1] + terms[2] + terms[3]
-        e3, e4, e5, e6, e7 = self._obs_ends[3:]
-        obs = np.empty((nenv, e7), dtype=np.float32)
-        obs[:, :e3] = self.batch.state[:, self._obs_state_columns]  # joints, rates, quaternion, ω
-        obs[:, e3:e4] = np.where(airborne[:, None], 0.0, zmp[:, :2] - torso[:, :2])
-        obs[:, e4:e5] = zmp_desired[:, :2] - torso[:, :2]
-        obs[:, e5:e6] = force / self._weight
-        obs[:, e6] = self._phase_at[at]
         values = {
             "time_s": t,
             "zmp_measured": zmp,
@@ -510,7 +480,7 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         for key, value in values.items():
             info[key] = value
             info["_" + key] = mask
-        return obs, info, reward
+        return obs, info, reward, fallen
 
     def close_extras(self, **kwargs: Any) -> None:
         """Close the template environment."""
@@ -584,11 +554,6 @@ class _BatchedOffsetIK:
             failed,
         )
         return out, failed
-
-
-def _math(function: Any, *args: np.ndarray) -> np.ndarray:
-    """``function`` of :mod:`math` elementwise over arrays of one length."""
-    return np.fromiter(map(function, *(x.tolist() for x in args)), float, len(args[0]))
 
 
 def _z_axes(quaternion: np.ndarray) -> np.ndarray:

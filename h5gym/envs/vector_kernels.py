@@ -284,3 +284,99 @@ def center_of_mass(
             cy += m * (pos[j, 1] + rot[j, 1, 0] * bx + rot[j, 1, 1] * by + rot[j, 1, 2] * bz)
             cz += m * (pos[j, 2] + rot[j, 2, 0] * bx + rot[j, 2, 1] * by + rot[j, 2, 2] * bz)
         out[i, 0], out[i, 1], out[i, 2] = cx / total, cy / total, cz / total
+
+
+@njit(cache=True)
+def observe(
+    state: np.ndarray,
+    state_columns: np.ndarray,
+    q: np.ndarray,
+    planned_z: np.ndarray,
+    resetting: np.ndarray,
+    fall: np.ndarray,
+    zmp: np.ndarray,
+    zmp_desired: np.ndarray,
+    cog: np.ndarray,
+    cog_desired: np.ndarray,
+    normal_force: np.ndarray,
+    weight: float,
+    phase: np.ndarray,
+    action: np.ndarray,
+    reward_weights: np.ndarray,
+    fallen: np.ndarray,
+    terms: np.ndarray,
+    reward: np.ndarray,
+    obs: np.ndarray,
+) -> None:
+    """The fall test, the reward terms and the observation of N environments after their step,
+    as :class:`~h5gym.envs.h5_motion.H5MotionEnv` computes them one by one.
+
+    Args:
+        state: MuJoCo's full-physics state of each world, (N, nstate); ``state_columns`` its
+            columns of the observation's first entries (joint angles and rates, root quaternion
+            and angular velocity).
+        q: the configurations, (N, 7+n) (root position, m, quaternion x, y, z, w, joints).
+        planned_z: the plan's torso z axis at each step's end, world, (N, 3).
+        resetting: the environments reset in this step (no fall).
+        fall: the fall criterion: floor height, lowest torso height above it (m), largest tilt (rad).
+        zmp: the measured ZMP, world, m, (N, 3) (NaN: airborne); ``zmp_desired`` the plan's.
+        cog, cog_desired: the measured and the planned COG, world, m, (N, 3).
+        normal_force: the contact patches' normal forces, N, (N, k); ``weight`` the robot's, N.
+        phase: the motion's phase at each step's end, (N,).
+        action: the clipped actions, (N, n_a).
+        reward_weights: healthy reward, ZMP cost weight, ZMP error cap (m), COG cost weight,
+            action cost weight.
+        fallen: out, (N,).
+        terms: out, the reward terms alive, ZMP, COG, action, (4, N).
+        reward: out, their sum, (N,).
+        obs: out, the observations, (N, n_obs) float32.
+
+    :func:`~h5gym.sim.playback.FallCriterion.fallen`'s and the observation's arithmetic bit for
+    bit; the ZMP's and the COG's horizontal errors are √(dx² + dy²), which differs from
+    ``math.hypot`` (CPython's own algorithm) in the last bit.
+    """
+    floor, min_height, max_tilt = fall[0], fall[1], fall[2]
+    healthy, w_zmp, cap, w_cog, w_ctrl = (
+        reward_weights[0],
+        reward_weights[1],
+        reward_weights[2],
+        reward_weights[3],
+        reward_weights[4],
+    )
+    n_state = len(state_columns)
+    n_force = normal_force.shape[1]
+    for i in range(state.shape[0]):
+        x, y, z, w = q[i, 3], q[i, 4], q[i, 5], q[i, 6]
+        s = 2.0 / (x * x + y * y + z * z + w * w)
+        b = planned_z[i]
+        cos = s * (x * z + w * y) * b[0] + s * (y * z - w * x) * b[1] + (1.0 - s * (x * x + y * y)) * b[2]
+        down = False
+        if not resetting[i]:
+            down = q[i, 2] - floor < min_height or math.acos(max(-1.0, min(1.0, cos))) > max_tilt
+        fallen[i] = down
+        airborne = math.isnan(zmp[i, 0])
+        if airborne:
+            zmp_error = math.inf
+        else:
+            dx, dy = zmp[i, 0] - zmp_desired[i, 0], zmp[i, 1] - zmp_desired[i, 1]
+            zmp_error = math.sqrt(dx * dx + dy * dy)
+        dx, dy = cog[i, 0] - cog_desired[i, 0], cog[i, 1] - cog_desired[i, 1]
+        cog_error = math.sqrt(dx * dx + dy * dy)
+        squares = 0.0
+        for j in range(action.shape[1]):  # Python's left-to-right sum
+            squares += action[i, j] * action[i, j]
+        terms[0, i] = 0.0 if down else healthy
+        terms[1, i] = -w_zmp * min(zmp_error, cap)
+        terms[2, i] = -w_cog * cog_error
+        terms[3, i] = -w_ctrl * squares
+        reward[i] = terms[0, i] + terms[1, i] + terms[2, i] + terms[3, i]
+        for j in range(n_state):
+            obs[i, j] = state[i, state_columns[j]]
+        tx, ty = q[i, 0], q[i, 1]
+        obs[i, n_state] = 0.0 if airborne else zmp[i, 0] - tx
+        obs[i, n_state + 1] = 0.0 if airborne else zmp[i, 1] - ty
+        obs[i, n_state + 2] = zmp_desired[i, 0] - tx
+        obs[i, n_state + 3] = zmp_desired[i, 1] - ty
+        for j in range(n_force):
+            obs[i, n_state + 4 + j] = normal_force[i, j] / weight
+        obs[i, n_state + 4 + n_force] = phase[i]
