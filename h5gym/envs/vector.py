@@ -353,21 +353,25 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         """The physics of one control step of sub-environments ``rows`` with clipped actions ``a``."""
         env = self.template
         sub, last = self._sub, self._last
+        every = len(rows) == self.num_envs
+        sel: Any = slice(None) if every else rows  # all of them: views, no gathers
         offset = a[:, :2] * env.action_scale_m + 0.0  # + the controller's compensation, 0 here
-        start = self._k[rows] * sub
+        start = self._k[sel] * sub
         end = np.minimum(start + sub, last)
-        correction = self._correction[rows]
-        target, failed = self._targets(end, offset, correction)
-        offset[failed] = self._offset[rows][failed]
+        correction = self._correction[sel]
+        # The IK's joint-angle corrections; an end effector out of reach keeps the last ones.
+        target, failed = self._ik.correction(end, offset)
+        if failed.any():
+            target[failed] = correction[failed]
+            offset[failed] = self._offset[sel][failed]
         if env.joint_residual:
             target[:, self._residual_columns] += a[:, self._joint_start :] * env.joint_residual_rad
-        if self._next_push[rows].min() < math.inf:
+        if self._next_push[sel].min() < math.inf:
             self._start_pushes(rows, self._t_phys[start] + sub / env.physics_hz - 1e-12)
-        steps = end - start
-        every = len(rows) == self.num_envs
-        if (steps == sub).all():  # one group, no copies of its rows
+        if start.max() + sub <= last:  # one group, no copies of its rows
             groups: list[tuple[int, Any]] = [(sub, slice(None))]
         else:  # shorter: the last step
+            steps = end - start
             groups = [(n, np.flatnonzero(steps == n)) for n in np.unique(steps).tolist()]
         for n, group in groups:
             ramp = self._ramp if n == sub else np.arange(n) / n
@@ -386,17 +390,6 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             self._ik_failed[rows] = failed
             self._k[rows] += 1
 
-    def _targets(
-        self, steps: np.ndarray, offset: np.ndarray, correction: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """The IK's joint-angle corrections (A, n), rad, for torso offsets (A, 2), m, at physics
-        steps ``steps`` (A,), and which failed (an end effector out of reach: the last correction
-        kept)."""
-        target, failed = self._ik.correction(steps, offset)
-        if failed.any():
-            target[failed] = correction[failed]
-        return target, failed
-
     def _start_pushes(self, rows: np.ndarray, before_s: np.ndarray) -> None:
         """Start the pending pushes of ``rows`` due before the times ``before_s`` (s)."""
         due = rows[self._next_push[rows] < before_s]
@@ -411,6 +404,8 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     def _pushed(self, rows: np.ndarray, n: int) -> np.ndarray | None:
         """The push force on the root of ``rows`` at each of their next ``n`` physics steps,
         (A, n, 3), N (None: none pushed)."""
+        if not self._push_steps.any():  # none pushed: no gather
+            return None
         steps = self._push_steps[rows]
         if not steps.any():
             return None
@@ -536,8 +531,8 @@ class _BatchedOffsetIK:
         out = np.empty((len(steps), self._n_joints))
         failed = np.empty(len(steps), dtype=bool)
         self._blend(
-            np.ascontiguousarray(steps, dtype=np.int64),
-            np.ascontiguousarray(offset, dtype=float),
+            steps,
+            offset,
             self._lo,
             self._on_grid,
             self._w_lo,
@@ -596,18 +591,21 @@ def _cog_tables(model: pin.Model, robot: str) -> tuple[np.ndarray, ...]:
     Raises:
         H5GymError: a joint other than a free flyer (the root) or a revolute one.
     """
-    from h5gym.envs.vector_kernels import FREE_FLYER, REVOLUTE
+    from h5gym.envs.vector_kernels import ALIGNED, FREE_FLYER, REVOLUTE
 
-    unit = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0), "JointModelRZ": (0.0, 0.0, 1.0)}
+    unit = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2}
     n = model.njoints
     kind, axis = np.zeros(n, dtype=np.int64), np.zeros((n, 3))
     for j in range(1, n):
         name = model.joints[j].shortname()
         if name == "JointModelFreeFlyer" and j == 1:
             kind[j] = FREE_FLYER
+        elif name in unit and np.array_equal(model.jointPlacements[j].rotation, np.eye(3)):
+            kind[j] = ALIGNED
+            axis[j] = [unit[name], (unit[name] + 1) % 3, (unit[name] + 2) % 3]  # a, u, v
         elif name in unit or name == "JointModelRevoluteUnaligned":
             kind[j] = REVOLUTE
-            axis[j] = unit[name] if name in unit else model.joints[j].extract().axis
+            axis[j] = np.eye(3)[unit[name]] if name in unit else model.joints[j].extract().axis
         else:
             raise H5GymError(
                 f"H5MotionVectorEnv: robot {robot!r} has joint {model.names[j]!r} of kind {name}; the "

@@ -30,7 +30,7 @@ from numba import njit
 __all__ = ["center_of_mass", "limb_ik_blend", "servo_controls"]
 
 #: Joint kinds of :func:`center_of_mass`'s tables.
-FREE_FLYER, REVOLUTE = 0, 1
+FREE_FLYER, REVOLUTE, ALIGNED = 0, 1, 2
 
 
 @njit(cache=True)
@@ -211,10 +211,12 @@ def center_of_mass(
     into ``out`` (N, 3): Pinocchio's forward kinematics and ``centerOfMass``.
 
     Per joint j ≥ 1 of the tables (Pinocchio's joint order, parents before children):
-    ``parent`` (its parent joint, 0 the universe), ``kind`` (FREE_FLYER or REVOLUTE), ``q_index``
-    (its first column of q), its placement in the parent's frame (``placement_rotation`` (J, 3, 3),
-    ``placement_translation`` (J, 3), m), its unit axis (``axis`` (J, 3), joint frame; revolute)
-    and its body's mass (kg) and COM in the joint frame (``lever`` (J, 3), m).
+    ``parent`` (its parent joint, 0 the universe), ``kind`` (FREE_FLYER, REVOLUTE or ALIGNED),
+    ``q_index`` (its first column of q), its placement in the parent's frame
+    (``placement_rotation`` (J, 3, 3), ``placement_translation`` (J, 3), m), its unit axis
+    (``axis`` (J, 3), joint frame; for ALIGNED, a revolute joint about a coordinate axis placed
+    unrotated, the axis's index a and the two others u, v with e_u × e_v = e_a) and its body's
+    mass (kg) and COM in the joint frame (``lever`` (J, 3), m).
     """
     n_joints = len(parent)
     rot = np.empty((n_joints, 3, 3))
@@ -232,52 +234,63 @@ def center_of_mass(
         cx = cy = cz = 0.0
         for j in range(1, n_joints):
             k = q_index[j]
-            if kind[j] == FREE_FLYER:  # translation, then the quaternion (x, y, z, w) as Eigen's
-                x, y, z, w = q[i, k + 3], q[i, k + 4], q[i, k + 5], q[i, k + 6]
-                tx, ty, tz = 2.0 * x, 2.0 * y, 2.0 * z
-                twx, twy, twz = tx * w, ty * w, tz * w
-                txx, txy, txz = tx * x, ty * x, tz * x
-                tyy, tyz, tzz = ty * y, tz * y, tz * z
-                motion[0, 0], motion[0, 1], motion[0, 2] = 1.0 - (tyy + tzz), txy - twz, txz + twy
-                motion[1, 0], motion[1, 1], motion[1, 2] = txy + twz, 1.0 - (txx + tzz), tyz - twx
-                motion[2, 0], motion[2, 1], motion[2, 2] = txz - twy, tyz + twx, 1.0 - (txx + tyy)
-                jx, jy, jz = q[i, k], q[i, k + 1], q[i, k + 2]
-            else:  # Rodrigues: I + sin K + (1 - cos) K², K the axis's cross-product matrix
-                ux, uy, uz = axis[j, 0], axis[j, 1], axis[j, 2]
-                sine, cosine = math.sin(q[i, k]), math.cos(q[i, k])
-                t = 1.0 - cosine
-                motion[0, 0], motion[0, 1], motion[0, 2] = (
-                    cosine + t * ux * ux,
-                    t * ux * uy - sine * uz,
-                    t * ux * uz + sine * uy,
-                )
-                motion[1, 0], motion[1, 1], motion[1, 2] = (
-                    t * ux * uy + sine * uz,
-                    cosine + t * uy * uy,
-                    t * uy * uz - sine * ux,
-                )
-                motion[2, 0], motion[2, 1], motion[2, 2] = (
-                    t * ux * uz - sine * uy,
-                    t * uy * uz + sine * ux,
-                    cosine + t * uz * uz,
-                )
-                jx = jy = jz = 0.0
             p = parent[j]
-            pr = placement_rotation[j]
             pt = placement_translation[j]
-            # The joint's frame, parent ∘ placement ∘ motion: R = R_p R_pl R_m,
-            # p = p_p + R_p (t_pl + R_pl t_m).
             for r in range(3):
-                for c in range(3):
-                    local[r, c] = pr[r, 0] * motion[0, c] + pr[r, 1] * motion[1, c] + pr[r, 2] * motion[2, c]
-            lx = pt[0] + pr[0, 0] * jx + pr[0, 1] * jy + pr[0, 2] * jz
-            ly = pt[1] + pr[1, 0] * jx + pr[1, 1] * jy + pr[1, 2] * jz
-            lz = pt[2] + pr[2, 0] * jx + pr[2, 1] * jy + pr[2, 2] * jz
-            for r in range(3):
-                rp0, rp1, rp2 = rot[p, r, 0], rot[p, r, 1], rot[p, r, 2]
-                for c in range(3):
-                    rot[j, r, c] = rp0 * local[0, c] + rp1 * local[1, c] + rp2 * local[2, c]
-                pos[j, r] = pos[p, r] + rp0 * lx + rp1 * ly + rp2 * lz
+                pos[j, r] = pos[p, r] + rot[p, r, 0] * pt[0] + rot[p, r, 1] * pt[1] + rot[p, r, 2] * pt[2]
+            if kind[j] == ALIGNED:  # R_p R_a(θ): e_u -> c e_u + s e_v, e_v -> -s e_u + c e_v
+                sine, cosine = math.sin(q[i, k]), math.cos(q[i, k])
+                a, u, v = int(axis[j, 0]), int(axis[j, 1]), int(axis[j, 2])
+                for r in range(3):
+                    ru, rv = rot[p, r, u], rot[p, r, v]
+                    rot[j, r, u] = cosine * ru + sine * rv
+                    rot[j, r, v] = cosine * rv - sine * ru
+                    rot[j, r, a] = rot[p, r, a]
+            else:
+                if kind[j] == FREE_FLYER:  # translation, then the quaternion (x, y, z, w) as Eigen's
+                    x, y, z, w = q[i, k + 3], q[i, k + 4], q[i, k + 5], q[i, k + 6]
+                    tx, ty, tz = 2.0 * x, 2.0 * y, 2.0 * z
+                    twx, twy, twz = tx * w, ty * w, tz * w
+                    txx, txy, txz = tx * x, ty * x, tz * x
+                    tyy, tyz, tzz = ty * y, tz * y, tz * z
+                    motion[0, 0], motion[0, 1], motion[0, 2] = 1.0 - (tyy + tzz), txy - twz, txz + twy
+                    motion[1, 0], motion[1, 1], motion[1, 2] = txy + twz, 1.0 - (txx + tzz), tyz - twx
+                    motion[2, 0], motion[2, 1], motion[2, 2] = txz - twy, tyz + twx, 1.0 - (txx + tyy)
+                    pr = placement_rotation[j]
+                    for r in range(3):  # the translation in the placed frame
+                        for c in range(3):
+                            pos[j, r] += (
+                                rot[p, r, 0] * pr[0, c] + rot[p, r, 1] * pr[1, c] + rot[p, r, 2] * pr[2, c]
+                            ) * q[i, k + c]
+                else:  # Rodrigues: I + sin K + (1 - cos) K², K the axis's cross-product matrix
+                    ux, uy, uz = axis[j, 0], axis[j, 1], axis[j, 2]
+                    sine, cosine = math.sin(q[i, k]), math.cos(q[i, k])
+                    t = 1.0 - cosine
+                    motion[0, 0], motion[0, 1], motion[0, 2] = (
+                        cosine + t * ux * ux,
+                        t * ux * uy - sine * uz,
+                        t * ux * uz + sine * uy,
+                    )
+                    motion[1, 0], motion[1, 1], motion[1, 2] = (
+                        t * ux * uy + sine * uz,
+                        cosine + t * uy * uy,
+                        t * uy * uz - sine * ux,
+                    )
+                    motion[2, 0], motion[2, 1], motion[2, 2] = (
+                        t * ux * uz - sine * uy,
+                        t * uy * uz + sine * ux,
+                        cosine + t * uz * uz,
+                    )
+                pr = placement_rotation[j]  # R = R_p R_pl R_m
+                for r in range(3):
+                    for c in range(3):
+                        local[r, c] = (
+                            pr[r, 0] * motion[0, c] + pr[r, 1] * motion[1, c] + pr[r, 2] * motion[2, c]
+                        )
+                for r in range(3):
+                    rp0, rp1, rp2 = rot[p, r, 0], rot[p, r, 1], rot[p, r, 2]
+                    for c in range(3):
+                        rot[j, r, c] = rp0 * local[0, c] + rp1 * local[1, c] + rp2 * local[2, c]
             m = mass[j]
             bx, by, bz = lever[j, 0], lever[j, 1], lever[j, 2]
             cx += m * (pos[j, 0] + rot[j, 0, 0] * bx + rot[j, 0, 1] * by + rot[j, 0, 2] * bz)
