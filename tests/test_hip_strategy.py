@@ -131,6 +131,23 @@ def test_hip_strategy_captures_a_dcm_the_ankles_cannot(walk_info: tuple[dict[str
     assert abs(tilt[-1]) < 0.005  # ... and came back
 
 
+def test_early_full_torque_captures_more_than_the_missing_moment(
+    walk_info: tuple[dict[str, Any], float],
+) -> None:
+    """The default hip_gain (4) spends the flywheel's bounded swing at once: a DCM 10.3 mm beyond
+    what the ankles can give (10 mm is this LIPM's edge for hip_gain 1, 11 mm for 4) diverges with
+    a torque of the missing moment exactly (hip_gain 1), which builds up with the DCM error, and
+    comes back to the plan's with the default."""
+    info, dt = walk_info
+    assert DcmGains().hip_gain == 4.0
+    exact, tilt_exact = _lipm_with_flywheel(info, dt, 0.0103, sign=1.0, hip_gain=1.0)
+    assert exact[-1] > 0.5
+    assert tilt_exact[-1] == pytest.approx(DcmGains().max_torso_pitch_rad)  # swing spent, at its bound
+    early, tilt = _lipm_with_flywheel(info, dt, 0.0103, sign=1.0)
+    assert early[-1] < 0.002
+    assert abs(tilt[-1]) < 0.01
+
+
 def test_upper_body_is_what_the_legs_carry() -> None:
     """The upper body of H5's walk: the mass above the legs (everything but the two legs), its COM
     above the torso origin, inertias positive."""
@@ -158,9 +175,11 @@ def _walk_falls(seed: int, **gains: float) -> bool:
 @pytest.mark.slow
 def test_hip_strategy_survives_a_push_the_dcm_alone_falls_from() -> None:
     """PyBullet: the benchmark's 15 N·s sagittal push of seed 0 on the walk: the DCM stabilizer
-    without the hip strategy falls, with it (hip_gain 1) the robot walks to the end."""
+    without the hip strategy falls, with it (hip_gain 1, and the default 4) the robot walks to the
+    end."""
     assert _walk_falls(0, hip_gain=0.0)
     assert not _walk_falls(0, hip_gain=1.0)
+    assert not _walk_falls(0)
 
 
 def test_records_of_gains_from_before_the_hip_strategy_keep_it_off() -> None:
@@ -169,7 +188,7 @@ def test_records_of_gains_from_before_the_hip_strategy_keep_it_off() -> None:
     today = asdict(DcmGains())
     old = {k: v for k, v in today.items() if k not in HIP_GAINS and k != "swing_force_gain"}
     assert DcmGains.from_mapping(old).hip_gain == 0.0
-    assert DcmGains.from_mapping({"k_p": 4.0}).hip_gain == DcmGains().hip_gain == 1.0
+    assert DcmGains.from_mapping({"k_p": 4.0}).hip_gain == DcmGains().hip_gain == 4.0
     assert DcmGains.from_mapping({**old, "hip_gain": 0.5}).hip_gain == 0.5
     assert DcmGains.from_mapping(today) == DcmGains()
 

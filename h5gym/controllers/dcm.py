@@ -43,8 +43,11 @@ Per control step Δt, from the step's ``info``:
    returns the tilt to zero, the ankles making up its torque's CMP shift, and the torso moves
    back by the COG shift of the upper body's turn (``upper_body_cog_lever_m`` of the reset's
    info, times k_cog), so that the tilt is angular momentum and not a COG move. On by default
-   (``hip_gain = 1``); an episode in which the clamp never moves the ZMP has no tilt and is the
-   same, bit for bit, as with ``hip_gain = 0`` (the episodes of before the hip strategy).
+   (``hip_gain = 4``: the torque is four times the missing moment, so it reaches its bound at
+   about 46 mm of excess on H5 and the flywheel's bounded swing is spent at once, while the DCM
+   error is small, instead of building up with the error); an episode in which the clamp never
+   moves the ZMP has no tilt and is the same, bit for bit, as with ``hip_gain = 0`` (the episodes
+   of before the hip strategy).
 
 Foot damping is off by default (``cop_gain = 0``): at every gain tried (0.3 to 3 rad/s per m) it
 made the walk worse on this rigid-contact simulation. The defaults were chosen on the walk, nominal
@@ -108,9 +111,11 @@ class DcmGains(Gains):
             ``force_gain``'s value when only that is given, :meth:`from_mapping`).
         height_leak_s: time constant of the sole heights' return to zero, s (default 2).
         max_height_m: bound on the sole height difference z, m (default 0.03).
-        hip_gain: share of the moment m g e the clamp leaves out (e the DCM feedback's ZMP beyond
-            the support, m) that the upper body's tilt acceleration supplies (default 1: all of
-            it, for the upper body as a rigid flywheel; 0: the hip strategy is off).
+        hip_gain: the upper body's tilt torque per moment m g e the clamp leaves out (e the DCM
+            feedback's ZMP beyond the support, m): 1 supplies that moment exactly, for the upper
+            body as a rigid flywheel; the default 4 supplies four times it, up to the torque
+            bound (an early, near bang-bang swing, Pratt et al. 2006's use of a bounded
+            flywheel); 0: the hip strategy is off.
         hip_torque_max_Nm: bound on that torque (excess and return), N·m (default 60).
         max_torso_pitch_rad: bound on the torso's pitch, rad (default 0.3).
         max_torso_roll_rad: bound on the torso's roll, rad (default 0.3).
@@ -139,7 +144,7 @@ class DcmGains(Gains):
     swing_force_gain: float = 0.0002
     height_leak_s: float = 2.0
     max_height_m: float = 0.03
-    hip_gain: float = 1.0
+    hip_gain: float = 4.0
     hip_torque_max_Nm: float = 60.0
     max_torso_pitch_rad: float = 0.3
     max_torso_roll_rad: float = 0.3
