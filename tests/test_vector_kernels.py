@@ -111,3 +111,44 @@ def test_out_of_reach_is_flagged_per_environment(short_walk: Path) -> None:
     for i in (0, 2):
         assert np.array_equal(change[i], single.correction(float(times[steps[i]]), offset[i]))
     env.close()
+
+
+def test_contact_sensing_is_the_batch_sensing(short_walk: Path) -> None:
+    """The compiled contact sensing against :meth:`MujocoBatch.sensing` (numpy), bit for bit, over
+    a walk of three worlds with random actions (single and double support, one world pushed), and
+    with no contact at all (the ZMP NaN, the moment zero)."""
+    import gymnasium as gym
+
+    from h5gym.envs.vector_kernels import contact_sensing
+    from h5gym.sim.world import CONTACT_FORCE_THRESHOLD_N
+
+    venv = gym.make_vec(
+        "H5Motion-v0", num_envs=3, vectorization_mode="vector_entry_point", motion=str(short_walk),
+        engine="mujoco", push_impulse_Ns=8.0,
+    )  # fmt: skip
+    venv.reset(seed=3)
+    env = venv.unwrapped
+    batch = env.batch  # type: ignore[attr-defined]
+    robot, patches = vector._sensor_columns(batch.model, env.template.world.contact_names)  # type: ignore[attr-defined]
+    rng = np.random.default_rng(0)
+
+    def compare() -> int:
+        out = [np.empty((3, 3)), np.empty((3, 3)), np.empty((3, len(patches))), np.empty((3, 3))]
+        contact_sensing(batch.sensordata, robot, patches, batch.floor_height, CONTACT_FORCE_THRESHOLD_N, *out)
+        expected = batch.sensing()
+        for got, want in zip(
+            out,
+            (expected.total_force, expected.total_moment, expected.normal_force, expected.zmp),
+            strict=True,
+        ):
+            assert np.array_equal(got, want, equal_nan=True)
+        return int(np.count_nonzero(out[2] > CONTACT_FORCE_THRESHOLD_N))
+
+    loaded = {compare()}
+    for _ in range(120):
+        venv.step(rng.uniform(-0.3, 0.3, (3, 2)).astype(np.float32))
+        loaded.add(compare())
+    assert len(loaded) > 1  # the number of loaded patches changed along the walk
+    batch.sensordata[:] = 0.0  # no contact
+    compare()
+    venv.close()

@@ -51,6 +51,7 @@ from h5gym.envs.reward import REWARD_TERMS
 from h5gym.envs.sensors import SensorNoise
 from h5gym.errors import EnvConfigError, H5GymError
 from h5gym.sim.engine import EngineUnavailableError, engine_available
+from h5gym.sim.world import CONTACT_FORCE_THRESHOLD_N
 
 __all__ = ["SUPPORTED", "H5MotionVectorEnv", "make_vector_env"]
 
@@ -118,7 +119,7 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     metadata: dict[str, Any] = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}  # noqa: RUF012
 
     def __init__(self, num_envs: int, motion: str | Path = "walk", **kwargs: Any) -> None:
-        from h5gym.envs.vector_kernels import center_of_mass, observe, servo_controls
+        from h5gym.envs.vector_kernels import center_of_mass, contact_sensing, observe, servo_controls
         from h5gym.sim.mujoco_vec import MujocoBatch, add_env_sensors
 
         if int(num_envs) < 1:
@@ -182,6 +183,9 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             [w.healthy_reward, w.zmp_cost_weight, w.zmp_error_cap_m, w.cog_cost_weight, w.ctrl_cost_weight]
         )
         self._observe_kernel: Any = observe
+        #: The sensor columns of the contact sensing kernel (MujocoBatch.sensing's sensors).
+        self._robot_columns, self._patch_columns = _sensor_columns(self.batch.model, world.contact_names)
+        self._contact_sensing: Any = contact_sensing
         q_plan = np.asarray(env._planned_quaternion)
         self._planned_z = _z_axes(q_plan)
         #: The tables of the compiled whole-body COG (Pinocchio's model).
@@ -425,23 +429,26 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         physics steps ``s`` (N,), as :class:`H5MotionEnv <h5gym.envs.h5_motion.H5MotionEnv>`
         computes them one by one (no fall test for the ``resetting`` ones, (N,))."""
         nenv = self.num_envs
-        sensing = self.batch.sensing()
+        total_force, total_moment, zmp = np.empty((nenv, 3)), np.empty((nenv, 3)), np.empty((nenv, 3))
+        force = np.empty((nenv, len(self._patch_columns)))
+        self._contact_sensing(
+            self.batch.sensordata, self._robot_columns, self._patch_columns, self.batch.floor_height,
+            CONTACT_FORCE_THRESHOLD_N, total_force, total_moment, force, zmp,
+        )  # fmt: skip
         t = self._t_phys[s]
         at = self._control_index[s]
         row, nearest = self._rows_at[at], self._nearest_at[at]
         zmp_desired, cog_desired, cog_velocity_desired, torso_desired, _, _ = (
             row[:, lo:hi] for lo, hi in self._row_slices
         )
-        zmp = sensing.zmp
         slanted = self._slanted[nearest] if self._any_slanted else None
         if slanted is not None and slanted.any():
             zmp[slanted] = _plane_zmp(
-                sensing.total_force[slanted],
-                sensing.total_moment[slanted],
+                total_force[slanted],
+                total_moment[slanted],
                 zmp_desired[slanted],
                 self._support_normal[nearest[slanted]],
             )
-        force = sensing.normal_force
         cog = np.empty((nenv, 3))
         self._center_of_mass(q, *self._cog_tables, cog)
         fallen = np.empty(nenv, dtype=bool)
@@ -562,8 +569,6 @@ def _z_axes(quaternion: np.ndarray) -> np.ndarray:
 def _plane_zmp(force: np.ndarray, moment: np.ndarray, point: np.ndarray, normal: np.ndarray) -> np.ndarray:
     """:func:`h5gym.dynamics.scalar.plane_zmp_sample` for M wrenches at once ((M, 3) each; NaN rows
     where the pressing force is under ``CONTACT_FORCE_THRESHOLD_N``), the same arithmetic."""
-    from h5gym.sim.world import CONTACT_FORCE_THRESHOLD_N
-
     x, y, z = point[:, 0], point[:, 1], point[:, 2]
     n0, n1, n2 = normal[:, 0], normal[:, 1], normal[:, 2]
     f0, f1, f2 = force[:, 0], force[:, 1], force[:, 2]
@@ -621,6 +626,24 @@ def _cog_tables(model: pin.Model, robot: str) -> tuple[np.ndarray, ...]:
         np.array([inertia.mass for inertia in model.inertias]),
         np.array([inertia.lever for inertia in model.inertias]),
     )
+
+
+def _sensor_columns(model: Any, contact_names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+    """The sensor data columns :func:`~h5gym.envs.vector_kernels.contact_sensing` reads from a
+    MuJoCo model with :func:`~h5gym.sim.mujoco_vec.add_env_sensors`' sensors: the robot's net
+    contact sensor (found, force, torque, centroid: 10) and per patch its net force, torque,
+    centroid, frame origin and normal (k, 15)."""
+    from h5gym.sim.mujoco_vec import ROBOT_CONTACTS
+
+    def columns(name: str) -> np.ndarray:
+        sensor = model.sensor(name)
+        return np.arange(int(sensor.adr[0]), int(sensor.adr[0] + sensor.dim[0]))
+
+    patches = [
+        np.concatenate([columns(f"{n}_contacts"), columns(f"{n}_origin"), columns(f"{n}_normal")])
+        for n in contact_names
+    ]
+    return columns(ROBOT_CONTACTS), np.array(patches, dtype=np.int64).reshape(len(patches), 15)
 
 
 def _check_supported(cfg: EnvConfig) -> None:

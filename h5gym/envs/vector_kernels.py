@@ -393,3 +393,52 @@ def observe(
         for j in range(n_force):
             obs[i, n_state + 4 + j] = normal_force[i, j] / weight
         obs[i, n_state + 4 + n_force] = phase[i]
+
+
+@njit(cache=True)
+def contact_sensing(
+    sensordata: np.ndarray,
+    robot: np.ndarray,
+    patches: np.ndarray,
+    floor_height: float,
+    threshold: float,
+    total_force: np.ndarray,
+    total_moment: np.ndarray,
+    normal_force: np.ndarray,
+    zmp: np.ndarray,
+) -> None:
+    """:meth:`MujocoBatch.sensing <h5gym.sim.mujoco_vec.MujocoBatch.sensing>` of N worlds, bit for
+    bit: their net contact wrench, the patches' normal forces and the ZMP on the floor.
+
+    Args:
+        sensordata: each world's sensor readings, (N, nsensordata).
+        robot: the columns of the robot's net contact sensor: found, force (3), torque (3),
+            centroid (3), (10,).
+        patches: per contact patch the columns of its net force (3), torque (3), centroid (3),
+            frame origin (3) and normal (3), (k, 15).
+        floor_height: m; ``threshold``: the least pressing force of a ZMP, N.
+        total_force, total_moment: out, the robot's net contact force, N, and its moment about the
+            world origin, N·m, world, (N, 3).
+        normal_force: out, each patch's force along its normal, N, (N, k).
+        zmp: out, the ZMP on the floor, world, m, (N, 3) (NaN under the threshold).
+    """
+    f0, t0, c0 = robot[1], robot[4], robot[7]
+    h = floor_height
+    for i in range(sensordata.shape[0]):
+        s = sensordata[i]
+        found = s[robot[0]] != 0
+        for r in range(3):  # what the robot exerts: -F, and M_O = c x (-F) - T
+            total_force[i, r] = -s[f0 + r]
+            u, v = (r + 1) % 3, (r + 2) % 3
+            moment = s[c0 + v] * s[f0 + u] - s[c0 + u] * s[f0 + v] - s[t0 + r]
+            total_moment[i, r] = moment if found else 0.0
+        for p in range(patches.shape[0]):
+            col = patches[p]
+            normal_force[i, p] = -(s[col[12]] * s[col[0]] + s[col[13]] * s[col[1]] + s[col[14]] * s[col[2]])
+        fz = total_force[i, 2]
+        if fz >= threshold:
+            zmp[i, 0] = (h * total_force[i, 0] - total_moment[i, 1]) / fz
+            zmp[i, 1] = (total_moment[i, 0] + h * total_force[i, 1]) / fz
+            zmp[i, 2] = h
+        else:
+            zmp[i, 0] = zmp[i, 1] = zmp[i, 2] = math.nan
