@@ -4,13 +4,17 @@
 engine="mujoco")`` builds :class:`H5MotionVectorEnv`: a :class:`gymnasium.vector.VectorEnv` of N
 copies of :class:`~h5gym.envs.h5_motion.H5MotionEnv` in bare playback whose physics is one
 ``mujoco.rollout`` call per control step for all N worlds (:class:`~h5gym.sim.mujoco_vec.MujocoBatch`)
-and whose servo targets, action, observation, reward, fall test and autoreset are numpy over the N
-environments. The sole sensing comes from MuJoCo's own sensors
+and whose servo targets, torso-offset IK, sensing, observation, reward and fall test loop over the N
+worlds in compiled kernels (:mod:`h5gym.envs.vector_kernels`, numba: one call each per step for all
+of them). The sole sensing comes from MuJoCo's own sensors
 (:func:`~h5gym.sim.mujoco_vec.add_env_sensors`).
 
 Each sub-environment is the single environment with ``engine="mujoco", controller=None`` and
 ``world_options={"cold_start_runs": True}`` (the solver's warm start cleared at each control step,
-as a rollout starts): same spaces, same episodes for the same seeds and actions (tests/test_mujoco_vec.py).
+as a rollout starts): same spaces, same episodes for the same seeds and actions
+(tests/test_mujoco_vec.py): the states, terminations, truncations and observations bit for bit,
+``info["cog"]`` to 1e-12 m (the kernel's forward kinematics against Pinocchio's) and the rewards
+to 1e-12 (the sensed wrench summed by MuJoCo's sensors, the errors' norms).
 Autoreset is Gymnasium's next-step mode (``metadata["autoreset_mode"]``): the step after an episode
 ends resets that environment and ignores its action (reward 0, not terminated, not truncated).
 
@@ -18,7 +22,7 @@ Supported: bare playback, ``actions="torso"`` with or without ``joint_residual``
 pushes, ``mass_scale``, ``floor_friction``, the servo and reward knobs, ``world_options``. Not
 supported (one clear error at construction): a balance controller, sensor noise, model and floor
 errors drawn per episode (``link_mass_error``, ``floor_height_error_m``), the ``torso+feet`` and
-``torso+step`` actions, rendering, robots with numerically solved limbs.
+``torso+step`` actions, rendering, robots with numerically solved limbs or joints other than a free-flyer root and revolute ones.
 
 Per step, ``info`` holds per-environment arrays (each with Gymnasium's ``_key`` mask): ``time_s``,
 ``zmp_measured``, ``zmp_desired``, ``cog``, ``cog_desired``, ``cog_velocity_desired``,
