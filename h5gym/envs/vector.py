@@ -22,7 +22,8 @@ Supported: bare playback, ``actions="torso"`` with or without ``joint_residual``
 pushes, ``mass_scale``, ``floor_friction``, the servo and reward knobs, ``world_options``. Not
 supported (one clear error at construction): a balance controller, sensor noise, model and floor
 errors drawn per episode (``link_mass_error``, ``floor_height_error_m``), the ``torso+feet`` and
-``torso+step`` actions, rendering, robots with numerically solved limbs or joints other than a free-flyer root and revolute ones.
+``torso+step`` actions, rendering, robots with numerically solved limbs or with joints other than
+a free-flyer root and revolute ones.
 
 Per step, ``info`` holds per-environment arrays (each with Gymnasium's ``_key`` mask): ``time_s``,
 ``zmp_measured``, ``zmp_desired``, ``cog``, ``cog_desired``, ``cog_velocity_desired``,
