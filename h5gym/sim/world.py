@@ -323,6 +323,9 @@ class H5World(World):
         self._push_force = np.zeros(3)
         self._push_steps = 0
         self._spring_torque = np.zeros(len(self._joints))
+        #: The joint states :meth:`state` read (PyBullet's tuples), for :meth:`run`'s first physics
+        #: step; None once the physics state may have changed (a step, a reset, a restore).
+        self._joint_states: tuple[tuple[float, float, tuple[float, ...], float], ...] | None = None
         c.setJointMotorControlArray(
             self._body, self._joints, p.VELOCITY_CONTROL, forces=np.zeros(len(self._joints))
         )
@@ -353,7 +356,7 @@ class H5World(World):
             raise SimulationError(f"PyBullet model lacks joints {', '.join(missing)}")
         self._joints = [joint_index[n] for n in self.joint_names]
         self._effort = np.array([info[j][10] for j in self._joints])
-        self._neg_effort = -self._effort
+        self._effort_list: list[float] = self._effort.tolist()
         #: PyBullet link index by URDF link name (the base link is -1).
         self._link_index = {i[12].decode(): i[0] for i in info}
         self._link_index[c.getBodyInfo(body)[0].decode()] = -1
@@ -514,7 +517,12 @@ class H5World(World):
 
     @property
     def client(self) -> BulletClient:
-        """The PyBullet client of this world (for queries this class does not wrap)."""
+        """The PyBullet client of this world (for queries this class does not wrap).
+
+        A call through it that moves the robot (``resetJointState``...) must be followed by
+        :meth:`reset` or :meth:`restore_state` before :meth:`run`, whose first servo step takes
+        the joint states of the last :meth:`state`.
+        """
         return self._client
 
     def reset(self, q: np.ndarray, v: np.ndarray | None = None) -> None:
@@ -535,6 +543,7 @@ class H5World(World):
         self.time_s = 0.0
         self._push_steps = 0
         self._spring_torque = np.zeros(len(self._joints))
+        self._joint_states = None
 
     def save_state(self) -> int:
         """Save the physics state (PyBullet's ``saveState``, contact points included) in the
@@ -544,6 +553,7 @@ class H5World(World):
     def restore_state(self, state: int) -> None:
         """Go back to a state of :meth:`save_state`; bit-identical stepping from there."""
         self._client.restoreState(state)
+        self._joint_states = None
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         """Generalized position q (7+n,) and velocity v (6+n,) of the robot, read together
@@ -556,7 +566,7 @@ class H5World(World):
         body, n = self._body, len(self._joints)
         (c0, c1, c2), orn = self._get_base_pose(body)
         (u0, u1, u2), (w0, w1, w2) = self._get_base_velocity(body)
-        joints = self._get_joint_states(body, self._joints)
+        joints = self._joint_states = self._get_joint_states(body, self._joints)
         quat = quaternion_product(orn, self._inertial_quat_inv)
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rotation_rows(quat)
         p0, p1, p2 = self._inertial_offset
@@ -603,32 +613,47 @@ class H5World(World):
 
         The servo law is the module's (explicit spring, implicit damper), at every physics step;
         one call for a control step's physics steps saves the per-call lookups of :meth:`step`.
+        The first step takes the joint states :meth:`state` read, when nothing has moved since.
 
         Args:
             q_targets: joint angle targets, rad, (m, n) in :attr:`joint_names` order.
             v_targets: joint rate targets, rad/s, (m, n).
         """
-        c, body, joints, effort = self._client, self._body, self._joints, self._effort
-        kp, kd, limit = self.kp, self.kd, self._neg_effort
+        c, body, joints, effort = self._client, self._body, self._joints, self._effort_list
+        gains = list(zip(self.kp.tolist(), self.kd.tolist(), effort, strict=True))
         get_states, set_motors, step_simulation = self._get_joint_states, self._set_motors, c.stepSimulation
+        velocity_control, torque_control = p.VELOCITY_CONTROL, p.TORQUE_CONTROL
         dt = self.dt
-        spring = self._spring_torque
-        # Lists: PyBullet reads them faster than arrays, item by item.
-        for q_target, v_target, v_list in zip(q_targets, v_targets, v_targets.tolist(), strict=True):
-            states = get_states(body, joints)
-            q = np.array([s[0] for s in states])
-            qd = np.array([s[1] for s in states])
-            spring = np.minimum(np.maximum(kp * (q_target - q), limit), effort)
-            damper = np.minimum(kd * np.abs(v_target - qd), effort - np.abs(spring))
-            set_motors(body, joints, p.VELOCITY_CONTROL, targetVelocities=v_list, forces=damper.tolist())
-            set_motors(body, joints, p.TORQUE_CONTROL, forces=spring.tolist())
+        states = self._joint_states
+        spring: list[float] = []
+        # The PD law in floats, joint by joint: the same IEEE operations as numpy's elementwise
+        # ones on 30 numbers, without its per-call cost (PyBullet takes lists either way).
+        for q_row, v_row in zip(q_targets.tolist(), v_targets.tolist(), strict=True):
+            if states is None:
+                states = get_states(body, joints)
+            spring, damper = [], []
+            for (q, qd, _, _), q_target, v_target, (kp, kd, e) in zip(
+                states, q_row, v_row, gains, strict=True
+            ):
+                s = kp * (q_target - q)  # clip(k_p (q* - q), ±τ_max), NaN kept
+                s = -e if s < -e else s
+                s = e if s > e else s
+                d = kd * abs(v_target - qd)  # min(k_d |q̇* - q̇|, τ_max - |spring|)
+                r = e - abs(s)
+                spring.append(s)
+                damper.append(r if r < d else d)
+            states = None
+            set_motors(body, joints, velocity_control, targetVelocities=v_row, forces=damper)
+            set_motors(body, joints, torque_control, forces=spring)
             if self._push_steps > 0:
                 com = self._get_base_pose(body)[0]
                 c.applyExternalForce(body, -1, self._push_force, com, p.WORLD_FRAME)
                 self._push_steps -= 1
             step_simulation()
             self.time_s += dt
-        self._spring_torque = spring
+        self._joint_states = None
+        if spring:
+            self._spring_torque = np.array(spring)
 
     def joint_torque(self) -> np.ndarray:
         """Joint torques of the last physics step, N·m, (n,): the spring term plus the damper's."""
