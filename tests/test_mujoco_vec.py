@@ -175,11 +175,13 @@ def test_centres_of_pressure_match_the_world(short_walk: Path) -> None:
 
 
 def test_unsupported_options_fail_in_one_line(short_walk: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """A controller, another engine, sensor noise, a step before reset, a reset option that would
-    change the world or a missing MuJoCo: one clear line each."""
+    """A controller other than the torso compliance, gains without it, another engine, sensor noise,
+    a step before reset, a reset option that would change the world or a missing MuJoCo: one clear
+    line each."""
     cases: list[tuple[dict[str, Any], type[Exception], str]] = [
-        ({"engine": "mujoco", "controller": "torso_compliance"}, H5GymError, "controller=None"),
-        ({"engine": "mujoco", "compensator": True}, H5GymError, "controller=None"),
+        ({"engine": "mujoco", "controller": "dcm"}, H5GymError, "controller=None"),
+        ({"engine": "mujoco", "controller": "online"}, H5GymError, "vectorization_mode='sync'"),
+        ({"engine": "mujoco", "controller_gains": {"k_zmp": 1.0}}, H5GymError, "bare playback"),
         ({}, H5GymError, "engine='mujoco'"),
         ({"engine": "pybullet", "controller": None}, H5GymError, "engine='mujoco'"),
         ({"engine": "mujoco", "sensor_noise": 0.01}, EnvConfigError, "sensor_noise"),

@@ -17,7 +17,8 @@ beside it (:class:`~h5gym.wrappers.ControlledEnv`): ``"torso_compliance"`` (the 
 compensator, default) or None (bare playback); its gains via ``controller_gains={...}``. The older
 ``compensator=False`` and ``compensator_gains=`` mean ``controller=None`` and ``controller_gains=``.
 ``gymnasium.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point", engine="mujoco")``
-builds N bare-playback environments stepped together in MuJoCo (:mod:`h5gym.envs.vector`).
+builds N environments stepped together in MuJoCo (:mod:`h5gym.envs.vector`), in bare playback
+unless ``controller="torso_compliance"`` is given.
 ``gymnasium.make("H5Walk-v0")`` works after ``import h5gym``, and ``gymnasium.make("h5gym:H5Walk-v0")``
 imports h5gym on the fly. Registration does no work: episodes end at the end of the motion because
 the environment truncates itself (no ``TimeLimit``; ``env.unwrapped.max_episode_steps`` is the
@@ -82,19 +83,9 @@ def make_env(
     from h5gym.errors import H5GymError
     from h5gym.wrappers import ControlledEnv, TorsoCompliance
 
-    if compensator_gains is not None:
-        if controller_gains is not None:
-            raise H5GymError("give controller_gains or its older name compensator_gains, not both")
-        controller_gains = compensator_gains
-    if compensator is not None:
-        if controller is not _UNSET and (controller is None) == bool(compensator):
-            raise H5GymError(f"compensator={compensator} contradicts controller={controller!r}")
-        if controller is _UNSET:
-            controller = DEFAULT_CONTROLLER if compensator else None
-    if controller is _UNSET:
-        controller = DEFAULT_CONTROLLER
-    if controller is None and controller_gains:
-        raise H5GymError("controller gains given for bare playback (controller=None)")
+    controller, controller_gains = controller_choice(
+        controller, controller_gains, compensator, compensator_gains, default=DEFAULT_CONTROLLER
+    )
     env: gym.Env[Any, Any] = H5MotionEnv(motion, **kwargs)
     if controller is None:
         return env
@@ -113,6 +104,39 @@ def make_env(
     elif controller_gains:
         raise H5GymError("controller_gains go with a controller name, not a controller object")
     return ControlledEnv(env, controller)
+
+
+def controller_choice(
+    controller: Any,
+    controller_gains: Mapping[str, float] | None,
+    compensator: bool | None,
+    compensator_gains: Mapping[str, float] | None,
+    *,
+    default: str | None,
+) -> tuple[Any, Mapping[str, float] | None]:
+    """The controller and its gains of :func:`make_env`'s arguments, the older ``compensator``
+    switches folded in (``controller`` left out: ``default``).
+
+    Raises:
+        H5GymError: both gains' names, a contradicting ``compensator``, or gains for bare playback.
+    """
+    from h5gym.controllers import DEFAULT_CONTROLLER
+    from h5gym.errors import H5GymError
+
+    if compensator_gains is not None:
+        if controller_gains is not None:
+            raise H5GymError("give controller_gains or its older name compensator_gains, not both")
+        controller_gains = compensator_gains
+    if compensator is not None:
+        if controller is not _UNSET and (controller is None) == bool(compensator):
+            raise H5GymError(f"compensator={compensator} contradicts controller={controller!r}")
+        if controller is _UNSET:
+            controller = DEFAULT_CONTROLLER if compensator else None
+    if controller is _UNSET:
+        controller = default
+    if controller is None and controller_gains:
+        raise H5GymError("controller gains given for bare playback (controller=None)")
+    return controller, controller_gains
 
 
 def motion_controller_gains(motion: str | Path, controller: str) -> dict[str, float]:

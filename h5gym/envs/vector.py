@@ -47,7 +47,10 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from h5gym.controllers.torso_compliance import TorsoComplianceGains
 from h5gym.dynamics.kinematics import LIMIT_TOL_RAD
+from h5gym.dynamics.zmp import GRAVITY
+from h5gym.envs import _UNSET
 from h5gym.envs.config import EnvConfig
 from h5gym.envs.h5_motion import H5MotionEnv
 from h5gym.envs.perturbations import Push
@@ -60,12 +63,15 @@ from h5gym.sim.world import CONTACT_FORCE_THRESHOLD_N
 
 __all__ = ["SUPPORTED", "H5MotionVectorEnv", "make_vector_env"]
 
+#: The balance controller the vectorised environment runs (besides bare playback).
+CONTROLLER = "torso_compliance"
 #: What the vectorised environment plays, for its error messages.
-SUPPORTED = "bare playback (controller=None) with actions='torso' (joint_residual allowed) and pushes"
+SUPPORTED = (
+    f"bare playback (controller=None) or controller={CONTROLLER!r}, with actions='torso' "
+    "(joint_residual allowed) and pushes"
+)
 #: The reset options the vectorised environment takes (the others change the world per episode).
 RESET_OPTIONS_KEPT = ("push",)
-#: Marks "argument not given" (None is a value of ``controller``).
-_UNSET: Any = object()
 
 
 def make_vector_env(
@@ -80,20 +86,28 @@ def make_vector_env(
 ) -> H5MotionVectorEnv:
     """The ``vector_entry_point`` of the H5 environments: :class:`H5MotionVectorEnv`.
 
-    Takes the single environment's keyword arguments; ``engine="mujoco"`` is required and the
-    controller must be left out or None (the vectorised environment plays the motion bare).
+    Takes the single environment's keyword arguments; ``engine="mujoco"`` is required. The
+    controller is None (bare playback) unless given: ``"torso_compliance"`` (or the older
+    ``compensator=True``) is the one the vectorised environment runs, with ``controller_gains``
+    (default: the motion file's ``controller:`` block for it).
 
     Raises:
-        H5GymError: a controller, another engine or an unsupported option (one line, naming
-            what is supported).
+        H5GymError: another controller, another engine or an unsupported option (one line,
+            naming what is supported).
         EngineUnavailableError: MuJoCo is not installed (names ``make setup-mujoco``).
     """
-    given = controller is not _UNSET and controller is not None
-    if given or compensator or controller_gains or compensator_gains:
+    from h5gym.envs import controller_choice, motion_controller_gains
+
+    controller, controller_gains = controller_choice(
+        controller, controller_gains, compensator, compensator_gains, default=None
+    )
+    if controller not in (None, CONTROLLER):
         raise H5GymError(
-            f"the vectorised MuJoCo environment supports {SUPPORTED}, not a controller: pass "
-            "controller=None, or use gymnasium.make_vec(..., vectorization_mode='sync') for controllers"
+            f"the vectorised MuJoCo environment supports {SUPPORTED}, not controller={controller!r}: "
+            "use gymnasium.make_vec(..., vectorization_mode='sync') for the other controllers"
         )
+    if controller is not None and controller_gains is None:
+        controller_gains = motion_controller_gains(motion, controller)
     if kwargs.get("engine") != "mujoco":
         raise H5GymError(
             "vectorization_mode='vector_entry_point' steps MuJoCo worlds: pass engine='mujoco' "
@@ -104,7 +118,9 @@ def make_vector_env(
             "the vectorised MuJoCo environment needs the optional extra h5gym[mujoco] (the mujoco "
             "and numba packages): run `make setup-mujoco`"
         )
-    return H5MotionVectorEnv(num_envs, motion, **kwargs)
+    return H5MotionVectorEnv(
+        num_envs, motion, controller=controller, controller_gains=controller_gains, **kwargs
+    )
 
 
 class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
@@ -123,12 +139,29 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
 
     metadata: dict[str, Any] = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}  # noqa: RUF012
 
-    def __init__(self, num_envs: int, motion: str | Path = "walk", **kwargs: Any) -> None:
+    def __init__(
+        self,
+        num_envs: int,
+        motion: str | Path = "walk",
+        *,
+        controller: str | None = None,
+        controller_gains: Mapping[str, float] | None = None,
+        **kwargs: Any,
+    ) -> None:
         from h5gym.envs.vector_kernels import center_of_mass, contact_sensing, observe, servo_controls
         from h5gym.sim.mujoco_vec import MujocoBatch, add_env_sensors
 
         if int(num_envs) < 1:
             raise EnvConfigError(f"num_envs must be at least 1, got {num_envs}", field="num_envs")
+        if controller not in (None, CONTROLLER):
+            raise H5GymError(f"H5MotionVectorEnv: controller={controller!r}; it runs {SUPPORTED}")
+        #: The torso compliance's gains (None: bare playback).
+        self.controller_gains: TorsoComplianceGains | None = None
+        if controller is not None:
+            try:
+                self.controller_gains = TorsoComplianceGains.from_mapping(controller_gains or {})
+            except H5GymError as exc:
+                raise H5GymError(f"{motion}: controller.{controller}: {exc}") from None
         cfg = EnvConfig.from_kwargs(kwargs, where="H5MotionVectorEnv")
         _check_supported(cfg)
         world_options = {**(cfg.world_options or {}), "cold_start_runs": True, "spec_edit": add_env_sensors}
@@ -215,6 +248,21 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._push_steps = np.zeros(nenv, dtype=np.int64)
         self._pending: list[list[Push]] = [[] for _ in range(nenv)]
         self._next_push = np.full(nenv, math.inf)
+        #: The controller's torso offset applied at each environment's next step, m, (N, 2).
+        self._compensation = np.zeros((nenv, 2))
+        if self.controller_gains is not None:
+            from h5gym.envs.vector_kernels import torso_compliance
+
+            g = self.controller_gains
+            self._gains = np.array(
+                [g.k_zmp, g.k_p, g.k_d, g.zmp_filter_s, g.leak_rad_s, g.leak_damping, g.max_offset_m]
+            )
+            #: The torso compliance's state: p̄ (world, m), δ (m), δ̇ (m/s), p_cmd (world, m), (N, 2).
+            self._zmp_filtered, self._compliance_offset = np.zeros((nenv, 2)), np.zeros((nenv, 2))
+            self._compliance_rate, self._zmp_command = np.zeros((nenv, 2)), np.zeros((nenv, 2))
+            self._torso_compliance: Any = torso_compliance
+            self._pin_model = env.plan.robot.model
+            self._pin_data = self._pin_model.createData()
         self._rngs: list[np.random.Generator | None] = [None] * nenv
         self._options: dict[str, Any] = {}
         self._all = np.arange(nenv)
@@ -234,10 +282,10 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             self._q_servo, self._v_plan, np.zeros(1, dtype=np.int64), self._ramp, zero, zero,
             self._kp, self._kd, self.template.control_hz, controls,
         )  # fmt: skip
-        nenv = self.num_envs
+        nenv, none = self.num_envs, np.zeros(self.num_envs, dtype=bool)
         self._observe(
             self.batch.configuration(), np.zeros((nenv, self._n_actions)), np.zeros(nenv, dtype=np.int64),
-            np.zeros(nenv, dtype=bool),
+            none, restart=none, update=none,
         )  # fmt: skip
 
     # ----------------------------------------------------------------------------------------------
@@ -294,8 +342,15 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._reset_rows(rows)
         zero = np.zeros((self.num_envs, self._n_actions))
         now = np.minimum(self._k * self._sub, self._last)  # the reset ones at their first physics step
+        reset = np.zeros(self.num_envs, dtype=bool)
+        reset[rows] = True
         obs, info, _, _ = self._observe(
-            self.batch.configuration(), zero, now, np.ones(self.num_envs, dtype=bool)
+            self.batch.configuration(),
+            zero,
+            now,
+            np.ones(self.num_envs, dtype=bool),
+            restart=reset,
+            update=reset,
         )
         if mask is not None:
             mask.flags.writeable = False
@@ -320,6 +375,7 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._ik_failed[rows] = False
         self._push_steps[rows] = 0
         self._autoreset[rows] = False
+        self._compensation[rows] = 0.0
 
     # ----------------------------------------------------------------------------------------------
     # stepping
@@ -350,7 +406,7 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             a[resetting] = 0.0
         q = self.batch.configuration()
         end = np.minimum(self._k * self._sub, self._last)  # each one's physics step
-        obs, info, reward, fallen = self._observe(q, a, end, resetting)
+        obs, info, reward, fallen = self._observe(q, a, end, resetting, restart=resetting)
         truncated = (end >= self._last) & ~fallen & ~resetting
         terminated = fallen
         if any_resetting:
@@ -364,7 +420,7 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         sub, last = self._sub, self._last
         every = len(rows) == self.num_envs
         sel: Any = slice(None) if every else rows  # all of them: views, no gathers
-        offset = a[:, :2] * env.action_scale_m + 0.0  # + the controller's compensation, 0 here
+        offset = a[:, :2] * env.action_scale_m + self._compensation[sel]  # zeros in bare playback
         start = self._k[sel] * sub
         end = np.minimum(start + sub, last)
         correction = self._correction[sel]
@@ -427,12 +483,21 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     # sensing
 
     def _observe(
-        self, q: np.ndarray, action: np.ndarray, s: np.ndarray, resetting: np.ndarray
+        self,
+        q: np.ndarray,
+        action: np.ndarray,
+        s: np.ndarray,
+        resetting: np.ndarray,
+        *,
+        restart: np.ndarray,
+        update: np.ndarray | None = None,
     ) -> tuple[np.ndarray, dict[str, Any], np.ndarray, np.ndarray]:
         """Observations (N, n_obs) float32, info, rewards (N,) and falls (N,) of every
         sub-environment at configurations ``q`` (N, 7+n) after clipped actions (N, n_a), at
         physics steps ``s`` (N,), as :class:`H5MotionEnv <h5gym.envs.h5_motion.H5MotionEnv>`
-        computes them one by one (no fall test for the ``resetting`` ones, (N,))."""
+        computes them one by one (no fall test for the ``resetting`` ones, (N,)); then the torso
+        compliance's next offsets of the ``update`` ones (None: all), its episode started again
+        for the ``restart`` ones ((N,) each)."""
         nenv = self.num_envs
         total_force, total_moment, zmp = np.empty((nenv, 3)), np.empty((nenv, 3)), np.empty((nenv, 3))
         force = np.empty((nenv, len(self._patch_columns)))
@@ -455,7 +520,10 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
                 self._support_normal[nearest[slanted]],
             )
         cog = np.empty((nenv, 3))
-        self._center_of_mass(q, *self._cog_tables, cog)
+        if self.controller_gains is None:
+            self._center_of_mass(q, *self._cog_tables, cog)
+        else:  # Pinocchio's, as the single environment's: it enters the controller's command
+            cog_velocity = self._pinocchio_cog(q, cog)
         fallen = np.empty(nenv, dtype=bool)
         terms = np.empty((len(REWARD_TERMS), nenv))
         reward = np.empty(nenv)
@@ -482,12 +550,81 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             "ik_failed": self._ik_failed.copy(),
             **rewards,
         }
+        if self.controller_gains is not None:
+            values.update(self._control(values, cog_velocity, row, restart, update))
         info: dict[str, Any] = {}
         mask = self._mask
         for key, value in values.items():
             info[key] = value
             info["_" + key] = mask
         return obs, info, reward, fallen
+
+    def _pinocchio_cog(self, q: np.ndarray, cog: np.ndarray) -> np.ndarray:
+        """Pinocchio's COG of configurations ``q`` (N, 7+n), written into ``cog`` (N, 3), and its
+        velocity (N, 3) (world, m, m/s), world by world as the single environment computes them
+        (the root's linear velocity turned into the root frame as :meth:`MujocoWorld.state
+        <h5gym.sim.mujoco_world.MujocoWorld.state>` turns it)."""
+        from h5gym.sim.mujoco_world import _rotation
+
+        model, data, center_of_mass = self._pin_model, self._pin_data, pin.centerOfMass
+        v = self.batch.velocity()
+        velocity = np.empty_like(cog)
+        for i, (qi, vi) in enumerate(zip(q, v, strict=True)):
+            vi[:3] = _rotation(qi[3:7]).T @ vi[:3]
+            cog[i] = center_of_mass(model, data, qi, vi)
+            velocity[i] = data.vcom[0]
+        return velocity
+
+    def _control(
+        self,
+        values: dict[str, Any],
+        cog_velocity: np.ndarray,
+        row: np.ndarray,
+        restart: np.ndarray,
+        update: np.ndarray | None,
+    ) -> dict[str, Any]:
+        """The torso compliance after a step (its ``update`` environments; ``restart``: their
+        episode starts), from the step's ``values`` (``info``) and plan ``row`` s: the next
+        step's compensation, and the ``info`` entries of the single environment with the
+        controller."""
+        k_cog, cog_height = (row[:, lo:hi] for lo, hi in self._row_slices[4:])
+        if update is None:
+            state = (self._zmp_filtered, self._compliance_offset, self._compliance_rate, self._zmp_command)
+        else:
+            state = tuple(
+                x[update]
+                for x in (
+                    self._zmp_filtered,
+                    self._compliance_offset,
+                    self._compliance_rate,
+                    self._zmp_command,
+                )
+            )
+        sel: Any = slice(None) if update is None else update
+        self._torso_compliance(
+            restart[sel], values["zmp_measured"][sel], values["zmp_desired"][sel], values["cog"][sel],
+            values["cog_desired"][sel], cog_velocity[sel], values["cog_velocity_desired"][sel],
+            np.ascontiguousarray(cog_height[sel, 0]), k_cog[sel], self._gains, 1.0 / self.template.control_hz,
+            GRAVITY, *state,
+        )  # fmt: skip
+        if update is not None:
+            for x, y in zip(
+                (self._zmp_filtered, self._compliance_offset, self._compliance_rate, self._zmp_command),
+                state,
+                strict=True,
+            ):
+                x[update] = y
+        applied = self._compensation.copy()
+        self._compensation[sel] = self._compliance_offset[sel]
+        return {
+            "cog_velocity": cog_velocity,
+            "cog_height_m": cog_height[:, 0].copy(),
+            "k_cog": k_cog,
+            "compensation_m": applied,
+            "zmp_filtered": self._zmp_filtered.copy(),
+            "zmp_command": self._zmp_command.copy(),
+            "compensation_next_m": self._compliance_offset.copy(),
+        }
 
     def close_extras(self, **kwargs: Any) -> None:
         """Close the template environment."""

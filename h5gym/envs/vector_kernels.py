@@ -442,3 +442,80 @@ def contact_sensing(
             zmp[i, 2] = h
         else:
             zmp[i, 0] = zmp[i, 1] = zmp[i, 2] = math.nan
+
+
+@njit(cache=True)
+def torso_compliance(
+    restart: np.ndarray,
+    zmp: np.ndarray,
+    zmp_desired: np.ndarray,
+    cog: np.ndarray,
+    cog_desired: np.ndarray,
+    cog_velocity: np.ndarray,
+    cog_velocity_desired: np.ndarray,
+    cog_height: np.ndarray,
+    k_cog: np.ndarray,
+    gains: np.ndarray,
+    dt: float,
+    gravity: float,
+    filtered: np.ndarray,
+    offset: np.ndarray,
+    rate: np.ndarray,
+    command: np.ndarray,
+) -> None:
+    """:class:`~h5gym.controllers.torso_compliance.TorsoComplianceController` of N environments
+    after their step, bit for bit: the ZMP filter, the inverted pendulum's ZMP command and the
+    tracker's next torso offset.
+
+    Args:
+        restart: the environments whose episode starts at this step (the controller's ``reset``:
+            offset and rate zeroed, the filter started at the measured ZMP, the desired one if
+            airborne), (N,).
+        zmp, zmp_desired, cog, cog_desired, cog_velocity, cog_velocity_desired: the step's
+            ``info`` entries of those names, world, m and m/s, (N, 3) (the ZMP NaN: airborne).
+        cog_height: the plan's COG height z_c, m, (N,); ``k_cog``: the plan's Δtorso/Δcog, (N, 2).
+        gains: k_zmp, k_p, k_d, zmp_filter_s, leak_rad_s, leak_damping, max_offset_m.
+        dt: the control period Δt, s; ``gravity``: g, m/s².
+        filtered, offset, rate: the state, in and out, (N, 2): p̄ (world, m), δ (m), δ̇ (m/s).
+        command: out, the commanded ZMP p_cmd, world, m, (N, 2).
+    """
+    k_zmp, k_p, k_d, tau, w, zeta, bound = (
+        gains[0],
+        gains[1],
+        gains[2],
+        gains[3],
+        gains[4],
+        gains[5],
+        gains[6],
+    )
+    for i in range(zmp.shape[0]):
+        mx, my = zmp[i, 0], zmp[i, 1]
+        measured = math.isfinite(mx) and math.isfinite(my)
+        if restart[i]:  # ZmpTracker.reset
+            offset[i, 0] = offset[i, 1] = 0.0
+            rate[i, 0] = rate[i, 1] = 0.0
+            if measured:
+                filtered[i, 0], filtered[i, 1] = mx, my
+            else:
+                filtered[i, 0], filtered[i, 1] = zmp_desired[i, 0], zmp_desired[i, 1]
+        if measured:  # ZmpTracker.filter
+            alpha = dt / (tau + dt)
+            zx, zy = filtered[i, 0], filtered[i, 1]
+            filtered[i, 0], filtered[i, 1] = zx + alpha * (mx - zx), zy + alpha * (my - zy)
+        omega0_sq = gravity / max(cog_height[i], 1e-3)
+        for axis in range(2):  # the pendulum's command, then ZmpTracker.track
+            command[i, axis] = (
+                zmp_desired[i, axis]
+                + k_p * (cog[i, axis] - cog_desired[i, axis])
+                + k_d * (cog_velocity[i, axis] - cog_velocity_desired[i, axis])
+            )
+            error = command[i, axis] - filtered[i, axis]
+            acc = (
+                -k_zmp * k_cog[i, axis] * omega0_sq * error
+                - 2.0 * zeta * w * rate[i, axis]
+                - w * w * offset[i, axis]
+            )
+            r = rate[i, axis] + dt * acc
+            x = offset[i, axis] + dt * r
+            offset[i, axis] = min(max(x, -bound), bound)
+            rate[i, axis] = 0.0 if offset[i, axis] != x else r
