@@ -2,35 +2,43 @@
 
 ``gymnasium.make_vec("H5Walk-v0", num_envs=N, vectorization_mode="vector_entry_point",
 engine="mujoco")`` builds :class:`H5MotionVectorEnv`: a :class:`gymnasium.vector.VectorEnv` of N
-copies of :class:`~h5gym.envs.h5_motion.H5MotionEnv` in bare playback whose physics is one
-``mujoco.rollout`` call per control step for all N worlds (:class:`~h5gym.sim.mujoco_vec.MujocoBatch`)
-and whose servo targets, torso-offset IK, sensing, observation, reward and fall test loop over the N
+copies of :class:`~h5gym.envs.h5_motion.H5MotionEnv`, in bare playback or (``controller=
+"torso_compliance"``) with the paper's torso compliance, whose physics is one ``mujoco.rollout``
+call per control step for all N worlds (:class:`~h5gym.sim.mujoco_vec.MujocoBatch`) and whose servo
+targets, torso-offset IK, sensing, observation, reward, fall test and controller loop over the N
 worlds in compiled kernels (:mod:`h5gym.envs.vector_kernels`, numba: one call each per step for all
 of them). The sole sensing comes from MuJoCo's own sensors
 (:func:`~h5gym.sim.mujoco_vec.add_env_sensors`).
 
-Each sub-environment is the single environment with ``engine="mujoco", controller=None`` and
-``world_options={"cold_start_runs": True}`` (the solver's warm start cleared at each control step,
-as a rollout starts): same spaces, same episodes for the same seeds and actions
-(tests/test_mujoco_vec.py): the states, terminations, truncations and observations bit for bit,
-``info["cog"]`` to 1e-12 m (the kernel's forward kinematics against Pinocchio's) and the rewards
-to 1e-12 (the sensed wrench summed by MuJoCo's sensors, the errors' norms).
+In bare playback each sub-environment is the single environment with ``engine="mujoco",
+controller=None`` and ``world_options={"cold_start_runs": True}`` (the solver's warm start cleared
+at each control step, as a rollout starts): same spaces, same episodes for the same seeds and
+actions (tests/test_mujoco_vec.py): the states, terminations, truncations and observations bit for
+bit, ``info["cog"]`` to 1e-12 m (the kernel's forward kinematics against Pinocchio's) and the
+rewards to 1e-12 (the sensed wrench summed by MuJoCo's sensors, the errors' norms). With the
+torso compliance it is that environment with ``controller="torso_compliance"`` (same gains, the
+motion file's by default) to rounding: the controller feeds the sensed ZMP, whose last bits
+differ, back into the physics (about 1e-14 m in the positions and offsets of walks that do not
+fall, the same terminations and truncations; tests/test_vector_controller.py); its COG and COG
+velocity are Pinocchio's, world by world, as the single environment's.
 Autoreset is Gymnasium's next-step mode (``metadata["autoreset_mode"]``): the step after an episode
 ends resets that environment and ignores its action (reward 0, not terminated, not truncated).
 
-Supported: bare playback, ``actions="torso"`` with or without ``joint_residual``, fixed and random
-pushes, ``mass_scale``, ``floor_friction``, the servo and reward knobs, ``world_options``. Not
-supported (one clear error at construction): a balance controller, sensor noise, model and floor
-errors drawn per episode (``link_mass_error``, ``floor_height_error_m``), the ``torso+feet`` and
-``torso+step`` actions, rendering, robots with numerically solved limbs or with joints other than
-a free-flyer root and revolute ones.
+Supported: bare playback and the torso compliance, ``actions="torso"`` with or without
+``joint_residual``, fixed and random pushes, ``mass_scale``, ``floor_friction``, the servo and
+reward knobs, ``world_options``. Not supported (one clear error at construction): another balance
+controller, sensor noise, model and floor errors drawn per episode (``link_mass_error``,
+``floor_height_error_m``), the ``torso+feet`` and ``torso+step`` actions, rendering, robots with
+numerically solved limbs or with joints other than a free-flyer root and revolute ones.
 
 Per step, ``info`` holds per-environment arrays (each with Gymnasium's ``_key`` mask): ``time_s``,
 ``zmp_measured``, ``zmp_desired``, ``cog``, ``cog_desired``, ``cog_velocity_desired``,
 ``torso_position``, ``torso_position_desired``, ``torso_offset_m``, ``normal_force``, ``fallen``,
-``ik_failed`` and the reward terms, as the single environment's keys of those names (the
-patches' centres of pressure: :meth:`MujocoBatch.cop <h5gym.sim.mujoco_vec.MujocoBatch.cop>` of
-:attr:`H5MotionVectorEnv.batch`; the measured COG velocity is not computed).
+``ik_failed`` and the reward terms, and with the torso compliance ``cog_velocity``,
+``cog_height_m``, ``k_cog``, ``compensation_m``, ``zmp_filtered``, ``zmp_command`` and
+``compensation_next_m``, as the single environment's keys of those names (the patches' centres of
+pressure: :meth:`MujocoBatch.cop <h5gym.sim.mujoco_vec.MujocoBatch.cop>` of
+:attr:`H5MotionVectorEnv.batch`; in bare playback the measured COG velocity is not computed).
 """
 
 from __future__ import annotations
@@ -124,17 +132,21 @@ def make_vector_env(
 
 
 class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
-    """N H5 environments in bare playback, their MuJoCo worlds stepped by one rollout per step.
+    """N H5 environments, their MuJoCo worlds stepped by one rollout per step.
 
     See the module docstring for what it supports, its ``info`` and its autoreset.
 
     Args:
         num_envs: number of sub-environments N (≥ 1).
         motion: built-in motion name, motion file (YAML) or trajectory file (.npz).
+        controller: None (bare playback) or ``"torso_compliance"``.
+        controller_gains: the torso compliance's gains
+            (:class:`~h5gym.controllers.torso_compliance.TorsoComplianceGains`; default ones).
         **kwargs: fields of :class:`~h5gym.envs.config.EnvConfig` (``engine="mujoco"``).
 
     Raises:
         EnvConfigError: an unknown, out-of-range or unsupported keyword argument.
+        H5GymError: another controller or an unknown gain.
     """
 
     metadata: dict[str, Any] = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}  # noqa: RUF012
