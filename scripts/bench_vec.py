@@ -1,9 +1,10 @@
 """Benchmark: the vectorised MuJoCo environment against its mj_step floor and the single environments.
 
-In one process, for the walk at the default rates (1 kHz physics, 200 Hz control), bare playback:
+In one process, for the walk at the default rates (1 kHz physics, 200 Hz control):
 ``gymnasium.make_vec("H5Walk-v0", num_envs=N, vectorization_mode="vector_entry_point",
-engine="mujoco")`` for each N, with zero actions and with random ones (one per environment,
-uniform in ±0.3 of the action box, held: every step solves the legs' IK), against
+engine="mujoco")`` for each N, in bare playback with zero actions and with random ones (one per
+environment, uniform in ±0.3 of the action box, held: every step solves the legs' IK), and with
+the torso compliance (``controller="torso_compliance"``) and random actions, against
 
 - its floor, ``mj_step`` alone on the same model for the same N worlds and simulated time: the
   run's controls (recorded from the batch's calls) replayed by one ``mujoco.rollout`` over the N
@@ -13,7 +14,7 @@ uniform in ±0.3 of the action box, held: every step solves the legs' IK), again
   the warm start cleared at each control step), checked to end in the run's final states bit for
   bit: what the environment's Python adds is its time over this replay;
 - the single environments (``gymnasium.make``, one world per Python call), PyBullet and MuJoCo,
-  with the same kind of action.
+  with the same kind of action and controller.
 
 Every figure is this process's CPU time (``time.process_time``); the environment, its floor and
 the replay are measured chunk by chunk in turn (a shared machine's load weighs on the three
@@ -48,6 +49,12 @@ ENV_ID = "H5Walk-v0"
 
 #: Largest entry of the constant random actions (white noise in the whole box makes the walk fall).
 ACTION_SCALE = 0.3
+#: The configurations measured: (actions, controller) by name.
+CONFIGS: dict[str, tuple[str, str | None]] = {
+    "zero action": ("zero", None),
+    "random action": ("random", None),
+    "random action, torso compliance": ("random", "torso_compliance"),
+}
 
 
 def actions_for(kind: str, num_envs: int, steps: int, dim: int) -> np.ndarray:
@@ -59,9 +66,9 @@ def actions_for(kind: str, num_envs: int, steps: int, dim: int) -> np.ndarray:
     return np.repeat(drawn, steps, axis=0).astype(np.float32)
 
 
-def single_run(engine: str, kind: str, steps: int) -> float:
-    """CPU s per control step of the single bare environment of ``engine``."""
-    env = gym.make(ENV_ID, engine=engine, controller=None)
+def single_run(engine: str, kind: str, controller: str | None, steps: int) -> float:
+    """CPU s per control step of the single environment of ``engine`` with ``controller``."""
+    env = gym.make(ENV_ID, engine=engine, controller=controller)
     env.reset(seed=0)
     actions = actions_for(kind, 1, steps, env.action_space.shape[0])[:, 0]
     try:
@@ -75,7 +82,7 @@ def single_run(engine: str, kind: str, steps: int) -> float:
         env.close()
 
 
-def vector_run(num_envs: int, kind: str, steps: int, chunk: int) -> dict[str, float]:
+def vector_run(num_envs: int, kind: str, controller: str | None, steps: int, chunk: int) -> dict[str, float]:
     """CPU s per environment and control step of the vectorised environment, of its floor (one
     rollout per chunk of ``chunk`` control steps) and of its physics replayed (one rollout per
     control step), the three measured chunk by chunk in turn (each chunk's floor and replay right
@@ -84,7 +91,13 @@ def vector_run(num_envs: int, kind: str, steps: int, chunk: int) -> dict[str, fl
     import mujoco
     from mujoco import rollout
 
-    venv = gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point", engine="mujoco")
+    venv = gym.make_vec(
+        ENV_ID,
+        num_envs=num_envs,
+        vectorization_mode="vector_entry_point",
+        engine="mujoco",
+        controller=controller,
+    )
     venv.reset(seed=0)
     batch = venv.unwrapped.batch  # type: ignore[attr-defined]
     recorded: list[np.ndarray] = []
@@ -166,20 +179,19 @@ def main() -> int:
     ap.add_argument("--no-doc", action="store_true")
     args = ap.parse_args()
     load = os.getloadavg()[0]
-    kinds = ("zero", "random")
-    single: dict[str, list[float]] = {f"{e}/{k}": [] for e in ("pybullet", "mujoco") for k in kinds}
-    vector: dict[str, list[dict[str, float]]] = {f"{n}/{k}": [] for n in args.envs for k in kinds}
+    single: dict[str, list[float]] = {f"{e}/{c}": [] for e in ("pybullet", "mujoco") for c in CONFIGS}
+    vector: dict[str, list[dict[str, float]]] = {f"{n}/{c}": [] for n in args.envs for c in CONFIGS}
     for _ in range(args.repeat):
-        for kind in kinds:
+        for config, (kind, controller) in CONFIGS.items():
             for engine in ("pybullet", "mujoco"):
-                single[f"{engine}/{kind}"].append(single_run(engine, kind, args.steps))
+                single[f"{engine}/{config}"].append(single_run(engine, kind, controller, args.steps))
             for n in args.envs:
-                vector[f"{n}/{kind}"].append(vector_run(n, kind, args.steps, args.chunk))
+                vector[f"{n}/{config}"].append(vector_run(n, kind, controller, args.steps, args.chunk))
             load = max(load, os.getloadavg()[0])
     med = {key: float(np.median(v)) for key, v in single.items()}
     rows, summary = [], {}
     for key, runs in vector.items():
-        n, kind = key.split("/")
+        n, config = key.split("/")
 
         def median(name: str, runs: list[dict[str, float]] = runs) -> float:
             return float(np.median([r[name] for r in runs]))
@@ -192,27 +204,27 @@ def main() -> int:
             "replay_s": replay,
             "env_over_floor": ratio,
             "replay_identical": all(r["replay_identical"] == 1.0 for r in runs),
-            "x_pybullet": med[f"pybullet/{kind}"] / env,
-            "x_mujoco": med[f"mujoco/{kind}"] / env,
+            "x_pybullet": med[f"pybullet/{config}"] / env,
+            "x_mujoco": med[f"mujoco/{config}"] / env,
         }
         rows.append(
             [
                 n,
-                f"{kind} action",
+                config,
                 round(1.0 / floor, 1),
                 round(1.0 / env, 1),
                 round(ratio, 3),
                 round(replay / floor, 3),
-                round(med[f"pybullet/{kind}"] / env, 2),
-                round(med[f"mujoco/{kind}"] / env, 2),
+                round(med[f"pybullet/{config}"] / env, 2),
+                round(med[f"mujoco/{config}"] / env, 2),
                 f"{floor * 1e6:.0f} / {(replay - floor) * 1e6:.0f} / {(env - replay) * 1e6:.0f}",
             ]
         )
-    singles = ", ".join(f"{key.replace('/', ', ')} action {1.0 / value:.1f}" for key, value in med.items())
+    singles = ", ".join(f"{key.replace('/', ', ')} {1.0 / value:.1f}" for key, value in med.items())
     text = table(
         [
             "N",
-            "actions",
+            "actions, controller",
             "mj_step floor, control steps per CPU s per env",
             "vector env, control steps per CPU s per env",
             "vector env / floor",
@@ -253,12 +265,13 @@ def main() -> int:
                     f"`{command}` on {machine()} (load average up to {load:.1f} during the run; "
                     "every figure is the process's CPU time): "
                     f'`gymnasium.make_vec("{ENV_ID}", num_envs=N, vectorization_mode="vector_entry_point", '
-                    'engine="mujoco")`, bare playback, 1 kHz physics, 200 Hz control, '
+                    'engine="mujoco")`, 1 kHz physics, 200 Hz control, '
                     f"{args.steps} control steps per run, medians of {args.repeat} repeats (the "
-                    "configurations alternate within each repeat), zero actions or random ones "
-                    f"(one per environment, uniform in ±{ACTION_SCALE} of the action box, held: every "
-                    "step solves the legs' IK for a torso offset of up to "
-                    f"{ACTION_SCALE * 30:.0f} mm). Floor: `mj_step` alone on the same model for "
+                    "configurations alternate within each repeat): bare playback with zero actions or "
+                    f"random ones (one per environment, uniform in ±{ACTION_SCALE} of the action box, held: "
+                    "every step solves the legs' IK for a torso offset of up to "
+                    f"{ACTION_SCALE * 30:.0f} mm), and the torso compliance (`controller="
+                    '"torso_compliance"`) with the random ones. Floor: `mj_step` alone on the same model for '
                     "the same N worlds and simulated time, the run's controls replayed by one "
                     f"`mujoco.rollout` over the N worlds per chunk of {args.chunk} control steps, "
                     "without outputs, each chunk's floor and replay measured right after the "
@@ -268,7 +281,7 @@ def main() -> int:
                     "controls replayed by one rollout call per control step (the environment's "
                     "physics, warm start cleared at each call; it ends in the run's final states "
                     f"bit for bit: {'yes' if identical else 'NO'}). Single environments "
-                    f"(`gymnasium.make`, bare), control steps per CPU s: {singles}.",
+                    f"(`gymnasium.make`, the same controller), control steps per CPU s: {singles}.",
                     "",
                     text,
                 ]
