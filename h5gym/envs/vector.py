@@ -600,32 +600,23 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         step's compensation, and the ``info`` entries of the single environment with the
         controller."""
         k_cog, cog_height = (row[:, lo:hi] for lo, hi in self._row_slices[4:])
-        if update is None:
-            state = (self._zmp_filtered, self._compliance_offset, self._compliance_rate, self._zmp_command)
-        else:
-            state = tuple(
-                x[update]
-                for x in (
-                    self._zmp_filtered,
-                    self._compliance_offset,
-                    self._compliance_rate,
-                    self._zmp_command,
-                )
-            )
-        sel: Any = slice(None) if update is None else update
-        self._torso_compliance(
-            restart[sel], values["zmp_measured"][sel], values["zmp_desired"][sel], values["cog"][sel],
-            values["cog_desired"][sel], cog_velocity[sel], values["cog_velocity_desired"][sel],
-            np.ascontiguousarray(cog_height[sel, 0]), k_cog[sel], self._gains, 1.0 / self.template.control_hz,
-            GRAVITY, *state,
+        sel = self._mask if update is None else update  # gathered: contiguous, one compiled kernel
+        kept = (self._zmp_filtered, self._compliance_offset, self._compliance_rate, self._zmp_command)
+        state = tuple(x[sel] for x in kept)
+        inputs = (
+            values["zmp_measured"], values["zmp_desired"], values["cog"], values["cog_desired"], cog_velocity,
+            values["cog_velocity_desired"], cog_height[:, 0], k_cog,
         )  # fmt: skip
-        if update is not None:
-            for x, y in zip(
-                (self._zmp_filtered, self._compliance_offset, self._compliance_rate, self._zmp_command),
-                state,
-                strict=True,
-            ):
-                x[update] = y
+        self._torso_compliance(
+            restart[sel],
+            *(x[sel] for x in inputs),
+            self._gains,
+            1.0 / self.template.control_hz,
+            GRAVITY,
+            *state,
+        )
+        for x, y in zip(kept, state, strict=True):
+            x[sel] = y
         applied = self._compensation.copy()
         self._compensation[sel] = self._compliance_offset[sel]
         return {
