@@ -563,7 +563,7 @@ class H5World(World):
         v: root linear and angular velocity in the root frame, m/s and rad/s (Pinocchio's
         free-flyer convention), then joint rates, rad/s.
         """
-        body, n = self._body, len(self._joints)
+        body = self._body
         (c0, c1, c2), orn = self._get_base_pose(body)
         (u0, u1, u2), (w0, w1, w2) = self._get_base_velocity(body)
         joints = self._joint_states = self._get_joint_states(body, self._joints)
@@ -577,19 +577,19 @@ class H5World(World):
         e0 = u0 - (w1 * l2 - w2 * l1)  # root origin velocity, world
         e1 = u1 - (w2 * l0 - w0 * l2)
         e2 = u2 - (w0 * l1 - w1 * l0)
-        q = np.empty(7 + n)
-        q[:7] = (c0 - l0, c1 - l1, c2 - l2, *quat)
-        q[7:] = [s[0] for s in joints]
-        v = np.empty(6 + n)
-        v[:6] = (
-            r00 * e0 + r10 * e1 + r20 * e2,
-            r01 * e0 + r11 * e1 + r21 * e2,
-            r02 * e0 + r12 * e1 + r22 * e2,
-            r00 * w0 + r10 * w1 + r20 * w2,
-            r01 * w0 + r11 * w1 + r21 * w2,
-            r02 * w0 + r12 * w1 + r22 * w2,
+        # One list per vector, one array each: numpy's calls cost more than the floats here.
+        q = np.array([c0 - l0, c1 - l1, c2 - l2, *quat, *[s[0] for s in joints]])
+        v = np.array(
+            [
+                r00 * e0 + r10 * e1 + r20 * e2,
+                r01 * e0 + r11 * e1 + r21 * e2,
+                r02 * e0 + r12 * e1 + r22 * e2,
+                r00 * w0 + r10 * w1 + r20 * w2,
+                r01 * w0 + r11 * w1 + r21 * w2,
+                r02 * w0 + r12 * w1 + r22 * w2,
+                *[s[1] for s in joints],
+            ]
         )
-        v[6:] = [s[1] for s in joints]
         return q, v
 
     def cog(self) -> np.ndarray:
