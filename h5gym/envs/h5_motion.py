@@ -387,6 +387,7 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
             for c in (plan.traj.zmp_ref, plan.cog, plan.cog_velocity, plan.torso, plan.k_cog, plan.cog_height)
         ]
         self._plan_rows = np.hstack(columns)
+        self._plan_row_list: list[list[float]] = self._plan_rows.tolist()
         #: Samples whose desired ZMP is on a slanted (or plural-plane) support plane, where the
         #: measured ZMP is taken on that plane, for motions whose trajectory asks for it
         #: (meta ``zmp_plane: support``, :data:`ZMP_ON_SUPPORT_PLANE`); elsewhere on the floor.
@@ -560,11 +561,16 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         if self._world is None:
             raise H5GymError("call reset() before step()")
         world = self._world
-        a = np.asarray(action, dtype=np.float64).reshape(self.action_space.shape)
-        if not np.isfinite(a).all():
-            raise H5GymError(f"step: the action has non-finite entries: {a.tolist()}")
-        a = np.minimum(np.maximum(a, -1.0), 1.0)
-        offset = a[:2] * self.action_scale_m + np.asarray(self.compensation_m, dtype=np.float64).reshape(2)
+        # The action's checks, clip and torso offset in floats: a few numbers, where numpy's
+        # per-call cost is the whole cost (the same IEEE operations, the same values).
+        a_list = np.asarray(action, dtype=np.float64).reshape(self.action_space.shape).tolist()
+        if not all(map(math.isfinite, a_list)):
+            raise H5GymError(f"step: the action has non-finite entries: {a_list}")
+        clipped = [-1.0 if x < -1.0 else 1.0 if x > 1.0 else x for x in a_list]
+        a = np.array(clipped)
+        c0, c1 = np.asarray(self.compensation_m, dtype=np.float64).reshape(2).tolist()
+        scale = self.action_scale_m
+        offset = np.array([clipped[0] * scale + c0, clipped[1] * scale + c1])
         last = self._last_step
         start = self._k * self.substeps
         end = min(start + self.substeps, last)
@@ -637,7 +643,9 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         f = self._t_list[s] / self._plan_dt
         i = min(int(f), self._n_samples - 2)
         frac = f - i
-        row = (1.0 - frac) * self._plan_rows[i] + frac * self._plan_rows[i + 1]
+        # The interpolation in floats (numpy's elementwise products and sum, rounded alike).
+        keep = 1.0 - frac
+        row = np.array([keep * x + frac * y for x, y in zip(*self._plan_row_list[i : i + 2], strict=True)])
         nearest = i + 1 if frac > 0.5 else i
         zmp_desired, cog_desired, cog_velocity_desired, torso_desired, k_cog, cog_height = (
             row[a:b] for a, b in self._plan_row_slices
@@ -647,8 +655,8 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         floor_true = sensing.zmp
         slanted = bool(self._slanted[nearest])
         zmp_true = sensing.zmp_on(zmp_desired, self._support_normal[nearest]) if slanted else floor_true
-        cop = sensing.cop.copy()  # zeros, not NaN, for unloaded patches (gymnasium compares infos)
-        cop[cop != cop] = 0.0
+        # zeros, not NaN, for unloaded patches (gymnasium compares infos)
+        cop = np.array([[0.0 if x != x else x for x in c] for c in sensing.cop.tolist()])
         zmp, force, q_meas, v_meas = self._noise.measure(self.np_random, zmp_true, sensing.normal_force, q, v)
         cog = pin.centerOfMass(self._model, self._data, q_meas, v_meas)
         cog_vel = self._data.vcom[0].copy()
