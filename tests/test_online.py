@@ -379,6 +379,55 @@ def test_step_timing_lands_sooner_when_the_legs_cannot_follow_the_moved_foothold
         assert before[j].land_s - controller._steps[j].land_s == pytest.approx(report["touchdown_sooner_s"])
 
 
+@pytest.mark.slow
+def test_a_swing_is_over_its_foothold_within_its_lead() -> None:
+    """``swing_lead`` 0.5: every swing sole is over its foothold (x, y) from half its swing to its
+    touchdown, the heights the plan's, nothing moved before the lift-off; a foothold moved
+    mid-swing is reached half-way through what is left of the swing (where the plugin's path is
+    still centimetres short), monotone, the path before the move kept. With 1 the sole follows
+    the plugin's rebuilt path (independently: ``with_footholds`` of the moved steps minus the plan)."""
+    runs = {lead: _mid_swing(step_adjustment=0.0, swing_lead=lead) for lead in (1.0, 0.5)}
+    running, info, plan = runs[0.5]
+    now, dt = info["time_s"], plan.traj.dt
+    for step in running._steps:
+        planned = plan.wbt.end_effectors[step.limb].position
+        lift, land = round(step.lift_s / dt), round(step.land_s / dt)
+        sole = planned + running._feet[step.limb]
+        half = lift + int(np.ceil(0.5 * (land - lift)))
+        assert np.allclose(sole[half : land + 1, :2], step.position, atol=1e-12)
+        assert np.array_equal(running._feet[step.limb][:, 2], np.zeros(len(plan.t)))
+    first = running._steps[0]
+    assert not running._feet[first.limb][: round(first.lift_s / dt) + 1].any()
+    j = next(k for k, s in enumerate(running._steps) if s.lift_s < now < s.land_s)
+    step = running._steps[j]
+    assert running._stepping is not None
+    plugin, params = running._stepping
+    moved = [
+        replace(s, position=(s.position[0], s.position[1] - 0.1)) if k >= j else s
+        for k, s in enumerate(running._steps)
+    ]
+    rebuilt = plugin.with_footholds(params, plan.robot, list(plan.scene), dt, moved, balance=False)
+    planned = plan.wbt.end_effectors[step.limb].position
+    expected = rebuilt.end_effectors[step.limb].position[: len(plan.t)] - planned
+    ia, ib = int(np.ceil(now / dt - 1e-9)), round(step.land_s / dt)
+    mid = ia + int(np.ceil(0.5 * (ib - ia)))
+    assert abs(expected[mid, 1] - expected[ib, 1]) > 0.015
+    for lead, (run, _, _) in runs.items():
+        controller = _same_state(run)
+        before = controller._feet[step.limb]
+        controller.move_footholds(j, (0.0, -0.1), now)
+        path = controller._feet[step.limb]
+        if lead == 1.0:
+            assert np.array_equal(path, expected)
+            continue
+        assert np.array_equal(path[:ia], before[:ia]) and np.allclose(
+            path[ia, :2], before[ia, :2], atol=1e-12
+        )
+        assert np.allclose(planned[mid : ib + 1, :2] + path[mid : ib + 1, :2], moved[j].position, atol=1e-12)
+        assert np.all(np.diff(planned[ia : mid + 1, 1] + path[ia : mid + 1, 1]) <= 1e-12)
+        assert np.allclose(path[:, 2], expected[:, 2], atol=1e-12)
+
+
 def test_online_bad_settings_are_one_clear_error() -> None:
     with pytest.raises(H5GymError, match="shorter than one step"):
         _online_env(horizon_s=0.5).reset(seed=0)
@@ -386,6 +435,8 @@ def test_online_bad_settings_are_one_clear_error() -> None:
         _online_env(rate_hz=30.0).reset(seed=0)
     with pytest.raises(H5GymError, match="unknown gain"):
         make_controller("online", horizon=1.6)
+    with pytest.raises(H5GymError, match="swing_lead must be positive"):
+        make_controller("online", swing_lead=0.0)
     with pytest.raises(H5GymError, match="no motion plan"):
         make_controller("online").reset({"contact_names": (), "contact_size_m": np.zeros((0, 2))}, 0.005)
 

@@ -181,6 +181,9 @@ class OnlineGains(Gains):
             ``contact_timing``).
         foot_blend_s: time over which a moved foothold's swing path replaces the running one, s
             (default 0: until the step's touchdown).
+        swing_lead: share of a swing (of what is left of it after a move) by which the swing sole
+            is over its foothold (a smoothstep in x, y, the height as planned), then stays there
+            (default 1: the plugin's swing path, over the foothold at the touchdown only).
         late_margin_s: a swing sole still unloaded this long after its scheduled touchdown is
             late, s (default 0.1: on the nominal walk the landed sole carries 5 N 0.07-0.09 s after
             its scheduled touchdown).
@@ -216,6 +219,7 @@ class OnlineGains(Gains):
     liftoff_dcm_depth_m: float = 0.02
     refoot_touchdown: float = 1.0
     foot_blend_s: float = 0.0
+    swing_lead: float = 1.0
     late_margin_s: float = 0.1
     lower_rate_m_s: float = 0.1
     max_lower_m: float = 0.03
@@ -223,8 +227,8 @@ class OnlineGains(Gains):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if self.rate_hz == 0 or self.horizon_s == 0:
-            raise H5GymError("online: rate_hz and horizon_s must be positive")
+        if self.rate_hz == 0 or self.horizon_s == 0 or self.swing_lead == 0:
+            raise H5GymError("online: rate_hz, horizon_s and swing_lead must be positive")
 
 
 @dataclass(frozen=True)
@@ -519,6 +523,8 @@ class OnlineReequilibration:
         self._steps = list(self._planned_steps)
         n = len(plan.t)
         self._feet = {ik.limb.name: np.zeros((n, 3)) for ik in plan.ik_limbs}
+        if g.swing_lead < 1.0 and self._stepping is not None:
+            self._lead_swings(0, -math.inf)
         self._feet_before, self._feet_since, self._feet_until = self._feet, -math.inf, -math.inf
         self._names = list(info["contact_names"])
         self._sizes = np.asarray(info["contact_size_m"], dtype=float)
@@ -1024,6 +1030,8 @@ class OnlineReequilibration:
         for limb, ee in rebuilt.end_effectors.items():
             if limb in self._feet:  # a new dict: a replan that puts the footholds back keeps the old
                 self._feet = {**self._feet, limb: ee.position[:n] - plan.wbt.end_effectors[limb].position}
+        if g.swing_lead < 1.0:
+            self._lead_swings(first, time_s, self._feet_before)
         if any(s.land_s != p.land_s for s, p in zip(self._steps, self._planned_steps, strict=True)):
             self._schedule = plan.contact_active.copy()
             for contact, loaded in rebuilt.contacts.items():
@@ -1042,3 +1050,36 @@ class OnlineReequilibration:
             footholds_moved=int(self._report["footholds_moved"]) + 1,
             foothold_shift_m=np.array([target[0] - planned.position[0], target[1] - planned.position[1]]),
         )
+
+    def _lead_swings(
+        self, first: int, time_s: float, running: Mapping[str, np.ndarray] | None = None
+    ) -> None:
+        """Bring the soles of steps ``first`` on, in their swings (their paths: the plan's plus
+        ``_feet``; from the later of their lift-off and ``time_s``, s), over their footholds
+        within ``swing_lead`` of the time left to the touchdown (a smoothstep in x, y; the height
+        as it is), held there to the touchdown: a sole the body sets down early is there (the
+        plugin's path gets there at the touchdown only). A swing under way starts from where the
+        ``running`` paths (offsets by limb, (T, 3), m) have it, and they are kept before ``time_s``."""
+        plan = self._plan
+        assert plan is not None
+        dt, n = plan.traj.dt, len(plan.t)
+        if running is not None:
+            now = min(math.ceil(time_s / dt - 1e-9), n - 1)
+            self._feet = {
+                limb: np.concatenate([running[limb][:now], path[now:]]) for limb, path in self._feet.items()
+            }
+        for step in self._steps[first:]:
+            begin = max(step.lift_s, time_s)
+            ia, ib = min(math.ceil(begin / dt - 1e-9), n - 1), min(round(step.land_s / dt), n - 1)
+            if ib <= ia:
+                continue
+            planned = plan.wbt.end_effectors[step.limb].position[:, :2]
+            path = self._feet[step.limb].copy()
+            source = running[step.limb] if running is not None and step.lift_s < time_s else path
+            start = planned[ia] + source[ia, :2]
+            end = planned[ib] + path[ib, :2]
+            tau = (plan.t[ia : ib + 1] - plan.t[ia]) / (self.params.swing_lead * (plan.t[ib] - plan.t[ia]))
+            weight = np.array([_smoothstep(float(x)) for x in tau])
+            sole = start + weight[:, None] * (end - start)
+            path[ia : ib + 1, :2] = sole - planned[ia : ib + 1]
+            self._feet = {**self._feet, step.limb: path}

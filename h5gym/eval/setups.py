@@ -36,9 +36,14 @@ SETUPS = (
     "online_step",
     "online_timing",
     "online_contact",
+    "online_lead",
 )
 #: The setups the benchmark compares unless told otherwise.
 DEFAULT_SETUPS = ("input", "open_loop", "compensator", "residual")
+#: The online controller's gains of ``online_contact``: step adjustment on the contact schedule
+#: from the measured sole forces (``online_lead`` adds a swing over its foothold by 60 % of the
+#: swing, replans at 20 Hz).
+_CONTACT_GAINS = {"step_adjustment": 1.0, "state_weight": 0.0, "contact_timing": 1.0, "foot_blend_s": 0.1}
 #: Environment kwargs of the setups played by ``gymnasium.make`` (the residual's are its policy's).
 SETUP_KWARGS: dict[str, dict[str, Any]] = {
     "input": {"equilibrate": False, "controller": None},
@@ -54,14 +59,10 @@ SETUP_KWARGS: dict[str, dict[str, Any]] = {
         "controller": "online",
         "controller_gains": {"step_adjustment": 1.0, "state_weight": 0.0, "step_timing": 1.0},
     },
-    "online_contact": {
+    "online_contact": {"controller": "online", "controller_gains": dict(_CONTACT_GAINS)},
+    "online_lead": {
         "controller": "online",
-        "controller_gains": {
-            "step_adjustment": 1.0,
-            "state_weight": 0.0,
-            "contact_timing": 1.0,
-            "foot_blend_s": 0.1,
-        },
+        "controller_gains": {**_CONTACT_GAINS, "swing_lead": 0.6, "rate_hz": 20.0},
     },
 }
 
