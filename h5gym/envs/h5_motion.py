@@ -13,7 +13,7 @@ import math
 import os
 import sys
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -365,6 +365,7 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         #: The foothold offset the last ``torso+step`` action asks of the next step, world x, y, m.
         self.step_request_m = np.zeros(2)
         self._noise = self.sensor_noise
+        self._noiseless = not any(self._noise.as_dict().values())
         self._n_actions = self._joint_start + (len(self._residual_columns) if self.joint_residual else 0)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(self._n_actions,), dtype=np.float32)
         n_obs = 2 * len(robot.joint_names) + 4 + 3 + 2 + 2 + len(robot.contacts) + 1
@@ -393,6 +394,7 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         #: (meta ``zmp_plane: support``, :data:`ZMP_ON_SUPPORT_PLANE`); elsewhere on the floor.
         on_plane = plan.traj.meta.get("zmp_plane") == ZMP_ON_SUPPORT_PLANE
         self._slanted = np.asarray(plan.traj.support_normal[:, 2] < 1.0 - 1e-12) & on_plane
+        self._slanted_list: list[bool] = self._slanted.tolist()
         self._support_normal = np.asarray(plan.traj.support_normal, dtype=float)
         ends = np.cumsum([c.shape[1] for c in columns])
         self._plan_row_slices = tuple(
@@ -524,6 +526,7 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         world.apply_push(np.zeros(3), 0.0)
         self.episode = episode
         self._noise = episode.noise
+        self._noiseless = not any(self._noise.as_dict().values())
         self.step_request_m = np.zeros(2)
         self._pending = list(episode.pushes)
         self._k = 0
@@ -535,7 +538,8 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         self.torso_tilt_rad = np.zeros(2)
         self.overlay_marks = {}
         self._ik_failed = False
-        obs, info = self._observe(np.zeros(self._n_actions), *world.state(), fallen=False)
+        q, v = world.state()
+        obs, info = self._observe([0.0] * self._n_actions, q, v, q.tolist(), fallen=False)
         if self.render_mode == "rgb_array_list":
             self._frames = [self._frame()]
         # What does not change during an episode, for the controllers (in the reset's info only).
@@ -601,8 +605,9 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         self._tilt = tilt
         self._k += 1
         q, v = world.state()
-        fallen = self._fall.fallen(q, world.floor_height, self._planned_quaternion[end])
-        obs, info = self._observe(a, q, v, fallen=fallen)
+        q_list = q.tolist()
+        fallen = self._fall.fallen(q_list, world.floor_height, self._planned_quaternion[end])
+        obs, info = self._observe(clipped, q, v, q_list, fallen=fallen)
         reward = info["reward_alive"] + info["reward_zmp"] + info["reward_cog"] + info["reward_action"]
         truncated = end >= last and not fallen
         if self.render_mode == "human":
@@ -633,9 +638,10 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
     # sensing
 
     def _observe(
-        self, action: np.ndarray, q: np.ndarray, v: np.ndarray, *, fallen: bool
+        self, action: Sequence[float], q: np.ndarray, v: np.ndarray, q_list: list[float], *, fallen: bool
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        """Observation and info after a step (or reset): ``q``, ``v`` are the world's state."""
+        """Observation and info after a step (or reset): ``q``, ``v`` are the world's state
+        (``q_list``: ``q`` as a list), ``action`` the clipped action."""
         assert self._world is not None
         world = self._world
         sensing = world.sensing()
@@ -645,19 +651,27 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         frac = f - i
         # The interpolation in floats (numpy's elementwise products and sum, rounded alike).
         keep = 1.0 - frac
-        row = np.array([keep * x + frac * y for x, y in zip(*self._plan_row_list[i : i + 2], strict=True)])
+        row_list = [keep * x + frac * y for x, y in zip(*self._plan_row_list[i : i + 2], strict=True)]
+        row = np.array(row_list)
         nearest = i + 1 if frac > 0.5 else i
-        zmp_desired, cog_desired, cog_velocity_desired, torso_desired, k_cog, cog_height = (
-            row[a:b] for a, b in self._plan_row_slices
+        zmp_desired, cog_desired, cog_velocity_desired, torso_desired, k_cog = (
+            row[a:b] for a, b in self._plan_row_slices[:5]
         )
+        (z0, _), (c0, _) = self._plan_row_slices[:2]
+        zmp_desired_xy, cog_desired_xy = row_list[z0 : z0 + 2], row_list[c0 : c0 + 2]
         # The ZMP on the desired ZMP's plane (the enhanced ZMP of section 3.4) where that plane is
         # slanted; the floor ZMP, the same thing on the floor, elsewhere.
         floor_true = sensing.zmp
-        slanted = bool(self._slanted[nearest])
+        slanted = self._slanted_list[nearest]
         zmp_true = sensing.zmp_on(zmp_desired, self._support_normal[nearest]) if slanted else floor_true
         # zeros, not NaN, for unloaded patches (gymnasium compares infos)
         cop = np.array([[0.0 if x != x else x for x in c] for c in sensing.cop.tolist()])
-        zmp, force, q_meas, v_meas = self._noise.measure(self.np_random, zmp_true, sensing.normal_force, q, v)
+        if self._noiseless:  # what measure returns without noise, without its copies
+            zmp, force, q_meas, v_meas = zmp_true, sensing.normal_force, q, v
+        else:
+            zmp, force, q_meas, v_meas = self._noise.measure(
+                self.np_random, zmp_true, sensing.normal_force, q, v
+            )
         cog = pin.centerOfMass(self._model, self._data, q_meas, v_meas)
         cog_vel = self._data.vcom[0].copy()
         # The ZMP is NaN on all axes when airborne, with or without noise.
@@ -665,27 +679,31 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         margin = -math.inf
         if sensing.support_corners and not math.isnan(floor_true[0]):
             margin = floor_margin(floor_true, sensing.support_corners)
-        torso = q[:3]
+        zmp_list = zmp.tolist()
         rewards = self.reward_weights.terms(
-            zmp.tolist(),
-            zmp_desired.tolist(),
-            cog.tolist(),
-            cog_desired.tolist(),
-            action.tolist(),
-            fallen=fallen,
+            zmp_list, zmp_desired_xy, cog.tolist(), cog_desired_xy, action, fallen=fallen
         )
-        # The observation table's rows written in place (float64 values rounded to float32, as a
-        # concatenation's astype would): one array, no intermediate ones.
-        e0, e1, e2, e3, e4, e5, e6, e7 = self._obs_ends
-        obs = np.empty(e7, dtype=np.float32)
-        obs[:e0] = q[7:]
-        obs[e0:e1] = v[6:]
-        obs[e1:e2] = q_meas[3:7]
-        obs[e2:e3] = v_meas[3:6]
-        obs[e3:e4] = 0.0 if airborne else zmp[:2] - torso[:2]
-        obs[e4:e5] = zmp_desired[:2] - torso[:2]
-        obs[e5:e6] = force / self._weight
-        obs[e6] = self._t_list[s] / self._t_list[-1]
+        # The observation table's rows from floats, rounded to float32 once (as a float64 array
+        # assigned into float32 slices would round them): one list, one array.
+        v_list = v.tolist()
+        t0, t1 = q_list[0], q_list[1]
+        imu = q_list[3:7] if q_meas is q else q_meas[3:7].tolist()
+        gyro = v_list[3:6] if v_meas is v else v_meas[3:6].tolist()
+        weight = self._weight
+        obs = np.array(
+            [
+                *q_list[7:],
+                *v_list[6:],
+                *imu,
+                *gyro,
+                *((0.0, 0.0) if airborne else (zmp_list[0] - t0, zmp_list[1] - t1)),
+                zmp_desired_xy[0] - t0,
+                zmp_desired_xy[1] - t1,
+                *[x / weight for x in force.tolist()],
+                self._t_list[s] / self._t_list[-1],
+            ],
+            dtype=np.float32,
+        )
         info = {
             "time_s": self._t_list[s],
             "zmp_measured": zmp,
@@ -695,10 +713,10 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
             "cog_velocity": cog_vel,
             "cog_desired": cog_desired,
             "cog_velocity_desired": cog_velocity_desired,
-            "cog_height_m": float(cog_height[0]),
+            "cog_height_m": row_list[self._plan_row_slices[5][0]],
             "k_cog": k_cog,
             "zmp_margin_m": margin,
-            "torso_position": torso.copy(),
+            "torso_position": np.array(q_list[:3]),
             "torso_position_desired": torso_desired,
             "torso_offset_m": self._offset.copy(),
             "torso_tilt_rad": self._tilt.copy(),

@@ -98,11 +98,11 @@ class FallCriterion:
 
     def fallen(
         self,
-        q: np.ndarray,
+        q: Sequence[float] | np.ndarray,
         floor_height: float = 0.0,
         planned_quaternion: Sequence[float] | np.ndarray | None = None,
     ) -> bool:
-        """Whether configuration ``q`` (7+n,) on a floor at ``floor_height`` (m) is a fall.
+        """Whether configuration ``q`` (7+n,; array or list) on a floor at ``floor_height`` (m) is a fall.
 
         The tilt is measured from the vertical, or from the torso's z axis in the plan when
         ``planned_quaternion`` (x, y, z, w) is given: a motion that pitches the torso on purpose

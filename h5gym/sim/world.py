@@ -794,7 +794,7 @@ def _rotation_rows(quat: Sequence[float]) -> tuple[float, ...]:
     )
 
 
-def torso_tilt(quaternion: np.ndarray) -> float:
+def torso_tilt(quaternion: Sequence[float] | np.ndarray) -> float:
     """Angle between the torso's z axis and the world's z axis, rad, for a quaternion (x, y, z, w)."""
     x, y = np.asarray(quaternion, dtype=float)[:2] / np.linalg.norm(quaternion)
     return float(math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (x * x + y * y)))))
