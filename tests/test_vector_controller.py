@@ -26,8 +26,10 @@ if not engine_available("mujoco"):
     pytest.skip("the mujoco extra is not installed (make setup-mujoco)", allow_module_level=True)
 
 #: Agreement with the single environments of the environments that do not fall: positions and
-#: offsets (m), the filtered ZMP (m), velocities (m/s), rewards, observations (float32, absolute).
-POSITION_TOL, ZMP_TOL, VELOCITY_TOL, REWARD_TOL, OBS_TOL = 1e-12, 1e-11, 1e-10, 1e-10, 1e-8
+#: offsets (m), the filtered ZMP (m), velocities (m/s), rewards, and the observations (float32:
+#: relative, a difference of rounding can flip the last of their 24 bits; absolute).
+POSITION_TOL, ZMP_TOL, VELOCITY_TOL, REWARD_TOL = 1e-12, 1e-11, 1e-10, 1e-10
+OBS_RTOL, OBS_ATOL = 1e-6, 1e-8
 #: The controller's ``info`` entries compared, with their tolerances.
 CONTROLLER_KEYS = {
     "torso_position": POSITION_TOL,
@@ -71,7 +73,7 @@ def test_same_episodes_as_single_envs_with_the_controller(short_walk: Path) -> N
         obs_v, rew_v, term_v, trunc_v, info_v = venv.step(a)
         obs_s, rew_s, term_s, trunc_s, info_s = senv.step(a)
         assert np.array_equal(term_v, term_s) and np.array_equal(trunc_v, trunc_s)
-        np.testing.assert_allclose(obs_v[walking], obs_s[walking], rtol=0, atol=OBS_TOL)
+        np.testing.assert_allclose(obs_v[walking], obs_s[walking], rtol=OBS_RTOL, atol=OBS_ATOL)
         np.testing.assert_allclose(rew_v[walking], rew_s[walking], rtol=0, atol=REWARD_TOL)
         for key, tol in CONTROLLER_KEYS.items():
             np.testing.assert_allclose(

@@ -1,6 +1,7 @@
 """The compiled loops of the vectorised MuJoCo environment against their references.
 
-The whole-body COG against Pinocchio's ``centerOfMass`` (another order of operations: to 1e-12 m),
+The whole-body COG and its velocity against Pinocchio's ``centerOfMass`` (another order of
+operations: to 1e-12 m and 1e-11 m/s),
 on H5, on a hand-built model with joint placements and unaligned revolute axes, and on G1 where
 the robots extra is installed; the torso-offset IK's out-of-reach flag against the single
 environment's IK, which raises there. The IK's and the servo's bits are checked through whole
@@ -26,8 +27,8 @@ from h5gym.envs.vector_kernels import center_of_mass
 from h5gym.errors import H5GymError, InfeasibleMotionError
 from h5gym.robots import load_robot
 
-#: COG agreement with Pinocchio, m.
-COG_TOL = 1e-12
+#: COG agreement with Pinocchio, m, and of its velocity, m/s.
+COG_TOL, VELOCITY_TOL = 1e-12, 1e-11
 
 
 def random_configurations(model: pin.Model, count: int, seed: int) -> np.ndarray:
@@ -42,13 +43,27 @@ def random_configurations(model: pin.Model, count: int, seed: int) -> np.ndarray
 
 
 def assert_cog_is_pinocchio(model: pin.Model, name: str, seed: int = 0) -> None:
+    """The kernel's COG and COG velocity against Pinocchio's at random configurations and
+    velocities (the root's linear velocity in the world frame for the kernel, MuJoCo's; in the
+    root frame for Pinocchio), and the COG alone without velocities."""
     q = random_configurations(model, 50, seed)
-    out = np.empty((len(q), 3))
-    center_of_mass(q, *vector._cog_tables(model, name), out)
+    v = np.random.default_rng(seed + 100).uniform(-2.0, 2.0, (len(q), model.nv))
+    tables = vector._cog_tables(model, name)
+    out, velocity, alone = np.empty((len(q), 3)), np.empty((len(q), 3)), np.empty((len(q), 3))
+    center_of_mass(q, v, *tables, out, velocity)
+    center_of_mass(q, np.empty((0, 0)), *tables, alone, np.empty((0, 0)))
     data = model.createData()
-    expected = np.array([pin.centerOfMass(model, data, qi, False) for qi in q])
+    expected, expected_velocity = np.empty_like(out), np.empty_like(out)
+    for i, (qi, vi) in enumerate(zip(q, v, strict=True)):
+        local = vi.copy()
+        local[:3] = pin.Quaternion(qi[6], *qi[3:6]).toRotationMatrix().T @ vi[:3]
+        expected[i] = pin.centerOfMass(model, data, qi, local)
+        expected_velocity[i] = data.vcom[0]
     np.testing.assert_allclose(out, expected, rtol=0, atol=COG_TOL)
+    np.testing.assert_allclose(alone, out, rtol=0, atol=0)
+    np.testing.assert_allclose(velocity, expected_velocity, rtol=0, atol=VELOCITY_TOL)
     assert np.abs(expected[:, :2] - q[:, :2]).max() > 0.01  # the bodies' offsets matter
+    assert np.abs(expected_velocity - v[:, :3]).max() > 0.1  # and the joints' rates
 
 
 def test_cog_of_h5_is_pinocchio() -> None:

@@ -20,7 +20,7 @@ torso compliance it is that environment with ``controller="torso_compliance"`` (
 motion file's by default) to rounding: the controller feeds the sensed ZMP, whose last bits
 differ, back into the physics (about 1e-14 m in the positions and offsets of walks that do not
 fall, the same terminations and truncations; tests/test_vector_controller.py); its COG and COG
-velocity are Pinocchio's, world by world, as the single environment's.
+velocity come from the compiled forward kinematics, to 1e-12 of Pinocchio's.
 Autoreset is Gymnasium's next-step mode (``metadata["autoreset_mode"]``): the step after an episode
 ends resets that environment and ignores its action (reward 0, not terminated, not truncated).
 
@@ -241,6 +241,7 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         #: The tables of the compiled whole-body COG (Pinocchio's model).
         self._cog_tables = _cog_tables(env.plan.robot.model, env.plan.robot.name)
         self._center_of_mass: Any = center_of_mass
+        self._no_rows = np.empty((0, 0))  # no velocities: the COG alone
         self._residual_columns = env._residual_columns
         self._joint_start = env._joint_start
         n = self._n_joints = len(env.plan.robot.joint_names)
@@ -273,8 +274,6 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             self._zmp_filtered, self._compliance_offset = np.zeros((nenv, 2)), np.zeros((nenv, 2))
             self._compliance_rate, self._zmp_command = np.zeros((nenv, 2)), np.zeros((nenv, 2))
             self._torso_compliance: Any = torso_compliance
-            self._pin_model = env.plan.robot.model
-            self._pin_data = self._pin_model.createData()
         self._rngs: list[np.random.Generator | None] = [None] * nenv
         self._options: dict[str, Any] = {}
         self._all = np.arange(nenv)
@@ -532,10 +531,11 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
                 self._support_normal[nearest[slanted]],
             )
         cog = np.empty((nenv, 3))
-        if self.controller_gains is None:
-            self._center_of_mass(q, *self._cog_tables, cog)
-        else:  # Pinocchio's, as the single environment's: it enters the controller's command
-            cog_velocity = self._pinocchio_cog(q, cog)
+        if self.controller_gains is None:  # no COG velocity
+            self._center_of_mass(q, self._no_rows, *self._cog_tables, cog, self._no_rows)
+        else:
+            cog_velocity = np.empty((nenv, 3))
+            self._center_of_mass(q, self.batch.velocity(), *self._cog_tables, cog, cog_velocity)
         fallen = np.empty(nenv, dtype=bool)
         terms = np.empty((len(REWARD_TERMS), nenv))
         reward = np.empty(nenv)
@@ -570,22 +570,6 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             info[key] = value
             info["_" + key] = mask
         return obs, info, reward, fallen
-
-    def _pinocchio_cog(self, q: np.ndarray, cog: np.ndarray) -> np.ndarray:
-        """Pinocchio's COG of configurations ``q`` (N, 7+n), written into ``cog`` (N, 3), and its
-        velocity (N, 3) (world, m, m/s), world by world as the single environment computes them
-        (the root's linear velocity turned into the root frame as :meth:`MujocoWorld.state
-        <h5gym.sim.mujoco_world.MujocoWorld.state>` turns it)."""
-        from h5gym.sim.mujoco_world import _rotation
-
-        model, data, center_of_mass = self._pin_model, self._pin_data, pin.centerOfMass
-        v = self.batch.velocity()
-        velocity = np.empty_like(cog)
-        for i, (qi, vi) in enumerate(zip(q, v, strict=True)):
-            vi[:3] = _rotation(qi[3:7]).T @ vi[:3]
-            cog[i] = center_of_mass(model, data, qi, vi)
-            velocity[i] = data.vcom[0]
-        return velocity
 
     def _control(
         self,
@@ -736,7 +720,8 @@ def _plane_zmp(force: np.ndarray, moment: np.ndarray, point: np.ndarray, normal:
 
 def _cog_tables(model: pin.Model, robot: str) -> tuple[np.ndarray, ...]:
     """The joint tables of :func:`~h5gym.envs.vector_kernels.center_of_mass` for Pinocchio model
-    ``model`` (parent, kind, q index, placement rotation and translation, axis, mass, lever).
+    ``model`` (parent, kind, q and v indices, placement rotation and translation, axis, mass,
+    lever).
 
     Raises:
         H5GymError: a joint other than a free flyer (the root) or a revolute one.
@@ -765,6 +750,7 @@ def _cog_tables(model: pin.Model, robot: str) -> tuple[np.ndarray, ...]:
         np.array(model.parents, dtype=np.int64),
         kind,
         np.array([model.joints[j].idx_q for j in range(n)], dtype=np.int64),
+        np.array([model.joints[j].idx_v for j in range(n)], dtype=np.int64),
         np.array([p.rotation for p in model.jointPlacements]),
         np.array([p.translation for p in model.jointPlacements]),
         axis,

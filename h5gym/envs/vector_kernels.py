@@ -197,22 +197,30 @@ def servo_controls(
 @njit(cache=True)
 def center_of_mass(
     q: np.ndarray,
+    v: np.ndarray,
     parent: np.ndarray,
     kind: np.ndarray,
     q_index: np.ndarray,
+    v_index: np.ndarray,
     placement_rotation: np.ndarray,
     placement_translation: np.ndarray,
     axis: np.ndarray,
     mass: np.ndarray,
     lever: np.ndarray,
     out: np.ndarray,
+    out_velocity: np.ndarray,
 ) -> None:
     """The whole-body COG (world, m) of configurations ``q`` (N, nq) (Pinocchio's order), written
-    into ``out`` (N, 3): Pinocchio's forward kinematics and ``centerOfMass``.
+    into ``out`` (N, 3), and where ``v`` has rows, its velocity (world, m/s) into ``out_velocity``
+    (N, 3): Pinocchio's forward kinematics and ``centerOfMass``, in another order of operations.
+
+    ``v`` (N, nv, or no rows): the velocities in Pinocchio's order but for the root's linear
+    velocity, in the world frame (MuJoCo's free joint: :meth:`MujocoBatch.velocity
+    <h5gym.sim.mujoco_vec.MujocoBatch.velocity>`); the root's angular velocity in its own frame.
 
     Per joint j ≥ 1 of the tables (Pinocchio's joint order, parents before children):
     ``parent`` (its parent joint, 0 the universe), ``kind`` (FREE_FLYER, REVOLUTE or ALIGNED),
-    ``q_index`` (its first column of q), its placement in the parent's frame
+    ``q_index`` and ``v_index`` (its first columns of q and v), its placement in the parent's frame
     (``placement_rotation`` (J, 3, 3), ``placement_translation`` (J, 3), m), its unit axis
     (``axis`` (J, 3), joint frame; for ALIGNED, a revolute joint about a coordinate axis placed
     unrotated, the axis's index a and the two others u, v with e_u × e_v = e_a) and its body's
@@ -221,8 +229,11 @@ def center_of_mass(
     n_joints = len(parent)
     rot = np.empty((n_joints, 3, 3))
     pos = np.empty((n_joints, 3))
+    omega = np.zeros((n_joints, 3))  # angular velocity, world, rad/s
+    speed = np.zeros((n_joints, 3))  # the joint origin's velocity, world, m/s
     motion = np.empty((3, 3))
     local = np.empty((3, 3))
+    moving = v.shape[0] > 0
     total = 0.0
     for j in range(1, n_joints):
         total += mass[j]
@@ -232,6 +243,7 @@ def center_of_mass(
             for c in range(3):
                 rot[0, r, c] = 1.0 if r == c else 0.0
         cx = cy = cz = 0.0
+        vx = vy = vz = 0.0
         for j in range(1, n_joints):
             k = q_index[j]
             p = parent[j]
@@ -240,17 +252,17 @@ def center_of_mass(
                 pos[j, r] = pos[p, r] + rot[p, r, 0] * pt[0] + rot[p, r, 1] * pt[1] + rot[p, r, 2] * pt[2]
             if kind[j] == ALIGNED:  # R_p R_a(θ): e_u -> c e_u + s e_v, e_v -> -s e_u + c e_v
                 sine, cosine = math.sin(q[i, k]), math.cos(q[i, k])
-                a, u, v = int(axis[j, 0]), int(axis[j, 1]), int(axis[j, 2])
+                a, u, w = int(axis[j, 0]), int(axis[j, 1]), int(axis[j, 2])
                 for r in range(3):
-                    ru, rv = rot[p, r, u], rot[p, r, v]
-                    rot[j, r, u] = cosine * ru + sine * rv
-                    rot[j, r, v] = cosine * rv - sine * ru
+                    ru, rw = rot[p, r, u], rot[p, r, w]
+                    rot[j, r, u] = cosine * ru + sine * rw
+                    rot[j, r, w] = cosine * rw - sine * ru
                     rot[j, r, a] = rot[p, r, a]
             else:
                 if kind[j] == FREE_FLYER:  # translation, then the quaternion (x, y, z, w) as Eigen's
-                    x, y, z, w = q[i, k + 3], q[i, k + 4], q[i, k + 5], q[i, k + 6]
+                    x, y, z, qw = q[i, k + 3], q[i, k + 4], q[i, k + 5], q[i, k + 6]
                     tx, ty, tz = 2.0 * x, 2.0 * y, 2.0 * z
-                    twx, twy, twz = tx * w, ty * w, tz * w
+                    twx, twy, twz = tx * qw, ty * qw, tz * qw
                     txx, txy, txz = tx * x, ty * x, tz * x
                     tyy, tyz, tzz = ty * y, tz * y, tz * z
                     motion[0, 0], motion[0, 1], motion[0, 2] = 1.0 - (tyy + tzz), txy - twz, txz + twy
@@ -259,9 +271,10 @@ def center_of_mass(
                     pr = placement_rotation[j]
                     for r in range(3):  # the translation in the placed frame
                         for c in range(3):
-                            pos[j, r] += (
+                            placed = (
                                 rot[p, r, 0] * pr[0, c] + rot[p, r, 1] * pr[1, c] + rot[p, r, 2] * pr[2, c]
-                            ) * q[i, k + c]
+                            )
+                            pos[j, r] += placed * q[i, k + c]
                 else:  # Rodrigues: I + sin K + (1 - cos) K², K the axis's cross-product matrix
                     ux, uy, uz = axis[j, 0], axis[j, 1], axis[j, 2]
                     sine, cosine = math.sin(q[i, k]), math.cos(q[i, k])
@@ -293,10 +306,42 @@ def center_of_mass(
                         rot[j, r, c] = rp0 * local[0, c] + rp1 * local[1, c] + rp2 * local[2, c]
             m = mass[j]
             bx, by, bz = lever[j, 0], lever[j, 1], lever[j, 2]
-            cx += m * (pos[j, 0] + rot[j, 0, 0] * bx + rot[j, 0, 1] * by + rot[j, 0, 2] * bz)
-            cy += m * (pos[j, 1] + rot[j, 1, 0] * bx + rot[j, 1, 1] * by + rot[j, 1, 2] * bz)
-            cz += m * (pos[j, 2] + rot[j, 2, 0] * bx + rot[j, 2, 1] * by + rot[j, 2, 2] * bz)
+            lx = rot[j, 0, 0] * bx + rot[j, 0, 1] * by + rot[j, 0, 2] * bz  # R_j lever, world
+            ly = rot[j, 1, 0] * bx + rot[j, 1, 1] * by + rot[j, 1, 2] * bz
+            lz = rot[j, 2, 0] * bx + rot[j, 2, 1] * by + rot[j, 2, 2] * bz
+            cx += m * (pos[j, 0] + lx)
+            cy += m * (pos[j, 1] + ly)
+            cz += m * (pos[j, 2] + lz)
+            if not moving:
+                continue
+            kv = v_index[j]
+            if kind[j] == FREE_FLYER:  # MuJoCo's free joint: linear in the world, angular in the body
+                wx, wy, wz = v[i, kv + 3], v[i, kv + 4], v[i, kv + 5]
+                for r in range(3):
+                    speed[j, r] = v[i, kv + r]
+                    omega[j, r] = rot[j, r, 0] * wx + rot[j, r, 1] * wy + rot[j, r, 2] * wz
+            else:  # ω_j = ω_p + (R_j axis) q̇, v_j = v_p + ω_p × (p_j - p_p)
+                rate = v[i, kv]
+                dx, dy, dz = pos[j, 0] - pos[p, 0], pos[j, 1] - pos[p, 1], pos[j, 2] - pos[p, 2]
+                ox, oy, oz = omega[p, 0], omega[p, 1], omega[p, 2]
+                speed[j, 0] = speed[p, 0] + (oy * dz - oz * dy)
+                speed[j, 1] = speed[p, 1] + (oz * dx - ox * dz)
+                speed[j, 2] = speed[p, 2] + (ox * dy - oy * dx)
+                for r in range(3):
+                    if kind[j] == ALIGNED:
+                        world_axis = rot[j, r, int(axis[j, 0])]
+                    else:
+                        world_axis = (
+                            rot[j, r, 0] * axis[j, 0] + rot[j, r, 1] * axis[j, 1] + rot[j, r, 2] * axis[j, 2]
+                        )
+                    omega[j, r] = omega[p, r] + world_axis * rate
+            ox, oy, oz = omega[j, 0], omega[j, 1], omega[j, 2]
+            vx += m * (speed[j, 0] + (oy * lz - oz * ly))
+            vy += m * (speed[j, 1] + (oz * lx - ox * lz))
+            vz += m * (speed[j, 2] + (ox * ly - oy * lx))
         out[i, 0], out[i, 1], out[i, 2] = cx / total, cy / total, cz / total
+        if moving:
+            out_velocity[i, 0], out_velocity[i, 1], out_velocity[i, 2] = vx / total, vy / total, vz / total
 
 
 @njit(cache=True)
