@@ -584,25 +584,25 @@ class H5MotionVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         step's compensation, and the ``info`` entries of the single environment with the
         controller."""
         k_cog, cog_height = (row[:, lo:hi] for lo, hi in self._row_slices[4:])
-        sel = self._mask if update is None else update  # gathered: contiguous, one compiled kernel
         kept = (self._zmp_filtered, self._compliance_offset, self._compliance_rate, self._zmp_command)
-        state = tuple(x[sel] for x in kept)
         inputs = (
-            values["zmp_measured"], values["zmp_desired"], values["cog"], values["cog_desired"], cog_velocity,
-            values["cog_velocity_desired"], cog_height[:, 0], k_cog,
+            restart, values["zmp_measured"], values["zmp_desired"], values["cog"], values["cog_desired"],
+            cog_velocity, values["cog_velocity_desired"], cog_height[:, 0], k_cog,
         )  # fmt: skip
-        self._torso_compliance(
-            restart[sel],
-            *(x[sel] for x in inputs),
-            self._gains,
-            1.0 / self.template.control_hz,
-            GRAVITY,
-            *state,
-        )
-        for x, y in zip(kept, state, strict=True):
-            x[sel] = y
-        applied = self._compensation.copy()
-        self._compensation[sel] = self._compliance_offset[sel]
+        # Contiguous arrays either way (one compiled kernel): all of them, or those gathered.
+        if update is None:
+            state, given = kept, [np.ascontiguousarray(x) for x in inputs]
+        else:
+            state, given = tuple(x[update] for x in kept), [x[update] for x in inputs]
+        self._torso_compliance(*given, self._gains, 1.0 / self.template.control_hz, GRAVITY, *state)
+        applied = self._compensation
+        if update is None:
+            self._compensation = self._compliance_offset.copy()
+        else:
+            for x, y in zip(kept, state, strict=True):
+                x[update] = y
+            self._compensation = applied.copy()
+            self._compensation[update] = self._compliance_offset[update]
         return {
             "cog_velocity": cog_velocity,
             "cog_height_m": cog_height[:, 0].copy(),
