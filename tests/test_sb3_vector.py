@@ -45,12 +45,12 @@ def action_streams(steps: int) -> np.ndarray:
     return out
 
 
-def direct_run(motion: Path, streams: np.ndarray) -> list[list[tuple[Any, ...]]]:
+def direct_run(motion: Path, streams: np.ndarray, **kwargs: Any) -> list[list[tuple[Any, ...]]]:
     """The vector environment stepped directly (Gymnasium's API), each environment taking its
     next action of ``streams`` except at its autoreset steps (action ignored): per environment,
     per action taken, (observation, reward, terminated, truncated, the observation of the
     autoreset step that follows an end or None)."""
-    venv = vector_env(motion, N)
+    venv = vector_env(motion, N, **kwargs)
     venv.reset(seed=SEED)
     steps = streams.shape[1]
     taken = np.zeros(N, dtype=np.int64)
@@ -76,17 +76,20 @@ def direct_run(motion: Path, streams: np.ndarray) -> list[list[tuple[Any, ...]]]
     return runs
 
 
-def test_episodes_match_the_vector_env_stepped_directly(short_walk: Path) -> None:
+@pytest.mark.parametrize("controller", [None, "torso_compliance"])
+def test_episodes_match_the_vector_env_stepped_directly(short_walk: Path, controller: str | None) -> None:
     """Observations, rewards, dones and ``TimeLimit.truncated`` of the adapter equal the vector
     environment's own steps bit for bit (rewards as float32); at each end the returned
     observation is the next episode's first (the vector environment's autoreset observation,
     and the first observation of every episode here) and ``terminal_observation`` the ended
-    episode's last; through falls and truncations."""
+    episode's last; through falls and truncations; in bare playback and with the torso
+    compliance (whose episodes restart through ``reset_mask`` in the adapter, through the
+    autoreset step directly)."""
     length = vector_env(short_walk, N).unwrapped.template.max_episode_steps  # type: ignore[attr-defined]
     steps = int(length * 1.6)
     streams = action_streams(steps)
-    direct = direct_run(short_walk, streams)
-    adapter = SB3VecEnv(vector_env(short_walk, N))
+    direct = direct_run(short_walk, streams, controller=controller)
+    adapter = SB3VecEnv(vector_env(short_walk, N, controller=controller))
     adapter.seed(SEED)
     first = adapter.reset()
     ends = {"terminated": 0, "truncated": 0}
