@@ -289,6 +289,9 @@ class H5World(World):
         self._get_base_velocity = c.getBaseVelocity
         self._get_contact_points = c.getContactPoints
         self._get_link_states = c.getLinkStates
+        # stepSimulation is bound on the client itself: run() finds it there without __getattr__,
+        # and a caller may still replace it there (scripts/bench_env.py times every call so).
+        c.stepSimulation = c.stepSimulation
         c.setGravity(0.0, 0.0, -GRAVITY)
         c.setPhysicsEngineParameter(
             fixedTimeStep=self.dt,
@@ -322,7 +325,8 @@ class H5World(World):
         self._set_gains(kp, kd)
         self._push_force = np.zeros(3)
         self._push_steps = 0
-        self._spring_torque = np.zeros(len(self._joints))
+        #: The servo's spring torques of the last physics step, N·m (a list: read only by joint_torque).
+        self._spring_torque: list[float] = [0.0] * len(self._joints)
         #: The joint states :meth:`state` read (PyBullet's tuples), for :meth:`run`'s first physics
         #: step; None once the physics state may have changed (a step, a reset, a restore).
         self._joint_states: tuple[tuple[float, float, tuple[float, ...], float], ...] | None = None
@@ -542,7 +546,7 @@ class H5World(World):
         c.resetJointStatesMultiDof(body, self._joints, [[x] for x in q[7:]], [[x] for x in v[6:]])
         self.time_s = 0.0
         self._push_steps = 0
-        self._spring_torque = np.zeros(len(self._joints))
+        self._spring_torque = [0.0] * len(self._joints)
         self._joint_states = None
 
     def save_state(self) -> int:
@@ -653,12 +657,12 @@ class H5World(World):
             self.time_s += dt
         self._joint_states = None
         if spring:
-            self._spring_torque = np.array(spring)
+            self._spring_torque = spring
 
     def joint_torque(self) -> np.ndarray:
         """Joint torques of the last physics step, N·m, (n,): the spring term plus the damper's."""
         damper = np.array([s[3] for s in self._client.getJointStates(self._body, self._joints)])
-        return np.asarray(self._spring_torque + damper)
+        return np.asarray(np.array(self._spring_torque) + damper)
 
     # ----------------------------------------------------------------------------------------------
     # sensing
