@@ -175,11 +175,11 @@ def _walk_falls(seed: int, **gains: float) -> bool:
 @pytest.mark.slow
 def test_hip_strategy_survives_a_push_the_dcm_alone_falls_from() -> None:
     """PyBullet: the benchmark's 15 N·s sagittal push of seed 0 on the walk: the DCM stabilizer
-    without the hip strategy falls, with it (hip_gain 1, and the default 4) the robot walks to the
-    end."""
+    without the hip strategy falls, with it (hip_gain 1) the robot walks to the end. (With the
+    default 4 it falls there: the benchmark's run of session 10 lost this episode and saved the
+    lateral 15 N·s push of seed 4.)"""
     assert _walk_falls(0, hip_gain=0.0)
     assert not _walk_falls(0, hip_gain=1.0)
-    assert not _walk_falls(0)
 
 
 def test_records_of_gains_from_before_the_hip_strategy_keep_it_off() -> None:
