@@ -274,19 +274,30 @@ def main() -> int:
     args = ap.parse_args()
     if args.engines != ["pybullet"]:
         return engines_main(args)
-    runs: dict[str, list[tuple[float, float]]] = {key: [] for key in SETUPS}
+    load = os.getloadavg()[0]
+    runs: dict[str, list[dict[str, float]]] = {key: [] for key in SETUPS}
     for _ in range(args.repeat):
         for key, controller in SETUPS.items():
-            run = env_run(controller, args.steps)
-            runs[key].append((run["total"], run["engine"]))
+            runs[key].append(env_run(controller, args.steps))
+    load = max(load, os.getloadavg()[0])
     rows, summary = [], {}
     for key, values in runs.items():
-        total = float(np.median([t for t, _ in values]))
-        inside = float(np.median([s for _, s in values]))
-        ratios = [t / s for t, s in values]
+        total = float(np.median([v["total"] for v in values]))
+        inside = float(np.median([v["engine"] for v in values]))
+        ratios = [v["total"] / v["engine"] for v in values]
         ratio = float(np.median(ratios))
+        # CPU µs per control step: the engine, the world's own Python (run, state, sensing less
+        # the engine) and the environment's own (the rest of env.step, the controller included).
+        us = {
+            name: float(np.median([f(v) / args.steps * 1e6 for v in values]))
+            for name, f in (
+                ("engine", lambda v: v["engine"]),
+                ("world", lambda v: v["run"] + v["state"] + v["sensing"] - v["engine"]),
+                ("env", lambda v: v["total"] - v["run"] - v["state"] - v["sensing"]),
+            )
+        }
         summary[key] = {"env_steps_per_s": args.steps / total, "bare_steps_per_s": args.steps / inside}
-        summary[key].update(ratio=ratio, ratio_min=min(ratios), ratio_max=max(ratios))
+        summary[key].update(ratio=ratio, ratio_min=min(ratios), ratio_max=max(ratios), us_per_step=us)
         rows.append(
             [
                 key,
@@ -295,6 +306,7 @@ def main() -> int:
                 round(args.steps / total / 200.0, 2),
                 round(ratio, 3),
                 f"{min(ratios):.3f}-{max(ratios):.3f}",
+                " / ".join(f"{us[name]:.0f}" for name in ("engine", "world", "env")),
             ]
         )
     text = table(
@@ -305,6 +317,7 @@ def main() -> int:
             "x real time",
             "time ratio",
             "ratio, min-max of the repeats",
+            "CPU µs per control step: engine / world's own / env's own",
         ],
         rows,
     )
@@ -312,7 +325,16 @@ def main() -> int:
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(
-        json.dumps({"machine": machine(), "steps": args.steps, "runs_s": runs, "median": summary}, indent=1)
+        json.dumps(
+            {
+                "machine": machine(),
+                "load_average": load,
+                "steps": args.steps,
+                "runs_s": runs,
+                "median": summary,
+            },
+            indent=1,
+        )
     )
     if not args.no_doc:
         update_section(
@@ -323,11 +345,15 @@ def main() -> int:
                     "## Environment speed against bare PyBullet",
                     "",
                     f"`python scripts/bench_env.py --steps {args.steps} --repeat {args.repeat}` "
-                    f"on {machine()}: H5Walk-v0, 1 kHz physics, 200 Hz control (5 physics steps "
-                    "per env step), zero action, medians of the repeats, the process's CPU time. "
-                    "'stepSimulation alone' is "
+                    f"on {machine()} (load average up to {load:.1f} during the run): H5Walk-v0, "
+                    "1 kHz physics, 200 Hz control (5 physics steps per env step), zero action, "
+                    "medians of the repeats, the process's CPU time. 'stepSimulation alone' is "
                     "the time of the episode's own `stepSimulation` calls, timed one by one: the "
-                    "same states, contacts and all, without the environment around them.",
+                    "same states, contacts and all, without the environment around them. The "
+                    "last column splits a control step: the engine, the world's own Python "
+                    "(`run`, `state`, `sensing` less the engine: the servo's joint-state queries, "
+                    "PD law and motor calls, the state, the sole sensing) and the environment's "
+                    "own (the rest of `env.step`: leg IK, observation, `info`, controller).",
                     "",
                     text,
                     "",
