@@ -51,8 +51,8 @@ Per control step Δt, from the step's ``info``:
 
 Foot damping is off by default (``cop_gain = 0``): at every gain tried (0.3 to 3 rad/s per m) it
 made the walk worse on this rigid-contact simulation. The defaults were chosen on the walk, nominal
-and with a 10 mm early touchdown, the hip strategy's on the walk's pushes (docs/benchmarks.md gives
-the figures).
+and with a 10 mm early touchdown, the hip strategy's bounds on the walk's pushes and its gain on
+the step-down's and the squat's (tuning seeds; docs/benchmarks.md gives the figures).
 """
 
 from __future__ import annotations
