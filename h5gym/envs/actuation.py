@@ -78,7 +78,8 @@ class TorsoOffsetIK:
         # Per IK limb: its joint columns, its IK's torso-independent part and its planned angles,
         # per sample, as floats; the planned torso positions and sample times.
         self._limbs = [
-            (ik.limb, ik.columns, _sample_solver(ik.targets), ik.planned.tolist()) for ik in plan.ik_limbs
+            (ik.limb, ik.columns.tolist(), _sample_solver(ik.targets), ik.planned.tolist())
+            for ik in plan.ik_limbs
         ]
         self._torso: list[list[float]] = plan.torso.tolist()
         self._times: list[float] = plan.t.tolist()
@@ -114,12 +115,12 @@ class TorsoOffsetIK:
             H5GymError: a torso tilt with a limb solved by the numeric IK (which takes the
                 plan's torso orientation).
         """
-        out = np.zeros(self.n_joints)
         dx, dy = float(offset[0]), float(offset[1])
         tilt = (0.0, 0.0) if torso_tilt_rad is None else (float(torso_tilt_rad[0]), float(torso_tilt_rad[1]))
         tilted = tilt != (0.0, 0.0)
         if dx == 0.0 and dy == 0.0 and not feet and not tilted:
-            return out
+            return np.zeros(self.n_joints)
+        out = [0.0] * self.n_joints  # a list, one array at the end: numpy's calls cost more here
         feet = feet or {}
         samples, weights = self._samples(time_s)
         # Per sample, δR and δR in the planned torso frame transposed: R_tᵀ δRᵀ R_t (rel0' = it · rel0).
@@ -150,8 +151,9 @@ class TorsoOffsetIK:
             if foot is not None:
                 change[4] += foot.pitch_rad
                 change[5] += foot.roll_rad
-            out[columns] = change
-        return out
+            for column, value in zip(columns, change, strict=True):
+                out[column] = value
+        return np.array(out)
 
     def _samples(self, time_s: float) -> tuple[tuple[int, ...], tuple[float, ...]]:
         """The samples on either side of ``time_s`` and their interpolation weights (one sample

@@ -574,7 +574,8 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         a = np.array(clipped)
         c0, c1 = np.asarray(self.compensation_m, dtype=np.float64).reshape(2).tolist()
         scale = self.action_scale_m
-        offset = np.array([clipped[0] * scale + c0, clipped[1] * scale + c1])
+        offset_list = [clipped[0] * scale + c0, clipped[1] * scale + c1]
+        offset = np.array(offset_list)
         last = self._last_step
         start = self._k * self.substeps
         end = min(start + self.substeps, last)
@@ -582,7 +583,7 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
             adjustment = self._feet_with_action(a)
             feet = {self._limb_of_contact[c]: adj for c, adj in adjustment.items()} if adjustment else None
             tilt = np.asarray(self.torso_tilt_rad, dtype=np.float64).reshape(2)
-            target = self._ik.correction(self._t_list[end], offset, feet, torso_tilt_rad=tilt)
+            target = self._ik.correction(self._t_list[end], offset_list, feet, torso_tilt_rad=tilt.tolist())
             self._ik_failed = False
         except InfeasibleMotionError:
             target = self._correction.copy()  # keep the last reachable correction
@@ -672,7 +673,7 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
             zmp, force, q_meas, v_meas = self._noise.measure(
                 self.np_random, zmp_true, sensing.normal_force, q, v
             )
-        cog = pin.centerOfMass(self._model, self._data, q_meas, v_meas)
+        cog = pin.centerOfMass(self._model, self._data, q_meas, v_meas, False)  # whole body only
         cog_vel = self._data.vcom[0].copy()
         # The ZMP is NaN on all axes when airborne, with or without noise.
         airborne = math.isnan(zmp_true[0])
