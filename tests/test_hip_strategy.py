@@ -158,9 +158,9 @@ def test_upper_body_is_what_the_legs_carry() -> None:
     assert min(body.inertia_kgm2) > 0.1
 
 
-def _walk_falls(seed: int, **gains: float) -> bool:
+def _walk_falls(seed: int, direction: str = "sagittal", **gains: float) -> bool:
     env = gym.make(
-        "H5Walk-v0", controller="dcm", controller_gains=gains, push_impulse_Ns=15.0, push_direction="sagittal"
+        "H5Walk-v0", controller="dcm", controller_gains=gains, push_impulse_Ns=15.0, push_direction=direction
     )
     try:
         env.reset(seed=seed)
@@ -180,6 +180,14 @@ def test_hip_strategy_survives_a_push_the_dcm_alone_falls_from() -> None:
     lateral 15 N·s push of seed 4.)"""
     assert _walk_falls(0, hip_gain=0.0)
     assert not _walk_falls(0, hip_gain=1.0)
+
+
+@pytest.mark.slow
+def test_default_hip_gain_survives_a_lateral_push_the_dcm_alone_falls_from() -> None:
+    """PyBullet: the benchmark's 15 N·s lateral push of seed 4 on the walk: the DCM stabilizer
+    without the hip strategy falls, with the default hip gain (4) the robot walks to the end."""
+    assert _walk_falls(4, "lateral", hip_gain=0.0)
+    assert not _walk_falls(4, "lateral")
 
 
 def test_records_of_gains_from_before_the_hip_strategy_keep_it_off() -> None:
