@@ -65,7 +65,11 @@ with it on (the DCM's default now) 15.4 against the DCM's 15.3 and the torso com
 15 and the DCM's 14: over the hip-on base neither stepping nor the measured schedule helps. The
 LIPM limit of one step moved within 0.15 m is 18.7 N·s. What stops it now: a swing sole that
 lands early, short of its moved foothold, when the body tips towards it, and the straight legs'
-reach. Stepping and the contact schedule stay off by default.
+reach. Stepping and the contact schedule stay off by default. A swing over its foothold early
+(``swing_lead`` 0.6, with 20 Hz replans: the benchmark's ``online_lead``; "Step adjustment,
+session 10") lifts one seed's largest push to 23.75 N·s and takes the mean over seeds 0–5 to
+14.1 N·s against the DCM's 15.1 (``hip_gain`` 4), with 19 falls of 40 against 15 and a nominal ZMP
+RMS of 36 mm: ``swing_lead`` stays 1 by default.
 
 ``info`` gains the base's entries and, per replan (constant until the next): ``replan_time_s``,
 ``replan_error_before_mm`` (the horizon's multibody ZMP error after the linear recovery step),
