@@ -1,4 +1,4 @@
-"""The PyBullet servo: its PD law in floats, and the joint states it reuses from ``state()``."""
+"""The PyBullet servo: its PD law in floats, from the joint states at each physics step."""
 
 from __future__ import annotations
 
@@ -45,9 +45,9 @@ def test_the_spring_torque_is_the_clipped_pd_law(robot: Robot) -> None:
 
 
 def test_the_first_servo_step_after_state_or_a_restore_sees_the_current_joints(robot: Robot) -> None:
-    """``run`` takes the joint states ``state()`` read: reading the state before each step changes
-    nothing, and after a ``restore_state`` the step starts from the restored joints, not from the
-    states read before it (the same as a world that never moved on)."""
+    """Reading the state before each step changes nothing, and after a ``restore_state`` the step
+    starts from the restored joints, not from the states read before it (the same as a world that
+    never moved on)."""
     q = _bent(robot)
     with H5World(robot) as a, H5World(robot) as b:
         for world in (a, b):
@@ -71,3 +71,27 @@ def test_the_first_servo_step_after_state_or_a_restore_sees_the_current_joints(r
         for _ in range(21):
             fresh.step(q[7:])
         np.testing.assert_array_equal(after, np.concatenate(fresh.state()))
+
+
+def test_the_servo_sees_joints_moved_through_the_client(robot: Robot) -> None:
+    """A joint moved through ``world.client`` between a ``state()`` and the next step: the step's
+    spring torques are the PD law of the moved joints (a servo that reused the joint states read
+    by ``state()`` would act on the old ones)."""
+    with H5World(robot) as world:
+        q = _bent(robot)
+        world.reset(q)
+        for _ in range(5):
+            world.step(q[7:])
+        world.state()
+        c, body = world.client, world.body_id
+        index = {c.getJointInfo(body, j)[1].decode(): j for j in range(c.getNumJoints(body))}
+        joints = [index[name] for name in world.joint_names]
+        c.resetJointState(body, joints[0], q[7] + 0.3)
+        now = np.array([s[0] for s in c.getJointStates(body, joints)])
+        target = q[7:]
+        world.step(target)
+        damper = np.array([s[3] for s in c.getJointStates(body, joints)])
+        spring = world.joint_torque() - damper
+        expected = np.clip(world.kp * (target - now), -world.effort_limit, world.effort_limit)
+        # (spring + damper) - damper: rounding only; the moved joint's stale torque is ~k_p 0.3 off
+        np.testing.assert_allclose(spring, expected, rtol=0, atol=1e-9)

@@ -327,9 +327,6 @@ class H5World(World):
         self._push_steps = 0
         #: The servo's spring torques of the last physics step, N·m (a list: read only by joint_torque).
         self._spring_torque: list[float] = [0.0] * len(self._joints)
-        #: The joint states :meth:`state` read (PyBullet's tuples), for :meth:`run`'s first physics
-        #: step; None once the physics state may have changed (a step, a reset, a restore).
-        self._joint_states: tuple[tuple[float, float, tuple[float, ...], float], ...] | None = None
         c.setJointMotorControlArray(
             self._body, self._joints, p.VELOCITY_CONTROL, forces=np.zeros(len(self._joints))
         )
@@ -521,12 +518,7 @@ class H5World(World):
 
     @property
     def client(self) -> BulletClient:
-        """The PyBullet client of this world (for queries this class does not wrap).
-
-        A call through it that moves the robot (``resetJointState``...) must be followed by
-        :meth:`reset` or :meth:`restore_state` before :meth:`run`, whose first servo step takes
-        the joint states of the last :meth:`state`.
-        """
+        """The PyBullet client of this world (for queries this class does not wrap)."""
         return self._client
 
     def reset(self, q: np.ndarray, v: np.ndarray | None = None) -> None:
@@ -547,7 +539,6 @@ class H5World(World):
         self.time_s = 0.0
         self._push_steps = 0
         self._spring_torque = [0.0] * len(self._joints)
-        self._joint_states = None
 
     def save_state(self) -> int:
         """Save the physics state (PyBullet's ``saveState``, contact points included) in the
@@ -557,7 +548,6 @@ class H5World(World):
     def restore_state(self, state: int) -> None:
         """Go back to a state of :meth:`save_state`; bit-identical stepping from there."""
         self._client.restoreState(state)
-        self._joint_states = None
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         """Generalized position q (7+n,) and velocity v (6+n,) of the robot, read together
@@ -570,7 +560,7 @@ class H5World(World):
         body = self._body
         (c0, c1, c2), orn = self._get_base_pose(body)
         (u0, u1, u2), (w0, w1, w2) = self._get_base_velocity(body)
-        joints = self._joint_states = self._get_joint_states(body, self._joints)
+        joints = self._get_joint_states(body, self._joints)
         quat = quaternion_product(orn, self._inertial_quat_inv)
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rotation_rows(quat)
         p0, p1, p2 = self._inertial_offset
@@ -617,7 +607,6 @@ class H5World(World):
 
         The servo law is the module's (explicit spring, implicit damper), at every physics step;
         one call for a control step's physics steps saves the per-call lookups of :meth:`step`.
-        The first step takes the joint states :meth:`state` read, when nothing has moved since.
 
         Args:
             q_targets: joint angle targets, rad, (m, n) in :attr:`joint_names` order.
@@ -628,13 +617,11 @@ class H5World(World):
         get_states, set_motors, step_simulation = self._get_joint_states, self._set_motors, c.stepSimulation
         velocity_control, torque_control = p.VELOCITY_CONTROL, p.TORQUE_CONTROL
         dt = self.dt
-        states = self._joint_states
         spring: list[float] = []
         # The PD law in floats, joint by joint: the same IEEE operations as numpy's elementwise
         # ones on 30 numbers, without its per-call cost (PyBullet takes lists either way).
         for q_row, v_row in zip(q_targets.tolist(), v_targets.tolist(), strict=True):
-            if states is None:
-                states = get_states(body, joints)
+            states = get_states(body, joints)
             spring, damper = [], []
             for (q, qd, _, _), q_target, v_target, (kp, kd, e) in zip(
                 states, q_row, v_row, gains, strict=True
@@ -646,7 +633,6 @@ class H5World(World):
                 r = e - abs(s)
                 spring.append(s)
                 damper.append(r if r < d else d)
-            states = None
             set_motors(body, joints, velocity_control, targetVelocities=v_row, forces=damper)
             set_motors(body, joints, torque_control, forces=spring)
             if self._push_steps > 0:
@@ -655,7 +641,6 @@ class H5World(World):
                 self._push_steps -= 1
             step_simulation()
             self.time_s += dt
-        self._joint_states = None
         if spring:
             self._spring_torque = spring
 
