@@ -123,11 +123,12 @@ class TorsoOffsetIK:
         out = [0.0] * self.n_joints  # a list, one array at the end: numpy's calls cost more here
         feet = feet or {}
         samples, weights = self._samples(time_s)
-        # Per sample, δR and δR in the planned torso frame transposed: R_tᵀ δRᵀ R_t (rel0' = it · rel0).
-        turns: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        # δR, and per sample δR in the planned torso frame transposed: R_tᵀ δRᵀ R_t (rel0' = it · rel0).
+        delta: np.ndarray | None = None
+        turns: dict[int, np.ndarray] = {}
         if tilted:
             delta = tilt_rotation(*tilt)
-            turns = {k: (delta, self._torso_rot[k].T @ delta.T @ self._torso_rot[k]) for k in samples}
+            turns = {k: self._torso_rot[k].T @ delta.T @ self._torso_rot[k] for k in samples}
         for (limb, columns, rows, planned), roots in zip(self._limbs, self._roots, strict=True):
             foot = feet.get(limb.name)
             fx, fy, fz = (foot.x_m, foot.y_m, foot.height_m) if foot is not None else (0.0, 0.0, 0.0)
@@ -144,7 +145,7 @@ class TorsoOffsetIK:
                         rows.solve_sample(k, (x + dx - fx, y + dy - fy, z - fz), np.array(planned[k]))
                     )
                 else:
-                    row = rows[k] if not tilted else _tilted_row(rows[k], roots[k], *turns[k])
+                    row = rows[k] if delta is None else _tilted_row(rows[k], roots[k], delta, turns[k])
                     angles = limb_ik_sample(limb, row, (x + dx - fx, y + dy - fy, z - fz), self._times[k])
                 for j, (solved, before) in enumerate(zip(angles, planned[k], strict=True)):
                     change[j] += w * (solved - before)
