@@ -209,6 +209,14 @@ def test_unsupported_options_fail_in_one_line(short_walk: Path, monkeypatch: pyt
     monkeypatch.setattr(vector, "engine_available", lambda engine: False)
     with pytest.raises(H5GymError, match="make setup-mujoco"):
         vector.make_vector_env(2, short_walk, engine="mujoco")
+    monkeypatch.undo()  # mujoco there, numba missing: the same one line
+    find_spec = vector.importlib.util.find_spec
+    monkeypatch.setattr(
+        vector.importlib.util, "find_spec", lambda name, *a: None if name == "numba" else find_spec(name, *a)
+    )
+    with pytest.raises(H5GymError, match="numba packages\\): run `make setup-mujoco`") as missing:
+        vector.make_vector_env(2, short_walk, engine="mujoco")
+    assert "\n" not in str(missing.value)
 
 
 def test_batched_ik_is_the_float_ik(short_walk: Path) -> None:
