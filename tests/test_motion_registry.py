@@ -425,10 +425,17 @@ def test_walk_from_the_issue(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) ->
 
 def test_validate_ok(plugin_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     path = write(tmp_path, "plugin: stand_still\n")
+    equilibrated = "equilibrated: mean ZMP error 0.0 -> 0.00 mm in 0 iterations"  # the ZMP is the COG's
     assert main(["validate", str(path)]) == 0
-    assert capsys.readouterr().out == f"{path}: ok (plugin stand_still, 201 samples, 1.000 s)\n"
+    assert (
+        capsys.readouterr().out == f"{path}: ok (plugin stand_still, 201 samples, 1.000 s; {equilibrated})\n"
+    )
     assert main(["validate", str(path), "--set", "duration=2", "--set", "duration=0.5"]) == 0
-    assert capsys.readouterr().out == f"{path}: ok (plugin stand_still, 101 samples, 0.500 s)\n"
+    assert (
+        capsys.readouterr().out == f"{path}: ok (plugin stand_still, 101 samples, 0.500 s; {equilibrated})\n"
+    )
+    assert main(["validate", str(path), "--no-equilibrate"]) == 0
+    assert capsys.readouterr().out == f"{path}: ok (plugin stand_still, 201 samples, 1.000 s)\n"
 
 
 @pytest.mark.parametrize(

@@ -256,7 +256,8 @@ def measure_k_cog(
 
     The torso is displaced by ``probe_m`` along x, then y, with every IK limb's end effector fixed;
     the ratio is taken every ``stride_s`` seconds and linearly interpolated between
-    (:func:`h5gym.dynamics.k_cog.k_cog_from_probes`).
+    (:func:`h5gym.dynamics.k_cog.k_cog_from_probes`, which probes the other way and smaller where
+    a limb cannot follow).
     """
     idx = _stride_index(wbt, stride_s)
     sub = _subsample(wbt, idx)
@@ -267,6 +268,21 @@ def measure_k_cog(
         return evaluator.cog(sub.configurations(torso))
 
     return k_cog_from_probes(evaluator.cog(sub.configurations()), moved, idx, len(wbt), probe_m)
+
+
+def _after_correction(
+    wbt: WholeBodyTrajectory, torso: np.ndarray, exc: InfeasibleMotionError, j: int
+) -> InfeasibleMotionError:
+    """``exc`` (a limb cannot follow the torso path ``torso`` (T, 3), m, of correction ``j``) with
+    how far the corrections had moved the torso from the authored path at its sample."""
+    k = 0 if exc.time_s is None else int(np.argmin(np.abs(wbt.t - exc.time_s)))
+    moved_mm = float(np.linalg.norm(torso[k, :2] - wbt.torso_pos[k, :2])) * 1e3
+    return InfeasibleMotionError(
+        f"{exc.reason} (after the equilibration's correction {j}, which moved the torso {moved_mm:.0f} mm "
+        "from the authored path there; the authored motion is within reach)",
+        time_s=exc.time_s,
+        limb=exc.limb,
+    )
 
 
 def _subsample(wbt: WholeBodyTrajectory, idx: np.ndarray) -> WholeBodyTrajectory:
@@ -388,7 +404,7 @@ def equilibrate(
                 evaluation = _evaluate_path(wbt, evaluator, trial, cog_height)
             except InfeasibleMotionError as exc:
                 if estimator is None:
-                    raise
+                    raise _after_correction(wbt, trial, exc, j) from exc
                 # A limb cannot follow the automatic correction: the fixed gain goes on from here.
                 estimator, mode, fallback_reason = None, "fallback", f"correction {j}: {exc}"
                 continue
