@@ -70,11 +70,11 @@ def test_range_edges_build_and_converge(tmp_path: Path, name: str, field: str, v
 def test_out_of_reach_says_by_how_much(tmp_path: Path) -> None:
     """A pose a fraction of a millimetre out of reach: the message gives the miss, which the old
     one rounded away ("0.600 m from the proximal joint, the limb reaches 0.000 to 0.600 m")."""
-    path = motion_file(tmp_path, "squat", step_width=0.28)  # inside the range, out of reach by < 1 mm
+    path = motion_file(tmp_path, "walk", step_length=0.32)  # inside the range, out of reach by < 1 mm
     with pytest.raises(InfeasibleMotionError) as info:
         generate(path)
     message = str(info.value)
-    assert message.startswith(f"{path}: squat step_width=0.28: limb right_leg, t = ")
+    assert message.startswith(f"{path}: walk step_length=0.32: limb left_leg, t = ")
     found = re.search(
         r"(\d\.\d{4}) m from the proximal joint, (\S+) mm beyond the limb's reach of "
         r"0\.000 to (\d\.\d{3}) m",
