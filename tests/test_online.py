@@ -428,6 +428,50 @@ def test_a_swing_is_over_its_foothold_within_its_lead() -> None:
         assert np.allclose(path[:, 2], expected[:, 2], atol=1e-12)
 
 
+@pytest.mark.slow
+def test_lead_after_push_leads_the_swings_from_the_step_adjustments_first_move_on() -> None:
+    """``lead_after_push`` 1 (``swing_lead`` 0.5): no swing is led before the step adjustment moves
+    a foothold (the paths are the plan's, and a move from elsewhere, a touchdown's re-footing,
+    gives the plugin's rebuilt path); the step adjustment's move leads the moved swing (over its
+    foothold half-way through what is left of it, where the plugin's path is still centimetres
+    short) and every later one (over its foothold from half its swing on)."""
+    running, info, plan = _mid_swing(step_adjustment=0.0, swing_lead=0.5, lead_after_push=1.0)
+    assert not any(path.any() for path in running._feet.values())
+    now, dt = info["time_s"], plan.traj.dt
+    j = next(k for k, s in enumerate(running._steps) if s.lift_s < now < s.land_s)
+    assert running._stepping is not None
+    plugin, params = running._stepping
+
+    def rebuilt(steps: list) -> dict[str, np.ndarray]:
+        walk = plugin.with_footholds(params, plan.robot, list(plan.scene), dt, steps, balance=False)
+        return {
+            limb: ee.position[: len(plan.t)] - plan.wbt.end_effectors[limb].position
+            for limb, ee in walk.end_effectors.items()
+        }
+
+    refooted = _same_state(running)
+    refooted.move_footholds(j, (0.0, -0.1), now)
+    expected = rebuilt(refooted._steps)
+    assert all(np.array_equal(refooted._feet[limb], expected[limb]) for limb in refooted._feet)
+    adjusted = _same_state(running)
+    assert adjusted._adjust_step(info, now, np.zeros(2), np.array((0.0, -0.4)))
+    step = adjusted._steps[j]
+    assert step.position[1] < running._steps[j].position[1] - 0.01  # moved out, towards the push
+    plugin_path = rebuilt(adjusted._steps)[step.limb]
+    planned = plan.wbt.end_effectors[step.limb].position
+    ia, ib = int(np.ceil(now / dt - 1e-9)), round(step.land_s / dt)
+    mid = ia + int(np.ceil(0.5 * (ib - ia)))
+    path = adjusted._feet[step.limb]
+    assert abs(plugin_path[mid, 1] - plugin_path[ib, 1]) > 0.015
+    assert np.allclose(planned[mid : ib + 1, :2] + path[mid : ib + 1, :2], step.position, atol=1e-12)
+    assert np.array_equal(path[:ia], running._feet[step.limb][:ia])
+    for later in adjusted._steps[j + 1 :]:
+        lift, land = round(later.lift_s / dt), round(later.land_s / dt)
+        half = lift + int(np.ceil(0.5 * (land - lift)))
+        sole = plan.wbt.end_effectors[later.limb].position + adjusted._feet[later.limb]
+        assert np.allclose(sole[half : land + 1, :2], later.position, atol=1e-12)
+
+
 def test_online_bad_settings_are_one_clear_error() -> None:
     with pytest.raises(H5GymError, match="shorter than one step"):
         _online_env(horizon_s=0.5).reset(seed=0)

@@ -126,6 +126,7 @@ _FOOTING = (
     "_foot_cog_rate",
     "_own_moves",
     "_schedule",
+    "_leading",
 )
 #: The report's entries that follow the footholds (put back with them).
 _FOOTING_REPORT = ("footholds_moved", "foothold_shift_m", "steps_retimed", "touchdown_sooner_s")
@@ -188,6 +189,10 @@ class OnlineGains(Gains):
         swing_lead: share of a swing (of what is left of it after a move) by which the swing sole
             is over its foothold (a smoothstep in x, y, the height as planned), then stays there
             (default 1: the plugin's swing path, over the foothold at the touchdown only).
+        lead_after_push: 1 to lead the swings (``swing_lead``) only from the first foothold the
+            step adjustment moves on (that step and every later one; the swings before, and
+            every swing of a walk whose footholds the step adjustment never moves, as the plugin
+            has them), 0 to lead every swing from the start (default 0).
         late_margin_s: a swing sole still unloaded this long after its scheduled touchdown is
             late, s (default 0.1: on the nominal walk the landed sole carries 5 N 0.07-0.09 s after
             its scheduled touchdown).
@@ -224,6 +229,7 @@ class OnlineGains(Gains):
     refoot_touchdown: float = 1.0
     foot_blend_s: float = 0.0
     swing_lead: float = 1.0
+    lead_after_push: float = 0.0
     late_margin_s: float = 0.1
     lower_rate_m_s: float = 0.1
     max_lower_m: float = 0.03
@@ -527,7 +533,10 @@ class OnlineReequilibration:
         self._steps = list(self._planned_steps)
         n = len(plan.t)
         self._feet = {ik.limb.name: np.zeros((n, 3)) for ik in plan.ik_limbs}
-        if g.swing_lead < 1.0 and self._stepping is not None:
+        # Whether the swings are led (``swing_lead``): from the start, or from the step
+        # adjustment's first move on (``lead_after_push``).
+        self._leading = g.swing_lead < 1.0 and not g.lead_after_push > 0
+        if self._leading and self._stepping is not None:
             self._lead_swings(0, -math.inf)
         self._feet_before, self._feet_since, self._feet_until = self._feet, -math.inf, -math.inf
         self._names = list(info["contact_names"])
@@ -899,6 +908,7 @@ class OnlineReequilibration:
         if not np.abs(move).max() > 1e-4 and not retimed:
             return False
         own += move
+        self._leading = self._leading or g.swing_lead < 1.0
         self.move_footholds(j, (float(move[0]), float(move[1])), time_s)
         return True
 
@@ -1034,7 +1044,7 @@ class OnlineReequilibration:
         for limb, ee in rebuilt.end_effectors.items():
             if limb in self._feet:  # a new dict: a replan that puts the footholds back keeps the old
                 self._feet = {**self._feet, limb: ee.position[:n] - plan.wbt.end_effectors[limb].position}
-        if g.swing_lead < 1.0:
+        if self._leading:
             self._lead_swings(first, time_s, self._feet_before)
         if any(s.land_s != p.land_s for s, p in zip(self._steps, self._planned_steps, strict=True)):
             self._schedule = plan.contact_active.copy()
