@@ -29,6 +29,7 @@ import time
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -77,7 +78,12 @@ def independent_error_mm(result: EquilibrationResult) -> float:
     return float(np.linalg.norm(wbt.zmp_ref - zmp, axis=1)[1:-1].mean() * 1e3)
 
 
-def measure(wbt: WholeBodyTrajectory, run: Run, repeat: int) -> dict[str, object]:
+def fixed_gain(k: float) -> Run:
+    """An equilibration with the fixed gain K = ``k``, one thread."""
+    return lambda w: equilibrate(w, gain=k, progress=False)
+
+
+def measure(wbt: WholeBodyTrajectory, run: Run, repeat: int) -> dict[str, Any]:
     """Median time of ``repeat`` runs, in ms and in passes (each run divided by a pass measured
     right after it), with the result's figures. Every run gets a fresh copy of ``wbt`` (none of the
     IK targets or quaternions an earlier run computed), as ``h5gym generate`` does."""
@@ -285,9 +291,9 @@ def main() -> int:
             row["evaluations"] if not m.startswith("preview") else "—",
             row["E_mm"],
             row["independent_E_mm"],
-            round(float(row["E_mm"]) / float(by["auto"]["E_mm"]), 1),  # type: ignore[arg-type]
-            round(float(row["E_mm"]) / float(by["auto, 0.1 mm"]["E_mm"]), 1),  # type: ignore[arg-type]
-            round(float(row["passes"]) / float(by["auto, 0.1 mm"]["passes"]), 2),  # type: ignore[arg-type]
+            round(float(row["E_mm"]) / float(by["auto"]["E_mm"]), 1),
+            round(float(row["E_mm"]) / float(by["auto, 0.1 mm"]["E_mm"]), 1),
+            round(float(row["passes"]) / float(by["auto, 0.1 mm"]["passes"]), 2),
         ]
         for name, by in motions.items()
         for m, row in by.items()
@@ -315,10 +321,7 @@ def main() -> int:
         "auto (secant), 1 thread": lambda w: equilibrate(w, progress=False),
         "auto (anderson), 1 thread": lambda w: equilibrate(w, auto_method="anderson", progress=False),
         f"auto (secant), {cores} threads": lambda w: equilibrate(w, threads=cores, progress=False),
-        **{
-            f"K = {k}, 1 thread": (lambda w, k=k: equilibrate(w, gain=k, progress=False))
-            for k in (0.5, 0.7, 0.8)
-        },
+        **{f"K = {k}, 1 thread": fixed_gain(k) for k in (0.5, 0.7, 0.8)},
         f"K = 0.5, {cores} threads": lambda w: equilibrate(w, gain=0.5, threads=cores, progress=False),
         "auto, tolerance 0.05 mm": lambda w: equilibrate(w, tol_mm=0.05, progress=False),
     }
@@ -346,7 +349,7 @@ def main() -> int:
                 r["evaluations"],
                 r["E_mm"],
                 " → ".join(str(e) for e in r["history_mm"]),
-            ]  # type: ignore[attr-defined]
+            ]
             for v, r in walk.items()
         ],
     )
@@ -388,8 +391,8 @@ def main() -> int:
             "K = 0.5 E (mm)",
         ],
         [
-            [r["auto"]["duration_s"], r["auto"]["samples"]]  # type: ignore[index]
-            + [r[m][k] for m in ("auto", "fixed K = 0.5") for k in ("ms", "passes", "evaluations", "E_mm")]  # type: ignore[index]
+            [r["auto"]["duration_s"], r["auto"]["samples"]]
+            + [r[m][k] for m in ("auto", "fixed K = 0.5") for k in ("ms", "passes", "evaluations", "E_mm")]
             for r in lengths
         ],
     )

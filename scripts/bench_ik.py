@@ -20,6 +20,7 @@ import statistics
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -50,7 +51,7 @@ def _median_s(run, repeat: int = REPEAT) -> float:
     return statistics.median(times)
 
 
-def measure(name: str) -> dict[str, object]:
+def measure(name: str) -> dict[str, Any]:
     """Times (s) of both legs' IK over the walk of robot ``name`` and the RNEA floor."""
     wbt = build_motion(load_motion(WALKS[name]))
     q = wbt.configurations()

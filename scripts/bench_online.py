@@ -74,7 +74,7 @@ def env_speed(controller: str | None, steps: int) -> dict[str, float]:
     """Control steps/s of the walk at zero action with a controller (None: bare)."""
     env = make_env("walk", controller=controller)
     env.reset(seed=0)
-    zero = np.zeros(env.action_space.shape)
+    zero = np.zeros_like(env.action_space.sample())
     start = time.perf_counter()
     done = 0
     while done < steps:

@@ -70,7 +70,7 @@ def single_run(engine: str, kind: str, controller: str | None, steps: int) -> fl
     """CPU s per control step of the single environment of ``engine`` with ``controller``."""
     env = gym.make(ENV_ID, engine=engine, controller=controller)
     env.reset(seed=0)
-    actions = actions_for(kind, 1, steps, env.action_space.shape[0])[:, 0]
+    actions = actions_for(kind, 1, steps, len(env.action_space.sample()))[:, 0]
     try:
         start = CLOCK()
         for a in actions:
@@ -110,7 +110,7 @@ def vector_run(num_envs: int, kind: str, controller: str | None, steps: int, chu
         run(rows, controls, pushed)
 
     batch.run = recording_run
-    actions = actions_for(kind, num_envs, steps, venv.single_action_space.shape[0])
+    actions = actions_for(kind, num_envs, steps, len(venv.single_action_space.sample()))
     model = batch.model
     data = mujoco.MjData(model)
     models = [model] * num_envs

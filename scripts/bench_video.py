@@ -13,6 +13,7 @@ import argparse
 import json
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from _report import git_commit, machine, table, update_section
@@ -20,7 +21,7 @@ from _report import git_commit, machine, table, update_section
 from h5gym.envs.h5_motion import H5MotionEnv
 
 #: (label, render kwargs of the env)
-SETUPS = (
+SETUPS: tuple[tuple[str, dict[str, Any]], ...] = (
     ("320×240, no overlay (before)", {"render_width": 320, "render_height": 240, "render_overlay": False}),
     ("640×480, no overlay", {"render_overlay": False}),
     ("640×480, overlay (default)", {}),
@@ -28,13 +29,13 @@ SETUPS = (
 )
 
 
-def frame_s(kwargs: dict[str, object], frames: int) -> float:
+def frame_s(kwargs: dict[str, Any], frames: int) -> float:
     """Median wall time of ``env.render()``, s, on the walk 3 s in."""
-    env = H5MotionEnv("walk", render_mode="rgb_array", **kwargs)  # type: ignore[arg-type]
+    env = H5MotionEnv("walk", render_mode="rgb_array", **kwargs)
     try:
         env.reset(seed=0)
         for _ in range(round(3.0 * env.control_hz)):
-            env.step(np.zeros(env.action_space.shape))
+            env.step(np.zeros_like(env.action_space.sample()))
         env.render()  # the first one loads the floor's texture
         times = []
         for _ in range(frames):

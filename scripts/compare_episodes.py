@@ -69,7 +69,7 @@ def episode(
     obs, first = env.reset(seed=seed)
     infos = [first]
     rows: dict[str, list[Any]] = {"obs": [obs], "reward": [0.0], "done": [0.0]}
-    zero = np.zeros(env.action_space.shape, dtype=np.float32)
+    zero = np.zeros_like(env.action_space.sample())
     while True:
         obs, reward, terminated, truncated, info = env.step(zero)
         rows["obs"].append(obs)
@@ -144,7 +144,7 @@ def main(argv: list[str] | None = None) -> int:
         tqdm.write(f"{key}: {len(rec['reward'])} steps, largest difference {largest:.3g}{where}")
     if args.record:
         args.record.parent.mkdir(parents=True, exist_ok=True)
-        np.savez_compressed(args.record, **out)
+        np.savez_compressed(args.record, allow_pickle=False, **out)
         print(f"wrote {args.record}: {len(cases(args.motions, args.scenarios, args.controllers))} episodes")
         return 0
     print(f"largest difference over all episodes: {worst:.3g} (tolerance {args.tol:g})")

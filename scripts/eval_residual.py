@@ -212,7 +212,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"eval_residual: {exc}", file=sys.stderr)
         return 2
     seeds = list(range(args.seed, args.seed + args.episodes))
-    tasks = [(directory, args.engine, arm, {}, args.seed) for arm in ARMS]
+    tasks: list[tuple[str, str, str, dict[str, Any], int]] = [
+        (directory, args.engine, arm, {}, args.seed) for arm in ARMS
+    ]
     keys = [("nominal", arm) for arm in ARMS]
     for name, kwargs in SCENARIOS.items():
         for seed in seeds:
@@ -229,7 +231,8 @@ def main(argv: list[str] | None = None) -> int:
     by: dict[tuple[str, str], list[dict[str, Any]]] = {}
     for key, result in zip(keys, results, strict=True):
         by.setdefault(key, []).append(result)
-    rows, summary = [], {}
+    rows: list[list[object]] = []
+    summary: dict[str, dict[str, dict[str, Any]]] = {}
     for name in ["nominal", *SCENARIOS]:
         cells = {arm: _falls(by[(name, arm)]) for arm in ARMS}
         zmp = {

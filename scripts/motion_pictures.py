@@ -45,7 +45,8 @@ def video_frames(motion: str, path: Path) -> Path:
             frames.append(env.render())
     finally:
         env.close()
-    top, bottom = np.concatenate(frames[:2], axis=1), np.concatenate(frames[2:], axis=1)
+    images = [np.asarray(frame) for frame in frames]
+    top, bottom = np.concatenate(images[:2], axis=1), np.concatenate(images[2:], axis=1)
     Image.fromarray(np.concatenate([top, bottom], axis=0)).save(path, optimize=True)
     return path
 

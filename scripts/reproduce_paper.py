@@ -21,6 +21,7 @@ import sys
 import time
 from dataclasses import replace
 from pathlib import Path
+from typing import Any, Literal
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
@@ -57,11 +58,13 @@ def time_against_length(out: Path, max_length_steps: int) -> dict[str, object]:
     # Time against length, fixed K = 0.5 and the automatic gain, in CPU ms and in CPU passes; every
     # run from a fresh copy of the input (its IK targets computed again), as h5gym generate does.
     plugin = get_plugin("walk")()
-    gains14: dict[str, float | str] = {"K = 0.5": 0.5, "auto": "auto"}
+    gains14: dict[str, float | Literal["auto"]] = {"K = 0.5": 0.5, "auto": "auto"}
     fig14: dict[str, list[tuple[float, float, float, int]]] = {g: [] for g in gains14}
     clock = time.process_time
     for steps in np.unique(np.geomspace(1, max_length_steps, 8).astype(int)):
-        wbt = plugin.build(plugin.Params(steps=int(steps), settle_time=0.5), robot, [], 0.005)
+        wbt = plugin.build(
+            plugin.Params.model_validate({"steps": int(steps), "settle_time": 0.5}), robot, [], 0.005
+        )
         for label, gain in gains14.items():
             secs, passes = [], []
             for _ in range(5):
@@ -69,20 +72,20 @@ def time_against_length(out: Path, max_length_steps: int) -> dict[str, object]:
                 r = equilibrate(replace(wbt), gain=gain, progress=False)
                 secs.append(clock() - start)
                 passes.append(secs[-1] / rnea_pass_s(robot, r.q, wbt.dt, clock=clock))
-            sec = float(np.median(secs))
-            fig14[label].append((wbt.duration, sec, float(np.median(passes)), r.evaluations))
-            print("length", wbt.duration, label, sec, flush=True)
+            median_s = float(np.median(secs))
+            fig14[label].append((wbt.duration, median_s, float(np.median(passes)), r.evaluations))
+            print("length", wbt.duration, label, median_s, flush=True)
     fits = {}
     for label, rows14 in fig14.items():
-        dur, sec, passes, _ = (np.array(c, dtype=float) for c in zip(*rows14, strict=True))
+        dur, sec, fit_passes, _ = (np.array(c, dtype=float) for c in zip(*rows14, strict=True))
         slope, intercept = np.polyfit(dur, sec, 1)
         # the slope in passes: seconds of equilibration per second of motion over a pass's
-        pass_per_s = float(np.median(sec / passes / dur))  # one pass, s per second of motion
+        pass_per_s = float(np.median(sec / fit_passes / dur))  # one pass, s per second of motion
         resid = float(np.max(np.abs(sec - (slope * dur + intercept)) / sec))
         fits[label] = {
             "duration_s": dur.tolist(),
             "elapsed_s": sec.tolist(),
-            "passes": passes.tolist(),
+            "passes": fit_passes.tolist(),
             "slope_s_per_s": slope,
             "intercept_s": intercept,
             "max_relative_residual": resid,
@@ -172,7 +175,7 @@ def main() -> int:
             json.dumps({**old, **time_against_length(out, args.max_length_steps)}, indent=1)
         )
         return 0
-    table1 = {}
+    table1: dict[str, dict[str, Any]] = {}
     curves = {}
     for motion in PAPER:
         plugin = get_plugin(motion)()

@@ -34,6 +34,7 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -57,13 +58,13 @@ def play(env_id: str, control_hz: float | None, engine: str = "pybullet") -> dic
     states) with the terms bounding their distance (m, (T, 3)); the COG and joint tracking errors
     (m, rad); whether the plane is slanted; the patches' normal forces (N, (T, k)) and names; the
     phases' start times (s)."""
-    rate = {} if control_hz is None else {"control_hz": control_hz}
+    rate: dict[str, Any] = {} if control_hz is None else {"control_hz": control_hz}
     env = gym.make(env_id, compensator=False, engine=engine, **rate)
     plan = env.unwrapped.plan  # type: ignore[attr-defined]
     env.reset(seed=0)
     world = env.unwrapped.world  # type: ignore[attr-defined]
     q0, v0 = world.state()
-    zero = np.zeros(env.action_space.shape, dtype=np.float32)
+    zero = np.zeros_like(env.action_space.sample())
     names = {
         "measured": "zmp_measured",
         "floor": "zmp_floor",
@@ -161,7 +162,7 @@ def figure(run: dict[str, np.ndarray], path: Path) -> Path:
         for key, (name, colour, style) in styles.items():
             ax.plot(t, run[key][:, axis], style, color=colour, lw=1.2, label=name)
         ax.set_ylabel(label)
-    loads = {}
+    loads: dict[str, np.ndarray] = {}
     for k, name in enumerate(run["names"]):
         group = str(name).split("_", 1)[-1]  # sole, palm, thigh...
         loads[group] = loads.get(group, 0.0) + run["force"][:, k]

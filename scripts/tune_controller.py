@@ -228,15 +228,14 @@ def tune_ray(
             ),
         )
         grid = tuner.fit()
-        trials = []
-        for result in grid:
-            if result.error is not None or not result.metrics or "score" not in result.metrics:
+        trials: list[dict[str, Any]] = []
+        for result in (grid[i] for i in range(len(grid))):
+            metrics, chosen = result.metrics, result.config
+            if result.error is not None or not metrics or "score" not in metrics or chosen is None:
                 trials.append({"gains": None, "error": str(result.error)})
                 continue
-            config = {k: float(result.config[k]) for k in ranges}
-            trials.append(
-                {"gains": config, **{k: result.metrics[k] for k in ("falls", "zmp_rms_mm", "score")}}
-            )
+            config = {k: float(chosen[k]) for k in ranges}
+            trials.append({"gains": config, **{k: metrics[k] for k in ("falls", "zmp_rms_mm", "score")}})
         return trials
     finally:
         backend.close()
