@@ -21,6 +21,7 @@ from h5gym.envs.actuation import TorsoOffsetIK, UpperBody, tilt_rotation
 from h5gym.envs.commands import FootAdjustment
 from h5gym.envs.plan import load_plan
 from h5gym.errors import H5GymError
+from h5gym.eval.forced import push_limit, upper_body_inertia
 
 #: A tilt with both axes (pitch, roll), rad.
 TILT = (0.15, -0.1)
@@ -156,6 +157,26 @@ def test_upper_body_is_what_the_legs_carry() -> None:
     assert body.mass_kg == pytest.approx(sum(i.mass for i in plan.robot.model.inertias))
     assert 0.0 < body.cog_lever_m < 0.2
     assert min(body.inertia_kgm2) > 0.1
+
+
+def test_upper_body_inertia_about_the_torso_origin_is_the_hip_strategys() -> None:
+    """The forced-falls bound's inertia about the torso origin (h5gym.eval.forced, the point the
+    tilt turns about) is the DCM stabilizer's own (UpperBody: one Pinocchio inertia summed and
+    moved there; the walk's IK limbs are the legs), to 1e-9; it is smaller than about the hips'
+    line below it, and so is a push's hip margin; a pivot that is neither is refused."""
+    plan = load_plan("walk")
+    q = np.concatenate([plan.traj.q[600, :7], plan.joints[600]])
+    body = UpperBody.of_plan(plan, 600)
+    for axis, expected in (((0.0, 1.0, 0.0), body.inertia_kgm2[0]), ((1.0, 0.0, 0.0), body.inertia_kgm2[1])):
+        about_torso, torque = upper_body_inertia(plan.robot, q, axis, pivot="torso")
+        assert about_torso == pytest.approx(expected, rel=1e-9)
+        about_hips, same = upper_body_inertia(plan.robot, q, axis)
+        assert about_torso < about_hips and torque == same
+    hips, torso = push_limit(plan, "lateral", 0), push_limit(plan, "lateral", 0, pivot="torso")
+    assert 0.0 < torso.hip_Ns < hips.hip_Ns
+    assert torso.planned_Ns == hips.planned_Ns
+    with pytest.raises(ValueError, match="pivot must be one of hips, torso"):
+        upper_body_inertia(plan.robot, q, (0.0, 1.0, 0.0), pivot="knees")
 
 
 def _walk_falls(seed: int, direction: str = "sagittal", **gains: float) -> bool:

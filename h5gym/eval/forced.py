@@ -50,6 +50,8 @@ PUSH_DIRECTIONS = ("lateral", "sagittal")
 LEG_ROLES = ("left_leg", "right_leg")
 #: The hip strategy's default swing of the upper body, rad (out and stopped; it then comes back).
 HIP_SWING_RAD = 0.5
+#: The points the upper body may turn about (:func:`upper_body_inertia`).
+PIVOTS = ("hips", "torso")
 
 
 def benchmark_push(plan: MotionPlan, direction: str, seed: int, impulse_Ns: float = 1.0) -> Push:
@@ -89,13 +91,22 @@ def hip_strategy_margin_Ns(
 
 
 def upper_body_inertia(
-    robot: Robot, q: np.ndarray, axis: Sequence[float], *, without: Sequence[str] = LEG_ROLES
+    robot: Robot,
+    q: np.ndarray,
+    axis: Sequence[float],
+    *,
+    without: Sequence[str] = LEG_ROLES,
+    pivot: str = "hips",
 ) -> tuple[float, float]:
     """Moment of inertia (kg·m²) of every body but those of the limbs of the roles ``without``
-    (default the legs, :data:`LEG_ROLES`) about the line through the hip joints' midpoint along
-    ``axis`` (world, normalised here), at configuration ``q`` (Pinocchio's, (nq,)); and the hip
-    torque limit about that axis, N·m: the effort limit of the legs' joint nearest the torso whose
-    axis is within 30° of ``axis`` (the larger of the two legs')."""
+    (default the legs, :data:`LEG_ROLES`) about the line along ``axis`` (world, normalised here)
+    through the hip joints' midpoint (``pivot="hips"``) or the torso origin (``"torso"``: the
+    point the DCM stabilizer's tilt turns about, :class:`~h5gym.envs.actuation.UpperBody`), at
+    configuration ``q`` (Pinocchio's, (nq,)); and the hip torque limit about that axis, N·m: the
+    effort limit of the legs' joint nearest the torso whose axis is within 30° of ``axis`` (the
+    larger of the two legs')."""
+    if pivot not in PIVOTS:
+        raise ValueError(f"pivot must be one of {', '.join(PIVOTS)}, got {pivot!r}")
     model = robot.model
     data = model.createData()
     pin.forwardKinematics(model, data, q)
@@ -104,7 +115,7 @@ def upper_body_inertia(
     left_out = {model.getJointId(name) for role in without for name in robot.limb_for(role).joints}
     below = {j for j in range(1, model.njoints) if any(s in left_out for s in model.supports[j])}
     hips = [model.getJointId(limb.joints[0]) for limb in legs]
-    point = np.mean([data.oMi[j].translation for j in hips], axis=0)
+    point = np.mean([data.oMi[j].translation for j in hips], axis=0) if pivot == "hips" else q[:3]
     inertia = 0.0
     for j in range(1, model.njoints):
         if j in below:
@@ -182,12 +193,16 @@ def push_limit(
     *,
     duration_s: float | None = None,
     swing_rad: float = HIP_SWING_RAD,
+    pivot: str = "hips",
 ) -> PushLimit:
     """The :class:`PushLimit` of the push of ``seed`` along ``direction`` on ``plan``.
 
     ``duration_s``: the push's duration (default: the environment's, ``push_duration_s``);
     ``swing_rad``: the hip strategy's swing (:func:`hip_strategy_margin_Ns`, the upper body's
-    inertia and the hip's torque at the plan's posture of the push, :func:`upper_body_inertia`).
+    inertia and the hip's torque at the plan's posture of the push, :func:`upper_body_inertia`);
+    ``pivot``: the point it turns about, ``"hips"`` (the hip joints' line: the most inertia, so
+    the largest margin) or ``"torso"`` (the torso origin, as the DCM stabilizer's tilt does:
+    on H5 about 0.6 of the margin).
     """
     push = benchmark_push(plan, direction, seed)
     duration = push.duration_s if duration_s is None else duration_s
@@ -197,7 +212,7 @@ def push_limit(
     omega = math.sqrt(GRAVITY / max(float(plan.cog_height[i]), 1e-3))
     steps = step_capture_limits(plan, push.time_s, u, max_shift_m=0.0, min_width_m=0.0)
     q = np.concatenate([plan.traj.q[i, :7], plan.joints[i]])
-    inertia, torque = upper_body_inertia(plan.robot, q, (-u[1], u[0], 0.0))
+    inertia, torque = upper_body_inertia(plan.robot, q, (-u[1], u[0], 0.0), pivot=pivot)
     return PushLimit(
         direction=direction,
         seed=seed,
