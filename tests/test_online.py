@@ -16,7 +16,7 @@ from h5gym.dynamics.kinematics import frame_poses
 from h5gym.dynamics.stabilizer import capture_point, patch_hull, ray_distance, ray_fraction
 from h5gym.dynamics.zmp import GRAVITY, multibody_zmp
 from h5gym.envs import make_env
-from h5gym.envs.actuation import TorsoOffsetIK
+from h5gym.envs.actuation import TorsoOffsetIK, UpperBody
 from h5gym.envs.commands import FootAdjustment
 from h5gym.envs.plan import MotionPlan, load_plan
 from h5gym.equilibrium.horizon import (
@@ -470,6 +470,45 @@ def test_lead_after_push_leads_the_swings_from_the_step_adjustments_first_move_o
         half = lift + int(np.ceil(0.5 * (land - lift)))
         sole = plan.wbt.end_effectors[later.limb].position + adjusted._feet[later.limb]
         assert np.allclose(sole[half : land + 1, :2], later.position, atol=1e-12)
+
+
+@pytest.mark.slow
+def test_momentum_capture_moves_the_foothold_for_the_dcm_the_tilts_momentum_will_give() -> None:
+    """``momentum_capture`` 1: the step adjustment moves the foothold as it would, without it, for
+    the measured DCM shifted by what the base's torso tilt's angular momentum gives back to the COG
+    when the tilt stops, (I_p θ̇_p, −I_r θ̇_r) / (m z_c ω), i.e. for a COG velocity larger by ω
+    times that shift (independently: the plan's upper body); a roll turning the torso towards the
+    DCM error (−y, positive roll) moves the foothold further out, one turning it back less."""
+    running, info, plan = _mid_swing(step_adjustment=0.0, momentum_capture=1.0)
+    now = info["time_s"]
+    j = next(k for k, s in enumerate(running._steps) if s.land_s > now + 0.15)
+    assert running._steps[j].limb == "right_leg"
+    upper = UpperBody.of_plan(plan)
+    z = info["cog_height_m"]
+    omega = np.sqrt(GRAVITY / z)
+    velocity = np.array([0.0, -0.25])
+
+    def moved_y(rate: tuple[float, float], extra_velocity: np.ndarray, momentum: float) -> float:
+        controller = _same_state(running)
+        controller.params = replace(controller.params, momentum_capture=momentum)
+        controller._tilt_rate = np.array(rate)
+        controller._adjust_step(info, now, np.zeros(2), velocity + extra_velocity)
+        return controller._steps[j].position[1] - controller._planned_steps[j].position[1]
+
+    without = moved_y((0.0, 0.0), np.zeros(2), 1.0)
+    assert without < -0.01
+    for rate in ((0.0, 1.5), (0.0, -1.5), (1.0, 1.0)):
+        lx, ly = upper.inertia_kgm2[1] * rate[1], upper.inertia_kgm2[0] * rate[0]
+        shift = np.array([ly, -lx]) / (upper.mass_kg * z * omega)
+        assert moved_y(rate, np.zeros(2), 1.0) == pytest.approx(
+            moved_y((0.0, 0.0), omega * shift, 0.0), abs=1e-12
+        )
+    assert (
+        moved_y((0.0, 1.5), np.zeros(2), 1.0)
+        < without - 0.005
+        < moved_y((0.0, -1.5), np.zeros(2), 1.0) - 0.01
+    )
+    assert moved_y((0.0, 1.5), np.zeros(2), 0.0) == without
 
 
 def test_online_bad_settings_are_one_clear_error() -> None:

@@ -189,6 +189,11 @@ class OnlineGains(Gains):
         swing_lead: share of a swing (of what is left of it after a move) by which the swing sole
             is over its foothold (a smoothstep in x, y, the height as planned), then stays there
             (default 1: the plugin's swing path, over the foothold at the touchdown only).
+        momentum_capture: 1 to add to the measured DCM, in the step adjustment, what the angular
+            momentum of the base's torso tilt gives back to the COG when the tilt stops:
+            (I_p θ̇_p, −I_r θ̇_r) / (m z_c ω) (world x, y), θ̇ the rate of the base's commanded
+            tilt (pitch, roll), I the upper body's inertia (the reset's ``upper_body_inertia_kgm2``),
+            m the robot's mass, z_c the COG height; 0 not to (default 0: the point-mass DCM).
         lead_after_push: 1 to lead the swings (``swing_lead``) only from the first foothold the
             step adjustment moves on (that step and every later one; the swings before, and
             every swing of a walk whose footholds the step adjustment never moves, as the plugin
@@ -230,6 +235,7 @@ class OnlineGains(Gains):
     foot_blend_s: float = 0.0
     swing_lead: float = 1.0
     lead_after_push: float = 0.0
+    momentum_capture: float = 0.0
     late_margin_s: float = 0.1
     lower_rate_m_s: float = 0.1
     max_lower_m: float = 0.03
@@ -566,6 +572,14 @@ class OnlineReequilibration:
         }
         self._contact: ContactTiming | None = None
         self._active: np.ndarray | None = None
+        # The upper body's inertia (pitch, roll; kg·m²) and the robot's mass (kg), when the reset
+        # gives them, and the base's last commanded tilt and its rate (rad, rad/s, (2,)).
+        self._flywheel = (
+            (np.asarray(info["upper_body_inertia_kgm2"], dtype=float), float(info["mass_kg"]))
+            if "upper_body_inertia_kgm2" in info and "mass_kg" in info
+            else None
+        )
+        self._tilt, self._tilt_rate = np.zeros(2), np.zeros(2)
         if g.contact_timing > 0 and self._stepping is not None:
             stepping = {step.limb for step in self._planned_steps}
             soles = {limb: self._names.index(c) for c, limb in self._contacts.items() if limb in stepping}
@@ -724,7 +738,9 @@ class OnlineReequilibration:
         entries["foothold_shift_m"] = np.array(self._report["foothold_shift_m"])
         offset = np.asarray(base.torso_offset_m, dtype=float) + self.params.torso_feedforward * torso
         entries["compensation_next_m"] = offset.copy()
-        return Command(offset, entries, feet, np.array(base.torso_tilt_rad, dtype=float))
+        tilt = np.array(base.torso_tilt_rad, dtype=float)
+        self._tilt_rate, self._tilt = (tilt - self._tilt) / self.dt, tilt
+        return Command(offset, entries, feet, tilt)
 
     # ----------------------------------------------------------------------------------------------
 
@@ -872,6 +888,8 @@ class OnlineReequilibration:
         dcm = np.array(
             capture_point((plan.cog[i, :2] + e0).tolist(), (plan.cog_velocity[i, :2] + v0).tolist(), omega)
         )
+        if g.momentum_capture > 0 and self._flywheel is not None:
+            dcm += self.flywheel_dcm_shift(float(info["cog_height_m"]))
         lift = max(step.lift_s, time_s)
         dcm = self._carry(dcm, time_s, lift, omega)
         dcm = self._carry(dcm, lift, step.land_s, omega)
@@ -911,6 +929,19 @@ class OnlineReequilibration:
         self._leading = self._leading or g.swing_lead < 1.0
         self.move_footholds(j, (float(move[0]), float(move[1])), time_s)
         return True
+
+    def flywheel_dcm_shift(self, cog_height_m: float) -> np.ndarray:
+        """The DCM shift (world x, y, m) that the angular momentum of the base's torso tilt, as it
+        turns now, makes when the tilt stops: (I_p θ̇_p, −I_r θ̇_r) / (m z_c ω) with z_c
+        ``cog_height_m`` (m) and ω = √(g / z_c) (a pitch towards +x carries the COG on towards +x
+        when it is stopped, a roll towards −y (positive) towards −y); zeros without the reset's
+        inertia and mass."""
+        if self._flywheel is None:
+            return np.zeros(2)
+        inertia, mass = self._flywheel
+        z = max(cog_height_m, 1e-3)
+        momentum = inertia * self._tilt_rate  # (L_y, L_x), N·m·s
+        return np.array([momentum[0], -momentum[1]]) / (mass * z * math.sqrt(GRAVITY / z))
 
     def _next_adjustable(self, time_s: float) -> int | None:
         """The index of the next step that may still change at ``time_s`` (s): the first landing
