@@ -72,6 +72,7 @@ from h5gym.dynamics.stabilizer import (
     clamp_to_polygon,
     dcm_feedback_zmp,
     distribute_zmp,
+    floats,
     nearest_on_segment,
     patch_hull,
 )
@@ -245,6 +246,12 @@ class HipStrategy:
         torque = self.params.hip_torque_max_Nm
         self._accel_max = (torque / self._inertia[0], torque / self._inertia[1])
 
+    @property
+    def at_rest(self) -> bool:
+        """No tilt and no tilt rate on either axis: the return PD's torque and its CMP shift are
+        zero, and with no excess :meth:`step` leaves the tilt at rest."""
+        return self.tilt == [0.0, 0.0] and self.rate == [0.0, 0.0]
+
     def _return_torque(self) -> list[float]:
         """The PD's torques (pitch, roll), N·m, at the current tilt and rate."""
         g = self.params
@@ -288,25 +295,29 @@ class HipStrategy:
 
 
 def depth_in_patch(
-    point: Sequence[float], centre: np.ndarray, rotation: np.ndarray, size: np.ndarray
+    point: Sequence[float],
+    centre: np.ndarray | Sequence[float],
+    rotation: np.ndarray | Sequence[Sequence[float]],
+    size: np.ndarray | Sequence[float],
 ) -> float:
     """How deep a point (world x, y, m) lies in the floor projection of a rectangular patch: its
     distance to the nearest edge of that parallelogram, m, negative outside.
 
     The patch: centre (3,), m; rotation (3, 3), its frame in the world; size (2,), its extents along
-    its x and y, m. With u, v the horizontal parts of its x and y axes, the point is
-    c + a u + b v; the edges are |a| = s_x / 2 and |b| = s_y / 2. -inf for a patch tilted so far
-    that its projection is no longer a fair parallelogram (|u × v| < 1/2, a tilt beyond 60°).
+    its x and y, m (arrays or floats, :func:`~h5gym.dynamics.stabilizer.floats`). With u, v the
+    horizontal parts of its x and y axes, the point is c + a u + b v; the edges are |a| = s_x / 2
+    and |b| = s_y / 2. -inf for a patch tilted so far that its projection is no longer a fair
+    parallelogram (|u × v| < 1/2, a tilt beyond 60°).
     """
-    (ux, vx, _), (uy, vy, _) = rotation[0].tolist(), rotation[1].tolist()
+    (ux, vx, _), (uy, vy, _) = floats(rotation)[:2]
     det = ux * vy - uy * vx
     if det < 0.5:
         return -math.inf
-    cx, cy = centre[:2].tolist()
+    cx, cy = floats(centre)[:2]
     dx, dy = point[0] - cx, point[1] - cy
     a = (dx * vy - dy * vx) / det
     b = (ux * dy - uy * dx) / det
-    sx, sy = size.tolist()
+    sx, sy = floats(size)
     return min((0.5 * sx - abs(a)) * det / math.hypot(vx, vy), (0.5 * sy - abs(b)) * det / math.hypot(ux, uy))
 
 
@@ -334,6 +345,7 @@ class DcmStabilizer:
         #: The contacts, their sizes (m) and which are soles: from the reset's info.
         self._names: tuple[str, ...] = ()
         self._sizes = np.zeros((0, 2))
+        self._size_rows: list[list[float]] = []
         self._soles: list[int] = []
         self.hip = HipStrategy(g)
         #: The COG shift per radian of torso tilt, m/rad (from the reset's info).
@@ -350,6 +362,7 @@ class DcmStabilizer:
         self._integral = [0.0, 0.0]
         self._names = tuple(info["contact_names"])
         self._sizes = np.asarray(info["contact_size_m"], dtype=float)
+        self._size_rows = self._sizes.tolist()
         self._soles = [i for i, limb in enumerate(info["contact_limbs"]) if limb in SOLE_LIMBS]
         self._tilt = {name: [0.0, 0.0] for name in self._names}
         self._height = 0.0
@@ -362,36 +375,42 @@ class DcmStabilizer:
         return self.command(info)
 
     def command(self, info: MutableMapping[str, Any]) -> Command:
-        """The next step's torso offset and sole adjustments from a step's ``info``."""
+        """The next step's torso offset and sole adjustments from a step's ``info``.
+
+        In floats, one ``tolist`` per array of ``info``, but for the products of the split
+        between the soles (:func:`distribute_zmp`, :func:`contact_split`), whose numpy (BLAS)
+        rounding the same sums in floats would not repeat.
+        """
         g, dt = self.params, self.dt
         zmp_filtered = self.tracker.filter(info)
         omega = math.sqrt(GRAVITY / max(float(info["cog_height_m"]), 1e-3))
-        dcm = capture_point(info["cog"][:2].tolist(), info["cog_velocity"][:2].tolist(), omega)
-        dcm_d = capture_point(
-            info["cog_desired"][:2].tolist(), info["cog_velocity_desired"][:2].tolist(), omega
-        )
+        dcm = capture_point(info["cog"].tolist(), info["cog_velocity"].tolist(), omega)
+        dcm_d = capture_point(info["cog_desired"].tolist(), info["cog_velocity_desired"].tolist(), omega)
         bound = g.integral_max_m_s
         self._integral = [
             _clip(i + dt * (a - b), bound) for i, a, b in zip(self._integral, dcm, dcm_d, strict=True)
         ]
-        zmp_cmd = dcm_feedback_zmp(
-            info["zmp_desired"][:2].tolist(), dcm, dcm_d, self._integral, omega, g.k_p, g.k_i
-        )
+        zmp_desired = info["zmp_desired"].tolist()
+        zmp_cmd = dcm_feedback_zmp(zmp_desired, dcm, dcm_d, self._integral, omega, g.k_p, g.k_i)
         names = self._names
-        active = np.flatnonzero(info["contact_active_desired"])
-        centres = info["contact_position_desired"][active]
-        rotations = info["contact_rotation_desired"][active]
-        sizes = self._sizes[active]
+        # The plan's patch frames: the arrays for the split's products, their floats for the rest.
+        position, rotation = info["contact_position_desired"], info["contact_rotation_desired"]
+        position_rows, rotation_rows = position.tolist(), rotation.tolist()
+        active = [i for i, on in enumerate(floats(info["contact_active_desired"])) if on]
+        centres = [position_rows[i] for i in active]
+        rotations = [rotation_rows[i] for i in active]
+        sizes = [self._size_rows[i] for i in active]
         # The clamp returns a ZMP that deep inside one loaded patch as it is (the patch lies in the
         # support polygon): the polygon is built only when none holds it so.
         deep = g.zmp_margin_m + INSIDE_SLACK_M
         hip = g.hip_gain > 0.0
         if hip:  # the ankles make up the CMP shift of the tilt's return
-            self.hip.follow(info.get("torso_tilt_rad", self.hip.tilt))
-            shift = self.hip.return_shift()
-            zmp_cmd = (zmp_cmd[0] - shift[0], zmp_cmd[1] - shift[1])
+            self.hip.follow(floats(info.get("torso_tilt_rad", self.hip.tilt)))
+            if not self.hip.at_rest:
+                shift = self.hip.return_shift()
+                zmp_cmd = (zmp_cmd[0] - shift[0], zmp_cmd[1] - shift[1])
         zmp_feedback = zmp_cmd
-        if len(active) and not any(
+        if active and not any(
             depth_in_patch(zmp_cmd, c, r, s) >= deep
             for c, r, s in zip(centres, rotations, sizes, strict=True)
         ):
@@ -401,47 +420,52 @@ class DcmStabilizer:
         # it would do by moving the COM the way the DCM diverges).
         offset = self.tracker.track(nearest_on_segment(zmp_filtered, zmp_cmd, zmp_feedback), info)
         torso_tilt = np.zeros(2)
-        if hip:
-            self.hip.step((zmp_feedback[0] - zmp_cmd[0], zmp_feedback[1] - zmp_cmd[1]), dt)
+        excess = (zmp_feedback[0] - zmp_cmd[0], zmp_feedback[1] - zmp_cmd[1])
+        if hip and (excess != (0.0, 0.0) or not self.hip.at_rest):  # else the tilt stays at rest
+            self.hip.step(excess, dt)
             torso_tilt = np.array(self.hip.tilt)
             # The upper body's COM turns with the torso: the torso moves back by what that shifts
             # the COG (k_cog: torso per COG), so the tilt is angular momentum, not a COG move.
             lever = g.tilt_cog_gain * self._cog_lever
-            k_cog = info["k_cog"]
+            k_cog, (pitch, roll) = floats(info["k_cog"]), self.hip.tilt
             offset = [
-                offset[0] - k_cog[0] * lever * math.sin(torso_tilt[0]),
-                offset[1] + k_cog[1] * lever * math.sin(torso_tilt[1]),
+                offset[0] - k_cog[0] * lever * math.sin(pitch),
+                offset[1] + k_cog[1] * lever * math.sin(roll),
             ]
 
         k = len(names)
-        shares = np.zeros(k)
-        cop_cmd = np.zeros((k, 3))
+        shares = [0.0] * k
+        cop_cmd = [[0.0, 0.0, 0.0] for _ in range(k)]
         soles = self._soles
-        on_soles = len(active) > 0 and all(i in soles for i in active)
-        force_shares = np.zeros(k)
+        on_soles = bool(active) and all(i in soles for i in active)
+        force_shares = [0.0] * k
         if on_soles:
-            split, cops = distribute_zmp(zmp_cmd, centres, rotations, sizes)
-            shares[active], cop_cmd[active] = split, cops
+            frames = [rotation[i] for i in active]
+            split, cops = distribute_zmp(zmp_cmd, centres, frames, sizes)
+            for i, share, p in zip(active, split.tolist(), cops.tolist(), strict=True):
+                shares[i], cop_cmd[i] = share, p
             # The force split the plan's feed-forward assumes, at the commanded ZMP: force control
             # then acts on what a disturbance changes, not on the two rules' difference.
-            point = (zmp_cmd[0], zmp_cmd[1], float(info["zmp_desired"][2]))
+            point = (zmp_cmd[0], zmp_cmd[1], zmp_desired[2])
             if len(active) == 1 and all(map(math.isfinite, point)):
                 # contact_split's one share is w / w with w = 1 / (d + ε) finite: exactly 1.
-                force_shares[active] = 1.0
+                force_shares[active[0]] = 1.0
             else:
-                force_shares[active] = contact_split(
-                    np.array(point), list(centres), list(rotations), list(sizes)
+                split = contact_split(
+                    np.array(point), [position[i] for i in active], frames, [self._sizes[i] for i in active]
                 )[1]
-        force, cop = info["normal_force"], info["contact_cop"]
+                for i, share in zip(active, split.tolist(), strict=True):
+                    force_shares[i] = share
+        force, cop = floats(info["normal_force"]), info["contact_cop"].tolist()
         feet: dict[str, list[float]] = {}
         decay = 1.0 - dt / g.tilt_leak_s
         for i in soles:
             tilt = self._tilt.setdefault(names[i], [0.0, 0.0])
             pitch, roll = tilt[0] * decay, tilt[1] * decay
             if shares[i] > 0.0 and force[i] > LOADED_FORCE_N:
-                r = info["contact_rotation_desired"][i]
-                ex, ey = cop[i, 0] - cop_cmd[i, 0], cop[i, 1] - cop_cmd[i, 1]
-                dx, dy = r[0, 0] * ex + r[1, 0] * ey, r[0, 1] * ex + r[1, 1] * ey
+                r = rotation_rows[i]
+                ex, ey = cop[i][0] - cop_cmd[i][0], cop[i][1] - cop_cmd[i][1]
+                dx, dy = r[0][0] * ex + r[1][0] * ey, r[0][1] * ex + r[1][1] * ey
                 pitch -= dt * g.cop_gain * dx
                 roll += dt * g.cop_gain * dy
             tilt[0], tilt[1] = _clip(pitch, g.max_tilt_rad), _clip(roll, g.max_tilt_rad)
@@ -449,11 +473,11 @@ class DcmStabilizer:
         self._height *= 1.0 - dt / g.height_leak_s
         if on_soles and len(soles) == 2:
             a, b = soles
-            total = float(force[a] + force[b])
+            total = force[a] + force[b]
             if total > LOADED_FORCE_N:
                 wanted = (force_shares[a] - force_shares[b]) * total
                 gain = g.force_gain if len(active) == 2 else g.swing_force_gain
-                self._height += dt * gain * (wanted - float(force[a] - force[b]))
+                self._height += dt * gain * (wanted - (force[a] - force[b]))
             self._height = _clip(self._height, g.max_height_m)
             feet[names[a]][0] = -0.5 * self._height
             feet[names[b]][0] = 0.5 * self._height
@@ -465,8 +489,8 @@ class DcmStabilizer:
                 "zmp_command": np.array(zmp_cmd),
                 "zmp_feedback": np.array(zmp_feedback),
                 "zmp_filtered": np.array(zmp_filtered),
-                "contact_share_command": shares,
-                "contact_cop_command": cop_cmd,
+                "contact_share_command": np.array(shares),
+                "contact_cop_command": np.array(cop_cmd).reshape(k, 3),
                 "compensation_next_m": np.array(offset),
                 "torso_tilt_command_rad": torso_tilt,
             },

@@ -6,6 +6,7 @@ torques removes that sag. World frame, z up; m, s, N, N·m.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Collection, Sequence
 
 import numpy as np
@@ -27,15 +28,11 @@ def _nearest_on_patch(
     point: np.ndarray, position: np.ndarray, rotation: np.ndarray, size: np.ndarray
 ) -> np.ndarray:
     """The point of a contact rectangle (frame pose, extents ``size``) nearest to ``point``, m, (3,)."""
-    local = rotation.T @ (point - position)
-    local = np.array(
-        [
-            np.clip(local[0], -0.5 * size[0], 0.5 * size[0]),
-            np.clip(local[1], -0.5 * size[1], 0.5 * size[1]),
-            0.0,
-        ]
-    )
-    return np.asarray(position + rotation @ local)
+    # ndarray.dot: the same BLAS products as @, with less of numpy's per-call cost.
+    lx, ly, _ = rotation.T.dot(point - position).tolist()
+    hx, hy = 0.5 * size[0], 0.5 * size[1]
+    local = np.array([min(max(lx, -hx), hx), min(max(ly, -hy), hy), 0.0])  # np.clip's values
+    return np.asarray(position + rotation.dot(local))
 
 
 def contact_split(
@@ -53,7 +50,8 @@ def contact_split(
         positions, rotations, sizes: the loaded patches' frames (m, (3,); (3, 3)) and extents (m, (2,)).
     """
     point = [_nearest_on_patch(zmp, p, r, s) for p, r, s in zip(positions, rotations, sizes, strict=True)]
-    share = 1.0 / (np.array([np.linalg.norm(c - zmp) for c in point]) + SPLIT_EPS_M)
+    # ‖c − p‖ as np.linalg.norm computes it (√ of the vector's dot with itself), without its checks.
+    share = 1.0 / (np.array([math.sqrt(d.dot(d)) for d in (c - zmp for c in point)]) + SPLIT_EPS_M)
     share /= share.sum()
     return point, share
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from scipy.optimize import linprog
@@ -65,19 +66,35 @@ def nearest_on_segment(point: Sequence[float], a: Sequence[float], b: Sequence[f
     return [a[0] + s * ex, a[1] + s * ey]
 
 
-def patch_hull(centres: np.ndarray, rotations: np.ndarray, sizes: np.ndarray) -> list[tuple[float, float]]:
+def floats(values: np.ndarray | Sequence[Any]) -> Any:
+    """``values`` as (nested) lists of Python floats: an array's ``tolist()``; a sequence of arrays,
+    each one's; any other sequence as it is. The same numbers, for arithmetic without numpy's
+    per-call cost (elementwise products and sums round alike in both)."""
+    if isinstance(values, np.ndarray):
+        return values.tolist()
+    if len(values) and isinstance(values[0], np.ndarray):
+        return [v.tolist() for v in values]
+    return values
+
+
+def patch_hull(
+    centres: np.ndarray | Sequence[Sequence[float]],
+    rotations: np.ndarray | Sequence[np.ndarray | Sequence[Sequence[float]]],
+    sizes: np.ndarray | Sequence[Sequence[float]],
+) -> list[tuple[float, float]]:
     """Counter-clockwise convex hull (world x, y, m) of rectangular contact patches: centres (k, 3),
     m; rotations (k, 3, 3), the patch frames in the world; sizes (k, 2), length along the patch's x
-    and width along its y, m. [] for no patch."""
+    and width along its y, m (arrays, or sequences of their rows). [] for no patch."""
     corners = []
-    for c, r, (sx, sy) in zip(centres, rotations, sizes, strict=True):
+    for c, r, (sx, sy) in zip(floats(centres), floats(rotations), floats(sizes), strict=True):
+        (r00, r01, _), (r10, r11, _) = r[0], r[1]
         for u, v in (
             (0.5 * sx, 0.5 * sy),
             (-0.5 * sx, 0.5 * sy),
             (-0.5 * sx, -0.5 * sy),
             (0.5 * sx, -0.5 * sy),
         ):
-            corners.append((c[0] + r[0, 0] * u + r[0, 1] * v, c[1] + r[1, 0] * u + r[1, 1] * v))
+            corners.append((c[0] + r00 * u + r01 * v, c[1] + r10 * u + r11 * v))
     return convex_hull(corners) if corners else []
 
 
@@ -144,35 +161,43 @@ def clamp_to_polygon(
 
 
 def _local(
-    point: Sequence[float] | np.ndarray, centre: np.ndarray, rotation: np.ndarray
+    point: Sequence[float] | np.ndarray,
+    centre: Sequence[float] | np.ndarray,
+    rotation: Sequence[Sequence[float]],
 ) -> tuple[float, float]:
-    """x, y of a world point in a sole's frame (the sole's horizontal axes), m."""
+    """x, y of a world point in a sole's frame (the sole's horizontal axes; ``rotation``'s rows as
+    floats), m."""
     dx, dy = point[0] - centre[0], point[1] - centre[1]
     return (
-        rotation[0, 0] * dx + rotation[1, 0] * dy,
-        rotation[0, 1] * dx + rotation[1, 1] * dy,
+        rotation[0][0] * dx + rotation[1][0] * dy,
+        rotation[0][1] * dx + rotation[1][1] * dy,
     )
 
 
-def _inside(local: tuple[float, float], size: np.ndarray, tol: float = 1e-12) -> bool:
+def _inside(local: tuple[float, float], size: Sequence[float] | np.ndarray, tol: float = 1e-12) -> bool:
     return abs(local[0]) <= 0.5 * size[0] + tol and abs(local[1]) <= 0.5 * size[1] + tol
 
 
 def _clamp_into(
-    point: Sequence[float] | np.ndarray, centre: np.ndarray, rotation: np.ndarray, size: np.ndarray
-) -> np.ndarray:
-    """The point of a sole (frame ``centre``, ``rotation``, extents ``size``) nearest to ``point``, x, y."""
-    lx, ly = _local(point, centre, rotation)
+    point: Sequence[float] | np.ndarray,
+    centre: Sequence[float] | np.ndarray,
+    rotation: np.ndarray,
+    size: Sequence[float] | np.ndarray,
+) -> tuple[float, float]:
+    """The point of a sole (frame ``centre``, ``rotation`` (3, 3), extents ``size``) nearest to
+    ``point``, world x, y, m."""
+    lx, ly = _local(point, centre, rotation.tolist())
     hx, hy = 0.5 * size[0], 0.5 * size[1]
-    local = np.array([min(max(lx, -hx), hx), min(max(ly, -hy), hy)])
-    return np.asarray(centre[:2] + rotation[:2, :2] @ local)
+    # numpy's product (BLAS, which rounds differently from the same sums in floats), kept.
+    mx, my = rotation[:2, :2].dot(np.array([min(max(lx, -hx), hx), min(max(ly, -hy), hy)])).tolist()
+    return centre[0] + mx, centre[1] + my
 
 
 def distribute_zmp(
     zmp: Sequence[float],
-    centres: np.ndarray,
-    rotations: np.ndarray,
-    sizes: np.ndarray,
+    centres: np.ndarray | Sequence[Sequence[float]],
+    rotations: np.ndarray | Sequence[np.ndarray],
+    sizes: np.ndarray | Sequence[Sequence[float]],
 ) -> tuple[np.ndarray, np.ndarray]:
     """Split a ZMP between one or two soles: each sole's share of the normal force and its CoP.
 
@@ -186,31 +211,41 @@ def distribute_zmp(
     Args:
         zmp: the ZMP to realise, world x, y, m.
         centres: the soles' frame origins, world, m, (k, 3), k = 1 or 2.
-        rotations: their rotations, (k, 3, 3) (the sole's x, y axes horizontal).
+        rotations: their rotations, (k, 3, 3) (the sole's x, y axes horizontal): an array, or a
+            sequence of (3, 3) arrays.
         sizes: their x, y extents, m, (k, 2).
+        (``centres`` and ``sizes``: arrays, or sequences of their rows.)
 
     Returns:
         The shares (k,) and the CoPs (k, 3) (on each sole's height).
     """
     k = len(centres)
-    cops = np.array(centres, dtype=float)
+    c, s = floats(centres), floats(sizes)
     if k == 1:
-        cops[0, :2] = _clamp_into(zmp, centres[0], rotations[0], sizes[0])
-        return np.ones(1), cops
+        x, y = _clamp_into(zmp, c[0], np.asarray(rotations[0]), s[0])
+        return np.ones(1), np.array([[x, y, c[0][2]]])
     if k != 2:
         raise ValueError(f"distribute_zmp splits between one or two soles, got {k}")
-    ca, cb = centres[0][:2], centres[1][:2]
-    axis = ca - cb
-    length2 = float(axis @ axis)
-    alpha = 0.5 if length2 == 0.0 else min(max(float((np.asarray(zmp[:2]) - cb) @ axis) / length2, 0.0), 1.0)
-    d = np.asarray(zmp[:2], dtype=float) - (alpha * ca + (1.0 - alpha) * cb)
-    pa, pb = ca + d, cb + d
-    if _inside(_local(pa, centres[0], rotations[0]), sizes[0]) and _inside(
-        _local(pb, centres[1], rotations[1]), sizes[1]
-    ):
-        cops[0, :2], cops[1, :2] = pa, pb
-        return np.array([alpha, 1.0 - alpha]), cops
-    return _distribute_lp(np.asarray(zmp[:2], dtype=float), alpha, centres, rotations, sizes)
+    (ax, ay, az), (bx, by, bz) = c
+    zx, zy = float(zmp[0]), float(zmp[1])
+    # The two dot products in numpy (BLAS rounds them differently from the same sums in floats).
+    axis = np.array([ax - bx, ay - by])
+    length2 = float(axis.dot(axis))
+    alpha = (
+        0.5 if length2 == 0.0 else min(max(float(np.array([zx - bx, zy - by]).dot(axis)) / length2, 0.0), 1.0)
+    )
+    dx, dy = zx - (alpha * ax + (1.0 - alpha) * bx), zy - (alpha * ay + (1.0 - alpha) * by)
+    pa, pb = (ax + dx, ay + dy), (bx + dx, by + dy)
+    r = floats(rotations)
+    if _inside(_local(pa, c[0], r[0]), s[0]) and _inside(_local(pb, c[1], r[1]), s[1]):
+        return np.array([alpha, 1.0 - alpha]), np.array([[*pa, az], [*pb, bz]])
+    return _distribute_lp(
+        np.array([zx, zy]),
+        alpha,
+        np.asarray(centres, dtype=float),
+        np.asarray(rotations, dtype=float),
+        np.asarray(sizes, dtype=float),
+    )
 
 
 def _distribute_lp(
