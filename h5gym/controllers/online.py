@@ -69,7 +69,14 @@ reach. Stepping and the contact schedule stay off by default. A swing over its f
 (``swing_lead`` 0.6, with 20 Hz replans: the benchmark's ``online_lead``; "Step adjustment,
 session 10") lifts one seed's largest push to 23.75 N·s and takes the mean over seeds 0–5 to
 14.1 N·s against the DCM's 15.1 (``hip_gain`` 4), with 19 falls of 40 against 15 and a nominal ZMP
-RMS of 36 mm: ``swing_lead`` stays 1 by default.
+RMS of 36 mm: ``swing_lead`` stays 1 by default. Leading the swings only from the step
+adjustment's first move on (``lead_after_push``, the benchmark's ``online_push_lead``; "Step
+adjustment, session 11") keeps the nominal walk's 3.9 mm and reaches 14.9 N·s against the DCM's
+15.2 (16 falls of 40 against 14). The traces there say why: the robot's step lands 0.13–0.25 s
+after the push, early and within centimetres of the unmoved foothold, and the base's hip flywheel,
+stopped at its tilt bound just after that touchdown, gives back 5–7 cm of DCM that the point-mass
+capture limits do not count; adding the tilt's momentum to the measured DCM (``momentum_capture``)
+changes one probe of ten. Both stay off by default.
 
 ``info`` gains the base's entries and, per replan (constant until the next): ``replan_time_s``,
 ``replan_error_before_mm`` (the horizon's multibody ZMP error after the linear recovery step),
