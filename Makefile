@@ -59,7 +59,7 @@ $(RAY_STAMP): $(STAMP)
 lint: setup
 	$(BIN)/ruff check h5gym plugins scripts tests
 	$(BIN)/ruff format --check h5gym plugins scripts tests
-	$(BIN)/mypy h5gym
+	$(BIN)/mypy h5gym scripts
 
 test: lint
 	$(BIN)/python -m pytest -q -n auto

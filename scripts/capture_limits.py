@@ -16,6 +16,7 @@ import argparse
 import json
 import math
 import sys
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -42,7 +43,7 @@ def limits(seed: int, min_swings: list[float], motion: str = "walk") -> dict[str
     """The limits of the push on ``seed`` of ``motion`` (the built-in walk, or a walk's motion
     file), re-timed for each minimum swing time (s)."""
 
-    def make(kwargs: dict[str, Any]) -> Any:
+    def make(kwargs: Mapping[str, Any]) -> Any:
         if motion == "walk":
             return setup_env("open_loop", "H5Walk-v0", kwargs, "")
         return setup_env("open_loop", GENERIC_ENV, {"motion": motion, **kwargs}, "")
@@ -97,7 +98,7 @@ def main() -> None:
             ]
         return out
 
-    body = [
+    body: list[Sequence[object]] = [
         [r["seed"], f"{r['push_time_s']:.2f}", f"{math.degrees(r['push_angle_rad']):.0f}", *cells(r)]
         for r in rows
     ]

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from h5gym.envs import make_env
+from h5gym.envs.h5_motion import H5MotionEnv
 from h5gym.eval.setups import SETUP_KWARGS
 
 OUT = Path(__file__).resolve().parents[1] / "docs" / "img"
@@ -44,10 +45,16 @@ def play(
     env = make_env("walk", **kwargs)
     try:
         _, info = env.reset(seed=seed)
-        push = env.unwrapped.episode.pushes[-1]
-        times, dcm, frames, movie, moves = [], [], [], [], []
+        base = env.unwrapped
+        assert isinstance(base, H5MotionEnv) and base.episode is not None
+        push = base.episode.pushes[-1]
+        times: list[float] = []
+        dcm: list[np.ndarray] = []
+        frames: list[Any] = []
+        movie: list[Any] = []
+        moves: list[tuple[float, np.ndarray]] = []
         pending = [push.time_s + d for d in frames_at]
-        every = max(1, round(env.unwrapped.control_hz / 25.0))
+        every = max(1, round(base.control_hz / 25.0))
         k, terminated = 0, False
         while True:
             _, _, terminated, truncated, info = env.step(np.zeros(env.action_space.shape))
