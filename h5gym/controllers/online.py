@@ -290,6 +290,8 @@ class _References(NamedTuple):
 
 
 def _smoothstep(x: float) -> float:
+    """The cubic blend 3x² - 2x³ of ``x`` clipped to [0, 1] (zero slope at both ends): the running
+    path's weights against a new one, dimensionless."""
     x = min(max(x, 0.0), 1.0)
     return x * x * (3.0 - 2.0 * x)
 

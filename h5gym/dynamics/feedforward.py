@@ -12,6 +12,7 @@ from collections.abc import Collection, Sequence
 import numpy as np
 import pinocchio as pin
 
+from h5gym.dynamics.blend import smoothstep
 from h5gym.dynamics.kinematics import frame_poses, quaternion_to_rotation
 from h5gym.dynamics.robot import Robot
 from h5gym.dynamics.zmp import acceleration, velocity
@@ -56,12 +57,6 @@ def contact_split(
     return point, share
 
 
-def _smoothstep(tau: np.ndarray) -> np.ndarray:
-    """Quintic blend 10τ³ - 15τ⁴ + 6τ⁵ on [0, 1] (the motions' keyframe blend)."""
-    tau = np.clip(tau, 0.0, 1.0)
-    return tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
-
-
 def link_fade(
     robot: Robot, contact_names: Sequence[str], contacts: np.ndarray, dt: float, faded: Collection[str] = ()
 ) -> np.ndarray:
@@ -87,9 +82,9 @@ def link_fade(
             i = np.arange(len(run), dtype=float)
             w = np.ones(len(run))
             if run[0] > 0:
-                w *= _smoothstep(i / ramp)
+                w *= smoothstep(i / ramp)
             if run[-1] < n - 1:
-                w *= _smoothstep((len(run) - 1.0 - i) / ramp)
+                w *= smoothstep((len(run) - 1.0 - i) / ramp)
             weight[run, k] = w
     return weight
 

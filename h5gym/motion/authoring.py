@@ -11,16 +11,11 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
+from h5gym.dynamics.blend import smoothstep
 from h5gym.dynamics.robot import Robot
 from h5gym.dynamics.support import candidate_planes
 from h5gym.dynamics.wbt import EndEffectorTrajectory, WholeBodyTrajectory
 from h5gym.errors import MotionSpecError
-
-
-def smoothstep(tau: np.ndarray) -> np.ndarray:
-    """Quintic blend 10τ³ - 15τ⁴ + 6τ⁵ on [0, 1] (zero velocity and acceleration at both ends)."""
-    tau = np.clip(tau, 0.0, 1.0)
-    return tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
 
 
 def bump(tau: np.ndarray) -> np.ndarray:
