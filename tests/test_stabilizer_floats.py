@@ -11,7 +11,7 @@ from scipy.spatial.transform import Rotation
 from h5gym.controllers.dcm import DcmGains, HipStrategy, depth_in_patch
 from h5gym.dynamics.feedforward import SPLIT_EPS_M, contact_split
 from h5gym.dynamics.scalar import convex_hull
-from h5gym.dynamics.stabilizer import distribute_zmp, floats, patch_hull
+from h5gym.dynamics.stabilizer import distribute_zmp, floats, patch_hull, split_zmp
 
 
 def _patches(rng: np.random.Generator, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -83,6 +83,8 @@ def test_the_split_and_the_polygon_from_float_rows_are_the_numpy_formulas_bit_fo
         centres, rotations, sizes = _patches(rng, k)
         zmp = tuple(rng.normal(scale=0.12, size=2).tolist())
         shares, cops = distribute_zmp(zmp, centres, rotations, sizes)
+        floats_split = split_zmp(zmp, centres.tolist(), list(rotations), sizes.tolist(), rotations.tolist())
+        assert floats_split == (shares.tolist(), cops.tolist())  # the rotations' float rows given
         for c, r, s in (
             (centres.tolist(), list(rotations), sizes.tolist()),
             (list(centres), rotations, list(sizes)),

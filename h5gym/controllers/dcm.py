@@ -71,10 +71,10 @@ from h5gym.dynamics.stabilizer import (
     capture_point,
     clamp_to_polygon,
     dcm_feedback_zmp,
-    distribute_zmp,
     floats,
     nearest_on_segment,
     patch_hull,
+    split_zmp,
 )
 from h5gym.dynamics.zmp import GRAVITY
 from h5gym.envs.commands import FootAdjustment
@@ -378,8 +378,8 @@ class DcmStabilizer:
         """The next step's torso offset and sole adjustments from a step's ``info``.
 
         In floats, one ``tolist`` per array of ``info``, but for the products of the split
-        between the soles (:func:`distribute_zmp`, :func:`contact_split`), whose numpy (BLAS)
-        rounding the same sums in floats would not repeat.
+        between the soles (:func:`~h5gym.dynamics.stabilizer.split_zmp`, :func:`contact_split`),
+        whose numpy (BLAS) rounding the same sums in floats would not repeat.
         """
         g, dt = self.params, self.dt
         zmp_filtered = self.tracker.filter(info)
@@ -441,8 +441,8 @@ class DcmStabilizer:
         force_shares = [0.0] * k
         if on_soles:
             frames = [rotation[i] for i in active]
-            split, cops = distribute_zmp(zmp_cmd, centres, frames, sizes)
-            for i, share, p in zip(active, split.tolist(), cops.tolist(), strict=True):
+            split, cops = split_zmp(zmp_cmd, centres, frames, sizes, rotations)
+            for i, share, p in zip(active, split, cops, strict=True):
                 shares[i], cop_cmd[i] = share, p
             # The force split the plan's feed-forward assumes, at the commanded ZMP: force control
             # then acts on what a disturbance changes, not on the two rules' difference.
@@ -451,10 +451,10 @@ class DcmStabilizer:
                 # contact_split's one share is w / w with w = 1 / (d + ε) finite: exactly 1.
                 force_shares[active[0]] = 1.0
             else:
-                split = contact_split(
+                plan_split = contact_split(
                     np.array(point), [position[i] for i in active], frames, [self._sizes[i] for i in active]
                 )[1]
-                for i, share in zip(active, split.tolist(), strict=True):
+                for i, share in zip(active, plan_split.tolist(), strict=True):
                     force_shares[i] = share
         force, cop = floats(info["normal_force"]), info["contact_cop"].tolist()
         feet: dict[str, list[float]] = {}

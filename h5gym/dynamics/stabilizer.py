@@ -183,10 +183,11 @@ def _clamp_into(
     centre: Sequence[float] | np.ndarray,
     rotation: np.ndarray,
     size: Sequence[float] | np.ndarray,
+    rows: Sequence[Sequence[float]] | None = None,
 ) -> tuple[float, float]:
     """The point of a sole (frame ``centre``, ``rotation`` (3, 3), extents ``size``) nearest to
-    ``point``, world x, y, m."""
-    lx, ly = _local(point, centre, rotation.tolist())
+    ``point``, world x, y, m; ``rows``: the rotation's rows as floats, where the caller has them."""
+    lx, ly = _local(point, centre, rotation.tolist() if rows is None else rows)
     hx, hy = 0.5 * size[0], 0.5 * size[1]
     # numpy's product (BLAS, which rounds differently from the same sums in floats), kept.
     mx, my = rotation[:2, :2].dot(np.array([min(max(lx, -hx), hx), min(max(ly, -hy), hy)])).tolist()
@@ -211,22 +212,42 @@ def distribute_zmp(
     Args:
         zmp: the ZMP to realise, world x, y, m.
         centres: the soles' frame origins, world, m, (k, 3), k = 1 or 2.
-        rotations: their rotations, (k, 3, 3) (the sole's x, y axes horizontal): an array, or a
-            sequence of (3, 3) arrays.
+        rotations: their rotations, (k, 3, 3) (the sole's x, y axes horizontal).
         sizes: their x, y extents, m, (k, 2).
-        (``centres`` and ``sizes``: arrays, or sequences of their rows.)
+        (Arrays, or sequences of their rows: :func:`split_zmp` computes it in floats.)
 
     Returns:
         The shares (k,) and the CoPs (k, 3) (on each sole's height).
     """
+    frames = [np.asarray(r, dtype=float) for r in rotations]
+    shares, cops = split_zmp(zmp, floats(centres), frames, floats(sizes))
+    return np.array(shares), np.array(cops)
+
+
+def split_zmp(
+    zmp: Sequence[float],
+    centres: Sequence[Sequence[float]],
+    rotations: Sequence[np.ndarray],
+    sizes: Sequence[Sequence[float]],
+    rows: Sequence[Sequence[Sequence[float]]] | None = None,
+) -> tuple[list[float], list[list[float]]]:
+    """:func:`distribute_zmp`'s shares (k,) and CoPs (k, 3) as lists of floats.
+
+    Args:
+        zmp: the ZMP, world x, y, m.
+        centres: the soles' frame origins as float rows, world, m, (k, 3), k = 1 or 2.
+        rotations: their rotations as (3, 3) arrays: their products go through numpy's BLAS, whose
+            rounding the same sums in floats would not repeat.
+        sizes: their x, y extents as float rows, m, (k, 2).
+        rows: the rotations' rows as floats, where the caller has them (else their ``tolist()``).
+    """
     k = len(centres)
-    c, s = floats(centres), floats(sizes)
     if k == 1:
-        x, y = _clamp_into(zmp, c[0], np.asarray(rotations[0]), s[0])
-        return np.ones(1), np.array([[x, y, c[0][2]]])
+        x, y = _clamp_into(zmp, centres[0], rotations[0], sizes[0], None if rows is None else rows[0])
+        return [1.0], [[x, y, centres[0][2]]]
     if k != 2:
         raise ValueError(f"distribute_zmp splits between one or two soles, got {k}")
-    (ax, ay, az), (bx, by, bz) = c
+    (ax, ay, az), (bx, by, bz) = centres
     zx, zy = float(zmp[0]), float(zmp[1])
     # The two dot products in numpy (BLAS rounds them differently from the same sums in floats).
     axis = np.array([ax - bx, ay - by])
@@ -236,16 +257,17 @@ def distribute_zmp(
     )
     dx, dy = zx - (alpha * ax + (1.0 - alpha) * bx), zy - (alpha * ay + (1.0 - alpha) * by)
     pa, pb = (ax + dx, ay + dy), (bx + dx, by + dy)
-    r = floats(rotations)
-    if _inside(_local(pa, c[0], r[0]), s[0]) and _inside(_local(pb, c[1], r[1]), s[1]):
-        return np.array([alpha, 1.0 - alpha]), np.array([[*pa, az], [*pb, bz]])
-    return _distribute_lp(
+    r = [m.tolist() for m in rotations] if rows is None else rows
+    if _inside(_local(pa, centres[0], r[0]), sizes[0]) and _inside(_local(pb, centres[1], r[1]), sizes[1]):
+        return [alpha, 1.0 - alpha], [[*pa, az], [*pb, bz]]
+    shares, cops = _distribute_lp(
         np.array([zx, zy]),
         alpha,
-        np.asarray(centres, dtype=float),
-        np.asarray(rotations, dtype=float),
-        np.asarray(sizes, dtype=float),
+        np.array(centres, dtype=float),
+        np.stack(rotations),
+        np.array(sizes, dtype=float),
     )
+    return shares.tolist(), cops.tolist()
 
 
 def _distribute_lp(
