@@ -65,18 +65,25 @@ def env_run(controller: str | None, steps: int, engine: str = "pybullet") -> dic
     ``engine`` (inside the engine's steps: PyBullet's
     ``stepSimulation`` calls timed one by one; MuJoCo's floor, :func:`mujoco_floor`), ``run``,
     ``state`` and ``sensing`` (inside the world's methods of those names, the engine's steps
-    included in ``run``); for MuJoCo also ``replay_identical`` (1.0 when the floor's replay ended
-    in the episode's final state, bit for bit).
+    included in ``run``), ``controller`` (inside the controller's ``command``, its law; 0 bare);
+    for MuJoCo also ``replay_identical`` (1.0 when the floor's replay ended in the episode's
+    final state, bit for bit).
     """
     env = gym.make("H5Walk-v0", controller=controller, engine=engine)
     env.reset(seed=0)
     world = env.unwrapped.world  # type: ignore[attr-defined]
-    spent = {"engine": 0.0, "run": 0.0, "state": 0.0, "sensing": 0.0}
+    spent = {"engine": 0.0, "run": 0.0, "state": 0.0, "sensing": 0.0, "controller": 0.0}
     for name in ("run", "state", "sensing"):
         setattr(world, name, _timed(getattr(world, name), spent, name))
+    if controller is not None:  # the controller's law: ControlledEnv calls its command per step
+        wrapper: Any = env
+        while not hasattr(wrapper, "controller"):
+            wrapper = wrapper.env
+        wrapper.controller.command = _timed(wrapper.controller.command, spent, "controller")
     if engine == "pybullet":
         # An instance attribute wins over BulletClient.__getattr__: the world now calls the timer.
         world.client.stepSimulation = _timed(world.client.stepSimulation, spent, "engine")
+    assert env.action_space.shape is not None
     action = np.zeros(env.action_space.shape, dtype=np.float32)
     try:
         start, wall = CLOCK(), time.perf_counter()
@@ -137,6 +144,7 @@ def mujoco_floor(controller: str | None, steps: int, timed_world: Any) -> tuple[
         mj_step(m, d)
 
     mujoco.mj_step = recording_step  # MujocoWorld.run looks it up at each call
+    assert env.action_space.shape is not None
     action = np.zeros(env.action_space.shape, dtype=np.float32)
     try:
         for _ in range(steps):
@@ -287,13 +295,15 @@ def main() -> int:
         ratios = [v["total"] / v["engine"] for v in values]
         ratio = float(np.median(ratios))
         # CPU µs per control step: the engine, the world's own Python (run, state, sensing less
-        # the engine) and the environment's own (the rest of env.step, the controller included).
+        # the engine), the environment's own (the rest of env.step: leg IK, observation, info,
+        # the wrapper) and the controller's law (its command).
         us = {
             name: float(np.median([f(v) / args.steps * 1e6 for v in values]))
             for name, f in (
                 ("engine", lambda v: v["engine"]),
                 ("world", lambda v: v["run"] + v["state"] + v["sensing"] - v["engine"]),
-                ("env", lambda v: v["total"] - v["run"] - v["state"] - v["sensing"]),
+                ("env", lambda v: v["total"] - v["run"] - v["state"] - v["sensing"] - v["controller"]),
+                ("controller", lambda v: v["controller"]),
             )
         }
         summary[key] = {"env_steps_per_s": args.steps / total, "bare_steps_per_s": args.steps / inside}
@@ -306,7 +316,7 @@ def main() -> int:
                 round(args.steps / total / 200.0, 2),
                 round(ratio, 3),
                 f"{min(ratios):.3f}-{max(ratios):.3f}",
-                " / ".join(f"{us[name]:.0f}" for name in ("engine", "world", "env")),
+                " / ".join(f"{us[name]:.0f}" for name in ("engine", "world", "env", "controller")),
             ]
         )
     text = table(
@@ -317,7 +327,7 @@ def main() -> int:
             "x real time",
             "time ratio",
             "ratio, min-max of the repeats",
-            "CPU µs per control step: engine / world's own / env's own",
+            "CPU µs per control step: engine / world's own / env's own / controller",
         ],
         rows,
     )
@@ -352,8 +362,9 @@ def main() -> int:
                     "same states, contacts and all, without the environment around them. The "
                     "last column splits a control step: the engine, the world's own Python "
                     "(`run`, `state`, `sensing` less the engine: the servo's joint-state queries, "
-                    "PD law and motor calls, the state, the sole sensing) and the environment's "
-                    "own (the rest of `env.step`: leg IK, observation, `info`, controller).",
+                    "PD law and motor calls, the state, the sole sensing), the environment's "
+                    "own (the rest of `env.step`: leg IK, observation, `info`, the controller's "
+                    "wrapper) and the controller's law (its `command`, timed per call).",
                     "",
                     text,
                     "",
