@@ -4,7 +4,7 @@ Behaviour that a refactoring must keep: the four built-in motions, bare playback
 torso compliance (``--controllers`` adds others, e.g. ``dcm``), under the same seeds and
 perturbations (nominal, a push, an early touchdown, a link-mass error, sensor noise), in one engine
 (``--engine``, PyBullet by default). Each episode's observations, rewards and every numeric
-``info`` entry (the environment's and the controller's) are stored per control step;
+``info`` entry (the environment's and the controller's, wall-clock times aside) are stored per control step;
 ``--against`` replays the same episodes and prints the largest difference of each (0 is
 bit-identical; ``--tol 0`` asks for that).
 
@@ -50,6 +50,8 @@ SCENARIOS: dict[str, tuple[dict[str, Any], int]] = {
 CONTROLLERS = {"none": "bare", "torso_compliance": "compliance", "dcm": "dcm", "online": "online"}
 #: Engine -> the recording's key prefix (PyBullet's keys have none, as before the option).
 ENGINE_PREFIX = {"pybullet": "", "mujoco": "mujoco/"}
+#: ``info`` entries that are wall-clock times, not behaviour: neither recorded nor compared.
+WALL_CLOCK = frozenset({"replan_elapsed_ms"})
 
 
 def _numeric(value: Any) -> np.ndarray | None:
@@ -80,7 +82,7 @@ def episode(
             break
     env.close()
     for key, value in infos[-1].items():
-        if _numeric(value) is not None:
+        if key not in WALL_CLOCK and _numeric(value) is not None:
             rows[f"info/{key}"] = [_numeric(i.get(key, np.nan)) for i in infos]
     return {k: np.asarray(v, dtype=float) for k, v in rows.items()}
 
