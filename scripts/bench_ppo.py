@@ -5,10 +5,11 @@ builds it (:mod:`h5gym.rl.training`: the residual environment of ``H5Walk-v0`` o
 compliance, ``VecNormalize``, the same PPO and hyperparameters, CPU), with ``engine=`` each
 engine, one environment in this process and N in subprocesses.
 
-``--suite vector``: the same PPO and hyperparameters on the bare walk (``H5Walk-v0``,
-``controller=None``: the vectorised MuJoCo environment plays no controller), side by side in one
-run: the single PyBullet and the single MuJoCo environment (SB3's ``DummyVecEnv`` in this
-process) and the vectorised MuJoCo environment of N worlds
+``--suite vector``: the same PPO and hyperparameters on the walk (``H5Walk-v0``), bare
+(``--controller none``, the default) or over the torso compliance (``--controller
+torso_compliance``, the residual's base; the vectorised MuJoCo environment runs no other
+controller), side by side in one run: the single PyBullet and the single MuJoCo environment
+(SB3's ``DummyVecEnv`` in this process) and the vectorised MuJoCo environment of N worlds
 (``gymnasium.make_vec(..., vectorization_mode="vector_entry_point", engine="mujoco")`` through
 :class:`~h5gym.rl.sb3_vector.SB3VecEnv` and ``VecMonitor``), each under ``VecNormalize``.
 
@@ -19,6 +20,7 @@ the updates (the gradient epochs).
 
     python scripts/bench_ppo.py [--steps 8192] [--n-envs 1 2] [--out out/bench_ppo.json]
     python scripts/bench_ppo.py --suite vector [--steps 16384] [--vector-envs 8 16]
+    python scripts/bench_ppo.py --suite vector --controller torso_compliance
 
 Needs the ``rl`` extra (``make setup-rl``) and, for MuJoCo, ``make setup-mujoco``.
 """
@@ -38,8 +40,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _report import machine, table, update_section
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "benchmarks.md"
-#: The environment of the vector suite (bare playback).
+#: The environment of the vector suite.
 BARE_ID = "H5Walk-v0"
+#: The vector suite's ``--controller`` choices -> the environments' ``controller``.
+VECTOR_CONTROLLERS = {"none": None, "torso_compliance": "torso_compliance"}
 
 
 def ppo_run(engine: str, n_envs: int, steps: int, seed: int = 0) -> dict[str, float]:
@@ -63,10 +67,13 @@ def ppo_run(engine: str, n_envs: int, steps: int, seed: int = 0) -> dict[str, fl
         return measure(run, lambda: make_vec_env(run, n_envs, seed), n_envs, steps)
 
 
-def bare_run(kind: str, n_envs: int, steps: int, seed: int = 0) -> dict[str, float]:
-    """One PPO run on the bare walk, ``steps`` environment steps, and its floor (:func:`measure`):
-    ``kind`` ``"pybullet"`` or ``"mujoco"``, ``n_envs`` single environments in a ``DummyVecEnv``;
-    ``"vector"``, the vectorised MuJoCo environment of ``n_envs`` worlds through ``SB3VecEnv``."""
+def bare_run(
+    kind: str, n_envs: int, steps: int, seed: int = 0, controller: str | None = None
+) -> dict[str, float]:
+    """One PPO run on the walk with ``controller`` (None: bare playback), ``steps`` environment
+    steps, and its floor (:func:`measure`): ``kind`` ``"pybullet"`` or ``"mujoco"``, ``n_envs``
+    single environments in a ``DummyVecEnv``; ``"vector"``, the vectorised MuJoCo environment of
+    ``n_envs`` worlds through ``SB3VecEnv``."""
     import gymnasium as gym
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor
@@ -78,12 +85,16 @@ def bare_run(kind: str, n_envs: int, steps: int, seed: int = 0) -> dict[str, flo
         venv: VecEnv
         if kind == "vector":
             vector = gym.make_vec(
-                BARE_ID, num_envs=n_envs, vectorization_mode="vector_entry_point", engine="mujoco"
+                BARE_ID,
+                num_envs=n_envs,
+                vectorization_mode="vector_entry_point",
+                engine="mujoco",
+                controller=controller,
             )
             venv = VecMonitor(SB3VecEnv(vector))
         else:
             factories = [
-                lambda: Monitor(gym.make(BARE_ID, engine=kind, controller=None)) for _ in range(n_envs)
+                lambda: Monitor(gym.make(BARE_ID, engine=kind, controller=controller)) for _ in range(n_envs)
             ]
             venv = DummyVecEnv(factories)  # type: ignore[arg-type]
         venv.seed(seed)
@@ -92,7 +103,7 @@ def bare_run(kind: str, n_envs: int, steps: int, seed: int = 0) -> dict[str, flo
     with tempfile.TemporaryDirectory() as tmp:
         run = TrainingRun(
             env_id=BARE_ID,
-            env_kwargs={"controller": None},
+            env_kwargs={"controller": controller},
             randomization=None,
             out=Path(tmp),
             work=Path(tmp),
@@ -229,6 +240,12 @@ def main() -> int:
         help="vector suite: worlds of the vectorised env",
     )
     ap.add_argument("--repeat", type=int, default=1, help="vector suite: runs per configuration (medians)")
+    ap.add_argument(
+        "--controller",
+        choices=sorted(VECTOR_CONTROLLERS),
+        default="none",
+        help="vector suite: the environments' controller (none: bare playback)",
+    )
     ap.add_argument("--out", default=None, help="JSON (default out/bench_ppo.json, out/bench_ppo_vec.json)")
     ap.add_argument("--no-doc", action="store_true")
     args = ap.parse_args()
@@ -310,15 +327,18 @@ def main() -> int:
 
 
 def vector_suite(args: argparse.Namespace, load: float) -> int:
-    """The bare walk's PPO on the single PyBullet and MuJoCo environments and the vectorised
-    MuJoCo one, side by side (the configurations alternate within each repeat; medians)."""
+    """The walk's PPO (bare, or over ``--controller``) on the single PyBullet and MuJoCo
+    environments and the vectorised MuJoCo one, side by side (the configurations alternate within
+    each repeat; medians)."""
     import numpy as np
+
+    controller = VECTOR_CONTROLLERS[args.controller]
 
     configs = [("pybullet", 1), ("mujoco", 1), *(("vector", n) for n in args.vector_envs)]
     runs: dict[str, list[dict[str, float]]] = {f"{kind}, {n}": [] for kind, n in configs}
     for _ in range(args.repeat):
         for kind, n in configs:
-            runs[f"{kind}, {n}"].append(bare_run(kind, n, args.steps))
+            runs[f"{kind}, {n}"].append(bare_run(kind, n, args.steps, controller=controller))
             load = max(load, os.getloadavg()[0])
     med: dict[str, dict[str, float]] = {}
     for label, rs in runs.items():
@@ -366,16 +386,32 @@ def vector_suite(args: argparse.Namespace, load: float) -> int:
         "PPO / envs alone, CPU time",
         "rollouts' share of PPO wall time",
     ]
+    bare = controller is None
+    section = (
+        ("bench_ppo_vec", "PPO on the vectorised MuJoCo environment")
+        if bare
+        else (
+            f"bench_ppo_vec_{args.controller}",
+            f"PPO on the vectorised MuJoCo environment, over the {args.controller.replace('_', ' ')}",
+        )
+    )
+    walk = (
+        "the bare walk (`H5Walk-v0`, `controller=None`)"
+        if bare
+        else (
+            f"the walk over the {args.controller.replace('_', ' ')} (`H5Walk-v0`, "
+            f"`controller=\"{controller}\"`, the motion file's gains; the residual's base)"
+        )
+    )
     return publish(
         args,
         load,
         table(header, rows),
-        {"runs": runs, "median": med},
-        ("bench_ppo_vec", "PPO on the vectorised MuJoCo environment"),
+        {"controller": args.controller, "runs": runs, "median": med},
+        section,
         f"torch on {args.threads} thread(s), medians of {args.repeat} run(s) per "
-        "configuration (alternating): PPO on the bare walk (`H5Walk-v0`, "
-        "`controller=None`), VecNormalize, 64-64 MLP, 10 epochs, batch 256, 2048 steps "
-        "per rollout over all environments, all in this process: the single "
+        f"configuration (alternating): PPO on {walk}, VecNormalize, 64-64 MLP, 10 epochs, "
+        "batch 256, 2048 steps per rollout over all environments, all in this process: the single "
         "environments in SB3's `DummyVecEnv`, the vectorised MuJoCo environment "
         '(`gymnasium.make_vec(..., vectorization_mode="vector_entry_point", engine="mujoco")`) '
         "through `h5gym.rl.sb3_vector.SB3VecEnv` and `VecMonitor`. 'Envs alone': the "
