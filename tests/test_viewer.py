@@ -125,20 +125,21 @@ def test_page_in_headless_chromium_shows_the_robot(walk_file: Path, tmp_path: Pa
             if line.startswith("h5gym view:"):
                 url = line.split(" at ")[1].split()[0]
         assert url == f"http://127.0.0.1:{port}", url
-        # On a loaded machine the scene can arrive over the websocket after Chromium's virtual time
-        # budget: a blank page is shot again with a longer budget (at most three times).
+        # On a loaded machine the scene (the floor first, the robot's meshes after it) can arrive over
+        # the websocket after Chromium's virtual time budget: a page without the robot's blue body is
+        # shot again with a longer budget (at most three times).
         for attempt in range(3):
             shot = screenshot(url, tmp_path / "page.png", size=(1200, 800), budget_ms=15000 * (attempt + 1))
             image = np.asarray(Image.open(shot).convert("RGB")).astype(int)
             h, w, _ = image.shape
             middle = image[int(0.25 * h) : int(0.75 * h), int(0.25 * w) : int(0.7 * w)]
-            if middle.std() > 10:
+            r, g, b = middle[..., 0], middle[..., 1], middle[..., 2]
+            body = (b - r > 40) & (b > 100)
+            if middle.std() > 10 and body.sum() > 500:
                 break
-        r, g, b = middle[..., 0], middle[..., 1], middle[..., 2]
         # The page is not blank, and the robot's blue body (shaded) is there: the floor grid and the
         # background are grey and white, the panel sits at the right edge.
         assert middle.std() > 10
-        body = (b - r > 40) & (b > 100)
         assert body.sum() > 500, f"{body.sum()} body-coloured pixels in the middle"
         # Its soles too: orange (red well above blue) or purple.
         soles = ((r - b > 80) & (g > 60)) | ((b - g > 60) & (r - g > 40))
