@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import os
 import xml.etree.ElementTree as ET
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +20,7 @@ import yaml
 
 from h5gym.dynamics.robot import Robot, build_robot
 from h5gym.envs.cache import CACHE_ENV
+from h5gym.motion import registry
 from h5gym.robots import load_robot
 from h5gym.robots.builder import HumanoidParams, build_robot_file, build_urdf
 
@@ -146,3 +147,21 @@ def walk_info() -> tuple[dict[str, Any], float]:
     finally:
         env.close()
     return dict(info), dt
+
+
+@pytest.fixture
+def install_plugins(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Callable[[Mapping[str, str]], Path]:
+    """``install(files)``: write the plugin files (file name -> source) into one plugin directory
+    named by ``H5GYM_PLUGIN_PATH`` and hide the installed entry points, so that only those plugins
+    (and any written there later) are installed; returns the directory."""
+
+    def install(files: Mapping[str, str]) -> Path:
+        folder = tmp_path / "plugin_dir"
+        folder.mkdir(exist_ok=True)
+        for name, text in files.items():
+            (folder / name).write_text(text)
+        monkeypatch.setenv(registry.PLUGIN_PATH_ENV, str(folder))
+        monkeypatch.setattr(registry, "_entry_point_plugins", lambda: {})
+        return folder
+
+    return install

@@ -11,7 +11,7 @@ import os
 import subprocess
 import sys
 import textwrap
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator, Mapping
 from importlib.metadata import EntryPoint, entry_points
 from pathlib import Path
 
@@ -135,14 +135,9 @@ class BadScene(StandStill):
 
 
 @pytest.fixture
-def plugin_dir(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+def plugin_dir(install_plugins: Callable[[Mapping[str, str]], Path]) -> Path:
     """A plugin directory holding the stand-still plugin; the installed entry points are hidden."""
-    folder = tmp_path / "plugin_dir"
-    folder.mkdir()
-    (folder / "stand_still.py").write_text(STAND_STILL)
-    monkeypatch.setenv(registry.PLUGIN_PATH_ENV, str(folder))
-    monkeypatch.setattr(registry, "_entry_point_plugins", lambda: {})
-    return folder
+    return install_plugins({"stand_still.py": STAND_STILL})
 
 
 @pytest.fixture

@@ -9,12 +9,12 @@ from __future__ import annotations
 import hashlib
 import shutil
 import textwrap
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import pytest
 
 from h5gym.errors import MotionSpecError
-from h5gym.motion import registry
 from h5gym.motion.loader import load_motion, parse_overrides
 from h5gym.motion.registry import available_plugins
 from h5gym.motion.spec import JSON_SCHEMA_DIALECT, GeneratorSettings, motion_file_schema
@@ -74,13 +74,9 @@ class Hop(MotionPlugin):
 
 
 @pytest.fixture(autouse=True)
-def fixture_plugins(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def fixture_plugins(install_plugins: Callable[[Mapping[str, str]], Path]) -> None:
     """Only the fixture plugins are installed."""
-    folder = tmp_path / "plugin_dir"
-    folder.mkdir()
-    (folder / "fixtures.py").write_text(FIXTURE_PLUGINS)
-    monkeypatch.setenv(registry.PLUGIN_PATH_ENV, str(folder))
-    monkeypatch.setattr(registry, "_entry_point_plugins", lambda: {})
+    install_plugins({"fixtures.py": FIXTURE_PLUGINS})
 
 
 def write(tmp_path: Path, text: str, name: str = "walk.yaml") -> Path:

@@ -8,7 +8,7 @@ the generator's doing, and the error says so; ``h5gym validate`` runs the genera
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +17,6 @@ import pytest
 from h5gym.cli import main
 from h5gym.dynamics.k_cog import k_cog_from_probes
 from h5gym.errors import InfeasibleMotionError
-from h5gym.motion import registry
 
 #: Standing still with the legs 20 µm short of straight (the torso as high as the IK allows, less
 #: ``margin``) and the desired ZMP ``lean`` ahead of the COG's projection: the generator must move
@@ -91,14 +90,9 @@ class ReachEdge(MotionPlugin):
 
 
 @pytest.fixture
-def reach_edge(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+def reach_edge(install_plugins: Callable[[Mapping[str, str]], Path]) -> Path:
     """A plugin directory holding only the reach-edge plugin."""
-    folder = tmp_path / "plugins"
-    folder.mkdir()
-    (folder / "reach_edge.py").write_text(REACH_EDGE)
-    monkeypatch.setenv(registry.PLUGIN_PATH_ENV, str(folder))
-    monkeypatch.setattr(registry, "_entry_point_plugins", lambda: {})
-    return folder
+    return install_plugins({"reach_edge.py": REACH_EDGE})
 
 
 def _motion(tmp_path: Path, lean: float) -> Path:
