@@ -582,7 +582,8 @@ class OnlineReequilibration:
         self._contact: ContactTiming | None = None
         self._active: np.ndarray | None = None
         # The upper body's inertia (pitch, roll; kg·m²) and the robot's mass (kg), when the reset
-        # gives them, and the base's last commanded tilt and its rate (rad, rad/s, (2,)).
+        # gives them, and the base's last commanded tilt and its rate (rad, rad/s, (2,); followed
+        # with momentum_capture only).
         self._flywheel = (
             (np.asarray(info["upper_body_inertia_kgm2"], dtype=float), float(info["mass_kg"]))
             if "upper_body_inertia_kgm2" in info and "mass_kg" in info
@@ -748,7 +749,8 @@ class OnlineReequilibration:
         offset = np.asarray(base.torso_offset_m, dtype=float) + self.params.torso_feedforward * torso
         entries["compensation_next_m"] = offset.copy()
         tilt = np.array(base.torso_tilt_rad, dtype=float)
-        self._tilt_rate, self._tilt = (tilt - self._tilt) / self.dt, tilt
+        if self.params.momentum_capture > 0:  # the tilt's rate, for flywheel_dcm_shift only
+            self._tilt_rate, self._tilt = (tilt - self._tilt) / self.dt, tilt
         return Command(offset, entries, feet, tilt)
 
     # ----------------------------------------------------------------------------------------------
