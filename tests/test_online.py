@@ -253,6 +253,31 @@ def _same_state(running: OnlineReequilibration) -> OnlineReequilibration:
     return controller
 
 
+def _predicted_error(
+    controller: OnlineReequilibration, info: dict, velocity: np.ndarray, land_s: float
+) -> tuple[np.ndarray, tuple[float, float]]:
+    """The DCM error (world x, y, m) the step adjustment predicts at the touchdown ``land_s`` (s)
+    of the right sole swinging at ``info``'s time, the COG on the plan but its velocity larger by
+    ``velocity`` (m/s), and the plan's DCM there. Independently of the controller's code: the
+    measured DCM, the ZMP that would bring it to the plan's at the touchdown clipped into the
+    stance sole (axis-aligned on this walk, ``zmp_margin_m`` inside), then the LIPM to the
+    touchdown."""
+    plan = controller._plan
+    assert plan is not None
+    omega = np.sqrt(GRAVITY / info["cog_height_m"])
+    now, i = info["time_s"], round(info["time_s"] / plan.traj.dt)
+    dcm_now = np.array(
+        capture_point(plan.cog[i, :2].tolist(), (plan.cog_velocity[i, :2] + velocity).tolist(), omega)
+    )
+    k = round(land_s / plan.traj.dt)
+    dcm = capture_point(plan.cog[k, :2].tolist(), plan.cog_velocity[k, :2].tolist(), omega)
+    growth = np.exp(omega * (land_s - now))
+    stance = info["contact_position_desired"][controller._names.index("l_sole"), :2]
+    half = 0.5 * np.array([0.22, 0.13]) - controller.params.zmp_margin_m
+    zmp = np.clip((growth * dcm_now - dcm) / (growth - 1.0), stance - half, stance + half)
+    return growth * dcm_now - (growth - 1.0) * zmp - dcm, dcm
+
+
 @pytest.mark.slow
 def test_step_adjustment_moves_the_foothold_just_enough_for_the_support_to_hold_the_capture_point() -> None:
     """For a DCM error the planned step cannot capture, the next foothold moves so that the support
@@ -272,24 +297,11 @@ def test_step_adjustment_moves_the_foothold_just_enough_for_the_support_to_hold_
         j = next(k for k, s in enumerate(controller._steps) if s.land_s > 4.5 + 0.15)
         step = controller._steps[j]
         assert step.limb == "right_leg"
-        omega = np.sqrt(GRAVITY / info["cog_height_m"])
         moved = controller._adjust_step(info, info["time_s"], np.zeros(2), np.array(velocity))
         assert moved == expect_move
         shift = np.array(controller._steps[j].position) - np.array(controller._planned_steps[j].position)
-        # Independently: the measured DCM, the plan's DCM at the touchdown, the ZMP that would
-        # bring the one to the other clipped into the stance sole (axis-aligned on this walk),
-        # then the LIPM to the touchdown.
-        now, i = info["time_s"], round(info["time_s"] / plan.traj.dt)
-        dcm_now = np.array(
-            capture_point(plan.cog[i, :2].tolist(), (plan.cog_velocity[i, :2] + velocity).tolist(), omega)
-        )
         i = round(step.land_s / plan.traj.dt)
-        dcm = capture_point(plan.cog[i, :2].tolist(), plan.cog_velocity[i, :2].tolist(), omega)
-        growth = np.exp(omega * (step.land_s - now))
-        stance = info["contact_position_desired"][controller._names.index("l_sole"), :2]
-        half = 0.5 * np.array([0.22, 0.13]) - controller.params.zmp_margin_m
-        zmp = np.clip((growth * dcm_now - dcm) / (growth - 1.0), stance - half, stance + half)
-        predicted = growth * dcm_now - (growth - 1.0) * zmp - dcm
+        predicted, dcm = _predicted_error(controller, info, np.array(velocity), step.land_s)
         margin = controller.params.capture_margin_m
         planned_reserve = _touchdown_reserve(plan, i, np.zeros(2), dcm, predicted) - margin
         moved_reserve = _touchdown_reserve(plan, i, shift, dcm, predicted) - margin
@@ -509,6 +521,92 @@ def test_momentum_capture_moves_the_foothold_for_the_dcm_the_tilts_momentum_will
         < moved_y((0.0, -1.5), np.zeros(2), 1.0) - 0.01
     )
     assert moved_y((0.0, 1.5), np.zeros(2), 0.0) == without
+
+
+@pytest.mark.slow
+def test_fast_capture_moves_the_foothold_at_a_control_step_between_replans() -> None:
+    """``fast_capture`` 1: at a control step that is not a replan's, a measured COG velocity the
+    planned step cannot capture moves the next foothold along it (the LIPM prediction,
+    independently: the measured DCM carried to the touchdown with the ZMP clipped into the stance
+    sole) just far enough that the moved support holds it ``capture_margin_m`` inside; without
+    it, that control step moves nothing and makes no replan."""
+    running, info, plan = _mid_swing(step_adjustment=1.0, state_weight=0.0)
+    now, i = info["time_s"], round(info["time_s"] / plan.traj.dt)
+    velocity = np.array([0.45, 0.0])
+    pushed = {
+        **info,
+        "cog": np.r_[plan.cog[i, :2], info["cog"][2]],
+        "cog_velocity": np.r_[plan.cog_velocity[i, :2] + velocity, info["cog_velocity"][2]],
+    }
+    j = next(k for k, s in enumerate(running._steps) if s.land_s > now + 0.15)
+    step = running._steps[j]
+    k = round(step.land_s / plan.traj.dt)
+    predicted, dcm = _predicted_error(running, info, velocity, step.land_s)
+    margin = running.params.capture_margin_m
+    assert (
+        float(np.linalg.norm(predicted)) > _touchdown_reserve(plan, k, np.zeros(2), dcm, predicted) - margin
+    )
+    for fast in (0.0, 1.0):
+        controller = _same_state(running)
+        controller.params = replace(controller.params, fast_capture=fast)
+        controller._k = 0  # the next command is not a replan's (every 20th control step at 10 Hz)
+        replans = controller._report["replans"]
+        controller.command(pushed)
+        assert controller._report["replans"] == replans
+        shift = np.array(controller._steps[j].position) - np.array(controller._planned_steps[j].position)
+        if fast == 0.0:
+            assert not shift.any()
+            continue
+        assert shift[0] > 0.01  # forward, along the push
+        assert (
+            float(np.linalg.norm(predicted))
+            <= _touchdown_reserve(plan, k, shift, dcm, predicted) - margin + 1e-6
+        )
+        assert (
+            float(np.linalg.norm(predicted))
+            > _touchdown_reserve(plan, k, 0.9 * shift, dcm, predicted) - margin
+        )
+
+
+@pytest.mark.slow
+def test_retarget_brings_a_moved_swing_sole_to_its_foothold_within_retarget_s() -> None:
+    """``retarget_s`` 0.1: a foothold moved mid-swing by the step adjustment is reached (x, y)
+    0.1 s after the move and held there to the touchdown; in between the sole is the running one
+    blended towards it, r + w (f − r) with w the smoothstep of the time since the move (half-way:
+    the midpoint); the path before the move kept, the heights the plugin's rebuilt ones."""
+    running, info, plan = _mid_swing(step_adjustment=0.0, retarget_s=0.1)
+    now, dt = info["time_s"], plan.traj.dt
+    j = next(k for k, s in enumerate(running._steps) if s.lift_s < now < s.land_s)
+    step = running._steps[j]
+    controller = _same_state(running)
+    before = controller._feet[step.limb]
+    controller.move_footholds(j, (0.1, -0.05), now, retarget=True)
+    target = np.array(step.position) + np.array([0.1, -0.05])
+    planned = plan.wbt.end_effectors[step.limb].position
+    sole = planned[:, :2] + controller._feet[step.limb][:, :2]
+    old = planned[:, :2] + before[:, :2]
+    ia, ib = int(np.ceil(now / dt - 1e-9)), round(step.land_s / dt)
+    reach = int(np.ceil((now + 0.1) / dt - 1e-9))
+    assert reach < ib
+    assert np.allclose(sole[reach : ib + 1], target, atol=1e-12)
+    assert np.array_equal(controller._feet[step.limb][:ia], before[:ia])
+    for m in range(ia, reach):
+        w = (plan.t[m] - now) / 0.1
+        w = w * w * (3.0 - 2.0 * w)
+        assert np.allclose(sole[m], old[m] + w * (target - old[m]), atol=1e-12)
+    assert np.allclose(sole[ia], old[ia], atol=0.002)  # continuous at the move
+    assert controller._feet_weight(now + dt) == 1.0  # no blend from the old path
+    assert running._stepping is not None
+    plugin, params = running._stepping
+    rebuilt = plugin.with_footholds(
+        params, plan.robot, list(plan.scene), dt, controller._steps, balance=False
+    )
+    height = rebuilt.end_effectors[step.limb].position[: len(plan.t), 2] - planned[:, 2]
+    assert np.allclose(controller._feet[step.limb][ia:, 2], height[ia:], atol=1e-12)
+    # Without ``retarget`` (a touchdown's re-footing) the sole takes the plugin's rebuilt path.
+    plain = _same_state(running)
+    plain.move_footholds(j, (0.1, -0.05), now)
+    assert abs(planned[reach, 0] + plain._feet[step.limb][reach, 0] - target[0]) > 0.02
 
 
 def test_online_bad_settings_are_one_clear_error() -> None:

@@ -205,6 +205,14 @@ class OnlineGains(Gains):
             step adjustment moves on (that step and every later one; the swings before, and
             every swing of a walk whose footholds the step adjustment never moves, as the plugin
             has them), 0 to lead every swing from the start (default 0).
+        fast_capture: 1 to run the step adjustment (``step_adjustment``) at the control rate as
+            well, on the measured COG of every control step between the replans (a foothold moves
+            as soon as the measured DCM asks for it; the re-equilibration follows at the next
+            replan), 0 at the replans only (default 0).
+        retarget_s: a foothold the step adjustment moves while its sole swings is reached (x, y)
+            this long after the move, or at the touchdown if that comes first, from where the
+            running path has the sole (a smoothstep), and held there to the touchdown; s
+            (default 0: as ``swing_lead`` says).
         late_margin_s: a swing sole still unloaded this long after its scheduled touchdown is
             late, s (default 0.1: on the nominal walk the landed sole carries 5 N 0.07-0.09 s after
             its scheduled touchdown).
@@ -243,6 +251,8 @@ class OnlineGains(Gains):
     swing_lead: float = 1.0
     lead_after_push: float = 0.0
     momentum_capture: float = 0.0
+    fast_capture: float = 0.0
+    retarget_s: float = 0.0
     late_margin_s: float = 0.1
     lower_rate_m_s: float = 0.1
     max_lower_m: float = 0.03
@@ -609,6 +619,8 @@ class OnlineReequilibration:
         self._k += 1
         if self._k % self._every == 0:
             self._replan(info)
+        elif self.params.fast_capture > 0 and self.params.step_adjustment > 0 and self._stepping is not None:
+            self._capture_now(info)
         refs = self._measured_references(info)
         return self._compose(info, self.base.command(self._base_info(info, refs)), refs)
 
@@ -768,10 +780,7 @@ class OnlineReequilibration:
         v0 = np.asarray(info["cog_velocity"][:2]) - plan.cog_velocity[i0, :2]
         start = time.perf_counter()
         status = "ok"
-        kept = {name: getattr(self, name) for name in _FOOTING}
-        kept["_steps"] = list(self._steps)
-        kept["_own_moves"] = {j: own.copy() for j, own in self._own_moves.items()}
-        kept_report = {k: self._report[k] for k in _FOOTING_REPORT}
+        kept = self._footing()
         moved = False
         if self._stepping is not None and g.step_adjustment > 0:
             try:
@@ -792,11 +801,7 @@ class OnlineReequilibration:
                 # a re-timing below edits them). Their position is bounded by the legs' reach, so
                 # with step timing the next step lands sooner instead.
                 moved = False
-                for name, value in kept.items():
-                    setattr(self, name, value)
-                self._steps = list(self._steps)
-                self._own_moves = {k: own.copy() for k, own in self._own_moves.items()}
-                self._report.update(kept_report)
+                self._restore_footing(kept)
                 status = f"foothold kept: {failure}"
                 if g.step_timing > 0 and not retimed_only:
                     retimed_only = moved = self._retime_next(time_s)
@@ -842,6 +847,38 @@ class OnlineReequilibration:
             replan_status=status if horizon.converged else f"{status}; tolerance not reached",
             replans=int(self._report["replans"]) + 1,
         )
+
+    def _footing(self) -> dict[str, Any]:
+        """The footholds as they are and what they ask of the motion, and their report's entries
+        (copies: for :meth:`_restore_footing` to put back)."""
+        kept = {name: getattr(self, name) for name in _FOOTING}
+        kept["_steps"] = list(self._steps)
+        kept["_own_moves"] = {j: own.copy() for j, own in self._own_moves.items()}
+        kept["_report"] = {k: self._report[k] for k in _FOOTING_REPORT}
+        return kept
+
+    def _restore_footing(self, kept: Mapping[str, Any]) -> None:
+        """Put back the footholds :meth:`_footing` kept (copies of them: a re-timing may edit them)."""
+        for name in _FOOTING:
+            setattr(self, name, kept[name])
+        self._steps = list(self._steps)
+        self._own_moves = {k: own.copy() for k, own in self._own_moves.items()}
+        self._report.update(kept["_report"])
+
+    def _capture_now(self, info: MutableMapping[str, Any]) -> None:
+        """The step adjustment between replans (``fast_capture``) on the measured COG of this
+        control step (:meth:`_adjust_step`); a move the plugin cannot rebuild is undone."""
+        plan = self._plan
+        assert plan is not None
+        time_s = float(info["time_s"])
+        i0 = min(round(time_s / plan.traj.dt), len(plan.t) - 1)
+        e0 = np.asarray(info["cog"][:2]) - plan.cog[i0, :2]
+        v0 = np.asarray(info["cog_velocity"][:2]) - plan.cog_velocity[i0, :2]
+        kept = self._footing()
+        try:
+            self._adjust_step(info, time_s, e0, v0)
+        except H5GymError:
+            self._restore_footing(kept)
 
     def _reequilibrate(self, i0: int, i1: int, e0: np.ndarray, v0: np.ndarray) -> HorizonPlan:
         """Plan samples ``i0:i1`` re-equilibrated from the COG deviation (e0, m; v0, m/s), feet moved."""
@@ -938,7 +975,7 @@ class OnlineReequilibration:
             return False
         own += move
         self._leading = self._leading or g.swing_lead < 1.0
-        self.move_footholds(j, (float(move[0]), float(move[1])), time_s)
+        self.move_footholds(j, (float(move[0]), float(move[1])), time_s, retarget=g.retarget_s > 0)
         return True
 
     def flywheel_dcm_shift(self, cog_height_m: float) -> np.ndarray:
@@ -1057,10 +1094,14 @@ class OnlineReequilibration:
             out.append((corners, part_rgb(step.limb)))
         return out
 
-    def move_footholds(self, first: int, move: tuple[float, float], time_s: float) -> None:
+    def move_footholds(
+        self, first: int, move: tuple[float, float], time_s: float, *, retarget: bool = False
+    ) -> None:
         """Move foothold ``first`` (an index of the plugin's steps) by ``move`` (world x, y, m) at
         ``time_s``, and every later one too unless ``shift_later`` is 0; rebuild the soles' paths
-        and the desired ZMP (the next replan re-equilibrates them).
+        and the desired ZMP (the next replan re-equilibrates them). With ``retarget``, a sole
+        swinging to foothold ``first`` reaches it within ``retarget_s`` from where it runs now
+        (:meth:`_retarget_swing`), without the paths' blend.
 
         Raises:
             H5GymError: the motion does not step, or its plugin cannot rebuild these footholds.
@@ -1086,8 +1127,12 @@ class OnlineReequilibration:
         for limb, ee in rebuilt.end_effectors.items():
             if limb in self._feet:  # a new dict: a replan that puts the footholds back keeps the old
                 self._feet = {**self._feet, limb: ee.position[:n] - plan.wbt.end_effectors[limb].position}
+        retarget = retarget and self._steps[first].lift_s < time_s < self._steps[first].land_s
         if self._leading:
-            self._lead_swings(first, time_s, self._feet_before)
+            self._lead_swings(first + 1 if retarget else first, time_s, self._feet_before)
+        if retarget:
+            self._retarget_swing(first, time_s, self._feet_before)
+            self._feet_until = self._feet_since  # no blend: the retargeted path starts where the sole runs
         if any(s.land_s != p.land_s for s, p in zip(self._steps, self._planned_steps, strict=True)):
             self._schedule = plan.contact_active.copy()
             for contact, loaded in rebuilt.contacts.items():
@@ -1106,6 +1151,28 @@ class OnlineReequilibration:
             footholds_moved=int(self._report["footholds_moved"]) + 1,
             foothold_shift_m=np.array([target[0] - planned.position[0], target[1] - planned.position[1]]),
         )
+
+    def _retarget_swing(self, j: int, time_s: float, running: Mapping[str, np.ndarray]) -> None:
+        """Send step ``j``'s swinging sole from its ``running`` path (offsets by limb, (T, 3), m,
+        kept before ``time_s``) to its foothold within ``retarget_s``: in x, y,
+        p(t) = r(t) + w(t) (f − r(t)), r the running sole, f the foothold,
+        w = smoothstep((t − ``time_s``) / ``retarget_s``) (the running sole's position and velocity
+        at ``time_s``; a later move blends from this path again), then f to the touchdown; the
+        height as rebuilt."""
+        plan = self._plan
+        assert plan is not None
+        step, dt, n = self._steps[j], plan.traj.dt, len(plan.t)
+        now = min(math.ceil(time_s / dt - 1e-9), n - 1)
+        ib = min(round(step.land_s / dt), n - 1)
+        path = self._feet[step.limb].copy()
+        path[:now] = running[step.limb][:now]
+        planned = plan.wbt.end_effectors[step.limb].position[now : ib + 1, :2]
+        sole = planned + running[step.limb][now : ib + 1, :2]
+        weight = np.array(
+            [_smoothstep(float(x)) for x in (plan.t[now : ib + 1] - time_s) / self.params.retarget_s]
+        )
+        path[now : ib + 1, :2] = sole + weight[:, None] * (np.asarray(step.position) - sole) - planned
+        self._feet = {**self._feet, step.limb: path}
 
     def _lead_swings(
         self, first: int, time_s: float, running: Mapping[str, np.ndarray] | None = None
