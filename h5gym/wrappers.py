@@ -122,6 +122,7 @@ class ControlledEnv(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray])
         self._base.compensation_m = np.asarray(command.torso_offset_m, dtype=float)
         self._base.foot_adjustment = dict(command.feet)
         self._base.torso_tilt_rad = np.asarray(command.torso_tilt_rad, dtype=float)
+        self._base.torso_tilt_pivot = command.torso_tilt_pivot
         if self._base.render_mode is not None and self._base.config.render_overlay:
             # The video draws the measured capture point and the coming footholds, where known.
             marks: dict[str, Any] = {}

@@ -9,7 +9,7 @@ says are survivable (controller failures).
 
     python scripts/forced_falls.py [--episodes out/benchmark_tuned/episodes.jsonl]
         [--motions walk step_down squat stand_up_arms] [--seeds 0 1 2 3 4 5]
-        [--out out/forced_falls.json] [--no-doc]
+        [--pivot hips|torso|com] [--out out/forced_falls.json] [--no-doc]
 
 Prints the tables; writes the rows as JSON and (unless ``--no-doc``) the ``forced-falls`` block of
 docs/benchmarks.md.
@@ -32,6 +32,7 @@ from _report import git_commit, machine, table, update_section
 from h5gym.envs.plan import load_plan
 from h5gym.eval.forced import (
     HIP_SWING_RAD,
+    PIVOTS,
     PUSH_DIRECTIONS,
     PushLimit,
     forced_falls,
@@ -83,6 +84,12 @@ def main() -> None:
     parser.add_argument("--motions", nargs="+", default=["walk", "step_down", "squat", "stand_up_arms"])
     parser.add_argument("--seeds", type=int, nargs="+", default=list(range(6)))
     parser.add_argument("--swing", type=float, default=HIP_SWING_RAD, help="hip strategy's swing, rad")
+    parser.add_argument(
+        "--pivot",
+        choices=PIVOTS,
+        default="hips",
+        help="what the hip strategy turns about (push_limit's pivot)",
+    )
     parser.add_argument("--out", type=Path, default=Path("out/forced_falls.json"))
     parser.add_argument("--no-doc", action="store_true", help="do not update docs/benchmarks.md")
     args = parser.parse_args()
@@ -104,7 +111,11 @@ def main() -> None:
     rows, detail, failures, bisection, above = [], [], [], [], []
     for motion in args.motions:
         plan = load_plan(motion)
-        limits = [push_limit(plan, d, s, swing_rad=args.swing) for d in PUSH_DIRECTIONS for s in args.seeds]
+        limits = [
+            push_limit(plan, d, s, swing_rad=args.swing, pivot=args.pivot)
+            for d in PUSH_DIRECTIONS
+            for s in args.seeds
+        ]
         episodes = [(lim, j) for lim in limits for j in levels]
 
         forced = {name: forced_falls(limits, levels, **kw) for name, kw in bounds.items()}
@@ -180,7 +191,9 @@ def main() -> None:
                     f"{lim.hip_Ns:.1f}",
                 ]
             )
-        any_limits = [push_limit(plan, "any", s, swing_rad=args.swing) for s in BISECTION_SEEDS]
+        any_limits = [
+            push_limit(plan, "any", s, swing_rad=args.swing, pivot=args.pivot) for s in BISECTION_SEEDS
+        ]
 
         def seeds_of(values: list[float]) -> str:
             return f"{np.mean(values):.1f} ({', '.join(f'{v:.1f}' for v in values)})"
@@ -222,7 +235,8 @@ def main() -> None:
     text = [
         f"`python scripts/forced_falls.py --episodes {args.episodes}` on {machine()} (commit "
         f"{git_commit()}); seeds {', '.join(map(str, args.seeds))}, pushes of "
-        f"{', '.join(f'{j:g}' for j in levels)} N·s, lateral and sagittal; hip swing {args.swing:g} rad.",
+        f"{', '.join(f'{j:g}' for j in levels)} N·s, lateral and sagittal; hip swing {args.swing:g} rad "
+        f"about {args.pivot}.",
         "",
         table(header, rows),
         "",

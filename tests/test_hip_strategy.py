@@ -21,7 +21,7 @@ from h5gym.envs.actuation import TorsoOffsetIK, UpperBody, tilt_rotation
 from h5gym.envs.commands import FootAdjustment
 from h5gym.envs.plan import load_plan
 from h5gym.errors import H5GymError
-from h5gym.eval.forced import push_limit, upper_body_inertia
+from h5gym.eval.forced import com_held_tilt_inertia, push_limit, upper_body_inertia
 
 #: A tilt with both axes (pitch, roll), rad.
 TILT = (0.15, -0.1)
@@ -232,3 +232,120 @@ def test_hip_strategy_without_the_upper_body_in_the_reset_info_says_what_is_miss
     with pytest.raises(H5GymError, match=r"hip_gain > 0 needs .*mass_kg, upper_body_inertia_kgm2$"):
         DcmStabilizer().reset(dict(partial), dt)
     DcmStabilizer(hip_gain=0.0).reset(dict(partial), dt)
+
+
+def _hip_joints(plan: Any, q: np.ndarray) -> np.ndarray:
+    """The legs' hip joints (their first joints), world, m, (2, 3), at ``q``."""
+    model = plan.robot.model
+    data = model.createData()
+    pin.forwardKinematics(model, data, q)
+    legs = (plan.robot.limb_for(role) for role in ("left_leg", "right_leg"))
+    return np.array([data.oMi[model.getJointId(limb.joints[0])].translation for limb in legs])
+
+
+@pytest.mark.parametrize("tilt", [(0.2, 0.0), (0.0, -0.15), TILT])
+def test_tilt_about_the_hips_keeps_them_where_the_plan_has_them(tilt: tuple[float, float]) -> None:
+    """About the hips (tilt_pivot="hips"), the torso turned by δR and its origin moved to
+    p_h + δR (o − p_h) (p_h the hip joints' midpoint), and the offset: Pinocchio puts the hips'
+    midpoint at its planned place plus the offset, to 1e-9, and both hip joints there too for a
+    pitch alone (it turns about their line); the soles stay at their planned poses and the torso
+    has the commanded rotation. Turned about the torso origin instead, the hips move."""
+    plan = load_plan("walk")
+    ik = TorsoOffsetIK(plan)
+    k, offset = 700, np.array([0.01, -0.005, 0.0])
+    planned = np.concatenate([plan.traj.q[k, :7], plan.joints[k]])
+    hips = _hip_joints(plan, planned)
+    middle = hips.mean(axis=0)
+    turn = tilt_rotation(*tilt)
+    rotation = turn @ quaternion_to_rotation(plan.traj.q[k : k + 1, 3:7])[0]
+    origin = middle + turn @ (plan.traj.q[k, :3] - middle) + offset
+    change = ik.correction(float(plan.t[k]), offset[:2], torso_tilt_rad=tilt, tilt_pivot="hips")
+    q = np.concatenate([origin, Rotation.from_matrix(rotation).as_quat(), plan.joints[k] + change])
+    moved = _hip_joints(plan, q)
+    assert np.allclose(moved.mean(axis=0), middle + offset, atol=1e-9)
+    if tilt[1] == 0.0:
+        assert np.allclose(moved, hips + offset, atol=1e-9)
+    data = plan.robot.model.createData()
+    pin.forwardKinematics(plan.robot.model, data, q)
+    assert np.allclose(data.oMi[1].rotation, rotation, atol=1e-9)
+    names = list(plan.robot.contacts)
+    frames = [plan.robot.contacts[n].frame for n in ("l_sole", "r_sole")]
+    position, orientation = frame_poses(plan.robot, q[None], frames)
+    for j, name in enumerate(("l_sole", "r_sole")):
+        assert np.allclose(position[0, j], plan.contact_position[k, names.index(name)], atol=1e-9)
+        assert np.allclose(orientation[0, j], plan.contact_rotation[k, names.index(name)], atol=1e-9)
+    about_origin = ik.correction(float(plan.t[k]), offset[:2], torso_tilt_rad=tilt)
+    assert np.abs(about_origin - change).max() > 1e-3
+    with pytest.raises(H5GymError, match="tilt_pivot must be one of torso, hips"):
+        ik.correction(1.0, (0.0, 0.0), torso_tilt_rad=tilt, tilt_pivot="knees")
+
+
+def test_upper_body_about_the_hips_is_the_forced_bounds() -> None:
+    """UpperBody about the hips (the DCM's flywheel with tilt_about_hips) has the forced-falls
+    bound's inertia about the hips' line (h5gym.eval.forced) to 1e-9, and its COG lever is the
+    torso origin's plus m_u d / m (d the torso origin's height above the hips' midpoint)."""
+    plan = load_plan("walk")
+    q = np.concatenate([plan.traj.q[600, :7], plan.joints[600]])
+    hips, torso = UpperBody.of_plan(plan, 600, pivot="hips"), UpperBody.of_plan(plan, 600)
+    for axis, expected in (((0.0, 1.0, 0.0), hips.inertia_kgm2[0]), ((1.0, 0.0, 0.0), hips.inertia_kgm2[1])):
+        assert upper_body_inertia(plan.robot, q, axis)[0] == pytest.approx(expected, rel=1e-9)
+    model = plan.robot.model
+    legs = {
+        model.getJointId(name)
+        for role in ("left_leg", "right_leg")
+        for name in plan.robot.limb_for(role).joints
+    }
+    upper = sum(
+        i.mass for j, i in enumerate(model.inertias) if j and not legs.intersection(model.supports[j])
+    )
+    d = q[2] - _hip_joints(plan, q).mean(axis=0)[2]
+    assert hips.cog_lever_m == pytest.approx(torso.cog_lever_m + upper * d / plan.robot.mass, rel=1e-9)
+    with pytest.raises(H5GymError, match="pivot must be one of torso, hips"):
+        UpperBody.of_plan(plan, pivot="knees")
+
+
+def test_dcm_about_the_hips_takes_their_flywheel_and_commands_their_pivot(
+    walk_info: tuple[dict[str, Any], float],
+) -> None:
+    """With tilt_about_hips the DCM's flywheel takes the reset's inertia and lever about the hips and
+    its commands turn about them; by default the torso origin's; 0 and 1 only."""
+    info, dt = walk_info
+    dcm = DcmStabilizer(tilt_about_hips=1.0)
+    command = dcm.reset(dict(info), dt)
+    assert command.torso_tilt_pivot == "hips"
+    assert dcm.hip._inertia == tuple(info["upper_body_hips_inertia_kgm2"])
+    assert dcm._cog_lever == info["upper_body_hips_cog_lever_m"]
+    default = DcmStabilizer()
+    assert default.reset(dict(info), dt).torso_tilt_pivot == "torso"
+    assert default.hip._inertia == tuple(info["upper_body_inertia_kgm2"])
+    assert info["upper_body_hips_inertia_kgm2"][0] > info["upper_body_inertia_kgm2"][0]
+    with pytest.raises(H5GymError, match="tilt_about_hips must be 0 or 1"):
+        DcmGains(tilt_about_hips=0.5)
+
+
+def test_tilt_with_the_com_held_moves_the_centroidal_inertia_not_the_hips_lines() -> None:
+    """The tilt about the hips as the DCM applies it: without the COG compensation (cog_gain 0)
+    the legs stay (but for their hip links above the pitch joints, which turn with the torso:
+    hence 2 % on the lever), the COM moves by the upper body's lever per radian and the centroidal momentum
+    is I_hips − m (c − p_h)_z ċ_x (the momentum about the fixed hips moved to the COM: an
+    independent sum); with it the COM is held (< 2 mm/rad) and the momentum per rate is well
+    below the hips' line's inertia, near the torso origin's; the push margin follows."""
+    plan = load_plan("walk")
+    k = 600
+    hips = UpperBody.of_plan(plan, k, pivot="hips")
+    free, velocity = com_held_tilt_inertia(plan, k, cog_gain=0.0)
+    assert velocity[0, 0] == pytest.approx(hips.cog_lever_m, rel=0.02)
+    assert velocity[1, 1] == pytest.approx(-hips.cog_lever_m, rel=0.02)  # roll turns +z towards −y
+    q = np.concatenate([plan.traj.q[k, :7], plan.joints[k]])
+    data = plan.robot.model.createData()
+    com = pin.centerOfMass(plan.robot.model, data, q)
+    height = com[2] - _hip_joints(plan, q).mean(axis=0)[2]
+    expected = hips.inertia_kgm2[0] - plan.robot.mass * height * velocity[0, 0]
+    assert free[1, 0] == pytest.approx(expected, rel=1e-3)
+    held, still = com_held_tilt_inertia(plan, k)
+    assert np.abs(still[:2]).max() < 2e-3
+    torso = UpperBody.of_plan(plan, k)
+    assert held[1, 0] < 0.6 * hips.inertia_kgm2[0] and held[0, 1] < 0.7 * hips.inertia_kgm2[1]
+    assert held[1, 0] == pytest.approx(torso.inertia_kgm2[0], rel=0.1)
+    com_margin = push_limit(plan, "lateral", 0, pivot="com").hip_Ns
+    assert com_margin < 0.8 * push_limit(plan, "lateral", 0).hip_Ns

@@ -36,12 +36,16 @@ class Command:
             leans the torso towards +x, positive roll towards −y; the rotation is
             R_y(pitch) R_x(roll)); the contact limbs follow by inverse kinematics, the other
             limbs (arms, head) ride on the torso. Default zeros: the planned orientation.
+        torso_tilt_pivot: the point the tilt turns the upper body about
+            (:data:`~h5gym.envs.actuation.TILT_PIVOTS`): ``"torso"`` (its origin, default) or
+            ``"hips"`` (the legs' hip joints' midpoint, which then stays where the plan has it).
     """
 
     torso_offset_m: np.ndarray
     entries: dict[str, Any] = field(default_factory=dict)
     feet: Mapping[str, FootAdjustment] = field(default_factory=dict)
     torso_tilt_rad: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    torso_tilt_pivot: str = "torso"
 
 
 @runtime_checkable

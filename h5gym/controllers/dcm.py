@@ -37,9 +37,11 @@ Per control step Δt, from the step's ``info``:
 
 6. **Hip strategy** (:class:`HipStrategy`). Where the clamp moved p_cmd, the excess
    e = p_feedback − p_cmd is a moment m g e the ankles cannot give: the torso tilts about its
-   origin (:attr:`~h5gym.controllers.base.Command.torso_tilt_rad`) with the angular acceleration
-   whose torque is ``hip_gain`` of it, leaning towards where the ZMP could not go (the reaction
-   moves the CMP out there: Pratt et al. 2006's flywheel, Stephens 2007's hip strategy). A PD
+   origin or, with ``tilt_about_hips``, about the hips' midpoint
+   (:attr:`~h5gym.controllers.base.Command.torso_tilt_rad`, ``torso_tilt_pivot``) with the
+   angular acceleration whose torque is ``hip_gain`` of it, leaning towards where the ZMP could
+   not go (the reaction moves the CMP out there: Pratt et al. 2006's flywheel, Stephens 2007's
+   hip strategy). A PD
    returns the tilt to zero, the ankles making up its torque's CMP shift, and the torso moves
    back by the COG shift of the upper body's turn (``upper_body_cog_lever_m`` of the reset's
    info, times k_cog), so that the tilt is angular momentum and not a COG move. On by default
@@ -84,8 +86,12 @@ from h5gym.errors import H5GymError
 LOADED_FORCE_N = 15.0
 #: The limbs (robot-file roles) whose contacts are the soles the stabilizer distributes over.
 SOLE_LIMBS = ("left_leg", "right_leg")
-#: What the hip strategy reads from the reset's info (:class:`~h5gym.envs.actuation.UpperBody`).
-HIP_INFO = ("mass_kg", "upper_body_inertia_kgm2", "upper_body_cog_lever_m")
+#: What the hip strategy reads from the reset's info (:class:`~h5gym.envs.actuation.UpperBody`), by
+#: the tilt's pivot: the mass, the upper body's inertia and its COG lever.
+HIP_INFO = {
+    "torso": ("mass_kg", "upper_body_inertia_kgm2", "upper_body_cog_lever_m"),
+    "hips": ("mass_kg", "upper_body_hips_inertia_kgm2", "upper_body_hips_cog_lever_m"),
+}
 
 
 @dataclass(frozen=True)
@@ -125,6 +131,10 @@ class DcmGains(Gains):
             (default 3).
         tilt_return_damping: damping ratio of that PD (default 1).
         tilt_cog_gain: share of the tilt's COG shift the torso offset cancels (default 1).
+        tilt_about_hips: 1: the tilt turns the upper body about the hips' midpoint
+            (:data:`~h5gym.envs.actuation.TILT_PIVOTS`), the flywheel's inertia and COG lever
+            those about it (the reset's ``upper_body_hips_inertia_kgm2``,
+            ``upper_body_hips_cog_lever_m``); 0 (default): about the torso origin.
     """
 
     controller: ClassVar[str] = "dcm"
@@ -153,11 +163,19 @@ class DcmGains(Gains):
     tilt_return_rad_s: float = 3.0
     tilt_return_damping: float = 1.0
     tilt_cog_gain: float = 1.0
+    tilt_about_hips: float = 0.0
 
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.tilt_leak_s == 0 or self.height_leak_s == 0:
             raise H5GymError("dcm: tilt_leak_s and height_leak_s must be positive")
+        if self.tilt_about_hips not in (0.0, 1.0):
+            raise H5GymError(f"dcm: tilt_about_hips must be 0 or 1, got {self.tilt_about_hips}")
+
+    @property
+    def tilt_pivot(self) -> str:
+        """The point the tilt turns about (:data:`~h5gym.envs.actuation.TILT_PIVOTS`)."""
+        return "hips" if self.tilt_about_hips else "torso"
 
     @classmethod
     def from_mapping(cls, gains: Mapping[str, Any]) -> DcmGains:
@@ -185,6 +203,7 @@ HIP_GAINS = (
     "tilt_return_rad_s",
     "tilt_return_damping",
     "tilt_cog_gain",
+    "tilt_about_hips",
 )
 
 
@@ -367,11 +386,13 @@ class DcmStabilizer:
         self._tilt = {name: [0.0, 0.0] for name in self._names}
         self._height = 0.0
         if self.params.hip_gain > 0.0:
-            missing = [k for k in HIP_INFO if k not in info]
+            keys = HIP_INFO[self.params.tilt_pivot]
+            missing = [k for k in keys if k not in info]
             if missing:
                 raise H5GymError(f"dcm: hip_gain > 0 needs the reset's info to give {', '.join(missing)}")
-            self.hip.reset(info["mass_kg"], info["upper_body_inertia_kgm2"])
-            self._cog_lever = float(info["upper_body_cog_lever_m"])
+            mass, inertia, lever = (info[k] for k in keys)
+            self.hip.reset(mass, inertia)
+            self._cog_lever = float(lever)
         return self.command(info)
 
     def command(self, info: MutableMapping[str, Any]) -> Command:
@@ -496,4 +517,5 @@ class DcmStabilizer:
             },
             {name: FootAdjustment(*v) for name, v in feet.items() if any(v)},
             torso_tilt,
+            g.tilt_pivot,
         )

@@ -7,7 +7,8 @@
   while the end effectors of the contact limbs stay at their planned poses (the closed-form limb
   IK of one sample, in floats; every other joint keeps its planned angle), and optionally moves
   single end effectors: a height offset and a tilt of the sole (:class:`FootAdjustment`), and
-  rotates the torso about its origin (the upper body's hip strategy; :func:`tilt_rotation`).
+  rotates the torso about its origin or about the hip joints' midpoint (the upper body's hip
+  strategy; :func:`tilt_rotation`, :data:`TILT_PIVOTS`).
 
 World frame, z up; m, s, rad, N·m.
 """
@@ -28,6 +29,13 @@ from h5gym.envs.commands import FootAdjustment
 from h5gym.envs.plan import MotionPlan
 from h5gym.errors import H5GymError
 from h5gym.sim.playback import JointTargets
+
+#: The points a torso tilt turns the upper body about: ``"torso"``, the torso origin; ``"hips"``,
+#: the midpoint of the legs' hip joints (the legs' first joints), which then stays where the plan
+#: has it (the torso origin moves by (δR − I)(o − p_hips)).
+TILT_PIVOTS = ("torso", "hips")
+#: The limbs (robot-file roles) whose first joints are the hips.
+LEG_ROLES = ("left_leg", "right_leg")
 
 
 class ServoPlan:
@@ -68,7 +76,10 @@ class TorsoOffsetIK:
     A torso rotated by δR about its origin (R_t' = δR R_t) changes two parts of the closed form's
     rows (R_dᵀ, anchor = R_dᵀ (R_t o − p_d), rel0 = R_tᵀ R_d; o the limb's root in the torso
     frame): anchor' = anchor + R_dᵀ (δR − I) R_t o and rel0' = R_t'ᵀ R_d = (R_tᵀ δRᵀ R_t) rel0,
-    computed per call for the samples it solves (the plan's rows are left as they are).
+    computed per call for the samples it solves (the plan's rows are left as they are). Turned
+    about the hips' midpoint p_h instead (``tilt_pivot="hips"``), the torso origin o also moves by
+    (δR − I)(o − p_h), vertical part included, so that p_h stays where the plan (and the offset)
+    has it.
     """
 
     def __init__(self, plan: MotionPlan) -> None:
@@ -87,6 +98,9 @@ class TorsoOffsetIK:
         #: frame relative to the torso origin, R_t o, m, (T, 3): what a torso tilt changes.
         self._torso_rot = quaternion_to_rotation(np.asarray(plan.traj.q[:, 3:7]))
         self._roots = [self._torso_rot @ ik.limb.root_offset for ik in plan.ik_limbs]
+        #: The hips' midpoint relative to the torso origin, world, m, per sample, (T, 3) as floats.
+        legs = [plan.robot.limb_for(role).root_offset for role in LEG_ROLES]
+        self._hips: list[list[float]] = (self._torso_rot @ np.mean(legs, axis=0)).tolist()
 
     @property
     def limb_names(self) -> tuple[str, ...]:
@@ -100,6 +114,7 @@ class TorsoOffsetIK:
         feet: Mapping[str, FootAdjustment] | None = None,
         *,
         torso_tilt_rad: Sequence[float] | npt.NDArray[np.float64] | None = None,
+        tilt_pivot: str = "torso",
     ) -> np.ndarray:
         """Joint-angle change (n,), rad, that moves the torso by ``offset`` (world x, y, m) at ``time_s``.
 
@@ -107,13 +122,15 @@ class TorsoOffsetIK:
         is solved with its end effector moved by (``x_m``, ``y_m``, ``height_m``) (the torso
         moved the other way for that limb alone), and its tilts are added to its two distal
         joints. ``torso_tilt_rad`` (pitch about world y, roll about world x, rad; None or zeros:
-        none) rotates the torso about its origin by :func:`tilt_rotation`; the joints of the
-        limbs that are not re-solved keep their planned angles, so they turn with it.
+        none) rotates the torso by :func:`tilt_rotation` about ``tilt_pivot``
+        (:data:`TILT_PIVOTS`: its origin, or the hips' midpoint, which the offset alone then
+        moves); the joints of the limbs that are not re-solved keep their planned angles, so they
+        turn with it.
 
         Raises:
             InfeasibleMotionError: an end effector is out of reach (names the limb and the time).
             H5GymError: a torso tilt with a limb solved by the numeric IK (which takes the
-                plan's torso orientation).
+                plan's torso orientation); a ``tilt_pivot`` not in :data:`TILT_PIVOTS`.
         """
         dx, dy = float(offset[0]), float(offset[1])
         tilt = (0.0, 0.0) if torso_tilt_rad is None else (float(torso_tilt_rad[0]), float(torso_tilt_rad[1]))
@@ -126,15 +143,28 @@ class TorsoOffsetIK:
         # δR, and per sample δR in the planned torso frame transposed: R_tᵀ δRᵀ R_t (rel0' = it · rel0).
         delta: np.ndarray | None = None
         turns: dict[int, np.ndarray] = {}
+        # Per sample the torso origin's move of the pivot, (δR − I)(o − p_h), m (zero about o).
+        moves = {k: (0.0, 0.0, 0.0) for k in samples}
+        if tilt_pivot not in TILT_PIVOTS:
+            raise H5GymError(
+                f"torso tilt: tilt_pivot must be one of {', '.join(TILT_PIVOTS)}, got {tilt_pivot!r}"
+            )
         if tilted:
             delta = tilt_rotation(*tilt)
             turns = {k: self._torso_rot[k].T @ delta.T @ self._torso_rot[k] for k in samples}
+            if tilt_pivot == "hips":
+                for k in samples:
+                    hips = self._hips[k]
+                    turned = (delta @ np.array(hips)).tolist()
+                    moves[k] = (hips[0] - turned[0], hips[1] - turned[1], hips[2] - turned[2])
         for (limb, columns, rows, planned), roots in zip(self._limbs, self._roots, strict=True):
             foot = feet.get(limb.name)
             fx, fy, fz = (foot.x_m, foot.y_m, foot.height_m) if foot is not None else (0.0, 0.0, 0.0)
             change = [0.0] * 6
             for k, w in zip(samples, weights, strict=True):
                 x, y, z = self._torso[k]
+                mx, my, mz = moves[k]
+                x, y, z = x + mx, y + my, z + mz
                 if isinstance(rows, NumericLimbTargets):  # warm-started at the planned angles
                     if tilted:
                         raise H5GymError(
@@ -198,10 +228,11 @@ class UpperBody:
 
     Attributes:
         mass_kg: the whole robot's mass m, kg.
-        inertia_kgm2: the upper body's moment of inertia about the lines through the torso origin
-            along the world y and x axes (pitch, roll), kg·m².
+        inertia_kgm2: the upper body's moment of inertia about the lines through the tilt's pivot
+            (the torso origin or the hips' midpoint, :data:`TILT_PIVOTS`) along the world y and x
+            axes (pitch, roll), kg·m².
         cog_lever_m: the horizontal COG shift per radian of tilt, m_u h / m, m/rad (m_u the upper
-            body's mass, h the height of its COM above the torso origin).
+            body's mass, h the height of its COM above the pivot).
     """
 
     mass_kg: float
@@ -209,8 +240,11 @@ class UpperBody:
     cog_lever_m: float
 
     @classmethod
-    def of_plan(cls, plan: MotionPlan, sample: int = 0) -> UpperBody:
-        """The upper body of ``plan`` at its sample ``sample`` (Pinocchio's inertias)."""
+    def of_plan(cls, plan: MotionPlan, sample: int = 0, *, pivot: str = "torso") -> UpperBody:
+        """The upper body of ``plan`` at its sample ``sample`` (Pinocchio's inertias), turning
+        about ``pivot``."""
+        if pivot not in TILT_PIVOTS:
+            raise H5GymError(f"upper body: pivot must be one of {', '.join(TILT_PIVOTS)}, got {pivot!r}")
         model = plan.robot.model
         data = model.createData()
         q = np.concatenate([plan.traj.q[sample, :7], plan.joints[sample]])
@@ -220,7 +254,12 @@ class UpperBody:
         for j in range(1, model.njoints):
             if not limb_joints.intersection(model.supports[j]):
                 body += data.oMi[j].act(model.inertias[j])
-        c = np.asarray(body.lever) - q[:3]  # its COM from the torso origin, world, m
+        if pivot == "hips":
+            hips = [model.getJointId(plan.robot.limb_for(role).joints[0]) for role in LEG_ROLES]
+            point = np.mean([data.oMi[j].translation for j in hips], axis=0)
+        else:
+            point = q[:3]
+        c = np.asarray(body.lever) - point  # its COM from the pivot, world, m
         about = np.asarray(body.inertia) + body.mass * (float(c @ c) * np.eye(3) - np.outer(c, c))
         mass = plan.robot.mass
         return cls(mass, (float(about[1, 1]), float(about[0, 0])), float(body.mass * c[2] / mass))

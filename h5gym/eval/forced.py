@@ -50,8 +50,9 @@ PUSH_DIRECTIONS = ("lateral", "sagittal")
 LEG_ROLES = ("left_leg", "right_leg")
 #: The hip strategy's default swing of the upper body, rad (out and stopped; it then comes back).
 HIP_SWING_RAD = 0.5
-#: The points the upper body may turn about (:func:`upper_body_inertia`).
-PIVOTS = ("hips", "torso")
+#: The points the upper body may turn about (:func:`upper_body_inertia`); ``"com"`` is no point but
+#: the tilt the DCM stabilizer applies with the COM held (:func:`com_held_tilt_inertia`).
+PIVOTS = ("hips", "torso", "com")
 
 
 def benchmark_push(plan: MotionPlan, direction: str, seed: int, impulse_Ns: float = 1.0) -> Push:
@@ -105,8 +106,8 @@ def upper_body_inertia(
     configuration ``q`` (Pinocchio's, (nq,)); and the hip torque limit about that axis, N·m: the
     effort limit of the legs' joint nearest the torso whose axis is within 30° of ``axis`` (the
     larger of the two legs')."""
-    if pivot not in PIVOTS:
-        raise ValueError(f"pivot must be one of {', '.join(PIVOTS)}, got {pivot!r}")
+    if pivot not in PIVOTS[:2]:
+        raise ValueError(f"pivot must be one of {', '.join(PIVOTS[:2])}, got {pivot!r}")
     model = robot.model
     data = model.createData()
     pin.forwardKinematics(model, data, q)
@@ -135,6 +136,53 @@ def upper_body_inertia(
                 torque = max(torque, float(model.effortLimit[joint.idx_v]))
                 break
     return inertia, torque
+
+
+def com_held_tilt_inertia(
+    plan: MotionPlan, sample: int, *, pivot: str = "hips", cog_gain: float = 1.0, step_rad: float = 1e-5
+) -> tuple[np.ndarray, np.ndarray]:
+    """The torso tilt as the environment applies it (:class:`~h5gym.envs.actuation.TorsoOffsetIK`
+    about ``pivot``, ``"hips"`` or ``"torso"``, with the torso offset −k_cog ℓ sin θ by which the
+    DCM stabilizer cancels the tilt's COG shift, ``cog_gain`` its share, ℓ
+    :class:`~h5gym.envs.actuation.UpperBody`'s lever about that pivot) at ``sample`` of ``plan``:
+    the whole body's centroidal angular momentum per tilt rate, (3, 2), kg·m² (columns: pitch
+    about world y, roll about world x), and its COM velocity per tilt rate, (3, 2), m/rad.
+
+    Pinocchio's ``ccrba`` at the generalized velocity of the tilt's central difference (±
+    ``step_rad``): the torso's pose, the IK's joint changes, the feet fixed. With the COM held
+    (velocity ≈ 0), the flywheel's inertia about an axis a is a · L(a): the momentum the hip
+    strategy really moves, which is neither the upper body's inertia about the hips' line nor
+    about the torso origin (the legs turn too, the hips move back).
+    """
+    from h5gym.envs.actuation import TorsoOffsetIK, UpperBody, tilt_rotation
+
+    model = plan.robot.model
+    data = model.createData()
+    ik = TorsoOffsetIK(plan)
+    lever = cog_gain * UpperBody.of_plan(plan, sample, pivot=pivot).cog_lever_m
+    k_cog = np.asarray(plan.k_cog[sample], dtype=float)
+    rotation = pin.Quaternion(*np.roll(plan.traj.q[sample, 3:7], 1)).toRotationMatrix()
+    legs = [plan.robot.limb_for(role).root_offset for role in LEG_ROLES]
+    hips = rotation @ np.mean(legs, axis=0)  # the hips' midpoint from the torso origin, world, m
+
+    def config(tilt: tuple[float, float]) -> np.ndarray:
+        offset = np.array([-k_cog[0] * lever * math.sin(tilt[0]), k_cog[1] * lever * math.sin(tilt[1])])
+        change = ik.correction(float(plan.t[sample]), offset, torso_tilt_rad=tilt, tilt_pivot=pivot)
+        turn = tilt_rotation(*tilt)
+        move = hips - turn @ hips if pivot == "hips" else np.zeros(3)
+        origin = plan.traj.q[sample, :3] + np.r_[offset, 0.0] + move
+        quaternion = pin.Quaternion(turn @ rotation).coeffs()  # x, y, z, w as the free flyer's
+        return np.concatenate([origin, quaternion, plan.joints[sample] + change])
+
+    momentum, com_velocity = np.zeros((3, 2)), np.zeros((3, 2))
+    for axis in range(2):
+        unit = np.eye(2)[axis] * step_rad
+        q_minus, q_plus = config((-unit[0], -unit[1])), config((unit[0], unit[1]))
+        v = pin.difference(model, q_minus, q_plus) / (2.0 * step_rad)
+        pin.ccrba(model, data, config((0.0, 0.0)), v)
+        momentum[:, axis] = data.hg.angular
+        com_velocity[:, axis] = data.hg.linear / plan.robot.mass
+    return momentum, com_velocity
 
 
 @dataclass(frozen=True)
@@ -201,8 +249,10 @@ def push_limit(
     ``swing_rad``: the hip strategy's swing (:func:`hip_strategy_margin_Ns`, the upper body's
     inertia and the hip's torque at the plan's posture of the push, :func:`upper_body_inertia`);
     ``pivot``: the point it turns about, ``"hips"`` (the hip joints' line: the most inertia, so
-    the largest margin) or ``"torso"`` (the torso origin, as the DCM stabilizer's tilt does:
-    on H5 about 0.6 of the margin).
+    the largest margin) or ``"torso"`` (the torso origin: on H5 about 0.6 of the margin), or
+    ``"com"``: the tilt about the hips with the COM held, as the DCM stabilizer applies it, whose
+    inertia is the centroidal momentum it moves (:func:`com_held_tilt_inertia`; the two others
+    leave out that the hips or the COM move, a rigid body turning about a fixed line).
     """
     push = benchmark_push(plan, direction, seed)
     duration = push.duration_s if duration_s is None else duration_s
@@ -212,7 +262,11 @@ def push_limit(
     omega = math.sqrt(GRAVITY / max(float(plan.cog_height[i]), 1e-3))
     steps = step_capture_limits(plan, push.time_s, u, max_shift_m=0.0, min_width_m=0.0)
     q = np.concatenate([plan.traj.q[i, :7], plan.joints[i]])
-    inertia, torque = upper_body_inertia(plan.robot, q, (-u[1], u[0], 0.0), pivot=pivot)
+    axis = (-float(u[1]), float(u[0]), 0.0)
+    inertia, torque = upper_body_inertia(plan.robot, q, axis, pivot="hips" if pivot == "com" else pivot)
+    if pivot == "com":  # a turn about the axis is a pitch of a_y and a roll of a_x
+        momentum, _ = com_held_tilt_inertia(plan, i)
+        inertia = float(np.array(axis) @ momentum @ np.array(axis[1::-1]))
     return PushLimit(
         direction=direction,
         seed=seed,
