@@ -529,7 +529,8 @@ def test_fast_capture_moves_the_foothold_at_a_control_step_between_replans() -> 
     planned step cannot capture moves the next foothold along it (the LIPM prediction,
     independently: the measured DCM carried to the touchdown with the ZMP clipped into the stance
     sole) just far enough that the moved support holds it ``capture_margin_m`` inside; without
-    it, that control step moves nothing and makes no replan."""
+    it, that control step moves nothing and makes no replan. A move a replan has halved grows no
+    further."""
     running, info, plan = _mid_swing(step_adjustment=1.0, state_weight=0.0)
     now, i = info["time_s"], round(info["time_s"] / plan.traj.dt)
     velocity = np.array([0.45, 0.0])
@@ -566,6 +567,13 @@ def test_fast_capture_moves_the_foothold_at_a_control_step_between_replans() -> 
             float(np.linalg.norm(predicted))
             > _touchdown_reserve(plan, k, 0.9 * shift, dcm, predicted) - margin
         )
+    # A move a replan has halved (the legs could not follow it) grows no further.
+    capped = _same_state(running)
+    capped.params = replace(capped.params, fast_capture=1.0)
+    capped._k, capped._halved = 0, {j: np.array([0.02, 0.0])}
+    capped.command(pushed)
+    shift = np.array(capped._steps[j].position) - np.array(capped._planned_steps[j].position)
+    assert shift[0] == pytest.approx(0.02, abs=1e-12) and shift[1] == 0.0
 
 
 @pytest.mark.slow

@@ -208,7 +208,8 @@ class OnlineGains(Gains):
         fast_capture: 1 to run the step adjustment (``step_adjustment``) at the control rate as
             well, on the measured COG of every control step between the replans (a foothold moves
             as soon as the measured DCM asks for it; the re-equilibration follows at the next
-            replan), 0 at the replans only (default 0).
+            replan; a move a replan has halved, because the legs could not follow it, grows no
+            further), 0 at the replans only (default 0).
         retarget_s: a foothold the step adjustment moves while its sole swings is reached (x, y)
             this long after the move, or at the touchdown if that comes first, from where the
             running path has the sole (a smoothstep), and held there to the touchdown; s
@@ -570,6 +571,8 @@ class OnlineReequilibration:
         self._foot_cog = np.zeros((n, 2))
         self._foot_cog_rate = np.zeros((n, 2))
         self._own_moves: dict[int, np.ndarray] = {}
+        # The largest move (per axis, m) of each step whose move a replan has halved.
+        self._halved: dict[int, np.ndarray] = {}
         self._schedule: np.ndarray | None = None
         self._contacts = {plan.robot.limbs[name].end_effector: name for name in self._feet}
         self._path: _Path | None = None
@@ -821,6 +824,7 @@ class OnlineReequilibration:
             j = pending[-1]
             half = -0.5 * self._own_moves[j]
             self._own_moves[j] = self._own_moves[j] + half
+            self._halved[j] = np.abs(self._own_moves[j])
             self.move_footholds(j, (float(half[0]), float(half[1])), time_s)
             status = f"foothold {j} move halved: {failure}"
         assert horizon is not None
@@ -969,6 +973,9 @@ class OnlineReequilibration:
         if side * (planned.position[1] + wanted[1] - other_y) < g.min_step_width_m:
             wanted[1] = other_y + side * g.min_step_width_m - planned.position[1]
         move = wanted - before
+        cap = self._halved.get(j) if g.fast_capture > 0 else None
+        if cap is not None:  # a replan halved this step's move: the legs could not follow more
+            move = np.clip(own + move, -cap, cap) - own
         # The foothold at its bound: the step lands sooner, so that the error has less time to grow.
         retimed = g.step_timing > 0 and np.abs(wanted - asked).max() > 1e-4 and self._retime(j, time_s)
         if not np.abs(move).max() > 1e-4 and not retimed:
