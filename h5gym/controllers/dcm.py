@@ -367,6 +367,7 @@ class DcmStabilizer:
         self._size_rows: list[list[float]] = []
         self._soles: list[int] = []
         self.hip = HipStrategy(g)
+        self._pivot = g.tilt_pivot
         #: The COG shift per radian of torso tilt, m/rad (from the reset's info).
         self._cog_lever = 0.0
 
@@ -517,5 +518,5 @@ class DcmStabilizer:
             },
             {name: FootAdjustment(*v) for name, v in feet.items() if any(v)},
             torso_tilt,
-            g.tilt_pivot,
+            self._pivot,
         )

@@ -143,8 +143,8 @@ class TorsoOffsetIK:
         # δR, and per sample δR in the planned torso frame transposed: R_tᵀ δRᵀ R_t (rel0' = it · rel0).
         delta: np.ndarray | None = None
         turns: dict[int, np.ndarray] = {}
-        # Per sample the torso origin's move of the pivot, (δR − I)(o − p_h), m (zero about o).
-        moves = {k: (0.0, 0.0, 0.0) for k in samples}
+        # Per sample the torso origin's move about the hips, (δR − I)(o − p_h), m (none about o).
+        moves: dict[int, tuple[float, float, float]] = {}
         if tilt_pivot not in TILT_PIVOTS:
             raise H5GymError(
                 f"torso tilt: tilt_pivot must be one of {', '.join(TILT_PIVOTS)}, got {tilt_pivot!r}"
@@ -163,8 +163,9 @@ class TorsoOffsetIK:
             change = [0.0] * 6
             for k, w in zip(samples, weights, strict=True):
                 x, y, z = self._torso[k]
-                mx, my, mz = moves[k]
-                x, y, z = x + mx, y + my, z + mz
+                if moves:
+                    mx, my, mz = moves[k]
+                    x, y, z = x + mx, y + my, z + mz
                 if isinstance(rows, NumericLimbTargets):  # warm-started at the planned angles
                     if tilted:
                         raise H5GymError(
