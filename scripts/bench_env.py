@@ -50,6 +50,8 @@ DOC = Path(__file__).resolve().parents[1] / "docs" / "benchmarks.md"
 CLOCK = time.process_time
 #: Replays of MuJoCo's floor per run (its fastest is the floor: the one least disturbed by others).
 FLOOR_REPEATS = 3
+#: The engines' labels in the table (``mujoco``: the compiled step).
+ENGINE_LABELS = {"mujoco": "mujoco (compiled step)", "mujoco-python": "mujoco (Python step)"}
 #: The rows: label -> controller (None: bare playback).
 SETUPS: dict[str, str | None] = {
     "env, bare playback": None,
@@ -59,7 +61,9 @@ SETUPS: dict[str, str | None] = {
 
 
 def env_run(controller: str | None, steps: int, engine: str = "pybullet") -> dict[str, float]:
-    """``steps`` zero-action environment steps after reset, timed.
+    """``steps`` zero-action environment steps after reset, timed. ``engine``: ``pybullet``,
+    ``mujoco`` (the compiled step, :mod:`h5gym.envs.mujoco_step`) or ``mujoco-python`` (MuJoCo,
+    the Python path at every step: the same episode).
 
     Returns, in s of CPU time (:data:`CLOCK`): ``total`` (the steps; ``wall``: their wall time),
     ``engine`` (inside the engine's steps: PyBullet's
@@ -69,7 +73,10 @@ def env_run(controller: str | None, steps: int, engine: str = "pybullet") -> dic
     for MuJoCo also ``replay_identical`` (1.0 when the floor's replay ended in the episode's
     final state, bit for bit).
     """
+    python_step = engine == "mujoco-python"
+    engine = "mujoco" if python_step else engine
     env = gym.make("H5Walk-v0", controller=controller, engine=engine)
+    env.unwrapped.use_compiled_step = not python_step  # type: ignore[attr-defined]
     env.reset(seed=0)
     world = env.unwrapped.world  # type: ignore[attr-defined]
     spent = {"engine": 0.0, "run": 0.0, "state": 0.0, "sensing": 0.0, "controller": 0.0}
@@ -130,6 +137,9 @@ def mujoco_floor(controller: str | None, steps: int, timed_world: Any) -> tuple[
     final = np.empty(mujoco.mj_stateSize(model, full))
     mujoco.mj_getState(model, timed_world.data, final, full)
     env = gym.make("H5Walk-v0", controller=controller, engine="mujoco")
+    # The Python path, whose world.run calls mujoco.mj_step (the compiled step calls MuJoCo's C
+    # function itself): the same episode, bit for bit, which the final states' comparison checks.
+    env.unwrapped.use_compiled_step = False  # type: ignore[attr-defined]
     env.reset(seed=0)
     record: dict[str, Any] = {"ctrl": [], "xfrc": []}
     mj_step = mujoco.mj_step
@@ -170,6 +180,122 @@ def mujoco_floor(controller: str | None, steps: int, timed_world: Any) -> tuple[
     return min(elapsed), float(np.array_equal(states[0, -1], final))
 
 
+def step_pieces(warm_steps: int = 300, number: int = 2000, repeat: int = 7) -> dict[str, float]:
+    """The compiled MuJoCo step's Python, piece by piece, µs of CPU time per step: ``timeit``
+    minima over ``repeat`` runs of ``number`` calls at a fixed state of the bare walk (after
+    ``warm_steps`` zero-action steps); no piece steps the world. The wrappers' and the hook's
+    costs are the step's time with the call below them made a constant-returning stub, less that
+    stub's own call.
+    """
+    import timeit
+
+    import pinocchio as pin
+
+    from h5gym.envs import mujoco_step as ms
+
+    env = gym.make("H5Walk-v0", controller=None, engine="mujoco")
+    env.reset(seed=0)
+    assert env.action_space.shape is not None
+    zero = np.zeros(env.action_space.shape, dtype=np.float32)
+    for _ in range(warm_steps):
+        env.step(zero)
+    base: Any = env.unwrapped
+    compiled = base._compiled
+    data = base.world.data
+    result = env.step(zero)
+
+    def best(function: Callable[[], Any]) -> float:
+        timer = timeit.Timer(function, timer=CLOCK)
+        return min(timer.repeat(repeat=repeat, number=number)) / number * 1e6
+
+    def stub(*args: Any) -> Any:
+        return result
+
+    pieces: dict[str, float] = {}
+    call = best(lambda: stub(zero))
+    base.step = stub  # an instance attribute: the wrappers call it
+    pieces["Gymnasium's wrappers (OrderEnforcing, PassiveEnvChecker)"] = best(lambda: env.step(zero)) - call
+    del base.step
+    compiled.step = stub
+    pieces["H5MotionEnv.step up to the compiled step"] = best(lambda: base.step(zero)) - call
+    del compiled.step
+    contact = data.contact
+    nan = np.full(env.action_space.shape, np.nan, dtype=np.float32)
+    work, zeros = compiled.work.copy(), np.zeros(2)
+    pieces["control_step's call (a NaN action: it returns at once)"] = best(
+        lambda: ms.control_step(
+            compiled.tables,
+            compiled.ints,
+            work,
+            nan,
+            zeros,
+            zeros,
+            compiled._no_feet,
+            False,
+            0,
+            zeros,
+            0,
+            0.0,
+        )
+    )
+    pieces["the contact list's arrays (MuJoCo's bindings)"] = best(
+        lambda: (data.contact, contact.geom, contact.frame, contact.pos, contact.efc_address, data.efc_force)
+    )
+    # The compiled step's own Python: its kernels and info made stubs (their outputs a real step's).
+    kernels = ms.control_step, ms.observe_step, compiled.info
+    k = base._k
+    ms.control_step = lambda *args: (ms.OK, False, base.substeps, 0, base.world.time_s)  # type: ignore[assignment]
+    ms.observe_step = lambda *args: (False, 0.01, 1.0, -0.01, -0.0, 0.7, 100)  # type: ignore[assignment]
+    compiled.info = lambda *args: result[4]
+    try:
+        pieces["the compiled step's own Python (checks, push schedule, counters, new arrays)"] = (
+            best(lambda: compiled.step(zero))
+            - 3 * call
+            - pieces["the contact list's arrays (MuJoCo's bindings)"]
+        )
+    finally:
+        ms.control_step, ms.observe_step = kernels[:2]
+        del compiled.info
+        base._k = k
+    obs, info = np.empty(compiled.n_obs, dtype=np.float32), np.empty(compiled.n_info)
+    end = min(base._k * base.substeps, base._last_step)
+    arrays = (contact.geom, contact.frame, contact.pos, contact.efc_address, data.efc_force)
+    pieces["observe_step (call and work: state, sensing, margin, obs, reward)"] = best(
+        lambda: ms.observe_step(compiled.tables, compiled.ints, work, *arrays, end, True, obs, info)
+    )
+
+    def cog() -> Any:
+        np.matmul(compiled.rotation_t, compiled.v_world, out=compiled.v_linear)
+        pin.centerOfMass(compiled._model, compiled._data, compiled.q, compiled.v, False)
+        return compiled._vcom[0].copy()
+
+    pieces["the COG: numpy's velocity turn, Pinocchio's centerOfMass, its velocity's copy"] = best(cog)
+    values = (end, False, 0.01, 1.0, -0.01, -0.0, 0.7, 100)
+    pieces["info: the dict of 27 entries, its views of one array"] = (
+        best(lambda: compiled.info(info, *values))
+        - (pieces["the COG: numpy's velocity turn, Pinocchio's centerOfMass, its velocity's copy"])
+    )
+    env.close()
+    # With the torso compliance: its law (the controller's command) and the wrapper's _apply of
+    # it, on a step's info (each returns the same for the same info; the tracker's state moves).
+    env = gym.make("H5Walk-v0", controller="torso_compliance", engine="mujoco")
+    env.reset(seed=0)
+    for _ in range(warm_steps):
+        _, _, _, _, step_info = env.step(zero)
+    wrapper: Any = env
+    while not hasattr(wrapper, "controller"):
+        wrapper = wrapper.env
+    command = wrapper.controller.command(step_info)
+    pieces["torso compliance: its command (the law, in Python floats)"] = best(
+        lambda: wrapper.controller.command(step_info)
+    )
+    pieces["torso compliance: ControlledEnv._apply (info entries, the env's offset)"] = best(
+        lambda: wrapper._apply(command, dict(step_info))
+    ) - best(lambda: dict(step_info))
+    env.close()
+    return pieces
+
+
 def parallel_run(controller: str | None, steps: int, engine: str, processes: int) -> list[dict[str, float]]:
     """:func:`env_run` in ``processes`` processes at once, one result each."""
     with ProcessPoolExecutor(processes) as pool:
@@ -183,8 +309,12 @@ def engine_table(args: argparse.Namespace) -> tuple[str, dict]:
     ``--processes N``, N at once (the steps/s summed, the ratios the median of the processes').
     """
     runs: dict[str, list[dict[str, float]]] = {}
+    # MuJoCo's Python path beside its compiled step, in the same repeats (the same episodes).
+    variants = [
+        e for engine in args.engines for e in ((engine, "mujoco-python") if engine == "mujoco" else (engine,))
+    ]
     for _ in range(args.repeat):
-        for engine in args.engines:
+        for engine in variants:
             for key, controller in SETUPS.items():
                 runs.setdefault(f"{engine}, 1: {key}", []).append(env_run(controller, args.steps, engine))
     if args.processes > 1:
@@ -213,6 +343,7 @@ def engine_table(args: argparse.Namespace) -> tuple[str, dict]:
             for name in ("total", "engine", "run", "state", "sensing")
         }
         world_us = per_step["run"] + per_step["state"] + per_step["sensing"]
+        compiled = engine == "mujoco" and per_step["run"] == 0.0  # the world's methods not called
         if engine == "pybullet":
             pybullet_rate[(processes, key)] = rate
         x_pybullet = rate / pybullet_rate[(processes, key)] if (processes, key) in pybullet_rate else None
@@ -226,9 +357,14 @@ def engine_table(args: argparse.Namespace) -> tuple[str, dict]:
             "us_per_step": per_step,
             "replay_identical": all(v.get("replay_identical", 1.0) == 1.0 for v in values),
         }
+        split = (
+            (per_step["engine"], None, per_step["total"] - per_step["engine"])
+            if compiled
+            else (per_step["engine"], world_us - per_step["engine"], per_step["total"] - world_us)
+        )
         rows.append(
             [
-                engine,
+                ENGINE_LABELS.get(engine, engine),
                 key.removeprefix("env").strip(", +") or "bare",
                 processes,
                 round(engine_rate, 1),
@@ -236,16 +372,9 @@ def engine_table(args: argparse.Namespace) -> tuple[str, dict]:
                 round(wall_rate, 1),
                 round(rate / 200.0 / count, 2),
                 f"{x_pybullet:.2f}" if x_pybullet is not None else "",
-                round(ratio, 2),
-                round(world, 2),
-                " / ".join(
-                    f"{us:.0f}"
-                    for us in (
-                        per_step["engine"],
-                        world_us - per_step["engine"],
-                        per_step["total"] - world_us,
-                    )
-                ),
+                round(ratio, 3 if engine.startswith("mujoco") else 2),
+                "" if compiled else round(world, 2),
+                " / ".join("-" if us is None else f"{us:.0f}" for us in split),
             ]
         )
     header = [
@@ -384,8 +513,20 @@ def engines_main(args: argparse.Namespace) -> int:
     """``--engines``: the engines side by side, into the MuJoCo section of docs/benchmarks.md."""
     load = os.getloadavg()[0]
     text, data = engine_table(args)
+    pieces_text = ""
+    if "mujoco" in args.engines:
+        data["compiled_step_pieces_us"] = pieces = step_pieces()
+        bare = {name: us for name, us in pieces.items() if not name.startswith("torso compliance")}
+        pieces_text = table(
+            ["the compiled MuJoCo step's Python, per control step", "CPU µs"],
+            [
+                *([name, f"{us:.2f}"] for name, us in pieces.items()),
+                ["sum in bare playback", f"{sum(bare.values()):.2f}"],
+                ["sum with the torso compliance", f"{sum(pieces.values()):.2f}"],
+            ],
+        )
     load = max(load, os.getloadavg()[0])
-    print(text)
+    print(text, pieces_text, sep="\n\n")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(
@@ -412,9 +553,24 @@ def engines_main(args: argparse.Namespace) -> int:
                     f"{'yes' if data['replay_identical'] else 'NO'}). 'World': the world's `run` "
                     "(servo, push, the steps), `state` and `sensing`; 'env's own': the rest of "
                     "`env.step` (the leg IK, the observation and `info`, the controller). "
+                    "MuJoCo runs twice per repeat: its compiled step (`h5gym.envs.mujoco_step`, "
+                    "the default: the world's methods are not called, '-') and its Python path "
+                    "(`use_compiled_step = False`), the same episodes bit for bit. "
                     "N processes: steps/s summed, ratios the median of the processes'.",
                     "",
                     text,
+                    *(
+                        [
+                            "",
+                            "The compiled step's Python piece by piece (`step_pieces`: `timeit` minima "
+                            "of each piece at a fixed state of the bare walk, CPU time; none steps the "
+                            "world):",
+                            "",
+                            pieces_text,
+                        ]
+                        if pieces_text
+                        else []
+                    ),
                 ]
             ),
         )

@@ -9,6 +9,7 @@ controllers run beside it (:mod:`h5gym.controllers`, :class:`h5gym.wrappers.Cont
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import os
 import sys
@@ -376,6 +377,10 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
 
         self._world: World | None = None
         self._world_key: tuple[Any, ...] | None = None
+        #: MuJoCo: step through the compiled kernels of :mod:`h5gym.envs.mujoco_step` where the step
+        #: allows (the same episodes, bit for bit); False: the Python path at every step.
+        self.use_compiled_step = True
+        self._compiled: Any = None
         self._settled_state: Any = None
         self._weight = robot.mass * GRAVITY
         #: The last physics step's index, the plan's sample count and sample period (s).
@@ -495,6 +500,11 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         for _ in range(round(self.config.settle_s * self.physics_hz)):
             world.step(hold)
         self._settled_state = world.save_state()
+        self._compiled = None
+        if self.config.engine == "mujoco" and importlib.util.find_spec("numba") is not None:
+            from h5gym.envs.mujoco_step import compiled_step_for
+
+            self._compiled = compiled_step_for(self, world)  # type: ignore[arg-type]
         return world
 
     @property
@@ -564,6 +574,11 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         """
         if self._world is None:
             raise H5GymError("call reset() before step()")
+        compiled = self._compiled
+        if compiled is not None and self.use_compiled_step and self._noiseless:
+            out = compiled.step(action)  # None: this step needs the Python path
+            if out is not None:
+                return out
         world = self._world
         # The action's checks, clip and torso offset in floats: a few numbers, where numpy's
         # per-call cost is the whole cost (the same IEEE operations, the same values).

@@ -649,6 +649,8 @@ class _BatchedOffsetIK:
         #: Joint limits widened by LIMIT_TOL_RAD, rad, (L, 6).
         self._low = np.stack([limb.lower - LIMIT_TOL_RAD for limb in limbs])
         self._high = np.stack([limb.upper + LIMIT_TOL_RAD for limb in limbs])
+        #: No foot adjustments (:func:`~h5gym.envs.vector_kernels.limb_ik_blend`'s empty rows).
+        self._no_feet, self._not_adjusted = np.zeros((0, len(limbs), 6)), np.zeros(0, dtype=bool)
         self._n_joints = n_joints
         # Per physics step: the samples on either side and their weights (TorsoOffsetIK._samples).
         f = times / dt
@@ -681,6 +683,8 @@ class _BatchedOffsetIK:
             self._bend,
             self._low,
             self._high,
+            self._no_feet,
+            self._not_adjusted,
             out,
             failed,
         )

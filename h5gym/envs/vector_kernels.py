@@ -16,18 +16,27 @@ is Pinocchio's ``centerOfMass`` written again (forward kinematics, then the mass
 in another order of operations: equal to it to rounding, not bit for bit (the test states the
 tolerance). ``math.hypot`` is not compiled here (numba's is not CPython's algorithm).
 
-Compiled at the first call and cached on disk (``cache=True``); the environment warms them up
-at construction.
+The single MuJoCo environment's compiled step (:mod:`h5gym.envs.mujoco_step`) has its two
+kernels here too, :func:`control_step` and :func:`observe_step`, with what they call: numba's
+cache of a function is invalidated by its own source file only, not by the files of the functions
+it calls, so the kernels that call :func:`limb_ik_blend` and :func:`servo_controls` live in
+their file.
+
+Compiled at the first call and cached on disk (``cache=True``, next to this file: a fresh clone
+compiles them once); the environments warm them up at construction.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import carray, njit, types
+from numba.extending import intrinsic
 
-__all__ = ["center_of_mass", "limb_ik_blend", "servo_controls"]
+__all__ = ["center_of_mass", "control_step", "limb_ik_blend", "observe_step", "servo_controls"]
 
 #: Joint kinds of :func:`center_of_mass`'s tables.
 FREE_FLYER, REVOLUTE, ALIGNED = 0, 1, 2
@@ -110,11 +119,13 @@ def limb_ik_blend(
     bend: np.ndarray,
     low: np.ndarray,
     high: np.ndarray,
+    feet: np.ndarray,
+    adjusted: np.ndarray,
     out: np.ndarray,
     failed: np.ndarray,
 ) -> None:
-    """:meth:`TorsoOffsetIK.correction <h5gym.envs.actuation.TorsoOffsetIK.correction>` (no foot
-    adjustments, no tilt) of M environments, bit for bit.
+    """:meth:`TorsoOffsetIK.correction <h5gym.envs.actuation.TorsoOffsetIK.correction>` (no tilt)
+    of M environments, bit for bit.
 
     Args:
         steps: the physics step of each environment, (M,).
@@ -128,7 +139,13 @@ def limb_ik_blend(
         lengths: per IK limb its upper and lower lengths, m, (L, 2).
         bend: per IK limb its knee's bend sign, (L,).
         low, high: per IK limb its joint limits widened by LIMIT_TOL_RAD, rad, (L, 6).
-        out: the joint-angle changes, rad, (M, n), written here (zero where the offset is).
+        feet: per environment and IK limb its foot adjustment (``FootAdjustment``'s x, y, height,
+            m, pitch, roll, rad) and whether it has one (1.0; 0.0: none), (M, L, 6); no rows (M = 0
+            rows of a (0, L, 6) array): none for any.
+        adjusted: whether each environment's correction has foot adjustments (on any limb: the
+            correction is solved then even at a zero offset), (M,); no rows: none.
+        out: the joint-angle changes, rad, (M, n), written here (zero where the offset is and no
+            foot is adjusted).
         failed: whether an end effector of each environment is out of reach, (M,) (its row of
             ``out`` left zero).
     """
@@ -140,10 +157,14 @@ def limb_ik_blend(
         failed[i] = False
         for j in range(out.shape[1]):
             out[i, j] = 0.0
-        if dx == 0.0 and dy == 0.0:  # not moved (either zero's sign): no change
+        footed = len(adjusted) > 0 and adjusted[i]
+        if dx == 0.0 and dy == 0.0 and not footed:  # not moved (either zero's sign): no change
             continue
         n_samples = 1 if on_grid[s] else 2
         for limb in range(rows.shape[0]):
+            fx = fy = fz = 0.0
+            if footed and feet[i, limb, 5] != 0.0:  # the end effector moved: the torso the other way
+                fx, fy, fz = feet[i, limb, 0], feet[i, limb, 1], feet[i, limb, 2]
             for j in range(6):
                 change[j] = 0.0
             for k in range(n_samples):
@@ -151,8 +172,8 @@ def limb_ik_blend(
                 w = 1.0 if n_samples == 1 else (w_first[s] if k == 0 else w_second[s])
                 x, y, z = torso[sample, 0], torso[sample, 1], torso[sample, 2]
                 if not _limb_ik(
-                    rows[limb], sample, x + dx, y + dy, z, lengths[limb, 0], lengths[limb, 1],
-                    bend[limb], low[limb], high[limb], q,
+                    rows[limb], sample, x + dx - fx, y + dy - fy, z - fz, lengths[limb, 0],
+                    lengths[limb, 1], bend[limb], low[limb], high[limb], q,
                 ):  # fmt: skip
                     failed[i] = True
                     break
@@ -160,6 +181,9 @@ def limb_ik_blend(
                     change[j] += w * (q[j] - planned[limb, sample, j])
             if failed[i]:
                 break
+            if footed and feet[i, limb, 5] != 0.0:  # its sole's tilts on the two distal joints
+                change[4] += feet[i, limb, 3]
+                change[5] += feet[i, limb, 4]
             for j in range(6):
                 out[i, columns[limb, j]] = change[j]
         if failed[i]:
@@ -564,3 +588,580 @@ def torso_compliance(
             x = offset[i, axis] + dt * r
             offset[i, axis] = min(max(x, -bound), bound)
             rate[i, axis] = 0.0 if offset[i, axis] != x else r
+
+
+# --------------------------------------------------------------------------------------------------
+# the single MuJoCo environment's compiled step (h5gym.envs.mujoco_step)
+
+#: The float tables of the kernels, in the order of their rows of offsets (:func:`_pack`).
+(
+    T_Q_SERVO, T_V_PLAN, T_RAMP, T_KP, T_KD, T_IK_W_LO, T_IK_W_HI, T_IK_TORSO, T_IK_ROWS, T_IK_PLANNED,
+    T_IK_LENGTHS, T_IK_BEND, T_IK_LOW, T_IK_HIGH, T_TIME, T_PLAN_ROWS, T_PLANNED_QUAT, T_CONTACT_POS,
+    T_CONTACT_ROT, T_PATCH_SIZE, T_SUPPORT_NORMAL, T_PARAMS,
+) = range(22)  # fmt: skip
+N_FLOAT_TABLES = 22
+#: The int tables (after the float tables' offsets and their own in the int array).
+(
+    I_HEADER, I_IK_LO, I_IK_ON_GRID, I_IK_COLUMNS, I_RESIDUAL, I_ROBOT_GEOM, I_PATCH_OF_GEOM, I_BODIES,
+    I_Q_INDEX, I_V_INDEX, I_SLANTED,
+) = range(11)  # fmt: skip
+N_INT_TABLES = 11
+#: The header's entries: sizes, then the mj_step call's addresses.
+(
+    H_STEPS, H_JOINTS, H_SAMPLES, H_LIMBS, H_PATCHES, H_SUB, H_LAST, H_ACTIONS, H_JOINT_START, H_COLUMNS,
+    H_NQ, H_NV, H_MJ_STEP, H_MODEL, H_DATA, H_COLD_START, H_QPOS, H_QVEL, H_XPOS, H_XMAT, H_CTRL, H_WARMSTART,
+    H_ROOT_FORCE, H_MJ_NQ, H_MJ_NV, H_NBODY, H_NU, H_SLICES,
+) = range(28)  # fmt: skip
+#: The float parameters (T_PARAMS).
+(
+    P_SCALE, P_RESIDUAL_RAD, P_CONTROL_HZ, P_DT, P_FLOOR, P_MIN_HEIGHT, P_MAX_TILT, P_WEIGHT, P_PLAN_DT,
+    P_HEALTHY, P_W_ZMP, P_ZMP_CAP, P_W_CTRL, P_THRESHOLD,
+) = range(14)  # fmt: skip
+#: The work array's parts: the joint correction, the torso offset and tilt applied, the
+#: compensation, then the clipped action.
+W_OFFSET, W_TILT, W_COMPENSATION = 0, 2, 4
+#: Status of :func:`control_step`.
+OK, NON_FINITE, PYTHON_PATH = 0, 1, 2
+#: ``info``'s array (:func:`observe_step`): ZMP measured, on the floor, desired; COG desired and its
+#: velocity; k_cog; torso position and desired; offset, tilt, compensation (then per patch: normal
+#: force, centre of pressure, planned position, planned rotation).
+(
+    B_ZMP, B_ZMP_FLOOR, B_ZMP_DESIRED, B_COG_DESIRED, B_COG_VELOCITY_DESIRED, B_K_COG, B_TORSO,
+    B_TORSO_DESIRED, B_OFFSET, B_TILT, B_COMPENSATION, B_PATCHES,
+) = (0, 3, 6, 9, 12, 15, 17, 20, 23, 25, 27, 29)  # fmt: skip
+
+
+# --------------------------------------------------------------------------------------------------
+# the kernels
+
+
+def _call_pointers_typing(typingctx: Any, address: Any, first: Any, second: Any) -> Any:
+    """Call the C function ``void f(void *, void *)`` at ``address`` with two pointers (ints)."""
+    sig = types.void(types.int64, types.int64, types.int64)
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        pointer = ir.IntType(8).as_pointer()
+        function = builder.inttoptr(args[0], ir.FunctionType(ir.VoidType(), [pointer, pointer]).as_pointer())
+        builder.call(function, [builder.inttoptr(args[1], pointer), builder.inttoptr(args[2], pointer)])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+#: Compiled code's call of a C function by its address (numba's intrinsic).
+_call_pointers: Any = intrinsic(_call_pointers_typing)
+
+
+@njit(cache=True)
+def _floats(tables: np.ndarray, ints: np.ndarray, which: int) -> np.ndarray:
+    """Float table ``which`` of the packed ``tables`` (:func:`_pack`; its offsets open ``ints``)."""
+    return tables[ints[which] : ints[which + 1]]
+
+
+@njit(cache=True)
+def _ints(ints: np.ndarray, which: int) -> np.ndarray:
+    """Int table ``which`` of the packed ``ints`` (:func:`_pack`)."""
+    base = N_FLOAT_TABLES + 1 + which
+    return ints[ints[base] : ints[base + 1]]
+
+
+def _float_pointer_typing(typingctx: Any, address: Any) -> Any:
+    """The address (an int) as a pointer to float64, for ``numba.carray``."""
+    sig = types.CPointer(types.float64)(types.int64)
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
+
+    return sig, codegen
+
+
+#: Compiled code's float64 pointer at an address (numba's intrinsic), for ``numba.carray``.
+_float_pointer: Any = intrinsic(_float_pointer_typing)
+
+
+@njit(cache=True)
+def _hypot(a: float, b: float) -> float:
+    """CPython 3.11's ``math.hypot(a, b)`` (Modules/mathmodule.c ``vector_norm``: the sum of the
+    scaled squares in double-double, a square root and one correction), bit for bit."""
+    x0, x1 = abs(a), abs(b)
+    largest = 0.0
+    if x0 > largest:
+        largest = x0
+    if x1 > largest:
+        largest = x1
+    if math.isinf(largest):
+        return largest
+    if math.isnan(x0) or math.isnan(x1):
+        return math.nan
+    if largest == 0.0:
+        return largest
+    _, exponent = math.frexp(largest)
+    if exponent < -1023:  # subnormal: brought up into the normal range first
+        tiny = 2.2250738585072014e-308
+        return tiny * _vector_norm(x0 / tiny, x1 / tiny, largest / tiny)
+    return _vector_norm(x0, x1, largest)
+
+
+@njit(cache=True)
+def _vector_norm(x0: float, x1: float, largest: float) -> float:
+    """CPython 3.11's ``vector_norm`` of two finite magnitudes, the larger ``largest`` > 0."""
+    _, exponent = math.frexp(largest)
+    scale = math.ldexp(1.0, -exponent)
+    split = 134217729.0  # 2^27 + 1
+    total, frac1, frac2, frac3 = 1.0, 0.0, 0.0, 0.0
+    for x in (x0 * scale, x1 * scale):
+        t = x * split
+        hi = t - (t - x)
+        lo = x - hi
+        y = hi * hi
+        old = total
+        total += y
+        frac1 += (old - total) + y
+        y = 2.0 * hi * lo
+        old = total
+        total += y
+        frac2 += (old - total) + y
+        frac3 += lo * lo
+    h = math.sqrt(total - 1.0 + (frac1 + frac2 + frac3))
+    t = h * split
+    hi = t - (t - h)
+    lo = h - hi
+    y = -hi * hi
+    old = total
+    total += y
+    frac1 += (old - total) + y
+    y = -2.0 * hi * lo
+    old = total
+    total += y
+    frac2 += (old - total) + y
+    y = -lo * lo
+    old = total
+    total += y
+    frac3 += (old - total) + y
+    y = total - 1.0 + (frac1 + frac2 + frac3)
+    return (h + y / (2.0 * h)) / scale
+
+
+@njit(cache=True)
+def _floor_margin(x: float, y: float, corners: np.ndarray, count: int, degenerate_m: float) -> float:
+    """:func:`~h5gym.dynamics.scalar.floor_margin` of the ZMP (x, y) over the first ``count``
+    corners (x, y, …) of ``corners``: the same hull (the sorted distinct points, Andrew's
+    monotone chain) and the same edge distances, the same floats."""
+    pts = np.empty((count, 2))
+    n = 0
+    for i in range(count):  # sorted({...}): distinct points in lexicographic order
+        px, py = corners[i, 0], corners[i, 1]
+        duplicate = False
+        for j in range(n):
+            if pts[j, 0] == px and pts[j, 1] == py:
+                duplicate = True
+                break
+        if duplicate:
+            continue
+        j = n
+        while j > 0 and (pts[j - 1, 0] > px or (pts[j - 1, 0] == px and pts[j - 1, 1] > py)):
+            pts[j, 0], pts[j, 1] = pts[j - 1, 0], pts[j - 1, 1]
+            j -= 1
+        pts[j, 0], pts[j, 1] = px, py
+        n += 1
+    hull = np.empty((2 * n + 2, 2))
+    size = 0
+    if n < 3:
+        for i in range(n):
+            hull[i, 0], hull[i, 1] = pts[i, 0], pts[i, 1]
+        size = n
+    else:
+        for direction in range(2):
+            start = size
+            for step in range(n):
+                k = step if direction == 0 else n - 1 - step
+                q0, q1 = pts[k, 0], pts[k, 1]
+                while size >= start + 2:
+                    o0, o1 = hull[size - 2, 0], hull[size - 2, 1]
+                    a0, a1 = hull[size - 1, 0], hull[size - 1, 1]
+                    turn = (a0 - o0) * (q1 - o1) - (a1 - o1) * (q0 - o0)
+                    if turn > 0.0 and turn > degenerate_m * _hypot(q0 - o0, q1 - o1):
+                        break
+                    size -= 1
+                hull[size, 0], hull[size, 1] = q0, q1
+                size += 1
+            size -= 1
+        if size == 0:  # hull or pts[:1]
+            hull[0, 0], hull[0, 1] = pts[0, 0], pts[0, 1]
+            size = 1
+    if size == 0:
+        return -math.inf
+    edges = size if size > 1 else 0
+    if size >= 3:
+        inside = math.inf
+        for e in range(edges):
+            a0, a1 = hull[e, 0], hull[e, 1]
+            b0, b1 = hull[(e + 1) % size, 0], hull[(e + 1) % size, 1]
+            e0, e1 = b0 - a0, b1 - a1
+            d = (e0 * (y - a1) - e1 * (x - a0)) / _hypot(e0, e1)
+            if d < inside:  # min(inside, d)
+                inside = d
+        if inside > 0.0:
+            return inside
+    distance = _hypot(x - hull[0, 0], y - hull[0, 1])
+    for e in range(edges):
+        a0, a1 = hull[e, 0], hull[e, 1]
+        b0, b1 = hull[(e + 1) % size, 0], hull[(e + 1) % size, 1]
+        e0, e1 = b0 - a0, b1 - a1
+        s = ((x - a0) * e0 + (y - a1) * e1) / (e0 * e0 + e1 * e1)
+        s = 0.0 if s < 0.0 else s  # max(s, 0.0): s unless 0.0 > s
+        s = 1.0 if s > 1.0 else s  # min(s, 1.0)
+        d = _hypot(x - a0 - s * e0, y - a1 - s * e1)
+        if d < distance:
+            distance = d
+    return -distance
+
+
+@njit(cache=True)
+def control_step(
+    tables: np.ndarray,
+    ints: np.ndarray,
+    work: np.ndarray,
+    action: np.ndarray,
+    compensation: np.ndarray,
+    tilt: np.ndarray,
+    feet: np.ndarray,
+    adjusted: bool,
+    k: int,
+    push_force: np.ndarray,
+    push_steps: int,
+    time_s: float,
+) -> tuple[int, bool, int, int, float]:
+    """One control step's action, IK, servo controls and physics (:meth:`H5MotionEnv.step
+    <h5gym.envs.h5_motion.H5MotionEnv.step>` up to ``world.run``, and ``MujocoWorld.run``).
+
+    ``work`` holds the offset (2), tilt (2) and compensation (2) applied, the clipped action and
+    the joint correction (n) of the last step; updated here. ``feet``: per IK limb its foot
+    adjustment (:func:`limb_ik_blend`'s rows, (L, 6)), ``adjusted``: whether the controller
+    adjusts any end effector (the IK solved even at a zero offset). ``k``: the control step; the push
+    (``push_force``, N, for ``push_steps`` more physics steps) goes on the root's ``xfrc_applied``
+    force; ``time_s``: the world's time, s. MuJoCo's ``ctrl``, ``xfrc_applied`` and
+    ``qacc_warmstart`` are written at their addresses (the header's: the data's buffers stay put).
+
+    Returns:
+        the status (OK; NON_FINITE: a NaN or infinite action, nothing done; PYTHON_PATH: a torso
+        tilt, nothing done), whether the IK failed, the physics steps taken, the push's steps
+        spent, and the world's time after them, s.
+    """
+    head = _ints(ints, I_HEADER)
+    n, sub, last, n_actions = head[H_JOINTS], head[H_SUB], head[H_LAST], head[H_ACTIONS]
+    params = _floats(tables, ints, T_PARAMS)
+    for j in range(n_actions):
+        if not math.isfinite(action[j]):
+            return NON_FINITE, False, 0, 0, time_s
+    if tilt[0] != 0.0 or tilt[1] != 0.0:
+        return PYTHON_PATH, False, 0, 0, time_s
+    clipped = work[6 : 6 + n_actions]
+    correction = work[6 + n_actions : 6 + n_actions + n]
+    for j in range(n_actions):
+        x = float(action[j])
+        clipped[j] = -1.0 if x < -1.0 else 1.0 if x > 1.0 else x
+    scale = params[P_SCALE]
+    dx = clipped[0] * scale + compensation[0]
+    dy = clipped[1] * scale + compensation[1]
+    start = k * sub
+    end = min(start + sub, last)
+    steps = end - start
+    target = np.empty((1, n))
+    failed = np.zeros(1, dtype=np.bool_)
+    offset = np.empty((1, 2))
+    offset[0, 0], offset[0, 1] = dx, dy
+    where = np.empty(1, dtype=np.int64)
+    where[0] = end
+    footed = np.empty(1, dtype=np.bool_)
+    footed[0] = adjusted
+    n_limbs, n_samples = head[H_LIMBS], head[H_SAMPLES]
+    limb_ik_blend(
+        where, offset,
+        _ints(ints, I_IK_LO), _ints(ints, I_IK_ON_GRID),
+        _floats(tables, ints, T_IK_W_LO), _floats(tables, ints, T_IK_W_HI),
+        _floats(tables, ints, T_IK_TORSO).reshape((n_samples, 3)),
+        _floats(tables, ints, T_IK_ROWS).reshape((n_limbs, n_samples, 21)),
+        _floats(tables, ints, T_IK_PLANNED).reshape((n_limbs, n_samples, 6)),
+        _ints(ints, I_IK_COLUMNS).reshape((n_limbs, 6)),
+        _floats(tables, ints, T_IK_LENGTHS).reshape((n_limbs, 2)),
+        _floats(tables, ints, T_IK_BEND),
+        _floats(tables, ints, T_IK_LOW).reshape((n_limbs, 6)),
+        _floats(tables, ints, T_IK_HIGH).reshape((n_limbs, 6)),
+        feet.reshape((1, n_limbs, 6)), footed, target, failed,
+    )  # fmt: skip
+    if failed[0]:  # the last reachable correction, offset and tilt are kept
+        for j in range(n):
+            target[0, j] = correction[j]
+    else:
+        work[W_OFFSET], work[W_OFFSET + 1] = dx, dy
+        work[W_TILT], work[W_TILT + 1] = tilt[0], tilt[1]
+    work[W_COMPENSATION], work[W_COMPENSATION + 1] = compensation[0], compensation[1]
+    residual = _ints(ints, I_RESIDUAL)
+    joint_start, residual_rad = head[H_JOINT_START], params[P_RESIDUAL_RAD]
+    for c in range(len(residual)):
+        target[0, residual[c]] = target[0, residual[c]] + clipped[joint_start + c] * residual_rad
+    ramp = _floats(tables, ints, T_RAMP)
+    if steps != sub:
+        ramp = np.empty(steps)
+        for s in range(steps):
+            ramp[s] = s / steps
+    controls = np.empty((1, steps, n))
+    first = np.empty(1, dtype=np.int64)
+    first[0] = start
+    n_steps = head[H_STEPS]
+    servo_controls(
+        _floats(tables, ints, T_Q_SERVO).reshape((n_steps, n)),
+        _floats(tables, ints, T_V_PLAN).reshape((n_steps, n)),
+        first, ramp, correction.reshape((1, n)), target,
+        _floats(tables, ints, T_KP), _floats(tables, ints, T_KD), params[P_CONTROL_HZ], controls,
+    )  # fmt: skip
+    for j in range(n):
+        correction[j] = target[0, j]
+    # MujocoWorld.run: the push on the root for its first steps, the solver's cold start.
+    ctrl = carray(_float_pointer(head[H_CTRL]), head[H_NU])
+    root_force = carray(_float_pointer(head[H_ROOT_FORCE]), 3)
+    warmstart = carray(_float_pointer(head[H_WARMSTART]), head[H_MJ_NV])
+    pushed = min(push_steps, steps)
+    if pushed:
+        for j in range(3):
+            root_force[j] = push_force[j]
+    if head[H_COLD_START]:
+        for j in range(len(warmstart)):
+            warmstart[j] = 0.0
+    dt = params[P_DT]
+    for s in range(steps):
+        if s == pushed:
+            for j in range(3):
+                root_force[j] = 0.0
+        for j in range(n):
+            ctrl[j] = controls[0, s, j]
+        _call_pointers(head[H_MJ_STEP], head[H_MODEL], head[H_DATA])
+        time_s += dt
+    return OK, failed[0], steps, pushed, time_s
+
+
+@njit(cache=True)
+def observe_step(
+    tables: np.ndarray,
+    ints: np.ndarray,
+    work: np.ndarray,
+    geom: np.ndarray,
+    frame: np.ndarray,
+    point: np.ndarray,
+    efc_address: np.ndarray,
+    efc_force: np.ndarray,
+    s: int,
+    test_fall: bool,
+    obs: np.ndarray,
+    info: np.ndarray,
+) -> tuple[bool, float, float, float, float, float, int]:
+    """The state, sensing, plan, fall test, observation and reward terms after a step at physics
+    step ``s`` (:meth:`H5MotionEnv._observe <h5gym.envs.h5_motion.H5MotionEnv._observe>` but the
+    COG, and ``MujocoWorld.state`` and ``sensing``), no noise.
+
+    Writes q (7+n), v (6+n; its first three MuJoCo's linear velocity, world frame, until numpy
+    turns them into the root frame), the root's rotation (9, rows) and that linear velocity (3)
+    at the end of ``work``, the observation into ``obs`` (float32) and ``info``'s arrays into
+    ``info`` (the B_* layout). ``test_fall``: False
+    after a reset (no fall test).
+
+    Returns:
+        fallen, the support margin (m), the reward's alive, ZMP and action terms, the plan's COG
+        height (m) and the plan's sample nearest the step.
+    """
+    head = _ints(ints, I_HEADER)
+    params = _floats(tables, ints, T_PARAMS)
+    n, k_patches, n_cols = head[H_JOINTS], head[H_PATCHES], head[H_COLUMNS]
+    nq, nv = head[H_NQ], head[H_NV]
+    state = work[6 + head[H_ACTIONS] + n :]
+    qpos, qvel = (
+        carray(_float_pointer(head[H_QPOS]), head[H_MJ_NQ]),
+        carray(_float_pointer(head[H_QVEL]), head[H_MJ_NV]),
+    )
+    xpos = carray(_float_pointer(head[H_XPOS]), (head[H_NBODY], 3))
+    xmat = carray(_float_pointer(head[H_XMAT]), (head[H_NBODY], 9))
+    q_index, v_index = _ints(ints, I_Q_INDEX), _ints(ints, I_V_INDEX)
+    for j in range(nq):
+        state[j] = qpos[q_index[j]]
+    for j in range(nv):
+        state[nq + j] = qvel[v_index[j]]
+    for j in range(3):  # MuJoCo's linear velocity (world frame), for numpy to turn into v[:3]
+        state[nq + nv + 9 + j] = qvel[v_index[j]]
+    q, v = state[:nq], state[nq : nq + nv]
+    x, y, z, w = q[3], q[4], q[5], q[6]  # _rotation_rows
+    rot = state[nq + nv : nq + nv + 9]
+    rot[0], rot[1], rot[2] = 1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)
+    rot[3], rot[4], rot[5] = 2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)
+    rot[6], rot[7], rot[8] = 2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)
+    # MujocoWorld._robot_contacts and sense_contacts: the same floats in the same order.
+    robot_geom, patch_of = _ints(ints, I_ROBOT_GEOM), _ints(ints, I_PATCH_OF_GEOM)
+    bodies = _ints(ints, I_BODIES)
+    size = _floats(tables, ints, T_PATCH_SIZE).reshape((k_patches, 2))
+    normal = np.zeros(k_patches)
+    weighted = np.zeros((k_patches, 3))
+    touched = np.zeros(k_patches, dtype=np.bool_)
+    fx = fy = fz = mx = my = mz = 0.0
+    for i in range(geom.shape[0]):
+        g1, g2 = geom[i, 0], geom[i, 1]
+        first_robot = robot_geom[g1] != 0
+        if first_robot == (robot_geom[g2] != 0):
+            continue
+        address = efc_address[i]
+        if address < 0:
+            c_n = c_a = c_b = 0.0
+        else:
+            c_n, c_a, c_b = efc_force[address], efc_force[address + 1], efc_force[address + 2]
+        sign = -1.0 if first_robot else 1.0
+        fr = frame[i]
+        f0 = sign * (c_n * fr[0] + c_a * fr[3] + c_b * fr[6])
+        f1 = sign * (c_n * fr[1] + c_a * fr[4] + c_b * fr[7])
+        f2 = sign * (c_n * fr[2] + c_a * fr[5] + c_b * fr[8])
+        patch = patch_of[g1 if first_robot else g2]
+        px, py, pz = point[i, 0], point[i, 1], point[i, 2]
+        fx, fy, fz = fx + f0, fy + f1, fz + f2
+        mx, my, mz = mx + py * f2 - pz * f1, my + pz * f0 - px * f2, mz + px * f1 - py * f0
+        if patch < 0:
+            continue
+        touched[patch] = True
+        r = xmat[bodies[patch]]
+        pressure = r[2] * f0 + r[5] * f1 + r[8] * f2
+        normal[patch] += pressure
+        weighted[patch, 0] += pressure * px
+        weighted[patch, 1] += pressure * py
+        weighted[patch, 2] += pressure * pz
+    threshold = params[P_THRESHOLD]
+    corners = np.empty((4 * k_patches, 2))
+    n_corners = 0
+    base = B_PATCHES + k_patches
+    for i in range(k_patches):
+        info[B_PATCHES + i] = normal[i]
+        for j in range(3):
+            info[base + 3 * i + j] = 0.0  # the centre of pressure of an unloaded patch: zeros
+        if normal[i] >= threshold and touched[i]:
+            for j in range(3):
+                info[base + 3 * i + j] = weighted[i, j] / normal[i]
+            o, r = xpos[bodies[i]], xmat[bodies[i]]
+            hx, hy = 0.5 * size[i, 0], 0.5 * size[i, 1]
+            for cx, cy in ((hx, hy), (-hx, hy), (-hx, -hy), (hx, -hy)):
+                corners[n_corners, 0] = o[0] + r[0] * cx + r[1] * cy
+                corners[n_corners, 1] = o[1] + r[3] * cx + r[4] * cy
+                n_corners += 1
+    h = params[P_FLOOR]
+    nan = math.nan
+    # plane_zmp_sample on the floor, written out
+    floor = ((h * fx - my) / fz, (mx + h * fy) / fz, h) if fz >= threshold else (nan, nan, nan)
+    # The plan's row at this step, interpolated in floats.
+    t_phys = _floats(tables, ints, T_TIME)
+    f = t_phys[s] / params[P_PLAN_DT]
+    i0 = min(int(f), head[H_SAMPLES] - 2)
+    frac = f - i0
+    keep = 1.0 - frac
+    rows = _floats(tables, ints, T_PLAN_ROWS).reshape((head[H_SAMPLES], n_cols))
+    row = np.empty(n_cols)
+    for j in range(n_cols):
+        row[j] = keep * rows[i0, j] + frac * rows[i0 + 1, j]
+    nearest = i0 + 1 if frac > 0.5 else i0
+    slices = head[
+        H_SLICES : H_SLICES + 12
+    ]  # (start, end) of the ZMP, COG, COG velocity, torso, k_cog, height
+    for j in range(3):
+        info[B_ZMP_DESIRED + j] = row[slices[0] + j]
+        info[B_COG_DESIRED + j] = row[slices[2] + j]
+        info[B_COG_VELOCITY_DESIRED + j] = row[slices[4] + j]
+        info[B_TORSO_DESIRED + j] = row[slices[6] + j]
+    info[B_K_COG], info[B_K_COG + 1] = row[slices[8]], row[slices[8] + 1]
+    cog_height = row[slices[10]]
+    zd0, zd1 = row[slices[0]], row[slices[0] + 1]
+    if _ints(ints, I_SLANTED)[nearest]:  # plane_zmp_sample on the desired ZMP's plane
+        normals = _floats(tables, ints, T_SUPPORT_NORMAL).reshape((head[H_SAMPLES], 3))
+        px, py, pz = zd0, zd1, row[slices[0] + 2]
+        n0, n1, n2 = normals[nearest, 0], normals[nearest, 1], normals[nearest, 2]
+        pressing = n0 * fx + n1 * fy + n2 * fz
+        if pressing < threshold:
+            zmp = (nan, nan, nan)
+        else:
+            m0 = mx - (py * fz - pz * fy)
+            m1 = my - (pz * fx - px * fz)
+            m2 = mz - (px * fy - py * fx)
+            zmp = (
+                px + (n1 * m2 - n2 * m1) / pressing,
+                py + (n2 * m0 - n0 * m2) / pressing,
+                pz + (n0 * m1 - n1 * m0) / pressing,
+            )
+        for j in range(3):
+            info[B_ZMP + j] = zmp[j]
+            info[B_ZMP_FLOOR + j] = floor[j] + (zmp[j] - zmp[j])
+    else:
+        zmp = floor
+        for j in range(3):
+            info[B_ZMP + j] = zmp[j]
+            info[B_ZMP_FLOOR + j] = zmp[j]
+    # The fall test (FallCriterion.fallen with the plan's torso orientation).
+    fallen = False
+    if test_fall:
+        low = q[2] - params[P_FLOOR] < params[P_MIN_HEIGHT]
+        quat = _floats(tables, ints, T_PLANNED_QUAT).reshape((head[H_STEPS], 4))
+        a0, a1, a2 = _z_axis(q[3], q[4], q[5], q[6])
+        b0, b1, b2 = _z_axis(quat[s, 0], quat[s, 1], quat[s, 2], quat[s, 3])
+        cos = a0 * b0 + a1 * b1 + a2 * b2
+        cos = cos if cos < 1.0 else 1.0  # min(1.0, cos)
+        cos = cos if cos > -1.0 else -1.0  # max(-1.0, cos)
+        fallen = low or math.acos(cos) > params[P_MAX_TILT]
+    airborne = math.isnan(zmp[0])
+    margin = -math.inf
+    if n_corners and not math.isnan(floor[0]):
+        margin = _floor_margin(floor[0], floor[1], corners, n_corners, 1e-9)
+    # The reward's terms but the COG's (RewardWeights.terms).
+    n_actions = head[H_ACTIONS]
+    err = math.inf if math.isnan(zmp[0]) else _hypot(zmp[0] - zd0, zmp[1] - zd1)
+    cap = params[P_ZMP_CAP]
+    reward_alive = 0.0 if fallen else params[P_HEALTHY]
+    reward_zmp = -params[P_W_ZMP] * (cap if cap < err else err)
+    squares = 0.0
+    for j in range(n_actions):
+        a = work[6 + j]
+        squares += a * a
+    reward_action = -params[P_W_CTRL] * squares
+    # The observation, rounded to float32 once.
+    t0, t1 = q[0], q[1]
+    o = 0
+    for j in range(7, nq):
+        obs[o] = q[j]
+        o += 1
+    for j in range(6, nv):
+        obs[o] = v[j]
+        o += 1
+    for j in range(3, 7):
+        obs[o] = q[j]
+        o += 1
+    for j in range(3, 6):
+        obs[o] = v[j]
+        o += 1
+    obs[o], obs[o + 1] = (0.0, 0.0) if airborne else (zmp[0] - t0, zmp[1] - t1)
+    obs[o + 2], obs[o + 3] = zd0 - t0, zd1 - t1
+    o += 4
+    weight = params[P_WEIGHT]
+    for i in range(k_patches):
+        obs[o + i] = normal[i] / weight
+    obs[o + k_patches] = t_phys[s] / t_phys[len(t_phys) - 1]
+    for j in range(3):
+        info[B_TORSO + j] = q[j]
+    for j in range(6):
+        info[B_OFFSET + j] = work[j]  # offset, tilt, compensation
+    position = _floats(tables, ints, T_CONTACT_POS).reshape((head[H_SAMPLES], 3 * k_patches))
+    rotation = _floats(tables, ints, T_CONTACT_ROT).reshape((head[H_SAMPLES], 9 * k_patches))
+    base = B_PATCHES + 4 * k_patches
+    for j in range(3 * k_patches):
+        info[base + j] = position[nearest, j]
+    base += 3 * k_patches
+    for j in range(9 * k_patches):
+        info[base + j] = rotation[nearest, j]
+    return fallen, margin, reward_alive, reward_zmp, reward_action, cog_height, nearest
+
+
+@njit(cache=True)
+def _z_axis(x: float, y: float, z: float, w: float) -> tuple[float, float, float]:
+    """:func:`h5gym.sim.playback._z_axis`: the z axis of quaternion (x, y, z, w), normalised."""
+    s = 2.0 / (x * x + y * y + z * z + w * w)
+    return s * (x * z + w * y), s * (y * z - w * x), 1.0 - s * (x * x + y * y)

@@ -1,0 +1,226 @@
+"""The single MuJoCo environment's compiled step plays the Python path's episodes bit for bit.
+
+:mod:`h5gym.envs.mujoco_step` replaces the Python of :meth:`H5MotionEnv.step
+<h5gym.envs.h5_motion.H5MotionEnv.step>` by two compiled kernels where it can. The reference is the
+same environment with ``use_compiled_step = False``: the same seeds and actions must give the same
+observations, rewards, terminations, truncations and every ``info`` entry, to the bit and with the
+same types, through pushes, falls, truncations and resets. The pieces written again in the kernels
+(CPython's ``math.hypot``, the support margin's hull) are checked against the originals on random
+inputs.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from h5gym.errors import H5GymError
+from h5gym.sim import engine_available
+
+if not engine_available("mujoco"):
+    pytest.skip("the mujoco extra is not installed (make setup-mujoco)", allow_module_level=True)
+pytest.importorskip("numba", reason="the mujoco extra is not installed (make setup-mujoco)")
+
+from h5gym.dynamics.scalar import floor_margin
+from h5gym.envs.vector_kernels import _floor_margin, _hypot
+
+
+def test_hypot_is_cpythons() -> None:
+    """The kernels' hypot gives math.hypot's bits, on ordinary, tiny, huge and special values."""
+    rng = np.random.default_rng(0)
+    values = np.concatenate(
+        [
+            rng.normal(size=20000) * 10.0 ** rng.uniform(-12, 12, 20000),
+            [0.0, -0.0, 5e-324, 1e-310, -2.5e-308, 1e308, -1.7e308, math.inf, -math.inf, math.nan],
+        ]
+    ).tolist()
+    pairs = [
+        *zip(values, rng.permutation(values).tolist(), strict=True),
+        (3.0, 4.0),
+        (math.inf, math.nan),
+        (math.nan, -math.inf),
+        (0.0, 0.0),
+    ]
+    for a, b in pairs:
+        expected = math.hypot(a, b)
+        got = _hypot(a, b)
+        assert got == expected or (math.isnan(got) and math.isnan(expected)), (a, b, got, expected)
+    # A plain sqrt(a² + b²) misses it on these draws: the test can tell the algorithms apart.
+    assert any(math.sqrt(a * a + b * b) != math.hypot(a, b) for a, b in pairs[:20000])
+
+
+def test_floor_margin_is_the_python_one() -> None:
+    """The kernels' support margin is floor_margin's value bit for bit: inside and outside a hull of
+    two rotated soles, on a single sole, on duplicated, collinear, one or two corners."""
+    rng = np.random.default_rng(1)
+    cases = []
+    for _ in range(3000):
+        count = int(rng.integers(1, 9))
+        corners = rng.normal(scale=0.1, size=(count, 3))
+        kind = rng.integers(4)
+        if kind == 1:  # collinear
+            corners[:, 1] = 2.0 * corners[:, 0] + 0.01
+        elif kind == 2:  # duplicates
+            corners = np.concatenate([corners, corners[: count // 2 + 1]])
+        elif kind == 3:  # two rectangular soles, as the sensing gives them
+            corners = []
+            for centre in rng.normal(scale=0.1, size=(int(rng.integers(1, 3)), 2)):
+                c, s = math.cos(rng.uniform(-0.5, 0.5)), math.sin(rng.uniform(-0.5, 0.5))
+                for cx, cy in ((0.07, 0.04), (-0.07, 0.04), (-0.07, -0.04), (0.07, -0.04)):
+                    corners.append((centre[0] + c * cx - s * cy, centre[1] + s * cx + c * cy, 0.0))
+            corners = np.array(corners)
+        zmp = rng.normal(scale=0.1, size=2)
+        cases.append((zmp, corners))
+    inside = 0
+    for zmp, corners in cases:
+        expected = floor_margin(zmp, [tuple(c) for c in corners.tolist()])
+        got = _floor_margin(
+            float(zmp[0]), float(zmp[1]), np.ascontiguousarray(corners[:, :2]), len(corners), 1e-9
+        )
+        assert got == expected, (zmp, corners, got, expected)
+        inside += expected > 0
+    assert 100 < inside < len(cases) - 100  # both sides of the hull are exercised
+
+
+def _same(a: Any, b: Any, where: str) -> None:
+    """a and b equal to the bit, with the same type (and shape and dtype for arrays)."""
+    assert type(a) is type(b), (where, type(a), type(b))
+    if isinstance(a, np.ndarray):
+        assert a.shape == b.shape and a.dtype == b.dtype, (where, a.shape, b.shape, a.dtype, b.dtype)
+        assert np.array_equal(a, b, equal_nan=a.dtype.kind == "f"), (where, a, b)
+        assert a.view(np.uint8).tobytes() == b.view(np.uint8).tobytes(), (where, a, b)  # signs of zeros
+    elif isinstance(a, float):
+        assert a == b or (math.isnan(a) and math.isnan(b)), (where, a, b)
+        assert math.copysign(1.0, a) == math.copysign(1.0, b), (where, a, b)
+    else:
+        assert a == b, (where, a, b)
+
+
+def _same_episodes(
+    env_id: str, episodes: list[tuple[int, int]], actions: str, **kwargs: Any
+) -> tuple[list[str], dict[str, int]]:
+    """Run the compiled and the Python path side by side over ``episodes`` ((seed, steps) each,
+    a reset before each) with zero, held random or per-step random ``actions``; assert every
+    output equal. Returns how each episode ended and how many of the compiled environment's
+    steps took each path."""
+    compiled = gym.make(env_id, engine="mujoco", **kwargs)
+    python = gym.make(env_id, engine="mujoco", **kwargs)
+    python.unwrapped.use_compiled_step = False  # type: ignore[attr-defined]
+    rng = np.random.default_rng(7)
+    ends = []
+    paths = {"compiled": 0, "python": 0}
+
+    def counted(step: Any) -> Any:
+        def counting(action: Any) -> Any:
+            out = step(action)
+            paths["compiled" if out is not None else "python"] += 1
+            return out
+
+        return counting
+
+    try:
+        for seed, steps in episodes:
+            out_c, out_p = compiled.reset(seed=seed), python.reset(seed=seed)
+            _same(out_c[0], out_p[0], "reset obs")
+            kernel = compiled.unwrapped._compiled  # type: ignore[attr-defined]
+            assert kernel is not None
+            if "step" not in vars(kernel):
+                kernel.step = counted(kernel.step)
+            held = rng.uniform(-1.2, 1.2, compiled.action_space.shape).astype(np.float32)
+            end = "running"
+            for t in range(steps):
+                if actions == "random":
+                    action = rng.uniform(-1.2, 1.2, compiled.action_space.shape)  # float64, clipped
+                else:
+                    action = held if actions == "held" else np.zeros(compiled.action_space.shape, np.float32)
+                step_c, step_p = compiled.step(action), python.step(action)
+                for name, a, b in zip(
+                    ("obs", "reward", "terminated", "truncated"), step_c, step_p, strict=False
+                ):
+                    _same(a, b, f"seed {seed} step {t}: {name}")
+                info_c, info_p = step_c[4], step_p[4]
+                assert list(info_c) == list(info_p)
+                for key in info_c:
+                    _same(info_c[key], info_p[key], f"seed {seed} step {t}: info[{key!r}]")
+                if step_c[2] or step_c[3]:
+                    end = "fell" if step_c[2] else "truncated"
+                    break
+            ends.append(end)
+    finally:
+        compiled.close()
+        python.close()
+    return ends, paths
+
+
+def test_walk_episodes_are_the_python_paths(short_walk: Path) -> None:
+    """Bare playback of the short walk: random pushes strong enough to topple it, zero, held and
+    per-step random actions (the IK's offsets, clipped), resets in mid-episode and after a fall."""
+    ends, paths = _same_episodes(
+        "H5Motion-v0",
+        [(0, 700), (1, 120), (2, 700), (3, 700)],
+        "random",
+        motion=str(short_walk),
+        controller=None,
+        push_impulse_Ns=25.0,
+    )
+    assert "fell" in ends and "running" in ends
+    assert paths["python"] == 0 and paths["compiled"] > 0
+    ends, _ = _same_episodes("H5Motion-v0", [(4, 700)], "zero", motion=str(short_walk), controller=None)
+    assert ends == ["truncated"]
+
+
+def test_controlled_episodes_are_the_python_paths(short_walk: Path) -> None:
+    """With the torso compliance (its offset through the compiled IK), pushed, with the joint
+    residual's actions; with the DCM stabilizer, whose foot adjustments go through the compiled IK
+    and whose hip strategy's torso tilt sends those steps to the Python path (the two alternate)."""
+    ends, paths = _same_episodes(
+        "H5Motion-v0",
+        [(0, 700), (5, 700)],
+        "held",
+        motion=str(short_walk),
+        controller="torso_compliance",
+        joint_residual=True,
+        push_impulse_Ns=22.0,
+    )
+    assert "fell" in ends
+    assert paths["python"] == 0
+    _, paths = _same_episodes(
+        "H5Motion-v0", [(1, 400)], "zero", motion=str(short_walk), controller="dcm", push_impulse_Ns=10.0
+    )
+    assert paths["python"] > 0 and paths["compiled"] > 0, paths
+
+
+@pytest.mark.slow
+def test_slanted_zmp_episodes_are_the_python_paths() -> None:
+    """The stand-up with arms: the measured ZMP on the slanted support plane, ``zmp_floor`` apart."""
+    _same_episodes("H5StandUpArms-v0", [(0, 500)], "zero", controller=None)
+
+
+def test_compiled_step_is_taken_and_refuses_bad_actions(short_walk: Path) -> None:
+    """The compiled path steps the world without ``MujocoWorld.run`` (the Python path's), and a
+    non-finite action fails in one line, as on the Python path, with nothing stepped."""
+    env = gym.make("H5Motion-v0", motion=str(short_walk), engine="mujoco", controller=None)
+    try:
+        env.reset(seed=0)
+        world = env.unwrapped.world  # type: ignore[attr-defined]
+
+        def refused(*args: Any) -> None:
+            raise AssertionError("the Python path's world.run was called")
+
+        world.run = refused
+        steps = world.mj_steps
+        env.step(np.zeros(env.action_space.shape, np.float32))
+        assert world.mj_steps == steps + env.unwrapped.substeps  # type: ignore[attr-defined]
+        with pytest.raises(H5GymError, match=r"step: the action has non-finite entries: \[nan, 0.0\]"):
+            env.step(np.array([np.nan, 0.0]))
+        assert world.mj_steps == steps + env.unwrapped.substeps  # type: ignore[attr-defined]
+        env.unwrapped.use_compiled_step = False  # type: ignore[attr-defined]
+        with pytest.raises(AssertionError, match="Python path"):
+            env.step(np.zeros(env.action_space.shape, np.float32))
+    finally:
+        env.close()
