@@ -39,6 +39,7 @@ SETUPS = (
     "online_lead",
     "online_push_lead",
     "online_fast_capture",
+    "online_fast_capture_lead",
 )
 #: The setups the benchmark compares unless told otherwise.
 DEFAULT_SETUPS = ("input", "open_loop", "compensator", "residual")
@@ -47,7 +48,8 @@ DEFAULT_SETUPS = ("input", "open_loop", "compensator", "residual")
 #: swing, replans at 20 Hz; ``online_push_lead`` leads them only from the step adjustment's first
 #: move on, so that a walk it never moves a foothold of is ``online_contact``'s at 20 Hz;
 #: ``online_fast_capture`` adds the step adjustment at the control rate and a moved swing sole
-#: over its foothold within 0.1 s).
+#: over its foothold within 0.1 s; ``online_fast_capture_lead`` the step adjustment at the control
+#: rate only, the moved swing led as ``online_push_lead`` leads it).
 _CONTACT_GAINS = {"step_adjustment": 1.0, "state_weight": 0.0, "contact_timing": 1.0, "foot_blend_s": 0.1}
 #: Environment kwargs of the setups played by ``gymnasium.make`` (the residual's are its policy's).
 SETUP_KWARGS: dict[str, dict[str, Any]] = {
@@ -82,6 +84,16 @@ SETUP_KWARGS: dict[str, dict[str, Any]] = {
             "lead_after_push": 1.0,
             "fast_capture": 1.0,
             "retarget_s": 0.1,
+        },
+    },
+    "online_fast_capture_lead": {
+        "controller": "online",
+        "controller_gains": {
+            **_CONTACT_GAINS,
+            "swing_lead": 0.6,
+            "rate_hz": 20.0,
+            "lead_after_push": 1.0,
+            "fast_capture": 1.0,
         },
     },
 }
