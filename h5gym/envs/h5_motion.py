@@ -117,7 +117,8 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
     Besides the action, :attr:`compensation_m` (m, (2,)) is added to the torso offset unclipped
     and unscaled, :attr:`foot_adjustment` (by contact name,
     :class:`~h5gym.envs.commands.FootAdjustment`) raises or tilts single end effectors and
-    :attr:`torso_tilt_rad` turns the torso about its origin (the hip strategy); the controller
+    :attr:`torso_tilt_rad` turns the torso about its origin or the hips (:attr:`torso_tilt_pivot`:
+    the hip strategy); the controller
     (:class:`~h5gym.wrappers.ControlledEnv`) sets them at each step (0 otherwise).
     The offset is applied at the end of the control step and ramped linearly over its physics
     steps (targets and target rates), like the interpolation of the plan itself.
@@ -153,7 +154,8 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
 
     **Info** of ``reset`` only: ``contact_names``, ``contact_limbs`` and ``contact_size_m`` (m, (k, 2)),
     ``mass_kg``, ``upper_body_inertia_kgm2`` and ``upper_body_cog_lever_m`` (what a torso tilt turns,
-    at the first sample: :class:`~h5gym.envs.actuation.UpperBody`), what does not change during an
+    at the first sample: :class:`~h5gym.envs.actuation.UpperBody`; ``upper_body_hips_inertia_kgm2``
+    and ``upper_body_hips_cog_lever_m`` the same about the hips), what does not change during an
     episode. **Info** of every step: ``time_s`` (motion time, s),
     ``zmp_measured`` and ``zmp_desired`` (world, m, (3,); measured with the sensor noise, NaN when
     airborne; for a motion whose trajectory meta has ``zmp_plane: support`` (the stand-up with arms),
@@ -315,6 +317,8 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         #: Torso rotation about its origin, (pitch about world y, roll about world x), rad; set by
         #: a controller (:attr:`~h5gym.controllers.base.Command.torso_tilt_rad`).
         self.torso_tilt_rad = np.zeros(2)
+        #: The point that tilt turns about, ``"torso"`` or ``"hips"``; set by a controller.
+        self.torso_tilt_pivot = "torso"
         #: Extra marks of the video overlay, set by a controller's wrapper: ``capture_point``
         #: (world x, y, m) and ``footholds`` (each a sole's corners (4, 3), m, and its colour).
         self.overlay_marks: dict[str, Any] = {}
@@ -322,6 +326,7 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         self._servo = ServoPlan(plan, self.physics_hz, feedforward=cfg.feedforward)
         self._ik = TorsoOffsetIK(plan)
         self._upper_body = UpperBody.of_plan(plan)
+        self._upper_body_hips = UpperBody.of_plan(plan, pivot="hips")
         self._t_phys = self._servo.t
         self._t_list: list[float] = self._t_phys.tolist()
         #: The plan's torso orientation at the sample nearest each physics step (the fall test's).
@@ -546,6 +551,7 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
         self.compensation_m = np.zeros(2)
         self.foot_adjustment = {}
         self.torso_tilt_rad = np.zeros(2)
+        self.torso_tilt_pivot = "torso"
         self.overlay_marks = {}
         self._ik_failed = False
         q, v = world.state()
@@ -560,6 +566,8 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
             mass_kg=self._upper_body.mass_kg,
             upper_body_inertia_kgm2=np.array(self._upper_body.inertia_kgm2),
             upper_body_cog_lever_m=self._upper_body.cog_lever_m,
+            upper_body_hips_inertia_kgm2=np.array(self._upper_body_hips.inertia_kgm2),
+            upper_body_hips_cog_lever_m=self._upper_body_hips.cog_lever_m,
         )
         return obs, info
 
@@ -598,7 +606,13 @@ class H5MotionEnv(gym.Env[np.ndarray, np.ndarray]):
             adjustment = self._feet_with_action(a)
             feet = {self._limb_of_contact[c]: adj for c, adj in adjustment.items()} if adjustment else None
             tilt = np.asarray(self.torso_tilt_rad, dtype=np.float64).reshape(2)
-            target = self._ik.correction(self._t_list[end], offset_list, feet, torso_tilt_rad=tilt.tolist())
+            target = self._ik.correction(
+                self._t_list[end],
+                offset_list,
+                feet,
+                torso_tilt_rad=tilt.tolist(),
+                tilt_pivot=self.torso_tilt_pivot,
+            )
             self._ik_failed = False
         except InfeasibleMotionError:
             target = self._correction.copy()  # keep the last reachable correction
