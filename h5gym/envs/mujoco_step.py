@@ -56,6 +56,8 @@ from h5gym.envs.vector_kernels import (
     B_ZMP_DESIRED,
     B_ZMP_FLOOR,
     H_SLICES,
+    N_FLOAT_TABLES,
+    N_INT_TABLES,
     NON_FINITE,
     OK,
     P_CONTROL_HZ,
@@ -94,7 +96,9 @@ __all__ = ["CompiledStep", "compiled_step_for"]
 def _pack(floats: list[Any], ints: list[Any]) -> tuple[np.ndarray, np.ndarray]:
     """The float tables flattened end to end into one float64 array, and one int64 array that
     opens with their offsets (N_FLOAT_TABLES + 1), then its own tables' (N_INT_TABLES + 1, into
-    itself), then those tables (:func:`_floats`, :func:`_ints`)."""
+    itself), then those tables (:func:`~h5gym.envs.vector_kernels._floats`,
+    :func:`~h5gym.envs.vector_kernels._ints`: the T_* and I_* tables, in their order)."""
+    assert len(floats) == N_FLOAT_TABLES and len(ints) == N_INT_TABLES  # the kernels' layout
     flat = [np.ascontiguousarray(a, dtype=np.float64).reshape(-1) for a in floats]
     whole = [np.ascontiguousarray(a, dtype=np.int64).reshape(-1) for a in ints]
     float_ends = np.cumsum([0] + [len(a) for a in flat])
