@@ -76,7 +76,12 @@ adjustment, session 11") keeps the nominal walk's 3.9 mm and reaches 14.9 N·s a
 after the push, early and within centimetres of the unmoved foothold, and the base's hip flywheel,
 stopped at its tilt bound just after that touchdown, gives back 5–7 cm of DCM that the point-mass
 capture limits do not count; adding the tilt's momentum to the measured DCM (``momentum_capture``)
-changes one probe of ten. Both stay off by default.
+changes one probe of ten. Both stay off by default. The step adjustment at the control rate as
+well (``fast_capture``) with a moved swing sole over its foothold within 0.1 s (``retarget_s``;
+the benchmark's ``online_fast_capture``, "Step adjustment, session 12") lands a sagittal step
+where it is sent (its first catch holds where it fell before) but a lateral one with 3 kN, which
+bounces: 14.2 N·s against the DCM's 15.1 (14.5 with ``fast_capture`` alone), 17 falls of 40
+against 15; both stay off by default.
 
 ``info`` gains the base's entries and, per replan (constant until the next): ``replan_time_s``,
 ``replan_error_before_mm`` (the horizon's multibody ZMP error after the linear recovery step),
