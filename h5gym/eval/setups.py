@@ -51,6 +51,8 @@ DEFAULT_SETUPS = ("input", "open_loop", "compensator", "residual")
 #: over its foothold within 0.1 s; ``online_fast_capture_lead`` the step adjustment at the control
 #: rate only, the moved swing led as ``online_push_lead`` leads it).
 _CONTACT_GAINS = {"step_adjustment": 1.0, "state_weight": 0.0, "contact_timing": 1.0, "foot_blend_s": 0.1}
+#: online_lead's gains with the swing led only once the step adjustment has moved a foothold.
+_PUSH_LEAD_GAINS = {**_CONTACT_GAINS, "swing_lead": 0.6, "rate_hz": 20.0, "lead_after_push": 1.0}
 #: Environment kwargs of the setups played by ``gymnasium.make`` (the residual's are its policy's).
 SETUP_KWARGS: dict[str, dict[str, Any]] = {
     "input": {"equilibrate": False, "controller": None},
@@ -71,30 +73,14 @@ SETUP_KWARGS: dict[str, dict[str, Any]] = {
         "controller": "online",
         "controller_gains": {**_CONTACT_GAINS, "swing_lead": 0.6, "rate_hz": 20.0},
     },
-    "online_push_lead": {
-        "controller": "online",
-        "controller_gains": {**_CONTACT_GAINS, "swing_lead": 0.6, "rate_hz": 20.0, "lead_after_push": 1.0},
-    },
+    "online_push_lead": {"controller": "online", "controller_gains": dict(_PUSH_LEAD_GAINS)},
     "online_fast_capture": {
         "controller": "online",
-        "controller_gains": {
-            **_CONTACT_GAINS,
-            "swing_lead": 0.6,
-            "rate_hz": 20.0,
-            "lead_after_push": 1.0,
-            "fast_capture": 1.0,
-            "retarget_s": 0.1,
-        },
+        "controller_gains": {**_PUSH_LEAD_GAINS, "fast_capture": 1.0, "retarget_s": 0.1},
     },
     "online_fast_capture_lead": {
         "controller": "online",
-        "controller_gains": {
-            **_CONTACT_GAINS,
-            "swing_lead": 0.6,
-            "rate_hz": 20.0,
-            "lead_after_push": 1.0,
-            "fast_capture": 1.0,
-        },
+        "controller_gains": {**_PUSH_LEAD_GAINS, "fast_capture": 1.0},
     },
 }
 
