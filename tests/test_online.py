@@ -4,6 +4,7 @@ plugin's footholds, the soles' horizontal offsets and the controller's bad input
 from __future__ import annotations
 
 import copy
+import itertools
 from dataclasses import replace
 from pathlib import Path
 
@@ -12,6 +13,8 @@ import pinocchio as pin
 import pytest
 
 from h5gym.controllers import OnlineReequilibration, make_controller
+from h5gym.controllers.base import Command
+from h5gym.controllers.online import ContactTiming, OnlineGains
 from h5gym.dynamics.kinematics import frame_poses
 from h5gym.dynamics.stabilizer import capture_point, patch_hull, ray_distance, ray_fraction
 from h5gym.dynamics.zmp import GRAVITY, multibody_zmp
@@ -27,7 +30,7 @@ from h5gym.equilibrium.horizon import (
     zmp_change,
 )
 from h5gym.errors import H5GymError
-from h5gym.motion import get_plugin, load_motion, motion_file_path
+from h5gym.motion import Foothold, get_plugin, load_motion, motion_file_path
 from h5gym.palette import CAPTURE_POINT_RGB, part_rgb
 from h5gym.sim.camera import Camera, draw_overlay, frame_overlay
 from h5gym.wrappers import ControlledEnv
@@ -615,6 +618,95 @@ def test_retarget_brings_a_moved_swing_sole_to_its_foothold_within_retarget_s() 
     plain = _same_state(running)
     plain.move_footholds(j, (0.1, -0.05), now)
     assert abs(planned[reach, 0] + plain._feet[step.limb][reach, 0] - target[0]) > 0.02
+
+
+def test_touchdown_settle_lowers_an_early_landed_sole_to_the_floor_ending_at_rest() -> None:
+    """``touchdown_settle_s`` 0.05: a sole that lands mid-swing (1.55 s of a 1.0-1.8 s swing, 4 cm
+    high: commanded 3.3 cm up) goes down to its planned landing height, the floor, in 0.05 s
+    along h(t) = h₀ (1 − s(u)), s the smoothstep, u the time since the touchdown over 0.05 s (in
+    the test: half-way at 0.025 s), its vertical velocity zero at both ends, x, y held where it
+    touched down; without it the sole stays at its touchdown height until the clock's touchdown."""
+    dt, right = 0.005, 1
+    steps = (Foothold("right_leg", 1.0, 1.8, (0.15, -0.09)), Foothold("left_leg", 2.0, 2.8, (0.3, 0.09)))
+
+    def sole_at(k: int, t: float) -> np.ndarray:
+        step, start, y = (steps[0], 0.0, -0.09) if k == right else (steps[1], 0.15, 0.09)
+        tau = min(max((t - step.lift_s) / (step.land_s - step.lift_s), 0.0), 1.0)
+        return np.array([start + 0.15 * tau, y, 0.04 * np.sin(np.pi * tau)])
+
+    def commanded(settle_s: float) -> dict[float, np.ndarray]:
+        timing = ContactTiming(
+            OnlineGains(contact_timing=1.0, touchdown_settle_s=settle_s), {"left_leg": 0, "right_leg": right}
+        )
+        timing.reset(len(steps))
+        out = {}
+        for n in range(round(0.9 / dt), round(1.8 / dt)):
+            t = n * dt
+            force = np.array([320.0, 0.0 if t < 1.55 - 1e-9 else 60.0])
+            clock = np.array([True, not 1.0 < t < 1.8])
+            _, offsets, _ = timing.update(t, force, steps, clock, sole_at, lambda k: 0.05)
+            out[round(t, 3)] = sole_at(right, t) + offsets.get(right, np.zeros(3))
+        return out
+
+    touch = sole_at(right, 1.55)
+    assert touch[2] > 0.03
+    held, settled = commanded(0.0), commanded(0.05)
+    for t in (1.6, 1.7, 1.795):
+        assert held[t] == pytest.approx(touch, abs=1e-12)
+    assert settled[1.55] == pytest.approx(touch, abs=1e-12)
+    assert settled[1.575][2] == pytest.approx(0.5 * touch[2], abs=1e-12)
+    for t in (1.6, 1.65, 1.795):
+        assert settled[t][2] == pytest.approx(0.0, abs=1e-12)
+        assert settled[t][:2] == pytest.approx(touch[:2], abs=1e-12)
+    heights = [settled[round(1.55 + m * dt, 3)][2] for m in range(11)]
+    assert all(b < a for a, b in itertools.pairwise(heights))  # down, never up
+    # At rest at both ends: the first and last 5 ms go under 0.3 of a straight descent's speed
+    # (the smoothstep's: 0.028 of h₀ in each, against 0.1 for a straight line).
+    assert heights[0] - heights[1] < 0.3 * touch[2] * dt / 0.05
+    assert heights[9] - heights[10] < 0.3 * touch[2] * dt / 0.05
+
+
+@pytest.mark.slow
+def test_tilt_yield_takes_the_bases_tilt_off_while_the_moved_step_swings() -> None:
+    """``tilt_yield`` 1: the step adjustment's move at a control step (``fast_capture``) takes the
+    base's commanded torso tilt off, half of it ``blend_s``/2 after the move, all of it from
+    ``blend_s`` after the move to the moved step's touchdown on the clock, half of it back
+    ``blend_s``/2 after that, all of it ``blend_s`` after; the command's tilt is the base's times
+    that share; ``tilt_yield`` 0.5 takes half; a value above 1 is a clear error."""
+    with pytest.raises(H5GymError, match="tilt_yield"):
+        OnlineGains(tilt_yield=1.5)
+    running, info, plan = _mid_swing(step_adjustment=1.0, state_weight=0.0, fast_capture=1.0)
+    now, i = info["time_s"], round(info["time_s"] / plan.traj.dt)
+    pushed = {
+        **info,
+        "cog": np.r_[plan.cog[i, :2], info["cog"][2]],
+        "cog_velocity": np.r_[plan.cog_velocity[i, :2] + np.array([0.45, 0.0]), info["cog_velocity"][2]],
+    }
+    for share in (1.0, 0.5):
+        controller = _same_state(running)
+        controller.params = replace(controller.params, tilt_yield=share)
+        assert controller.tilt_share(now) == 1.0
+        controller._k = 0
+        controller.command(pushed)
+        assert controller._report["footholds_moved"] > running._report["footholds_moved"]
+        j = next(k for k, s in enumerate(controller._steps) if s.land_s > now + 0.15)
+        land, blend = controller._steps[j].land_s, controller.params.blend_s
+        expected = {
+            now: 1.0,
+            now + 0.5 * blend: 1.0 - 0.5 * share,
+            now + blend: 1.0 - share,
+            land: 1.0 - share,
+            land + 0.5 * blend: 1.0 - 0.5 * share,
+            land + blend: 1.0,
+        }
+        for t, value in expected.items():
+            assert controller.tilt_share(t) == pytest.approx(value, abs=1e-12)
+        tilt = np.array([0.2, -0.3])
+        at = {**pushed, "time_s": now + blend}
+        command = controller._compose(
+            at, Command(np.zeros(2), torso_tilt_rad=tilt), controller._references(now + blend)
+        )
+        assert np.allclose(command.torso_tilt_rad, (1.0 - share) * tilt, atol=1e-12)
 
 
 def test_online_bad_settings_are_one_clear_error() -> None:

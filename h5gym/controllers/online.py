@@ -226,6 +226,15 @@ class OnlineGains(Gains):
         max_lower_m: how far a late swing sole is lowered at the most, m (default 0.03).
         lower_leak_s: time constant of the lowering's return to zero after the touchdown, s
             (default 0.5).
+        touchdown_settle_s: a sole that lands while it is commanded above its planned landing
+            height (an early touchdown, mid-swing: the body tipped onto it) is brought down to
+            that height (the floor) within this time after the measured touchdown, a smoothstep
+            that ends at rest, x, y held where it touched down; s (default 0: held at its
+            touchdown height until ``land_s``, then leaking with ``lower_leak_s``).
+        tilt_yield: share (0 to 1) of the base's commanded torso tilt (its hip strategy) taken
+            off while a step the step adjustment has moved swings: from that step's first move to
+            its touchdown on the clock (``land_s``), smoothstep weights over ``blend_s`` at both
+            ends (default 0: the base's tilt throughout).
     """
 
     controller: ClassVar[str] = "online"
@@ -263,11 +272,15 @@ class OnlineGains(Gains):
     lower_rate_m_s: float = 0.1
     max_lower_m: float = 0.03
     lower_leak_s: float = 0.5
+    touchdown_settle_s: float = 0.0
+    tilt_yield: float = 0.0
 
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.rate_hz == 0 or self.horizon_s == 0 or self.swing_lead == 0:
             raise H5GymError("online: rate_hz, horizon_s and swing_lead must be positive")
+        if self.tilt_yield > 1.0:
+            raise H5GymError(f"online: tilt_yield = {self.tilt_yield:g} must lie in [0, 1]")
 
 
 @dataclass(frozen=True)
@@ -345,7 +358,8 @@ class ContactTiming:
     - **Stance**: a landed sole stays where it was commanded at its touchdown (the rest of the
       planned swing does not slide or press a loaded sole), until the limb's next lift-off; its
       height offset from the plan returns to zero from the later of the touchdown and ``land_s``
-      with the time constant ``lower_leak_s``.
+      with the time constant ``lower_leak_s``. With ``touchdown_settle_s``, a sole landed above
+      its planned landing height goes down to it within that time instead.
 
     Args:
         params: the controller's settings (:class:`OnlineGains`).
@@ -462,6 +476,14 @@ class ContactTiming:
         offset leaking from the later of the touchdown and ``land_s``."""
         assert state.touch is not None and state.landed_s is not None
         offset = state.touch - sole_at(k, time_s)
+        settle_s = self.params.touchdown_settle_s
+        floor = float(sole_at(k, step.land_s)[2])
+        if settle_s > 0 and state.touch[2] > floor:
+            # Landed above the planned landing height: the stiff servo would hold the loaded leg
+            # short, and the body drops off it; lower the sole to that height, ending at rest.
+            w = _smoothstep((time_s - state.landed_s) / settle_s)
+            offset[2] = state.touch[2] + w * (floor - state.touch[2]) - sole_at(k, time_s)[2]
+            return offset
         settle = max(state.landed_s, step.land_s)
         if time_s > settle:
             offset[2] *= math.exp(-(time_s - settle) / self.params.lower_leak_s)
@@ -578,6 +600,8 @@ class OnlineReequilibration:
         self._own_moves: dict[int, np.ndarray] = {}
         # The largest move (per axis, m) of each step whose move a replan has halved.
         self._halved: dict[int, np.ndarray] = {}
+        # (time of the first move, step) of the moved step the base's tilt yields to (``tilt_yield``).
+        self._yield: tuple[float, int] | None = None
         self._schedule: np.ndarray | None = None
         self._contacts = {plan.robot.limbs[name].end_effector: name for name in self._feet}
         self._path: _Path | None = None
@@ -768,7 +792,7 @@ class OnlineReequilibration:
         entries["foothold_shift_m"] = np.array(self._report["foothold_shift_m"])
         offset = np.asarray(base.torso_offset_m, dtype=float) + self.params.torso_feedforward * torso
         entries["compensation_next_m"] = offset.copy()
-        tilt = np.array(base.torso_tilt_rad, dtype=float)
+        tilt = np.array(base.torso_tilt_rad, dtype=float) * self.tilt_share(float(info["time_s"]))
         if self.params.momentum_capture > 0:  # the tilt's rate, for flywheel_dcm_shift only
             self._tilt_rate, self._tilt = (tilt - self._tilt) / self.dt, tilt
         return Command(offset, entries, feet, tilt)
@@ -987,8 +1011,24 @@ class OnlineReequilibration:
             return False
         own += move
         self._leading = self._leading or g.swing_lead < 1.0
+        if g.tilt_yield > 0 and (self._yield is None or self._yield[1] != j):
+            # Yielding already (the previous moved step's ramp): at once, else from now.
+            self._yield = (time_s - (g.blend_s if self.tilt_share(time_s) < 1.0 else 0.0), j)
         self.move_footholds(j, (float(move[0]), float(move[1])), time_s, retarget=g.retarget_s > 0)
         return True
+
+    def tilt_share(self, time_s: float) -> float:
+        """The share of the base's torso tilt commanded at ``time_s`` (s): 1, less ``tilt_yield``
+        while the moved step swings (the module docstring, :class:`OnlineGains`)."""
+        if self._yield is None:
+            return 1.0
+        since, j = self._yield
+        land_s, blend = self._steps[j].land_s, self.params.blend_s
+
+        def ramp(t: float) -> float:
+            return _smoothstep(t / blend) if blend > 0 else float(t >= 0.0)
+
+        return 1.0 - self.params.tilt_yield * ramp(time_s - since) * (1.0 - ramp(time_s - land_s))
 
     def flywheel_dcm_shift(self, cog_height_m: float) -> np.ndarray:
         """The DCM shift (world x, y, m) that the angular momentum of the base's torso tilt, as it
