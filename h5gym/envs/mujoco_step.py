@@ -20,10 +20,10 @@ reassociation); their hypot (:func:`~h5gym.envs.vector_kernels._hypot`) is CPyth
 changed both: the tests would tell); the support margin is
 :func:`~h5gym.dynamics.scalar.floor_margin`'s monotone chain and edge distances; the one product
 numpy makes through BLAS (the root's linear velocity turned into its own frame) is still numpy's.
-The environment takes its Python path, with the same state, for a step
-whose controller tilts the torso (the DCM stabilizer's hip strategy; a controller's foot
-adjustments are solved in the kernel) or with sensor noise; throughout for the ``torso+feet`` and ``torso+step`` actions,
-a robot with numerically solved limbs or with contact patches placed on a link
+The environment takes its Python path, with the same state, for a step whose controller tilts
+the torso (the DCM stabilizer's hip strategy; a controller's foot adjustments are solved in the
+kernel) or with sensor noise; throughout for the ``torso+feet`` and ``torso+step`` actions, a
+robot with numerically solved limbs or with contact patches placed on a link
 (:attr:`MujocoWorld._patch_placement`), a pyramidal friction cone, and without numba or a MuJoCo
 library found next to the ``mujoco`` package.
 
