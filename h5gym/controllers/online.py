@@ -81,7 +81,13 @@ well (``fast_capture``) with a moved swing sole over its foothold within 0.1 s (
 the benchmark's ``online_fast_capture``, "Step adjustment, session 12") lands a sagittal step
 where it is sent (its first catch holds where it fell before) but a lateral one with 3 kN, which
 bounces: 14.2 N·s against the DCM's 15.1 (14.5 with ``fast_capture`` alone), 17 falls of 40
-against 15; both stay off by default.
+against 15; both stay off by default. That lateral bounce starts in the stance leg ("The sideways
+touchdown"): its sole riding its inner edge, it pushes the body up (2.2-3.8 times the weight),
+which is then airborne for 20-60 ms before the swing sole lands, with or without a moved step; the
+swing sole is commanded 3 cm above the floor, coming down at 0.15 m/s, and lands at 0.7 m/s.
+Lowering a sole landed early to the floor (``touchdown_settle_s``) or taking the base's torso tilt
+off while a moved step swings (``tilt_yield``) does not save a lateral push more often (1 of 7
+tuning probes each, the DCM's 4): both stay off by default.
 
 ``info`` gains the base's entries and, per replan (constant until the next): ``replan_time_s``,
 ``replan_error_before_mm`` (the horizon's multibody ZMP error after the linear recovery step),
