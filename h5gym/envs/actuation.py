@@ -98,9 +98,10 @@ class TorsoOffsetIK:
         #: frame relative to the torso origin, R_t o, m, (T, 3): what a torso tilt changes.
         self._torso_rot = quaternion_to_rotation(np.asarray(plan.traj.q[:, 3:7]))
         self._roots = [self._torso_rot @ ik.limb.root_offset for ik in plan.ik_limbs]
-        #: The hips' midpoint relative to the torso origin, world, m, per sample, (T, 3) as floats.
         legs = [plan.robot.limb_for(role).root_offset for role in LEG_ROLES]
-        self._hips: list[list[float]] = (self._torso_rot @ np.mean(legs, axis=0)).tolist()
+        #: The hips' midpoint (the legs' first joints) relative to the torso origin, world, m, per
+        #: sample, (T, 3) as floats: the pivot of ``tilt_pivot="hips"``.
+        self.hips_m: list[list[float]] = (self._torso_rot @ np.mean(legs, axis=0)).tolist()
 
     @property
     def limb_names(self) -> tuple[str, ...]:
@@ -154,7 +155,7 @@ class TorsoOffsetIK:
             turns = {k: self._torso_rot[k].T @ delta.T @ self._torso_rot[k] for k in samples}
             if tilt_pivot == "hips":
                 for k in samples:
-                    hips = self._hips[k]
+                    hips = self.hips_m[k]
                     turned = (delta @ np.array(hips)).tolist()
                     moves[k] = (hips[0] - turned[0], hips[1] - turned[1], hips[2] - turned[2])
         for (limb, columns, rows, planned), roots in zip(self._limbs, self._roots, strict=True):

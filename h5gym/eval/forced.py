@@ -39,6 +39,7 @@ from gymnasium.utils import seeding
 
 from h5gym.dynamics.robot import Robot
 from h5gym.dynamics.zmp import GRAVITY
+from h5gym.envs.actuation import LEG_ROLES
 from h5gym.envs.config import EnvConfig
 from h5gym.envs.perturbations import Push, draw_episode
 from h5gym.envs.plan import MotionPlan
@@ -46,8 +47,6 @@ from h5gym.eval.push import no_step_limit_Ns, step_capture_limits
 
 #: The push directions of the benchmark's scenarios (:func:`~h5gym.eval.scenarios.push_scenario`).
 PUSH_DIRECTIONS = ("lateral", "sagittal")
-#: The limbs (robot-file roles) below the hips: what a hip strategy does not swing.
-LEG_ROLES = ("left_leg", "right_leg")
 #: The hip strategy's default swing of the upper body, rad (out and stopped; it then comes back).
 HIP_SWING_RAD = 0.5
 #: The points the upper body may turn about (:func:`upper_body_inertia`); ``"com"`` is no point but
@@ -162,8 +161,7 @@ def com_held_tilt_inertia(
     lever = cog_gain * UpperBody.of_plan(plan, sample, pivot=pivot).cog_lever_m
     k_cog = np.asarray(plan.k_cog[sample], dtype=float)
     rotation = pin.Quaternion(*np.roll(plan.traj.q[sample, 3:7], 1)).toRotationMatrix()
-    legs = [plan.robot.limb_for(role).root_offset for role in LEG_ROLES]
-    hips = rotation @ np.mean(legs, axis=0)  # the hips' midpoint from the torso origin, world, m
+    hips = np.array(ik.hips_m[sample])  # the hips' midpoint from the torso origin, world, m
 
     def config(tilt: tuple[float, float]) -> np.ndarray:
         offset = np.array([-k_cog[0] * lever * math.sin(tilt[0]), k_cog[1] * lever * math.sin(tilt[1])])
