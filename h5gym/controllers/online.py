@@ -809,13 +809,10 @@ class OnlineReequilibration:
         """Move the next foothold if the capture point needs it, re-equilibrate the horizon, blend."""
         plan, g = self._plan, self.params
         assert plan is not None
-        time_s = float(info["time_s"])
-        i0 = min(round(time_s / plan.traj.dt), len(plan.t) - 1)
+        time_s, i0, e0, v0 = self._cog_deviation(info)
         i1 = min(i0 + self._samples, len(plan.t))
         if i1 - i0 < MIN_HORIZON_SAMPLES:
             return  # the motion ends within the horizon's least length: the last path stays
-        e0 = np.asarray(info["cog"][:2]) - plan.cog[i0, :2]
-        v0 = np.asarray(info["cog_velocity"][:2]) - plan.cog_velocity[i0, :2]
         start = time.perf_counter()
         status = "ok"
         kept = self._footing()
@@ -887,6 +884,17 @@ class OnlineReequilibration:
             replans=int(self._report["replans"]) + 1,
         )
 
+    def _cog_deviation(self, info: Mapping[str, Any]) -> tuple[float, int, np.ndarray, np.ndarray]:
+        """A step's time (s), the plan's sample nearest it, and the measured COG's deviation from
+        the plan there: position e0 (world x, y, m) and velocity v0 (m/s)."""
+        plan = self._plan
+        assert plan is not None
+        time_s = float(info["time_s"])
+        i0 = min(round(time_s / plan.traj.dt), len(plan.t) - 1)
+        e0 = np.asarray(info["cog"][:2]) - plan.cog[i0, :2]
+        v0 = np.asarray(info["cog_velocity"][:2]) - plan.cog_velocity[i0, :2]
+        return time_s, i0, e0, v0
+
     def _footing(self) -> dict[str, Any]:
         """The footholds as they are and what they ask of the motion, and their report's entries
         (copies: for :meth:`_restore_footing` to put back)."""
@@ -907,12 +915,7 @@ class OnlineReequilibration:
     def _capture_now(self, info: MutableMapping[str, Any]) -> None:
         """The step adjustment between replans (``fast_capture``) on the measured COG of this
         control step (:meth:`_adjust_step`); a move the plugin cannot rebuild is undone."""
-        plan = self._plan
-        assert plan is not None
-        time_s = float(info["time_s"])
-        i0 = min(round(time_s / plan.traj.dt), len(plan.t) - 1)
-        e0 = np.asarray(info["cog"][:2]) - plan.cog[i0, :2]
-        v0 = np.asarray(info["cog_velocity"][:2]) - plan.cog_velocity[i0, :2]
+        time_s, _, e0, v0 = self._cog_deviation(info)
         kept = self._footing()
         try:
             self._adjust_step(info, time_s, e0, v0)
