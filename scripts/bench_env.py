@@ -83,10 +83,8 @@ def env_run(controller: str | None, steps: int, engine: str = "pybullet") -> dic
     for name in ("run", "state", "sensing"):
         setattr(world, name, _timed(getattr(world, name), spent, name))
     if controller is not None:  # the controller's law: ControlledEnv calls its command per step
-        wrapper: Any = env
-        while not hasattr(wrapper, "controller"):
-            wrapper = wrapper.env
-        wrapper.controller.command = _timed(wrapper.controller.command, spent, "controller")
+        law = env.get_wrapper_attr("controller")
+        law.command = _timed(law.command, spent, "controller")
     if engine == "pybullet":
         # An instance attribute wins over BulletClient.__getattr__: the world now calls the timer.
         world.client.stepSimulation = _timed(world.client.stepSimulation, spent, "engine")
@@ -282,15 +280,11 @@ def step_pieces(warm_steps: int = 300, number: int = 2000, repeat: int = 7) -> d
     env.reset(seed=0)
     for _ in range(warm_steps):
         _, _, _, _, step_info = env.step(zero)
-    wrapper: Any = env
-    while not hasattr(wrapper, "controller"):
-        wrapper = wrapper.env
-    command = wrapper.controller.command(step_info)
-    pieces["torso compliance: its command (the law, in Python floats)"] = best(
-        lambda: wrapper.controller.command(step_info)
-    )
+    law, apply = env.get_wrapper_attr("controller"), env.get_wrapper_attr("_apply")
+    command = law.command(step_info)
+    pieces["torso compliance: its command (the law, in Python floats)"] = best(lambda: law.command(step_info))
     pieces["torso compliance: ControlledEnv._apply (info entries, the env's offset)"] = best(
-        lambda: wrapper._apply(command, dict(step_info))
+        lambda: apply(command, dict(step_info))
     ) - best(lambda: dict(step_info))
     env.close()
     return pieces
