@@ -41,7 +41,7 @@ from _report import machine, table, update_section
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "benchmarks.md"
 #: The environment of the vector suite.
-BARE_ID = "H5Walk-v0"
+WALK_ID = "H5Walk-v0"
 #: The vector suite's ``--controller`` choices -> the environments' ``controller``.
 VECTOR_CONTROLLERS = {"none": None, "torso_compliance": "torso_compliance"}
 
@@ -67,7 +67,7 @@ def ppo_run(engine: str, n_envs: int, steps: int, seed: int = 0) -> dict[str, fl
         return measure(run, lambda: make_vec_env(run, n_envs, seed), n_envs, steps)
 
 
-def bare_run(
+def walk_run(
     kind: str, n_envs: int, steps: int, seed: int = 0, controller: str | None = None
 ) -> dict[str, float]:
     """One PPO run on the walk with ``controller`` (None: bare playback), ``steps`` environment
@@ -85,7 +85,7 @@ def bare_run(
         venv: VecEnv
         if kind == "vector":
             vector = gym.make_vec(
-                BARE_ID,
+                WALK_ID,
                 num_envs=n_envs,
                 vectorization_mode="vector_entry_point",
                 engine="mujoco",
@@ -94,7 +94,7 @@ def bare_run(
             venv = VecMonitor(SB3VecEnv(vector))
         else:
             factories = [
-                lambda: Monitor(gym.make(BARE_ID, engine=kind, controller=controller)) for _ in range(n_envs)
+                lambda: Monitor(gym.make(WALK_ID, engine=kind, controller=controller)) for _ in range(n_envs)
             ]
             venv = DummyVecEnv(factories)  # type: ignore[arg-type]
         venv.seed(seed)
@@ -102,7 +102,7 @@ def bare_run(
 
     with tempfile.TemporaryDirectory() as tmp:
         run = TrainingRun(
-            env_id=BARE_ID,
+            env_id=WALK_ID,
             env_kwargs={"controller": controller},
             randomization=None,
             out=Path(tmp),
@@ -338,7 +338,7 @@ def vector_suite(args: argparse.Namespace, load: float) -> int:
     runs: dict[str, list[dict[str, float]]] = {f"{kind}, {n}": [] for kind, n in configs}
     for _ in range(args.repeat):
         for kind, n in configs:
-            runs[f"{kind}, {n}"].append(bare_run(kind, n, args.steps, controller=controller))
+            runs[f"{kind}, {n}"].append(walk_run(kind, n, args.steps, controller=controller))
             load = max(load, os.getloadavg()[0])
     med: dict[str, dict[str, float]] = {}
     for label, rs in runs.items():
