@@ -256,6 +256,17 @@ def _same_state(running: OnlineReequilibration) -> OnlineReequilibration:
     return controller
 
 
+def _pushed(info: dict, plan: MotionPlan, velocity: np.ndarray) -> dict:
+    """``info`` with the measured COG on the plan at its time and its velocity the plan's plus
+    ``velocity`` (world x, y, m/s): a push's state for the step adjustment."""
+    i = round(info["time_s"] / plan.traj.dt)
+    return {
+        **info,
+        "cog": np.r_[plan.cog[i, :2], info["cog"][2]],
+        "cog_velocity": np.r_[plan.cog_velocity[i, :2] + velocity, info["cog_velocity"][2]],
+    }
+
+
 def _predicted_error(
     controller: OnlineReequilibration, info: dict, velocity: np.ndarray, land_s: float
 ) -> tuple[np.ndarray, tuple[float, float]]:
@@ -535,13 +546,9 @@ def test_fast_capture_moves_the_foothold_at_a_control_step_between_replans() -> 
     it, that control step moves nothing and makes no replan. A move a replan has halved grows no
     further."""
     running, info, plan = _mid_swing(step_adjustment=1.0, state_weight=0.0)
-    now, i = info["time_s"], round(info["time_s"] / plan.traj.dt)
+    now = info["time_s"]
     velocity = np.array([0.45, 0.0])
-    pushed = {
-        **info,
-        "cog": np.r_[plan.cog[i, :2], info["cog"][2]],
-        "cog_velocity": np.r_[plan.cog_velocity[i, :2] + velocity, info["cog_velocity"][2]],
-    }
+    pushed = _pushed(info, plan, velocity)
     j = next(k for k, s in enumerate(running._steps) if s.land_s > now + 0.15)
     step = running._steps[j]
     k = round(step.land_s / plan.traj.dt)
@@ -676,12 +683,8 @@ def test_tilt_yield_takes_the_bases_tilt_off_while_the_moved_step_swings() -> No
     with pytest.raises(H5GymError, match="tilt_yield"):
         OnlineGains(tilt_yield=1.5)
     running, info, plan = _mid_swing(step_adjustment=1.0, state_weight=0.0, fast_capture=1.0)
-    now, i = info["time_s"], round(info["time_s"] / plan.traj.dt)
-    pushed = {
-        **info,
-        "cog": np.r_[plan.cog[i, :2], info["cog"][2]],
-        "cog_velocity": np.r_[plan.cog_velocity[i, :2] + np.array([0.45, 0.0]), info["cog_velocity"][2]],
-    }
+    now = info["time_s"]
+    pushed = _pushed(info, plan, np.array([0.45, 0.0]))
     for share in (1.0, 0.5):
         controller = _same_state(running)
         controller.params = replace(controller.params, tilt_yield=share)
