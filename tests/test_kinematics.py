@@ -6,6 +6,8 @@ random torso pose, so they are reachable by construction.
 
 from __future__ import annotations
 
+import math
+import re
 import zlib
 from dataclasses import replace
 
@@ -228,3 +230,66 @@ def test_joint_limit_violation_names_the_joint(robot: Robot, limb_name: str, joi
     assert info.value.limb == limb.name
     assert info.value.time_s == pytest.approx(t[2])
     assert f"joint {limb.joints[joint]} " in info.value.reason
+
+
+def _vertical_hint_mm(reason: str) -> float:
+    """The torso's vertical move the out-of-reach reason gives, mm, signed (up positive)."""
+    match = re.search(r"the torso ([0-9.e+-]+) mm (higher|lower) there would reach it", reason)
+    assert match, reason
+    return float(match.group(1)) * (1.0 if match.group(2) == "higher" else -1.0)
+
+
+def _up(height_m: float) -> np.ndarray:
+    """A vertical move of the torso, m, world frame."""
+    return np.array([0.0, 0.0, height_m])
+
+
+def _check_vertical_hint(limb: Limb, targets: LimbTargets, torso_pos: np.ndarray, side: str) -> None:
+    """The reason's vertical move, applied with its printed precision to spare, reaches the pose (the
+    IK solves it) and the same move short by that precision does not, in both closed forms, which
+    give the same reason."""
+    row = targets.sample_rows()[0]
+    reasons = []
+    for solve in (lambda p: targets.solve(p, check_limits=False), lambda p: limb_ik_sample(limb, row, p[0])):
+        with pytest.raises(InfeasibleMotionError) as info:
+            solve(torso_pos)
+        reasons.append(info.value.reason)
+        assert side in info.value.reason
+        h_mm = _vertical_hint_mm(info.value.reason)
+        slack_mm = 0.5 if abs(h_mm) >= 10.0 else 0.05 * abs(h_mm)  # the printed precision
+        solve(torso_pos + _up((h_mm + math.copysign(slack_mm, h_mm)) * 1e-3))
+        with pytest.raises(InfeasibleMotionError):
+            solve(torso_pos + _up((h_mm - math.copysign(slack_mm, h_mm)) * 1e-3))
+    assert reasons[0] == reasons[1]
+
+
+def _tilted_pose(robot: Robot, limb: Limb, mid_rad: float) -> tuple[LimbTargets, np.ndarray]:
+    """Targets of a pose with the middle joint at ``mid_rad`` (the other joints off zero, the torso
+    turned), and its torso position."""
+    angles = np.array([[0.05, 0.1, -0.2, limb.bend * mid_rad, -0.3, 0.1]])
+    torso_pos = np.array([[0.1, -0.2, 0.8]])
+    torso_rot = Rotation.from_euler("xyz", [0.1, 0.2, -0.3]).as_matrix()[None]
+    end_pos, end_rot = _fk(robot, limb, torso_pos, torso_rot, angles)
+    return LimbTargets.from_poses(limb, torso_rot, end_pos, end_rot), torso_pos
+
+
+@pytest.mark.parametrize("limb_name", LIMBS)
+def test_out_of_reach_says_how_far_down_the_torso_would_reach(robot: Robot, limb_name: str) -> None:
+    """A nearly straight limb with the torso 30 mm higher: the reason says how much lower (about
+    30 mm, less for the tilted limb) would reach, and that move does."""
+    limb = robot.limbs[limb_name]
+    targets, torso_pos = _tilted_pose(robot, limb, 0.02)
+    _check_vertical_hint(limb, targets, torso_pos + _up(0.03), "beyond")
+
+
+@pytest.mark.parametrize("limb_name", LIMBS)
+def test_too_close_reason_says_how_far_the_torso_would_move(second_humanoid: Robot, limb_name: str) -> None:
+    """The second humanoid's limbs (a != b) with the distal joint half-way into the |a - b| the
+    folded limb reaches: the reason's vertical move reaches the pose."""
+    limb = second_humanoid.limbs[limb_name]
+    targets, torso_pos = _tilted_pose(second_humanoid, limb, 0.5)
+    r = targets.distal_rot_t[0].T @ (targets.distal_rot_t[0] @ torso_pos[0] + targets.anchor[0])
+    distance = float(np.linalg.norm(r))  # proximal minus distal joint, world frame
+    near = abs(limb.upper_length - limb.lower_length)
+    torso_in = torso_pos - r * (1.0 - 0.5 * near / distance)
+    _check_vertical_hint(limb, targets, torso_in, "short of")

@@ -11,6 +11,7 @@ Frames: world; positions in m, rotations as (3, 3) matrices, angles in rad.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -92,7 +93,8 @@ class LimbTargets:
         if not reached.all():
             k = int(np.argmin(reached))
             when = None if t is None else float(t[k])
-            raise InfeasibleMotionError(out_of_reach(limb, float(c[k])), time_s=when, limb=limb.name)
+            rise = float(self.distal_rot_t[k, :, 2] @ r[k])
+            raise InfeasibleMotionError(out_of_reach(limb, float(c[k]), rise), time_s=when, limb=limb.name)
         mid = limb.bend * np.arccos(cos_mid)
         # Distal roll on the branch |roll| <= pi/2; then the distal->proximal vector lies in the
         # pitch plane, and the distal pitch is its angle minus the angle of the bent segment pair.
@@ -222,18 +224,39 @@ def check_joint_limits(limb: Limb, q: np.ndarray, t: np.ndarray | None = None) -
         )
 
 
-def out_of_reach(limb: Limb, distance_m: float) -> str:
+def out_of_reach(limb: Limb, distance_m: float, rise_m: float | None = None) -> str:
     """Why an end effector whose distal joint is ``distance_m`` m from the limb's proximal joint is
     out of reach: the distance and by how much it misses the limb's reach (|a - b| to a + b), so
-    that a miss smaller than the printed precision still reads as a miss."""
+    that a miss smaller than the printed precision still reads as a miss.
+
+    With ``rise_m``, the proximal joint's height above the distal one along the world's vertical
+    (r · R_dᵀ e_z, m), it also says how far the torso would have to move straight down or up at that
+    sample to bring the distance into the reach: the root of |r + h e_z|² = R² of least |h|
+    (R the bound missed), if any vertical move reaches it.
+    """
     a, b = limb.upper_length, limb.lower_length
     near, far = abs(a - b), a + b
+    bound = far if distance_m > far else near
     miss, side = (distance_m - far, "beyond") if distance_m > far else (near - distance_m, "short of")
-    miss_mm = f"{miss * 1e3:.0f}" if miss >= 0.01 else f"{miss * 1e3:.2g}"  # 1234, 12, 0.4, 0.0091
-    return (
+    reason = (
         f"end effector {limb.end_effector} out of reach: {distance_m:.4f} m from the proximal joint, "
-        f"{miss_mm} mm {side} the limb's reach of {near:.3f} to {far:.3f} m"
+        f"{_millimetres(miss)} mm {side} the limb's reach of {near:.3f} to {far:.3f} m"
     )
+    if rise_m is None:
+        return reason
+    disc = rise_m * rise_m - distance_m * distance_m + bound * bound
+    if not disc >= 0.0:
+        return reason
+    roots = (-rise_m - math.sqrt(disc), -rise_m + math.sqrt(disc))
+    h = min(roots, key=abs)
+    way = "higher" if h > 0.0 else "lower"
+    return f"{reason}; the torso {_millimetres(abs(h))} mm {way} there would reach it"
+
+
+def _millimetres(length_m: float) -> str:
+    """A length in mm with enough digits that a fraction of a millimetre still shows: 1234, 12, 0.4,
+    0.0091."""
+    return f"{length_m * 1e3:.0f}" if length_m >= 0.01 else f"{length_m * 1e3:.2g}"
 
 
 def rotation_to_quaternion(rot: np.ndarray) -> np.ndarray:

@@ -55,7 +55,8 @@ def limb_ik_sample(
     c = math.sqrt(rx * rx + ry * ry + rz * rz)
     cos_mid = (c * c - a * a - b * b) / (2.0 * a * b)
     if not abs(cos_mid) <= 1.0:
-        raise InfeasibleMotionError(out_of_reach(limb, c), time_s=time_s, limb=limb.name)
+        rise = d02 * rx + d12 * ry + d22 * rz  # the world's vertical in the distal frame: R_dᵀ e_z
+        raise InfeasibleMotionError(out_of_reach(limb, c, rise), time_s=time_s, limb=limb.name)
     mid = limb.bend * math.acos(cos_mid)
     side = -1.0 if rz < 0.0 else 1.0
     roll = math.atan2(side * ry, side * rz)
