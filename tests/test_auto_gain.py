@@ -104,6 +104,21 @@ def test_secant_scale_cancels_a_measured_response() -> None:
     np.testing.assert_allclose(step, np.array([0.8, 1.25]) * model(e1))
 
 
+def test_secant_cancels_a_response_three_times_the_model() -> None:
+    """A ZMP that moves three times as far as the model predicts on y (1.1 times on x): the first
+    correction overshoots to -2 e on y, the second, at the scale 1 / 3 the secant measures, leaves
+    nothing on a linear system (a scale the range accepts: a shortened step is the safe side)."""
+    rng = np.random.default_rng(4)
+    e0 = rng.normal(size=(120, 2))
+    response = np.array([1.1, 3.0])
+    secant = SecantGain()
+    model = lambda e: 0.5 * e  # noqa: E731  (any linear model step)
+    e1 = e0 - response * secant.step(e0, np.zeros((120, 2)), model) / 0.5
+    e2 = e1 - response * secant.step(e1, np.zeros((120, 2)), model) / 0.5
+    np.testing.assert_allclose(secant.gains, 1.0 / response)
+    np.testing.assert_allclose(e2, 0.0, atol=1e-12)
+
+
 def test_secant_rejects_a_response_out_of_range() -> None:
     e0 = np.ones((50, 2))
     secant = SecantGain()

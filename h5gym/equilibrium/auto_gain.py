@@ -36,7 +36,10 @@ AutoMethod = Literal["secant", "anderson"]
 #: The automatic methods, by name; the first is the default (chosen by measuring, docs/benchmarks.md).
 AUTO_METHODS: tuple[AutoMethod, ...] = ("secant", "anderson")
 #: The per-axis scale a secant may give; outside it the estimate is rejected, s = 1 / response.
-SECANT_SCALE_RANGE = (0.5, 2.0)
+#: Below 1 the step is shortened, the safe side: 0.25 takes a ZMP that moves up to 4 times as far
+#: as the model predicts (the stand-up with arms pushed off in 0.2 s measured 2.9 on y, where 0.5
+#: sent it to the fixed gain, which stalled at 2.6 mm); above 1 it is lengthened, bounded at 2.
+SECANT_SCALE_RANGE = (0.25, 2.0)
 #: Anderson's mixing coefficient γ may not exceed this in magnitude (1: no extrapolation past the
 #: previous iterate's fixed-point image).
 ANDERSON_MAX_MIX = 1.0
