@@ -187,8 +187,6 @@ def step_pieces(warm_steps: int = 300, number: int = 2000, repeat: int = 7) -> d
     """
     import timeit
 
-    import pinocchio as pin
-
     from h5gym.envs import mujoco_step as ms
 
     env = gym.make("H5Walk-v0", controller=None, engine="mujoco")
@@ -243,7 +241,8 @@ def step_pieces(warm_steps: int = 300, number: int = 2000, repeat: int = 7) -> d
     kernels = ms.control_step, ms.observe_step, compiled.info
     k = base._k
     ms.control_step = lambda *args: (ms.OK, False, base.substeps, 0, base.world.time_s)  # type: ignore[assignment]
-    ms.observe_step = lambda *args: (False, 0.01, 1.0, -0.01, -0.0, 0.7, 100)  # type: ignore[assignment]
+    values = (False, 0.01, 1.0, -0.01, -0.001, -0.0, 0.989, 0.7, 100)
+    ms.observe_step = lambda *args: values  # type: ignore[assignment]
     compiled.info = lambda *args: result[4]
     try:
         pieces["the compiled step's own Python (checks, push schedule, counters, new arrays)"] = (
@@ -258,20 +257,11 @@ def step_pieces(warm_steps: int = 300, number: int = 2000, repeat: int = 7) -> d
     obs, info = np.empty(compiled.n_obs, dtype=np.float32), np.empty(compiled.n_info)
     end = min(base._k * base.substeps, base._last_step)
     arrays = (contact.geom, contact.frame, contact.pos, contact.efc_address, data.efc_force)
-    pieces["observe_step (call and work: state, sensing, margin, obs, reward)"] = best(
+    pieces["observe_step (call and work: state, sensing, COG, margin, obs, reward)"] = best(
         lambda: ms.observe_step(compiled.tables, compiled.ints, work, *arrays, end, True, obs, info)
     )
-
-    def cog() -> Any:
-        np.matmul(compiled.rotation_t, compiled.v_world, out=compiled.v_linear)
-        pin.centerOfMass(compiled._model, compiled._data, compiled.q, compiled.v, False)
-        return compiled._vcom[0].copy()
-
-    pieces["the COG: numpy's velocity turn, Pinocchio's centerOfMass, its velocity's copy"] = best(cog)
-    values = (end, False, 0.01, 1.0, -0.01, -0.0, 0.7, 100)
-    pieces["info: the dict of 27 entries, its views of one array"] = (
-        best(lambda: compiled.info(info, *values))
-        - (pieces["the COG: numpy's velocity turn, Pinocchio's centerOfMass, its velocity's copy"])
+    pieces["info: the dict of 27 entries, its views of one array"] = best(
+        lambda: compiled.info(info, end, values)
     )
     env.close()
     # With the torso compliance: its law (the controller's command) and the wrapper's _apply of
@@ -549,7 +539,8 @@ def engines_main(args: argparse.Namespace) -> int:
                     "`env.step` (the leg IK, the observation and `info`, the controller). "
                     "MuJoCo runs twice per repeat: its compiled step (`h5gym.envs.mujoco_step`, "
                     "the default: the world's methods are not called, '-') and its Python path "
-                    "(`use_compiled_step = False`), the same episodes bit for bit. "
+                    "(`use_compiled_step = False`), the same episodes but for rounding (the "
+                    "compiled step's whole-body COG is not Pinocchio's order of operations). "
                     "N processes: steps/s summed, ratios the median of the processes'.",
                     "",
                     text,

@@ -1,12 +1,15 @@
-"""The single MuJoCo environment's compiled step plays the Python path's episodes bit for bit.
+"""The single MuJoCo environment's compiled step plays the Python path's episodes.
 
 :mod:`h5gym.envs.mujoco_step` replaces the Python of :meth:`H5MotionEnv.step
 <h5gym.envs.h5_motion.H5MotionEnv.step>` by two compiled kernels where it can. The reference is the
 same environment with ``use_compiled_step = False``: the same seeds and actions must give the same
-observations, rewards, terminations, truncations and every ``info`` entry, to the bit and with the
-same types, through pushes, falls, truncations and resets. The pieces written again in the kernels
-(CPython's ``math.hypot``, the support margin's hull) are checked against the originals on random
-inputs.
+observations, rewards, terminations, truncations and every ``info`` entry, with the same types,
+through pushes, falls, truncations and resets. In bare playback every output is the Python path's to
+the bit but the whole-body COG's (the compiled forward kinematics, not Pinocchio's: ``cog``,
+``cog_velocity``, ``reward_cog`` and the reward within :data:`COG_TOL`); with a controller, which
+feeds the COG back, whole episodes agree to rounding (:func:`_close`). The pieces written again in
+the kernels (CPython's ``math.hypot``, the support margin's hull) are checked against the originals
+on random inputs.
 """
 
 from __future__ import annotations
@@ -87,6 +90,35 @@ def test_floor_margin_is_the_python_one() -> None:
     assert 100 < inside < len(cases) - 100  # both sides of the hull are exercised
 
 
+#: The compiled COG's and its velocity's largest difference from Pinocchio's allowed in bare
+#: playback, m and m/s (and the reward's COG term's, per its weight): the test's episodes measure
+#: 6e-16 m and 1e-16 m/s.
+COG_TOL = 1e-12
+#: The entries that carry the compiled COG in bare playback.
+COG_KEYS = ("cog", "cog_velocity", "reward_cog")
+#: With a controller, the largest relative and absolute differences of any float allowed (float64;
+#: float32: two units in the last place): rounding, grown through the feedback over an episode.
+RTOL, ATOL, RTOL_32 = 1e-7, 1e-8, 2.4e-7
+
+
+def _close(a: Any, b: Any, where: str) -> None:
+    """a and b the same to rounding (:data:`RTOL`, :data:`ATOL`), with the same type (and shape and
+    dtype for arrays); booleans, ints and NaN positions the same."""
+    assert type(a) is type(b), (where, type(a), type(b))
+    if isinstance(a, np.ndarray):
+        assert a.shape == b.shape and a.dtype == b.dtype, (where, a.shape, b.shape, a.dtype, b.dtype)
+        if a.dtype.kind != "f":
+            assert np.array_equal(a, b), (where, a, b)
+            return
+        rtol = RTOL_32 if a.dtype == np.float32 else RTOL
+        assert np.allclose(a, b, rtol=rtol, atol=ATOL, equal_nan=True), (where, a, b, np.abs(a - b).max())
+    elif isinstance(a, float):
+        both_nan = math.isnan(a) and math.isnan(b)
+        assert both_nan or math.isclose(a, b, rel_tol=RTOL, abs_tol=ATOL), (where, a, b)
+    else:
+        assert a == b, (where, a, b)
+
+
 def _same(a: Any, b: Any, where: str) -> None:
     """a and b equal to the bit, with the same type (and shape and dtype for arrays)."""
     assert type(a) is type(b), (where, type(a), type(b))
@@ -106,8 +138,10 @@ def _same_episodes(
 ) -> tuple[list[str], dict[str, int]]:
     """Run the compiled and the Python path side by side over ``episodes`` ((seed, steps) each,
     a reset before each) with zero, held random or per-step random ``actions``; assert every
-    output equal. Returns how each episode ended and how many of the compiled environment's
-    steps took each path."""
+    output equal: to the bit but the COG's entries (within :data:`COG_TOL`) in bare playback, to
+    rounding (:func:`_close`) with a controller. Returns how each episode ended and how many of
+    the compiled environment's steps took each path."""
+    bare = kwargs.get("controller") is None
     compiled = gym.make(env_id, engine="mujoco", **kwargs)
     python = gym.make(env_id, engine="mujoco", **kwargs)
     python.unwrapped.use_compiled_step = False  # type: ignore[attr-defined]
@@ -139,14 +173,24 @@ def _same_episodes(
                 else:
                     action = held if actions == "held" else np.zeros(compiled.action_space.shape, np.float32)
                 step_c, step_p = compiled.step(action), python.step(action)
-                for name, a, b in zip(
-                    ("obs", "reward", "terminated", "truncated"), step_c, step_p, strict=False
-                ):
-                    _same(a, b, f"seed {seed} step {t}: {name}")
                 info_c, info_p = step_c[4], step_p[4]
                 assert list(info_c) == list(info_p)
+                where = f"seed {seed} step {t}"
+                (_same if bare else _close)(step_c[0], step_p[0], f"{where}: obs")
+                _same(step_c[2], step_p[2], f"{where}: terminated")
+                _same(step_c[3], step_p[3], f"{where}: truncated")
+                if bare:
+                    assert type(step_c[1]) is type(step_p[1]) is float
+                    assert abs(step_c[1] - step_p[1]) <= COG_TOL, (where, step_c[1], step_p[1])
+                    for key in COG_KEYS:
+                        x, y = info_c[key], info_p[key]
+                        assert type(x) is type(y) and np.shape(x) == np.shape(y), (where, key)
+                        assert np.abs(np.subtract(x, y)).max() <= COG_TOL, (where, key, x, y)
+                else:
+                    _close(step_c[1], step_p[1], f"{where}: reward")
                 for key in info_c:
-                    _same(info_c[key], info_p[key], f"seed {seed} step {t}: info[{key!r}]")
+                    if not (bare and key in COG_KEYS):
+                        (_same if bare else _close)(info_c[key], info_p[key], f"{where}: info[{key!r}]")
                 if step_c[2] or step_c[3]:
                     end = "fell" if step_c[2] else "truncated"
                     break
@@ -224,3 +268,4 @@ def test_compiled_step_is_taken_and_refuses_bad_actions(short_walk: Path) -> Non
             env.step(np.zeros(env.action_space.shape, np.float32))
     finally:
         env.close()
+

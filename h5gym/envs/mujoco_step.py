@@ -8,22 +8,26 @@ torso-offset IK, computes the servo's control term of the step's physics steps a
 MuJoCo's ``mj_step`` on them from compiled code (the C function by its address; the push and
 the solver's cold start as :meth:`MujocoWorld.run <h5gym.sim.mujoco_world.MujocoWorld.run>`
 applies them). The second, :func:`~h5gym.envs.vector_kernels.observe_step`, reads the state,
-senses the contacts from MuJoCo's contact list, interpolates the plan, tests for a fall and
-writes the observation, the reward terms and ``info``'s arrays into two new arrays. What stays
-in Python per step: Gymnasium's wrappers, the push schedule, the whole-body COG (Pinocchio's
-``centerOfMass``, as the Python path calls it) and ``info`` made of views of one array.
+senses the contacts from MuJoCo's contact list, computes the whole-body COG and its velocity
+(:func:`~h5gym.envs.vector_kernels.center_of_mass`, the vectorised environment's forward
+kinematics), interpolates the plan, tests for a fall and writes the observation, the reward and
+``info``'s arrays into two new arrays. What stays in Python per step: Gymnasium's wrappers, the
+push schedule and ``info``, a dict of views of one array.
 
-The episodes are those of the Python path bit for bit (``tests/test_mujoco_step.py``): the kernels
-repeat its floating-point operations in its order (numba applies no fused multiply-adds or
-reassociation); their hypot (:func:`~h5gym.envs.vector_kernels._hypot`) is CPython 3.11's
-``math.hypot`` algorithm and the action's sum of squares 3.11's ``sum`` (plain additions; 3.12
-changed both: the tests would tell); the support margin is
-:func:`~h5gym.dynamics.scalar.floor_margin`'s monotone chain and edge distances; the one product
-numpy makes through BLAS (the root's linear velocity turned into its own frame) is still numpy's.
+Bare playback is the Python path's to the bit but for the COG: the kernels repeat its
+floating-point operations in its order (numba applies no fused multiply-adds or reassociation);
+their hypot (:func:`~h5gym.envs.vector_kernels._hypot`) is CPython 3.11's ``math.hypot`` algorithm
+and the action's sum of squares 3.11's ``sum`` (plain additions; 3.12 changed both: the tests would
+tell); the support margin is :func:`~h5gym.dynamics.scalar.floor_margin`'s monotone chain and edge
+distances. The COG is not Pinocchio's ``centerOfMass`` order of operations: ``cog``,
+``cog_velocity``, ``reward_cog`` and the reward differ from the Python path's in their last bits,
+and with a controller, which feeds the COG back, whole episodes agree to rounding
+(``tests/test_mujoco_step.py`` states the tolerances).
 The environment takes its Python path, with the same state, for a step whose controller tilts
 the torso (the DCM stabilizer's hip strategy; a controller's foot adjustments are solved in the
 kernel) or with sensor noise; throughout for the ``torso+feet`` and ``torso+step`` actions, a
-robot with numerically solved limbs or with contact patches placed on a link
+robot with numerically solved limbs, with joints other than a free-flyer root and revolute ones,
+or with contact patches placed on a link
 (:attr:`MujocoWorld._patch_placement`), a pyramidal friction cone, and without numba or a MuJoCo
 library found next to the ``mujoco`` package.
 
@@ -34,16 +38,16 @@ from __future__ import annotations
 
 import ctypes
 import glob
-import math
 import os
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pinocchio as pin
 
 from h5gym.envs.vector_kernels import (
+    B_COG,
     B_COG_DESIRED,
+    B_COG_VELOCITY,
     B_COG_VELOCITY_DESIRED,
     B_COMPENSATION,
     B_K_COG,
@@ -70,6 +74,7 @@ from h5gym.envs.vector_kernels import (
     P_RESIDUAL_RAD,
     P_SCALE,
     P_THRESHOLD,
+    P_W_COG,
     P_W_CTRL,
     P_W_ZMP,
     P_WEIGHT,
@@ -127,6 +132,7 @@ def compiled_step_for(env: H5MotionEnv, world: MujocoWorld) -> CompiledStep | No
     """The compiled step of ``env`` on ``world``, or None where the environment's configuration or
     robot needs the Python path throughout (see the module docstring)."""
     from h5gym.dynamics.kinematics import LimbTargets
+    from h5gym.envs.vector import _cog_tables
 
     if env.actions != "torso":
         return None
@@ -134,10 +140,14 @@ def compiled_step_for(env: H5MotionEnv, world: MujocoWorld) -> CompiledStep | No
         return None
     if any(type(ik.targets) is not LimbTargets for ik in env.plan.ik_limbs):
         return None
+    try:
+        cog_tables = _cog_tables(env._model, env.plan.robot.name)
+    except H5GymError:  # a joint the compiled COG does not take
+        return None
     address = mj_step_address()
     if address is None:
         return None
-    return CompiledStep(env, world, address)
+    return CompiledStep(env, world, address, cog_tables)
 
 
 class CompiledStep:
@@ -147,9 +157,13 @@ class CompiledStep:
         env: the environment (its plan, servo targets, IK, fall test and reward weights).
         world: its MuJoCo world (the model and data the kernels step and read).
         address: the address of MuJoCo's ``mj_step`` (:func:`mj_step_address`).
+        cog_tables: the tables of the compiled whole-body COG of the environment's Pinocchio model
+            (:func:`h5gym.envs.vector._cog_tables`).
     """
 
-    def __init__(self, env: H5MotionEnv, world: MujocoWorld, address: int) -> None:
+    def __init__(
+        self, env: H5MotionEnv, world: MujocoWorld, address: int, cog_tables: tuple[np.ndarray, ...]
+    ) -> None:
         from h5gym.envs.vector import _BatchedOffsetIK
 
         plan = env.plan
@@ -160,15 +174,16 @@ class CompiledStep:
         )
         m, d = world.model, world.data
         fall, weights = env._fall, env.reward_weights
-        params = np.zeros(14)
+        params = np.zeros(15)
         params[[P_SCALE, P_RESIDUAL_RAD, P_CONTROL_HZ, P_DT, P_FLOOR, P_MIN_HEIGHT, P_MAX_TILT, P_WEIGHT]] = [
             env.action_scale_m, env.joint_residual_rad, env.control_hz, world.dt, world.floor_height,
             fall.min_torso_height_m, fall.max_tilt_rad, env._weight,
         ]  # fmt: skip
-        params[[P_PLAN_DT, P_HEALTHY, P_W_ZMP, P_ZMP_CAP, P_W_CTRL, P_THRESHOLD]] = [
+        params[[P_PLAN_DT, P_HEALTHY, P_W_ZMP, P_ZMP_CAP, P_W_CTRL, P_THRESHOLD, P_W_COG]] = [
             env._plan_dt, weights.healthy_reward, weights.zmp_cost_weight, weights.zmp_error_cap_m,
-            weights.ctrl_cost_weight, CONTACT_FORCE_THRESHOLD_N,
+            weights.ctrl_cost_weight, CONTACT_FORCE_THRESHOLD_N, weights.cog_cost_weight,
         ]  # fmt: skip
+        parent, kind, q_index, v_index, *cog_floats = cog_tables
         slices = [x for pair in env._plan_row_slices for x in pair]
         header = np.zeros(H_SLICES + len(slices), dtype=np.int64)
         #: MuJoCo's buffers the kernels read and write at their addresses (allocated with the
@@ -188,12 +203,12 @@ class CompiledStep:
                 env._q_servo, env._servo.targets.v, env._ramp[:, 0], world.kp, world.kd, ik._w_lo, ik._w_hi,
                 ik._torso, ik._rows, ik._planned, ik._lengths, ik._bend, ik._low, ik._high, env._t_phys,
                 env._plan_rows, np.asarray(env._planned_quaternion), plan.contact_position,
-                plan.contact_rotation, env.contact_size_m, env._support_normal, params,
+                plan.contact_rotation, env.contact_size_m, env._support_normal, params, *cog_floats,
             ],
             [
                 header, ik._lo, ik._on_grid, ik._columns, residual, world._robot_geom_list,
                 world._patch_of_geom_list, world._contact_bodies, world._q_index, world._v_index,
-                env._slanted,
+                env._slanted, parent, kind, q_index, v_index,
             ],
         )  # fmt: skip
         n_a = env._n_actions
@@ -205,22 +220,31 @@ class CompiledStep:
         state = 6 + n_a + n
         self.q, self.v = self.work[state : state + 7 + n], self.work[state + 7 + n : state + 13 + 2 * n]
         rotation = state + 13 + 2 * n
-        #: The root's rotation transposed and MuJoCo's linear velocity of the root (world frame).
-        self.rotation_t = self.work[rotation : rotation + 9].reshape(3, 3).T
+        #: The root's rotation (rows) and MuJoCo's linear velocity of the root (world frame).
+        self.rotation = self.work[rotation : rotation + 9].reshape(3, 3)
         self.v_world = self.work[rotation + 9 : rotation + 12]
-        self.v_linear = self.v[:3]
         self.n_obs = env._obs_ends[-1]
         self.n_info = B_PATCHES + 16 * k
-        self.k = k
         self.shape = (n_a,)
         b = B_PATCHES
-        self._slices = (b, b + k, b + 4 * k, b + 7 * k, b + 16 * k)
+        #: ``info``'s entries in the kernel's array: its vectors' slices, and the patches' (k, 3),
+        #: (k, 3) and (k, 3, 3) arrays' slices and shapes.
+        self._views = (
+            *(slice(i, i + 3) for i in (B_ZMP, B_ZMP_FLOOR, B_ZMP_DESIRED, B_COG, B_COG_VELOCITY)),
+            *(slice(i, i + 3) for i in (B_COG_DESIRED, B_COG_VELOCITY_DESIRED)),
+            slice(B_K_COG, B_K_COG + 2),
+            *(slice(i, i + 3) for i in (B_TORSO, B_TORSO_DESIRED)),
+            *(slice(i, i + 2) for i in (B_OFFSET, B_TILT, B_COMPENSATION)),
+            slice(b, b + k),
+        )
+        self._shaped = (
+            (slice(b + k, b + 4 * k), (k, 3)),
+            (slice(b + 4 * k, b + 7 * k), (k, 3)),
+            (slice(b + 7 * k, b + 16 * k), (k, 3, 3)),
+        )
         # What info reads at every step.
         self._t_list, self._slanted_list = env._t_list, env._slanted_list
         self._active = plan.contact_active
-        self._cog_weight = weights.cog_cost_weight
-        self._model, self._data = env._model, env._data
-        self._vcom = env._data.vcom  # Pinocchio's vector of subtree COG velocities (its first: the robot's)
         #: No foot adjustments; the row of each IK limb (by name) in the IK kernel's foot rows.
         self._no_feet = np.zeros((len(plan.ik_limbs), 6))
         self._ik_limb_row = {ik.limb.name: i for i, ik in enumerate(plan.ik_limbs)}
@@ -323,69 +347,53 @@ class CompiledStep:
         contact = data.contact
         obs = np.empty(self.n_obs, dtype=np.float32)
         info_array = np.empty(self.n_info)
-        fallen, margin, alive, reward_zmp, reward_action, cog_height, nearest = observe_step(
+        out = observe_step(
             self.tables, self.ints, self.work, contact.geom, contact.frame, contact.pos, contact.efc_address,
             data.efc_force, end, True, obs, info_array,
         )  # fmt: skip
-        info = self.info(
-            info_array, end, fallen, margin, alive, reward_zmp, reward_action, cog_height, nearest
-        )
-        reward = alive + reward_zmp + info["reward_cog"] + reward_action
+        info = self.info(info_array, end, out)
         if env.render_mode == "rgb_array_list" and k % env._frame_every == 0:
             env._frames.append(env._frame())
-        return obs, reward, fallen, end >= last and not fallen, info
+        fallen = out[0]
+        return obs, out[6], fallen, end >= last and not fallen, info
 
-    def info(
-        self,
-        b: np.ndarray,
-        s: int,
-        fallen: bool,
-        margin: float,
-        alive: float,
-        reward_zmp: float,
-        reward_action: float,
-        cog_height: float,
-        nearest: int,
-    ) -> dict[str, Any]:
-        """``info`` of a step at physics step ``s``: views of the kernel's array ``b``, the COG from
-        Pinocchio and the COG's reward term in Python (as :meth:`H5MotionEnv._observe
-        <h5gym.envs.h5_motion.H5MotionEnv._observe>`)."""
-        np.matmul(self.rotation_t, self.v_world, out=self.v_linear)  # numpy's, as MujocoWorld.state's
-        data = self._data
-        cog = pin.centerOfMass(self._model, data, self.q, self.v, False)  # whole body only
-        c0, c1, _ = cog.tolist()
-        zmp = b[B_ZMP : B_ZMP + 3]
-        cog_desired = b[B_COG_DESIRED : B_COG_DESIRED + 3]
-        d0, d1, _ = cog_desired.tolist()
-        a, c, p, r, e = self._slices
-        k = self.k
+    def info(self, b: np.ndarray, s: int, out: tuple[Any, ...]) -> dict[str, Any]:
+        """``info`` of a step at physics step ``s`` (as :meth:`H5MotionEnv._observe
+        <h5gym.envs.h5_motion.H5MotionEnv._observe>`'s): views of the kernel's array ``b`` and its
+        returned values ``out`` (:func:`~h5gym.envs.vector_kernels.observe_step`'s)."""
+        fallen, margin, alive, reward_zmp, reward_cog, reward_action, _, cog_height, nearest = out
+        zmp, floor, zmp_d, cog, cog_v, cog_d, cog_v_d, k_cog, torso, torso_d, offset, tilt, comp, force = (
+            self._views
+        )
+        cop, position, rotation = self._shaped
+        zmp_measured = b[zmp]
         return {
             "time_s": self._t_list[s],
-            "zmp_measured": zmp,
-            "zmp_floor": b[B_ZMP_FLOOR : B_ZMP_FLOOR + 3] if self._slanted_list[nearest] else zmp,
-            "zmp_desired": b[B_ZMP_DESIRED : B_ZMP_DESIRED + 3],
-            "cog": cog,
-            "cog_velocity": self._vcom[0].copy(),
-            "cog_desired": cog_desired,
-            "cog_velocity_desired": b[B_COG_VELOCITY_DESIRED : B_COG_VELOCITY_DESIRED + 3],
+            "zmp_measured": zmp_measured,
+            "zmp_floor": b[floor] if self._slanted_list[nearest] else zmp_measured,
+            "zmp_desired": b[zmp_d],
+            "cog": b[cog],
+            "cog_velocity": b[cog_v],
+            "cog_desired": b[cog_d],
+            "cog_velocity_desired": b[cog_v_d],
             "cog_height_m": cog_height,
-            "k_cog": b[B_K_COG : B_K_COG + 2],
+            "k_cog": b[k_cog],
             "zmp_margin_m": margin,
-            "torso_position": b[B_TORSO : B_TORSO + 3],
-            "torso_position_desired": b[B_TORSO_DESIRED : B_TORSO_DESIRED + 3],
-            "torso_offset_m": b[B_OFFSET : B_OFFSET + 2],
-            "torso_tilt_rad": b[B_TILT : B_TILT + 2],
-            "compensation_m": b[B_COMPENSATION : B_COMPENSATION + 2],
-            "normal_force": b[a:c],
-            "contact_cop": b[c:p].reshape(k, 3),
+            "torso_position": b[torso],
+            "torso_position_desired": b[torso_d],
+            "torso_offset_m": b[offset],
+            "torso_tilt_rad": b[tilt],
+            "compensation_m": b[comp],
+            "normal_force": b[force],
+            "contact_cop": b[cop[0]].reshape(cop[1]),
             "contact_active_desired": self._active[nearest].copy(),
-            "contact_position_desired": b[p:r].reshape(k, 3),
-            "contact_rotation_desired": b[r:e].reshape(k, 3, 3),
+            "contact_position_desired": b[position[0]].reshape(position[1]),
+            "contact_rotation_desired": b[rotation[0]].reshape(rotation[1]),
             "fallen": fallen,
             "ik_failed": self.env._ik_failed,
             "reward_alive": alive,
             "reward_zmp": reward_zmp,
-            "reward_cog": -self._cog_weight * math.hypot(c0 - d0, c1 - d1),
+            "reward_cog": reward_cog,
             "reward_action": reward_action,
         }
 

@@ -597,15 +597,16 @@ def torso_compliance(
 (
     T_Q_SERVO, T_V_PLAN, T_RAMP, T_KP, T_KD, T_IK_W_LO, T_IK_W_HI, T_IK_TORSO, T_IK_ROWS, T_IK_PLANNED,
     T_IK_LENGTHS, T_IK_BEND, T_IK_LOW, T_IK_HIGH, T_TIME, T_PLAN_ROWS, T_PLANNED_QUAT, T_CONTACT_POS,
-    T_CONTACT_ROT, T_PATCH_SIZE, T_SUPPORT_NORMAL, T_PARAMS,
-) = range(22)  # fmt: skip
-N_FLOAT_TABLES = 22
+    T_CONTACT_ROT, T_PATCH_SIZE, T_SUPPORT_NORMAL, T_PARAMS, T_COG_ROTATION, T_COG_TRANSLATION, T_COG_AXIS,
+    T_COG_MASS, T_COG_LEVER,
+) = range(27)  # fmt: skip
+N_FLOAT_TABLES = 27
 #: The int tables (after the float tables' offsets and their own in the int array).
 (
     I_HEADER, I_IK_LO, I_IK_ON_GRID, I_IK_COLUMNS, I_RESIDUAL, I_ROBOT_GEOM, I_PATCH_OF_GEOM, I_BODIES,
-    I_Q_INDEX, I_V_INDEX, I_SLANTED,
-) = range(11)  # fmt: skip
-N_INT_TABLES = 11
+    I_Q_INDEX, I_V_INDEX, I_SLANTED, I_COG_PARENT, I_COG_KIND, I_COG_Q, I_COG_V,
+) = range(15)  # fmt: skip
+N_INT_TABLES = 15
 #: The header's entries: sizes, then the mj_step call's addresses.
 (
     H_STEPS, H_JOINTS, H_SAMPLES, H_LIMBS, H_PATCHES, H_SUB, H_LAST, H_ACTIONS, H_JOINT_START, H_COLUMNS,
@@ -615,20 +616,20 @@ N_INT_TABLES = 11
 #: The float parameters (T_PARAMS).
 (
     P_SCALE, P_RESIDUAL_RAD, P_CONTROL_HZ, P_DT, P_FLOOR, P_MIN_HEIGHT, P_MAX_TILT, P_WEIGHT, P_PLAN_DT,
-    P_HEALTHY, P_W_ZMP, P_ZMP_CAP, P_W_CTRL, P_THRESHOLD,
-) = range(14)  # fmt: skip
+    P_HEALTHY, P_W_ZMP, P_ZMP_CAP, P_W_CTRL, P_THRESHOLD, P_W_COG,
+) = range(15)  # fmt: skip
 #: The work array's parts: the joint correction, the torso offset and tilt applied, the
 #: compensation, then the clipped action.
 W_OFFSET, W_TILT, W_COMPENSATION = 0, 2, 4
 #: Status of :func:`control_step`.
 OK, NON_FINITE, PYTHON_PATH = 0, 1, 2
 #: ``info``'s array (:func:`observe_step`): ZMP measured, on the floor, desired; COG desired and its
-#: velocity; k_cog; torso position and desired; offset, tilt, compensation (then per patch: normal
-#: force, centre of pressure, planned position, planned rotation).
+#: velocity; k_cog; torso position and desired; offset, tilt, compensation; the COG and its
+#: velocity (then per patch: normal force, centre of pressure, planned position, planned rotation).
 (
     B_ZMP, B_ZMP_FLOOR, B_ZMP_DESIRED, B_COG_DESIRED, B_COG_VELOCITY_DESIRED, B_K_COG, B_TORSO,
-    B_TORSO_DESIRED, B_OFFSET, B_TILT, B_COMPENSATION, B_PATCHES,
-) = (0, 3, 6, 9, 12, 15, 17, 20, 23, 25, 27, 29)  # fmt: skip
+    B_TORSO_DESIRED, B_OFFSET, B_TILT, B_COMPENSATION, B_COG, B_COG_VELOCITY, B_PATCHES,
+) = (0, 3, 6, 9, 12, 15, 17, 20, 23, 25, 27, 29, 32, 35)  # fmt: skip
 
 
 # --------------------------------------------------------------------------------------------------
@@ -955,20 +956,22 @@ def observe_step(
     test_fall: bool,
     obs: np.ndarray,
     info: np.ndarray,
-) -> tuple[bool, float, float, float, float, float, int]:
-    """The state, sensing, plan, fall test, observation and reward terms after a step at physics
-    step ``s`` (:meth:`H5MotionEnv._observe <h5gym.envs.h5_motion.H5MotionEnv._observe>` but the
-    COG, and ``MujocoWorld.state`` and ``sensing``), no noise.
+) -> tuple[bool, float, float, float, float, float, float, float, int]:
+    """The state, sensing, plan, whole-body COG, fall test, observation and reward after a step
+    at physics step ``s`` (:meth:`H5MotionEnv._observe <h5gym.envs.h5_motion.H5MotionEnv._observe>`,
+    ``MujocoWorld.state`` and ``sensing``), no noise.
 
-    Writes q (7+n), v (6+n; its first three MuJoCo's linear velocity, world frame, until numpy
-    turns them into the root frame), the root's rotation (9, rows) and that linear velocity (3)
-    at the end of ``work``, the observation into ``obs`` (float32) and ``info``'s arrays into
-    ``info`` (the B_* layout). ``test_fall``: False
-    after a reset (no fall test).
+    Writes q (7+n) and v (6+n, Pinocchio's convention: the root's linear velocity in its own
+    frame), the root's rotation (9, rows) and MuJoCo's linear velocity of the root (3, world)
+    after the clipped action and the joint correction in ``work``, the observation into ``obs``
+    (float32) and ``info``'s arrays into ``info`` (the B_* layout). The COG and its velocity
+    (world, m and m/s) are :func:`center_of_mass`'s, not Pinocchio's ``centerOfMass`` (the same to
+    rounding); every other output repeats the Python path's floating-point operations.
+    ``test_fall``: False after a reset (no fall test).
 
     Returns:
-        fallen, the support margin (m), the reward's alive, ZMP and action terms, the plan's COG
-        height (m) and the plan's sample nearest the step.
+        fallen, the support margin (m), the reward's alive, ZMP, COG and action terms and their
+        sum, the plan's COG height (m) and the plan's sample nearest the step.
     """
     head = _ints(ints, I_HEADER)
     params = _floats(tables, ints, T_PARAMS)
@@ -986,14 +989,29 @@ def observe_step(
         state[j] = qpos[q_index[j]]
     for j in range(nv):
         state[nq + j] = qvel[v_index[j]]
-    for j in range(3):  # MuJoCo's linear velocity (world frame), for numpy to turn into v[:3]
-        state[nq + nv + 9 + j] = qvel[v_index[j]]
+    v_world = state[nq + nv + 9 : nq + nv + 12]  # MuJoCo's linear velocity of the root, world
+    for j in range(3):
+        v_world[j] = qvel[v_index[j]]
     q, v = state[:nq], state[nq : nq + nv]
     x, y, z, w = q[3], q[4], q[5], q[6]  # _rotation_rows
     rot = state[nq + nv : nq + nv + 9]
     rot[0], rot[1], rot[2] = 1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)
     rot[3], rot[4], rot[5] = 2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)
     rot[6], rot[7], rot[8] = 2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)
+    # The whole-body COG and its velocity (center_of_mass takes the root's linear velocity in the
+    # world frame, as MuJoCo gives it), then that velocity turned into the root frame: Rᵀ v.
+    n_cog = len(_ints(ints, I_COG_PARENT))
+    center_of_mass(
+        q.reshape((1, nq)), v.reshape((1, nv)), _ints(ints, I_COG_PARENT), _ints(ints, I_COG_KIND),
+        _ints(ints, I_COG_Q), _ints(ints, I_COG_V),
+        _floats(tables, ints, T_COG_ROTATION).reshape((n_cog, 3, 3)),
+        _floats(tables, ints, T_COG_TRANSLATION).reshape((n_cog, 3)),
+        _floats(tables, ints, T_COG_AXIS).reshape((n_cog, 3)), _floats(tables, ints, T_COG_MASS),
+        _floats(tables, ints, T_COG_LEVER).reshape((n_cog, 3)),
+        info[B_COG : B_COG + 3].reshape((1, 3)), info[B_COG_VELOCITY : B_COG_VELOCITY + 3].reshape((1, 3)),
+    )  # fmt: skip
+    for j in range(3):
+        v[j] = rot[j] * v_world[0] + rot[3 + j] * v_world[1] + rot[6 + j] * v_world[2]
     # MujocoWorld._robot_contacts and sense_contacts: the same floats in the same order.
     robot_geom, patch_of = _ints(ints, I_ROBOT_GEOM), _ints(ints, I_PATCH_OF_GEOM)
     bodies = _ints(ints, I_BODIES)
@@ -1123,6 +1141,9 @@ def observe_step(
         a = work[6 + j]
         squares += a * a
     reward_action = -params[P_W_CTRL] * squares
+    cog_error = _hypot(info[B_COG] - info[B_COG_DESIRED], info[B_COG + 1] - info[B_COG_DESIRED + 1])
+    reward_cog = -params[P_W_COG] * cog_error
+    reward = reward_alive + reward_zmp + reward_cog + reward_action
     # The observation, rounded to float32 once.
     t0, t1 = q[0], q[1]
     o = 0
@@ -1157,7 +1178,7 @@ def observe_step(
     base += 3 * k_patches
     for j in range(9 * k_patches):
         info[base + j] = rotation[nearest, j]
-    return fallen, margin, reward_alive, reward_zmp, reward_action, cog_height, nearest
+    return fallen, margin, reward_alive, reward_zmp, reward_cog, reward_action, reward, cog_height, nearest
 
 
 @njit(cache=True)
