@@ -11,7 +11,7 @@ wrapper, kept under its public name.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any, SupportsFloat
+from typing import TYPE_CHECKING, Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
@@ -20,6 +20,9 @@ from h5gym.controllers import DEFAULT_GAINS, Command, Controller, TorsoComplianc
 from h5gym.envs.h5_motion import H5MotionEnv
 from h5gym.envs.plan import MotionPlan
 from h5gym.errors import H5GymError
+
+if TYPE_CHECKING:
+    from h5gym.envs.mujoco_step import CompiledStep
 
 __all__ = ["DEFAULT_GAINS", "ControlledEnv", "FootholdOffset", "TorsoCompliance"]
 
@@ -85,6 +88,14 @@ class ControlledEnv(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray])
     controller with a ``bind(plan)`` method (one that re-plans, like ``"online"``) gets the
     environment's :class:`~h5gym.envs.plan.MotionPlan` once, here.
 
+    The plain torso compliance (:class:`~h5gym.controllers.TorsoComplianceController`) on the
+    MuJoCo environment's compiled step (:mod:`h5gym.envs.mujoco_step`) runs in its kernel: at each
+    reset its state is handed to the compiled step (:meth:`CompiledStep.take_law
+    <h5gym.envs.mujoco_step.CompiledStep.take_law>`), which computes the same command in compiled
+    code; a step that takes the environment's Python path hands it back, and the controller's
+    ``command`` goes on for the rest of the episode. Meanwhile the controller's tracker holds the
+    state of the hand-off.
+
     Args:
         env: an :class:`~h5gym.envs.h5_motion.H5MotionEnv`, possibly wrapped.
         controller: the controller (:func:`h5gym.controllers.make_controller` makes one by name).
@@ -115,6 +126,8 @@ class ControlledEnv(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray])
                     "(use controller='online')"
                 )
             self.footholds = FootholdOffset(move, self._base.plan, getattr(controller, "params", None))
+        #: The compiled step running the controller's law this episode (None: its ``command``).
+        self._law: CompiledStep | None = None
 
     def _apply(self, command: Command, info: dict[str, Any]) -> None:
         info.update(command.entries)
@@ -140,13 +153,33 @@ class ControlledEnv(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray])
         self._base.compensation_m = np.zeros(2)
         if self.footholds is not None:
             self.footholds.reset()
+        if self._law is not None:
+            self._law.drop_law(self.controller)  # type: ignore[arg-type]
+            self._law = None
         obs, info = self.env.reset(seed=seed, options=options)
         self._apply(self.controller.reset(info, self.dt), info)
+        base, compiled = self._base, self._base._compiled
+        if (
+            compiled is not None
+            and type(self.controller) is TorsoComplianceController
+            and base.use_compiled_step
+            and base._noiseless
+        ):
+            compiled.take_law(self.controller)
+            self._law = compiled
         return obs, info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
         """Step with the current command, then compute the next one from the step's measurements."""
+        law = self._law
+        if law is not None:
+            law.law_ran = False
         obs, reward, terminated, truncated, info = self.env.step(action)
+        if law is not None:
+            if law.law_ran:  # the command computed and applied in the compiled step
+                return obs, reward, terminated, truncated, info
+            law.drop_law(self.controller)  # type: ignore[arg-type]
+            self._law = None
         if self.footholds is not None and not (terminated or truncated):
             self.footholds.request(self._base.step_request_m, float(info["time_s"]))
         self._apply(self.controller.command(info), info)

@@ -264,18 +264,50 @@ def step_pieces(warm_steps: int = 300, number: int = 2000, repeat: int = 7) -> d
         lambda: compiled.info(info, end, values)
     )
     env.close()
-    # With the torso compliance: its law (the controller's command) and the wrapper's _apply of
-    # it, on a step's info (each returns the same for the same info; the tracker's state moves).
+    # With the torso compliance, whose law the compiled step runs in observe_step: the kernel's
+    # extra work, the law's info entries and ControlledEnv.step around the environment's step.
     env = gym.make("H5Walk-v0", controller="torso_compliance", engine="mujoco")
     env.reset(seed=0)
     for _ in range(warm_steps):
-        _, _, _, _, step_info = env.step(zero)
-    law, apply = env.get_wrapper_attr("controller"), env.get_wrapper_attr("_apply")
-    command = law.command(step_info)
-    pieces["torso compliance: its command (the law, in Python floats)"] = best(lambda: law.command(step_info))
-    pieces["torso compliance: ControlledEnv._apply (info entries, the env's offset)"] = best(
-        lambda: apply(command, dict(step_info))
-    ) - best(lambda: dict(step_info))
+        result = env.step(zero)
+    base, wrapper = env.unwrapped, env.get_wrapper_attr("step").__self__
+    compiled, data = base._compiled, base.world.data
+    assert compiled.law_name is not None, "the torso compliance's law is not in the compiled step"
+    contact = data.contact
+    arrays = (contact.geom, contact.frame, contact.pos, contact.efc_address, data.efc_force)
+    end = min(base._k * base.substeps, base._last_step)
+    on, off = compiled.work.copy(), compiled.work.copy()
+    off[len(off) - ms.N_LAW + ms.L_ACTIVE] = 0.0
+    law_on = best(lambda: ms.observe_step(compiled.tables, compiled.ints, on, *arrays, end, True, obs, info))
+    law_off = best(
+        lambda: ms.observe_step(compiled.tables, compiled.ints, off, *arrays, end, True, obs, info)
+    )
+    pieces["torso compliance: its law in observe_step"] = law_on - law_off
+    step_info = dict(result[4])
+    views = compiled._law_views
+
+    def entries() -> None:
+        step_info["zmp_filtered"] = info[views[0]]
+        step_info["zmp_command"] = info[views[1]]
+        step_info["compensation_next_m"] = info[views[2]]
+        step_info["controller"] = compiled.law_name
+        base.compensation_m = info[views[3]]
+        compiled.law_ran = True
+
+    pieces["torso compliance: the law's info entries and the next offset"] = best(entries)
+
+    def inner(action: Any) -> Any:
+        compiled.law_ran = True
+        return result
+
+    wrapped = wrapper.env
+    wrapper.env = type("Stub", (), {"step": staticmethod(inner)})()
+    try:
+        pieces["torso compliance: ControlledEnv.step around the environment's"] = best(
+            lambda: wrapper.step(zero)
+        ) - best(lambda: inner(zero))
+    finally:
+        wrapper.env = wrapped
     env.close()
     return pieces
 

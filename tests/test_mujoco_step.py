@@ -269,3 +269,60 @@ def test_compiled_step_is_taken_and_refuses_bad_actions(short_walk: Path) -> Non
     finally:
         env.close()
 
+
+def test_torso_compliance_law_in_the_kernel_is_the_controllers(short_walk: Path) -> None:
+    """The plain torso compliance runs in the compiled step (ControlledEnv hands its state over at
+    each reset): step by step the same floats as the controller's own ``command`` on the same
+    compiled environment (a subclass keeps the law in Python), to the bit, through pushes, a fall
+    and resets with non-default gains; when the Python path takes over in mid-episode the state
+    goes back to the controller and the episodes stay the same."""
+    from h5gym.controllers import TorsoComplianceController
+    from h5gym.wrappers import ControlledEnv
+
+    class PythonLaw(TorsoComplianceController):
+        """The same controller, which ControlledEnv does not hand to the kernel."""
+
+    gains = {"k_zmp": 0.9, "k_p": 1.1, "k_d": 0.02, "leak_rad_s": 3.0, "max_offset_m": 0.01}
+    envs = [
+        ControlledEnv(
+            gym.make(
+                "H5Motion-v0", motion=str(short_walk), engine="mujoco", controller=None, push_impulse_Ns=24.0
+            ),
+            law(**gains),
+        )
+        for law in (TorsoComplianceController, PythonLaw)
+    ]
+    kernel, python = (env.unwrapped for env in envs)
+    rng = np.random.default_rng(3)
+    ends, bounded = [], False
+    try:
+        for seed, switch in ((0, None), (1, 150), (2, None)):
+            for env in envs:
+                env.reset(seed=seed)
+            end = "running"
+            for t in range(700):
+                if t == switch:  # both to the Python path: the kernel's law goes back to the controller
+                    kernel.use_compiled_step = python.use_compiled_step = False  # type: ignore[attr-defined]
+                action = rng.uniform(-0.3, 0.3, envs[0].action_space.shape)
+                out_k, out_p = envs[0].step(action), envs[1].step(action)
+                ran = kernel._compiled.law_ran  # type: ignore[attr-defined]
+                assert ran == (switch is None or t < switch), (seed, t)
+                for name, a, b in zip(
+                    ("obs", "reward", "terminated", "truncated"), out_k, out_p, strict=False
+                ):
+                    _same(a, b, f"seed {seed} step {t}: {name}")
+                assert list(out_k[4]) == list(out_p[4])
+                for key in out_k[4]:
+                    _same(out_k[4][key], out_p[4][key], f"seed {seed} step {t}: info[{key!r}]")
+                _same(kernel.compensation_m, python.compensation_m, "compensation_m")  # type: ignore[attr-defined]
+                bounded |= bool(np.abs(out_k[4]["compensation_next_m"]).max() >= gains["max_offset_m"])
+                if out_k[2] or out_k[3]:
+                    end = "fell" if out_k[2] else "truncated"
+                    break
+            ends.append((end, t))
+            kernel.use_compiled_step = python.use_compiled_step = True  # type: ignore[attr-defined]
+    finally:
+        for env in envs:
+            env.close()
+    assert any(end == "fell" for end, _ in ends) and bounded, ends
+    assert ends[1][1] > 150, ends  # the Python path took over before the episode ended

@@ -44,24 +44,34 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from h5gym.dynamics.zmp import GRAVITY
 from h5gym.envs.vector_kernels import (
     B_COG,
     B_COG_DESIRED,
     B_COG_VELOCITY,
     B_COG_VELOCITY_DESIRED,
     B_COMPENSATION,
+    B_COMPENSATION_NEXT,
     B_K_COG,
+    B_NEXT_OFFSET,
     B_OFFSET,
     B_PATCHES,
     B_TILT,
     B_TORSO,
     B_TORSO_DESIRED,
     B_ZMP,
+    B_ZMP_COMMAND,
     B_ZMP_DESIRED,
+    B_ZMP_FILTERED,
     B_ZMP_FLOOR,
     H_SLICES,
+    L_ACTIVE,
+    L_FILTERED,
+    L_OFFSET,
+    L_RATE,
     N_FLOAT_TABLES,
     N_INT_TABLES,
+    N_LAW,
     NON_FINITE,
     OK,
     P_CONTROL_HZ,
@@ -88,6 +98,7 @@ from h5gym.errors import H5GymError
 from h5gym.sim.world import CONTACT_FORCE_THRESHOLD_N
 
 if TYPE_CHECKING:
+    from h5gym.controllers.torso_compliance import TorsoComplianceController
     from h5gym.envs.commands import FootAdjustment
     from h5gym.envs.h5_motion import H5MotionEnv
     from h5gym.sim.mujoco_world import MujocoWorld
@@ -213,8 +224,9 @@ class CompiledStep:
         )  # fmt: skip
         n_a = env._n_actions
         #: Offset, tilt and compensation applied, the clipped action, the joint correction, then
-        #: q, v, the root's rotation rows and linear velocity (world) after a step.
-        self.work = np.zeros(6 + n_a + n + (7 + n) + (6 + n) + 9 + 3)
+        #: q, v, the root's rotation rows and linear velocity (world) after a step, then the torso
+        #: compliance's block (the L_* layout of :func:`~h5gym.envs.vector_kernels.observe_step`).
+        self.work = np.zeros(6 + n_a + n + (7 + n) + (6 + n) + 9 + 3 + N_LAW)
         self.correction = self.work[6 + n_a : 6 + n_a + n]
         self.offset, self.tilt = self.work[W_OFFSET : W_OFFSET + 2], self.work[W_TILT : W_TILT + 2]
         state = 6 + n_a + n
@@ -223,6 +235,11 @@ class CompiledStep:
         #: The root's rotation (rows) and MuJoCo's linear velocity of the root (world frame).
         self.rotation = self.work[rotation : rotation + 9].reshape(3, 3)
         self.v_world = self.work[rotation + 9 : rotation + 12]
+        #: The torso compliance's law in the kernel (:meth:`take_law`): its block of ``work``, the
+        #: controller's name while it runs, and whether the last step ran it.
+        self.law = self.work[rotation + 12 : rotation + 12 + N_LAW]
+        self.law_name: str | None = None
+        self.law_ran = False
         self.n_obs = env._obs_ends[-1]
         self.n_info = B_PATCHES + 16 * k
         self.shape = (n_a,)
@@ -236,6 +253,9 @@ class CompiledStep:
             *(slice(i, i + 3) for i in (B_TORSO, B_TORSO_DESIRED)),
             *(slice(i, i + 2) for i in (B_OFFSET, B_TILT, B_COMPENSATION)),
             slice(b, b + k),
+        )
+        self._law_views = tuple(
+            slice(i, i + 2) for i in (B_ZMP_FILTERED, B_ZMP_COMMAND, B_COMPENSATION_NEXT, B_NEXT_OFFSET)
         )
         self._shaped = (
             (slice(b + k, b + 4 * k), (k, 3)),
@@ -276,6 +296,30 @@ class CompiledStep:
                 self.tables, self.ints, self.work.copy(), *contacts, np.zeros(0), 0, False,
                 np.empty(self.n_obs, dtype=np.float32), np.empty(self.n_info),
             )  # fmt: skip
+
+    def take_law(self, controller: TorsoComplianceController) -> None:
+        """Run ``controller``'s law in the kernel from now on, from its state (after its ``reset``
+        or a ``command``): each compiled step then computes the next torso offset
+        (:func:`~h5gym.envs.vector_kernels.torso_compliance`, the same floats as the controller's
+        ``command`` on the same ``info``), sets the environment's ``compensation_m`` to it and adds
+        the controller's ``info`` entries and ``controller``; the controller's tracker is not
+        updated until :meth:`drop_law`."""
+        g, tracker = controller.params, controller.tracker
+        self.law[:] = (
+            1.0, g.k_zmp, g.k_p, g.k_d, g.zmp_filter_s, g.leak_rad_s, g.leak_damping, g.max_offset_m,
+            tracker.dt, GRAVITY, *tracker.zmp, *tracker.offset, *tracker.rate,
+        )  # fmt: skip
+        self.law_name = controller.name
+
+    def drop_law(self, controller: TorsoComplianceController) -> None:
+        """Stop running the law in the kernel; its state (p̄, δ, δ̇) goes back to ``controller``'s
+        tracker, for its ``command`` to go on from."""
+        law, tracker = self.law, controller.tracker
+        tracker.zmp = law[L_FILTERED : L_FILTERED + 2].tolist()
+        tracker.offset = law[L_OFFSET : L_OFFSET + 2].tolist()
+        tracker.rate = law[L_RATE : L_RATE + 2].tolist()
+        law[L_ACTIVE] = 0.0
+        self.law_name = None
 
     def _feet(self, adjustment: Mapping[str, FootAdjustment]) -> np.ndarray:
         """A controller's foot adjustments (by contact name) as the IK kernel's rows: per IK limb
@@ -352,6 +396,14 @@ class CompiledStep:
             data.efc_force, end, True, obs, info_array,
         )  # fmt: skip
         info = self.info(info_array, end, out)
+        if self.law_name is not None:
+            filtered, command, offset, applied = self._law_views
+            info["zmp_filtered"] = info_array[filtered]
+            info["zmp_command"] = info_array[command]
+            info["compensation_next_m"] = info_array[offset]
+            info["controller"] = self.law_name
+            env.compensation_m = info_array[applied]
+            self.law_ran = True
         if env.render_mode == "rgb_array_list" and k % env._frame_every == 0:
             env._frames.append(env._frame())
         fallen = out[0]

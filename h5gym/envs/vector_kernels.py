@@ -625,11 +625,18 @@ W_OFFSET, W_TILT, W_COMPENSATION = 0, 2, 4
 OK, NON_FINITE, PYTHON_PATH = 0, 1, 2
 #: ``info``'s array (:func:`observe_step`): ZMP measured, on the floor, desired; COG desired and its
 #: velocity; k_cog; torso position and desired; offset, tilt, compensation; the COG and its
-#: velocity (then per patch: normal force, centre of pressure, planned position, planned rotation).
+#: velocity; the torso compliance's p̄, p_cmd and next offset, and that offset again (the
+#: environment's next compensation; all written where the kernel runs the law); then per patch:
+#: normal force, centre of pressure, planned position, planned rotation.
 (
     B_ZMP, B_ZMP_FLOOR, B_ZMP_DESIRED, B_COG_DESIRED, B_COG_VELOCITY_DESIRED, B_K_COG, B_TORSO,
-    B_TORSO_DESIRED, B_OFFSET, B_TILT, B_COMPENSATION, B_COG, B_COG_VELOCITY, B_PATCHES,
-) = (0, 3, 6, 9, 12, 15, 17, 20, 23, 25, 27, 29, 32, 35)  # fmt: skip
+    B_TORSO_DESIRED, B_OFFSET, B_TILT, B_COMPENSATION, B_COG, B_COG_VELOCITY, B_ZMP_FILTERED, B_ZMP_COMMAND,
+    B_COMPENSATION_NEXT, B_NEXT_OFFSET, B_PATCHES,
+) = (0, 3, 6, 9, 12, 15, 17, 20, 23, 25, 27, 29, 32, 35, 37, 39, 41, 43)  # fmt: skip
+#: The torso compliance's block at the end of :func:`observe_step`'s ``work`` (N_LAW entries): 1.0
+#: where the kernel runs the law, its gains (:func:`torso_compliance`'s seven), Δt (s), g (m/s²),
+#: then its state p̄ (world, m), δ (m), δ̇ (m/s), two each.
+L_ACTIVE, L_GAINS, L_DT, L_GRAVITY, L_FILTERED, L_OFFSET, L_RATE, N_LAW = 0, 1, 8, 9, 10, 12, 14, 16
 
 
 # --------------------------------------------------------------------------------------------------
@@ -964,10 +971,12 @@ def observe_step(
     Writes q (7+n) and v (6+n, Pinocchio's convention: the root's linear velocity in its own
     frame), the root's rotation (9, rows) and MuJoCo's linear velocity of the root (3, world)
     after the clipped action and the joint correction in ``work``, the observation into ``obs``
-    (float32) and ``info``'s arrays into ``info`` (the B_* layout). The COG and its velocity
-    (world, m and m/s) are :func:`center_of_mass`'s, not Pinocchio's ``centerOfMass`` (the same to
-    rounding); every other output repeats the Python path's floating-point operations.
-    ``test_fall``: False after a reset (no fall test).
+    (float32) and ``info``'s arrays into ``info`` (the B_* layout). Where the torso compliance's
+    block that follows them in ``work`` is active (the L_* layout), runs its law
+    (:func:`torso_compliance`: the next offset and the law's ``info`` entries; its state
+    updated). The COG and its velocity (world, m and m/s) are :func:`center_of_mass`'s, not
+    Pinocchio's ``centerOfMass`` (the same to rounding); every other output repeats the Python
+    path's floating-point operations. ``test_fall``: False after a reset (no fall test).
 
     Returns:
         fallen, the support margin (m), the reward's alive, ZMP, COG and action terms and their
@@ -1178,6 +1187,24 @@ def observe_step(
     base += 3 * k_patches
     for j in range(9 * k_patches):
         info[base + j] = rotation[nearest, j]
+    law = state[nq + nv + 12 : nq + nv + 12 + N_LAW]
+    if law[L_ACTIVE] != 0.0:
+        one = np.empty(1)
+        one[0] = cog_height
+        command = info[B_ZMP_COMMAND : B_ZMP_COMMAND + 2].reshape((1, 2))
+        torso_compliance(
+            np.zeros(1, dtype=np.bool_), info[B_ZMP : B_ZMP + 3].reshape((1, 3)),
+            info[B_ZMP_DESIRED : B_ZMP_DESIRED + 3].reshape((1, 3)), info[B_COG : B_COG + 3].reshape((1, 3)),
+            info[B_COG_DESIRED : B_COG_DESIRED + 3].reshape((1, 3)),
+            info[B_COG_VELOCITY : B_COG_VELOCITY + 3].reshape((1, 3)),
+            info[B_COG_VELOCITY_DESIRED : B_COG_VELOCITY_DESIRED + 3].reshape((1, 3)), one,
+            info[B_K_COG : B_K_COG + 2].reshape((1, 2)), law[L_GAINS : L_GAINS + 7], law[L_DT],
+            law[L_GRAVITY], law[L_FILTERED : L_FILTERED + 2].reshape((1, 2)),
+            law[L_OFFSET : L_OFFSET + 2].reshape((1, 2)), law[L_RATE : L_RATE + 2].reshape((1, 2)), command,
+        )  # fmt: skip
+        for j in range(2):
+            info[B_ZMP_FILTERED + j] = law[L_FILTERED + j]
+            info[B_COMPENSATION_NEXT + j] = info[B_NEXT_OFFSET + j] = law[L_OFFSET + j]
     return fallen, margin, reward_alive, reward_zmp, reward_cog, reward_action, reward, cog_height, nearest
 
 
