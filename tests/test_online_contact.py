@@ -16,7 +16,6 @@ from h5gym.controllers.base import Command
 from h5gym.controllers.online import ContactTiming, OnlineGains
 from h5gym.envs import make_env
 from h5gym.envs.plan import load_plan
-from h5gym.eval.rollout import rollout
 from h5gym.eval.setups import SETUP_KWARGS
 from h5gym.motion import Foothold
 
@@ -202,20 +201,61 @@ def test_the_base_gets_the_measured_touchdown_not_the_clocks() -> None:
 
 
 @pytest.mark.slow
-def test_a_pushed_walk_the_timed_schedule_falls_and_the_measured_one_survives() -> None:
+def test_a_pushed_walk_s_base_schedule_is_the_measured_touchdowns() -> None:
     """Physics: the walk pushed by 16 N·s (``--max-push``'s seed 1: 4.69 s, −18°, in the right
-    sole's swing), the DCM base without its hip strategy (``hip_gain`` 0, the base of the figures
-    in docs/benchmarks.md, "Touchdown from measured contact"). With step adjustment on the clock's
-    contact schedule (``online_step``'s gains) the robot falls; with the schedule from the measured
-    sole forces (``online_contact``'s) it walks on."""
-    outcomes = {}
-    for setup in ("online_step", "online_contact"):
-        gains = SETUP_KWARGS[setup]["controller_gains"]
-        controller = OnlineReequilibration(base_gains={"hip_gain": 0.0}, **gains)
-        env = gym.make(
-            "H5Motion-v0", motion="walk", controller=controller, push_impulse_Ns=16.0, push_direction="any"
+    sole's swing) with ``online_contact``'s gains over the DCM base without its hip strategy. Every
+    touchdown the controller reports is a sole that carries more than ``touchdown_force_N`` in
+    PyBullet's sensing at that step, loaded in the base's schedule, its lateness measured from the
+    clock's touchdown of that sole (where the plan's schedule loads it); the push makes a sole land
+    well before the clock, and the base then has it loaded while the clock has it swinging.
+
+    (Which of ``online_step`` and ``online_contact`` survives this push is a marginal outcome: on
+    an Intel Xeon the clock's schedule fell and the measured one walked on, on an AMD EPYC both
+    walk on at 16 N·s and both fall at 17, the two CPUs' BLAS rounding the same sums otherwise.)
+    """
+    gains = SETUP_KWARGS["online_contact"]["controller_gains"]
+    controller = OnlineReequilibration(base_gains={"hip_gain": 0.0}, **gains)
+    threshold = controller.params.touchdown_force_N
+    env = gym.make(
+        "H5Motion-v0", motion="walk", controller=controller, push_impulse_Ns=16.0, push_direction="any"
+    )
+    _, info = env.reset(seed=1)
+    soles = [k for k, name in enumerate(info["contact_names"]) if "sole" in name]
+    clock_touchdowns: dict[int, list[float]] = {k: [] for k in soles}
+    was = np.asarray(info["contact_active_desired"], dtype=bool)
+    last, events = float(info["touchdown_measured_s"]), []
+    done = False
+    while not done:
+        _, _, terminated, truncated, info = env.step(np.zeros(env.action_space.shape))
+        done = terminated or truncated
+        t, clock = float(info["time_s"]), np.asarray(info["contact_active_desired"], dtype=bool)
+        for k in soles:
+            if clock[k] and not was[k]:
+                clock_touchdowns[k].append(t)
+        was = clock
+        if info["touchdown_measured_s"] != last:
+            last = float(info["touchdown_measured_s"])
+            assert last == pytest.approx(t, abs=1e-9)
+            events.append(
+                (
+                    t,
+                    float(info["touchdown_late_s"]),
+                    info["normal_force"].copy(),
+                    info["contact_active_base"].copy(),
+                    clock,
+                )
+            )
+    env.close()
+    assert len(events) >= 4
+    for t, late, force, base, _ in events:
+        scheduled = t - late
+        landed = [k for k in soles if force[k] > threshold and base[k]]
+        assert any(any(abs(c - scheduled) < 0.5 * DT for c in clock_touchdowns[k]) for k in landed), (
+            t,
+            late,
+            clock_touchdowns,
         )
-        record, _ = rollout(env, None, seed=1)
-        outcomes[setup] = record.fell
-        env.close()
-    assert outcomes == {"online_step": True, "online_contact": False}
+    early = [(t, late, base, clock) for t, late, _, base, clock in events if late <= -0.05]
+    assert early, [(t, late) for t, late, *_ in events]
+    for t, _, base, clock in early:
+        assert any(base[k] and not clock[k] for k in soles), t
