@@ -51,12 +51,6 @@ Per control step Δt, from the step's ``info``:
    moves the ZMP has no tilt and is the same, bit for bit, as with ``hip_gain = 0`` (the episodes
    of before the hip strategy).
 
-7. **Stance leg under force control** (``leg_force_gain``, off by default). In single support the stance
-   sole's commanded height integrates its normal force above the robot's weight, ż = k_l (f − m g), within
-   [0, ``max_height_m``], leaking with ``height_leak_s``: a leg that carries more than the body shortens
-   instead of throwing the body up (on a sideways push the hip strategy's stop rolls the stance sole over
-   its inner edge, and the stiff leg carries up to three times the weight; docs/benchmarks.md).
-
 Foot damping is off by default (``cop_gain = 0``): at every gain tried (0.3 to 3 rad/s per m) it
 made the walk worse on this rigid-contact simulation. The defaults were chosen on the walk, nominal
 and with a 10 mm early touchdown, the hip strategy's bounds on the walk's pushes and its gain on
@@ -124,11 +118,6 @@ class DcmGains(Gains):
             ``force_gain``'s value when only that is given, :meth:`from_mapping`).
         height_leak_s: time constant of the sole heights' return to zero, s (default 2).
         max_height_m: bound on the sole height difference z, m (default 0.03).
-        leg_force_gain: the stance leg's length under force control, m/s per N: while the plan loads one
-            sole, that sole's commanded height rises at this rate per N of its normal force above the
-            robot's weight m g (the leg shortens when it carries more than the body) and falls back at
-            the same rate below it, while the sole is loaded; it leaks with ``height_leak_s`` and stays
-            between 0 and ``max_height_m`` (it never lengthens the leg); 0 (default): off.
         hip_gain: the upper body's tilt torque per moment m g e the clamp leaves out (e the DCM
             feedback's ZMP beyond the support, m): 1 supplies that moment exactly, for the upper
             body as a rigid flywheel; the default 4 supplies four times it, up to the torque
@@ -166,7 +155,6 @@ class DcmGains(Gains):
     swing_force_gain: float = 0.0002
     height_leak_s: float = 2.0
     max_height_m: float = 0.03
-    leg_force_gain: float = 0.0
     hip_gain: float = 4.0
     hip_torque_max_Nm: float = 60.0
     max_torso_pitch_rad: float = 0.3
@@ -199,7 +187,7 @@ class DcmGains(Gains):
         given = dict(gains)
         if "force_gain" in given and "swing_force_gain" not in given:
             given["swing_force_gain"] = given["force_gain"]
-        before = {f.name for f in fields(cls)} - set(HIP_GAINS) - {"swing_force_gain", "leg_force_gain"}
+        before = {f.name for f in fields(cls)} - set(HIP_GAINS) - {"swing_force_gain"}
         if before <= set(given) and not set(HIP_GAINS) & set(given):
             given["hip_gain"] = 0.0
         return super().from_mapping(given)
@@ -373,9 +361,6 @@ class DcmStabilizer:
         self._integral = [0.0, 0.0]
         self._tilt: dict[str, list[float]] = {}
         self._height = 0.0
-        #: Each sole's stance-leg shortening (leg_force_gain), m, and the robot's weight, N.
-        self._leg: dict[str, float] = {}
-        self._weight = 0.0
         #: The contacts, their sizes (m) and which are soles: from the reset's info.
         self._names: tuple[str, ...] = ()
         self._sizes = np.zeros((0, 2))
@@ -401,11 +386,6 @@ class DcmStabilizer:
         self._soles = [i for i, limb in enumerate(info["contact_limbs"]) if limb in SOLE_LIMBS]
         self._tilt = {name: [0.0, 0.0] for name in self._names}
         self._height = 0.0
-        self._leg = {}
-        if self.params.leg_force_gain > 0.0:
-            if "mass_kg" not in info:
-                raise H5GymError("dcm: leg_force_gain > 0 needs the reset's info to give mass_kg")
-            self._weight = float(info["mass_kg"]) * GRAVITY
         if self.params.hip_gain > 0.0:
             keys = HIP_INFO[self.params.tilt_pivot]
             missing = [k for k in keys if k not in info]
@@ -523,15 +503,6 @@ class DcmStabilizer:
             self._height = _clip(self._height, g.max_height_m)
             feet[names[a]][0] = -0.5 * self._height
             feet[names[b]][0] = 0.5 * self._height
-        if g.leg_force_gain > 0.0:  # the single support's stance leg shortens under excess force
-            stance = active[0] if on_soles and len(active) == 1 else -1
-            for i in soles:
-                z = self._leg.get(names[i], 0.0) * (1.0 - dt / g.height_leak_s)
-                if i == stance and force[i] > LOADED_FORCE_N:
-                    z += dt * g.leg_force_gain * (force[i] - self._weight)
-                z = min(max(z, 0.0), g.max_height_m)
-                self._leg[names[i]] = z
-                feet[names[i]][0] += z
         return Command(
             np.array(offset),
             {

@@ -40,7 +40,6 @@ SETUPS = (
     "online_push_lead",
     "online_fast_capture",
     "online_fast_capture_lead",
-    "dcm_leg_force",
 )
 #: The setups the benchmark compares unless told otherwise.
 DEFAULT_SETUPS = ("input", "open_loop", "compensator", "residual")
@@ -60,8 +59,6 @@ SETUP_KWARGS: dict[str, dict[str, Any]] = {
     "open_loop": {"controller": None},
     "compensator": {"controller": DEFAULT_CONTROLLER},
     "dcm": {"controller": "dcm"},
-    # The DCM stabilizer with its stance leg under force control (session 13).
-    "dcm_leg_force": {"controller": "dcm", "controller_gains": {"leg_force_gain": 0.0002}},
     "online": {"controller": "online"},
     "online_step": {
         "controller": "online",
