@@ -226,6 +226,7 @@ def step_pieces(warm_steps: int = 300, number: int = 2000, repeat: int = 7) -> d
             nan,
             zeros,
             zeros,
+            False,
             compiled._no_feet,
             False,
             0,
@@ -240,7 +241,7 @@ def step_pieces(warm_steps: int = 300, number: int = 2000, repeat: int = 7) -> d
     # The compiled step's own Python: its kernels and info made stubs (their outputs a real step's).
     kernels = ms.control_step, ms.observe_step, compiled.info
     k = base._k
-    ms.control_step = lambda *args: (ms.OK, False, base.substeps, 0, base.world.time_s)  # type: ignore[assignment]
+    ms.control_step = lambda *args: (0, False, base.substeps, 0, base.world.time_s)  # type: ignore[assignment]  # 0: OK
     values = (False, 0.01, 1.0, -0.01, -0.001, -0.0, 0.989, 0.7, 100)
     ms.observe_step = lambda *args: values  # type: ignore[assignment]
     compiled.info = lambda *args: result[4]

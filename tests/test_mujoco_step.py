@@ -220,8 +220,8 @@ def test_walk_episodes_are_the_python_paths(short_walk: Path) -> None:
 
 def test_controlled_episodes_are_the_python_paths(short_walk: Path) -> None:
     """With the torso compliance (its offset through the compiled IK), pushed, with the joint
-    residual's actions; with the DCM stabilizer, whose foot adjustments go through the compiled IK
-    and whose hip strategy's torso tilt sends those steps to the Python path (the two alternate)."""
+    residual's actions; with the DCM stabilizer, whose foot adjustments and hip strategy's torso
+    tilt go through the compiled IK (no step takes the Python path)."""
     ends, paths = _same_episodes(
         "H5Motion-v0",
         [(0, 700), (5, 700)],
@@ -236,7 +236,7 @@ def test_controlled_episodes_are_the_python_paths(short_walk: Path) -> None:
     _, paths = _same_episodes(
         "H5Motion-v0", [(1, 400)], "zero", motion=str(short_walk), controller="dcm", push_impulse_Ns=10.0
     )
-    assert paths["python"] > 0 and paths["compiled"] > 0, paths
+    assert paths["python"] == 0 and paths["compiled"] > 0, paths
 
 
 @pytest.mark.slow
@@ -326,3 +326,72 @@ def test_torso_compliance_law_in_the_kernel_is_the_controllers(short_walk: Path)
             env.close()
     assert any(end == "fell" for end, _ in ends) and bounded, ends
     assert ends[1][1] > 150, ends  # the Python path took over before the episode ended
+
+
+def test_tilted_ik_kernel_is_torso_offset_ik(short_walk: Path) -> None:
+    """The IK kernel with a torso tilt (about the torso origin or the hips' midpoint), an offset and
+    foot adjustments gives TorsoOffsetIK.correction's joint changes within 1e-12 rad at random
+    physics steps (on and off the plan's grid), and fails where it raises; the tilt and the pivot
+    both change the result by far more than that."""
+    from h5gym.envs.commands import FootAdjustment
+    from h5gym.envs.vector import _BatchedOffsetIK
+    from h5gym.envs.vector_kernels import limb_ik_blend
+    from h5gym.errors import InfeasibleMotionError
+
+    env = gym.make("H5Motion-v0", motion=str(short_walk), engine="mujoco", controller=None)
+    try:
+        env.reset(seed=0)
+        base: Any = env.unwrapped
+        plan, ik = base.plan, base._ik
+        n = len(plan.robot.joint_names)
+        batch = _BatchedOffsetIK(
+            plan.ik_limbs, np.asarray(plan.torso, dtype=float), plan.traj.dt, base._t_phys, n
+        )
+        tables = (ik._torso_rot, np.stack(ik._roots), np.asarray(ik.hips_m))
+        names = ik.limb_names
+        rng = np.random.default_rng(11)
+        worst, failures, moved_by_tilt, moved_by_pivot = 0.0, 0, math.inf, math.inf
+
+        def kernel(s: int, offset: np.ndarray, tilt: np.ndarray, hips: bool, feet: np.ndarray) -> np.ndarray:
+            out, failed = np.empty((1, n)), np.empty(1, dtype=bool)
+            b = batch
+            limb_ik_blend(
+                np.array([s]), offset[None], b._lo, b._on_grid, b._w_lo, b._w_hi, b._torso, b._rows,
+                b._planned, b._columns, b._lengths, b._bend, b._low, b._high, feet[None],
+                np.array([feet[:, 5].any()]), out, failed, tilt[None], np.array([hips]), *tables,
+            )  # fmt: skip
+            return out[0] if not failed[0] else np.full(n, np.nan)
+
+        for _ in range(300):
+            s = int(rng.integers(len(base._t_phys)))
+            offset = rng.uniform(-0.03, 0.03, 2)
+            tilt = rng.uniform(-0.25, 0.25, 2)
+            pivot = "hips" if rng.random() < 0.5 else "torso"
+            feet = np.zeros((len(names), 6))
+            adjustment = {}
+            if rng.random() < 0.3:
+                limb = int(rng.integers(len(names)))
+                feet[limb] = (*rng.uniform(-0.01, 0.01, 3), *rng.uniform(-0.05, 0.05, 2), 1.0)
+                x, y, height, pitch, roll = feet[limb, :5].tolist()
+                adjustment[names[limb]] = FootAdjustment(
+                    height_m=height, pitch_rad=pitch, roll_rad=roll, x_m=x, y_m=y
+                )
+            got = kernel(s, offset, tilt, pivot == "hips", feet)
+            try:
+                expected = ik.correction(
+                    base._t_list[s], offset, adjustment, torso_tilt_rad=tilt, tilt_pivot=pivot
+                )
+            except InfeasibleMotionError:
+                assert np.isnan(got).all(), s
+                failures += 1
+                continue
+            worst = max(worst, float(np.abs(got - expected).max()))
+            untilted = kernel(s, offset, np.zeros(2), False, feet)
+            other = kernel(s, offset, tilt, pivot != "hips", feet)
+            moved_by_tilt = min(moved_by_tilt, float(np.abs(got - untilted).max()))
+            moved_by_pivot = min(moved_by_pivot, float(np.abs(got - other).max()))
+    finally:
+        env.close()
+    assert worst <= 1e-12, worst
+    assert moved_by_tilt > 1e-6 and moved_by_pivot > 1e-9, (moved_by_tilt, moved_by_pivot)
+    assert failures < 150, failures

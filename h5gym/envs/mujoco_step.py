@@ -23,9 +23,10 @@ distances. The COG is not Pinocchio's ``centerOfMass`` order of operations: ``co
 ``cog_velocity``, ``reward_cog`` and the reward differ from the Python path's in their last bits,
 and with a controller, which feeds the COG back, whole episodes agree to rounding
 (``tests/test_mujoco_step.py`` states the tolerances).
-The environment takes its Python path, with the same state, for a step whose controller tilts
-the torso (the DCM stabilizer's hip strategy; a controller's foot adjustments are solved in the
-kernel) or with sensor noise; throughout for the ``torso+feet`` and ``torso+step`` actions, a
+A controller's torso offset, foot adjustments and torso tilt (the DCM stabilizer's hip strategy,
+about the torso origin or the hips) are solved in the kernel (the tilt's rows to rounding). The
+environment takes its Python path, with the same state, for a step with an unknown tilt pivot
+(which it names) or with sensor noise; throughout for the ``torso+feet`` and ``torso+step`` actions, a
 robot with numerically solved limbs, with joints other than a free-flyer root and revolute ones,
 or with contact patches placed on a link
 (:attr:`MujocoWorld._patch_placement`), a pyramidal friction cone, and without numba or a MuJoCo
@@ -73,7 +74,6 @@ from h5gym.envs.vector_kernels import (
     N_INT_TABLES,
     N_LAW,
     NON_FINITE,
-    OK,
     P_CONTROL_HZ,
     P_DT,
     P_FLOOR,
@@ -215,6 +215,7 @@ class CompiledStep:
                 ik._torso, ik._rows, ik._planned, ik._lengths, ik._bend, ik._low, ik._high, env._t_phys,
                 env._plan_rows, np.asarray(env._planned_quaternion), plan.contact_position,
                 plan.contact_rotation, env.contact_size_m, env._support_normal, params, *cog_floats,
+                env._ik._torso_rot, np.stack(env._ik._roots), np.asarray(env._ik.hips_m),
             ],
             [
                 header, ik._lo, ik._on_grid, ik._columns, residual, world._robot_geom_list,
@@ -278,7 +279,9 @@ class CompiledStep:
             nan = np.full(self.shape, np.nan, dtype=dtype)
             zero = np.zeros(2)
             work = self.work.copy()
-            control_step(self.tables, self.ints, work, nan, zero, zero, self._no_feet, False, 0, zero, 0, 0.0)
+            control_step(
+                self.tables, self.ints, work, nan, zero, zero, False, self._no_feet, False, 0, zero, 0, 0.0
+            )
         strided = (
             np.zeros((2, 4), dtype=np.int32)[:, :2],
             np.zeros((2, 10))[:, :9],
@@ -369,17 +372,18 @@ class CompiledStep:
             while pending and pending[0].time_s < t_start + sub / env.physics_hz - 1e-12:
                 push = pending.pop(0)
                 world.apply_push(push.force_N, push.duration_s)
+        pivot = env.torso_tilt_pivot
+        if pivot != "torso" and pivot != "hips":
+            return None  # the Python path names the bad pivot
         adjustment = env.foot_adjustment
         feet = self._feet(adjustment) if adjustment else self._no_feet
         status, failed, steps, pushed, time_s = control_step(
-            self.tables, self.ints, self.work, a, _pair(env.compensation_m), _pair(env.torso_tilt_rad), feet,
-            bool(adjustment), k, world._push_force, world._push_steps, world.time_s,
+            self.tables, self.ints, self.work, a, _pair(env.compensation_m), _pair(env.torso_tilt_rad),
+            pivot == "hips", feet, bool(adjustment), k, world._push_force, world._push_steps, world.time_s,
         )  # fmt: skip
-        if status != OK:
-            if status == NON_FINITE:
-                values = np.asarray(a, dtype=np.float64).tolist()
-                raise H5GymError(f"step: the action has non-finite entries: {values}")
-            return None
+        if status == NON_FINITE:
+            values = np.asarray(a, dtype=np.float64).tolist()
+            raise H5GymError(f"step: the action has non-finite entries: {values}")
         world.time_s = time_s
         world._push_steps -= pushed
         world.mj_steps += steps

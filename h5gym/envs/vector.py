@@ -651,6 +651,14 @@ class _BatchedOffsetIK:
         self._high = np.stack([limb.upper + LIMIT_TOL_RAD for limb in limbs])
         #: No foot adjustments (:func:`~h5gym.envs.vector_kernels.limb_ik_blend`'s empty rows).
         self._no_feet, self._not_adjusted = np.zeros((0, len(limbs), 6)), np.zeros(0, dtype=bool)
+        #: No torso tilt (the kernel's empty rows, and tables it then does not read).
+        self._no_tilt = (
+            np.zeros((0, 2)),
+            np.zeros(0, dtype=bool),
+            np.zeros((0, 3, 3)),
+            np.zeros((0, 0, 3)),
+            np.zeros((0, 3)),
+        )
         self._n_joints = n_joints
         # Per physics step: the samples on either side and their weights (TorsoOffsetIK._samples).
         f = times / dt
@@ -687,6 +695,7 @@ class _BatchedOffsetIK:
             self._not_adjusted,
             out,
             failed,
+            *self._no_tilt,
         )
         return out, failed
 

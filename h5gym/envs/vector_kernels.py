@@ -123,9 +123,15 @@ def limb_ik_blend(
     adjusted: np.ndarray,
     out: np.ndarray,
     failed: np.ndarray,
+    tilt: np.ndarray,
+    about_hips: np.ndarray,
+    torso_rotation: np.ndarray,
+    roots: np.ndarray,
+    hips: np.ndarray,
 ) -> None:
-    """:meth:`TorsoOffsetIK.correction <h5gym.envs.actuation.TorsoOffsetIK.correction>` (no tilt)
-    of M environments, bit for bit.
+    """:meth:`TorsoOffsetIK.correction <h5gym.envs.actuation.TorsoOffsetIK.correction>` of M
+    environments: bit for bit without a torso tilt; with one, to rounding (δR, the tilted rows and
+    the hips' move in another order of operations than numpy's).
 
     Args:
         steps: the physics step of each environment, (M,).
@@ -148,9 +154,19 @@ def limb_ik_blend(
             foot is adjusted).
         failed: whether an end effector of each environment is out of reach, (M,) (its row of
             ``out`` left zero).
+        tilt: per environment its torso tilt (pitch about world y, roll about world x, rad;
+            :func:`~h5gym.envs.actuation.tilt_rotation`), (M, 2); no rows: none for any.
+        about_hips: per environment whether the tilt turns about the hips' midpoint (else the
+            torso origin), (M,).
+        torso_rotation: the planned torso orientations R_t, (T, 3, 3); ``roots``: per IK limb its
+            root relative to the torso origin, R_t o, world, m, (L, T, 3); ``hips``: the hips'
+            midpoint relative to the torso origin, world, m, (T, 3) (:class:`TorsoOffsetIK
+            <h5gym.envs.actuation.TorsoOffsetIK>`'s; read only with a tilt).
     """
     q = np.empty(6)
     change = np.empty(6)
+    delta = np.empty((3, 3))
+    row = np.empty((1, 21))
     for i in range(len(steps)):
         s = steps[i]
         dx, dy = offset[i, 0], offset[i, 1]
@@ -158,8 +174,15 @@ def limb_ik_blend(
         for j in range(out.shape[1]):
             out[i, j] = 0.0
         footed = len(adjusted) > 0 and adjusted[i]
-        if dx == 0.0 and dy == 0.0 and not footed:  # not moved (either zero's sign): no change
+        tilted = len(tilt) > 0 and (tilt[i, 0] != 0.0 or tilt[i, 1] != 0.0)
+        if dx == 0.0 and dy == 0.0 and not footed and not tilted:  # not moved (either zero's sign)
             continue
+        if tilted:  # δR = R_y(pitch) R_x(roll)
+            cp, sp = math.cos(tilt[i, 0]), math.sin(tilt[i, 0])
+            cr, sr = math.cos(tilt[i, 1]), math.sin(tilt[i, 1])
+            delta[0, 0], delta[0, 1], delta[0, 2] = cp, sp * sr, sp * cr
+            delta[1, 0], delta[1, 1], delta[1, 2] = 0.0, cr, -sr
+            delta[2, 0], delta[2, 1], delta[2, 2] = -sp, cp * sr, cp * cr
         n_samples = 1 if on_grid[s] else 2
         for limb in range(rows.shape[0]):
             fx = fy = fz = 0.0
@@ -171,8 +194,19 @@ def limb_ik_blend(
                 sample = first[s] + k
                 w = 1.0 if n_samples == 1 else (w_first[s] if k == 0 else w_second[s])
                 x, y, z = torso[sample, 0], torso[sample, 1], torso[sample, 2]
+                table, at = rows[limb], sample
+                if tilted:
+                    if about_hips[i]:  # the torso origin moved by (δR − I)(o − p_h) = h − δR h
+                        h0, h1, h2 = hips[sample, 0], hips[sample, 1], hips[sample, 2]
+                        x += h0 - (delta[0, 0] * h0 + delta[0, 1] * h1 + delta[0, 2] * h2)
+                        y += h1 - (delta[1, 0] * h0 + delta[1, 1] * h1 + delta[1, 2] * h2)
+                        z += h2 - (delta[2, 0] * h0 + delta[2, 1] * h1 + delta[2, 2] * h2)
+                    _tilted_row(
+                        rows[limb, sample], roots[limb, sample], delta, torso_rotation[sample], row[0]
+                    )
+                    table, at = row, 0
                 if not _limb_ik(
-                    rows[limb], sample, x + dx - fx, y + dy - fy, z - fz, lengths[limb, 0],
+                    table, at, x + dx - fx, y + dy - fy, z - fz, lengths[limb, 0],
                     lengths[limb, 1], bend[limb], low[limb], high[limb], q,
                 ):  # fmt: skip
                     failed[i] = True
@@ -189,6 +223,38 @@ def limb_ik_blend(
         if failed[i]:
             for j in range(out.shape[1]):
                 out[i, j] = 0.0
+
+
+@njit(cache=True)
+def _tilted_row(
+    row: np.ndarray, root: np.ndarray, delta: np.ndarray, rotation: np.ndarray, out: np.ndarray
+) -> None:
+    """:func:`h5gym.envs.actuation._tilted_row`: the closed form's row (21,) (R_dᵀ, anchor, rel0) of
+    a limb for the torso turned by ``delta`` δR about its origin, into ``out`` (21,): anchor' =
+    anchor + R_dᵀ (δR root − root), rel0' = (R_tᵀ δRᵀ R_t) rel0, ``root`` = R_t o (m), ``rotation``
+    R_t."""
+    for j in range(9):
+        out[j] = row[j]
+    moved = np.empty(3)
+    for r in range(3):
+        moved[r] = delta[r, 0] * root[0] + delta[r, 1] * root[1] + delta[r, 2] * root[2] - root[r]
+    for r in range(3):
+        out[9 + r] = row[9 + r] + (
+            row[3 * r] * moved[0] + row[3 * r + 1] * moved[1] + row[3 * r + 2] * moved[2]
+        )
+    turn = np.empty((3, 3))  # R_tᵀ δRᵀ R_t
+    for r in range(3):
+        for c in range(3):
+            total = 0.0
+            for a in range(3):
+                for b in range(3):
+                    total += rotation[a, r] * delta[b, a] * rotation[b, c]
+            turn[r, c] = total
+    for r in range(3):
+        for c in range(3):
+            out[12 + 3 * r + c] = (
+                turn[r, 0] * row[12 + c] + turn[r, 1] * row[15 + c] + turn[r, 2] * row[18 + c]
+            )
 
 
 @njit(cache=True)
@@ -598,9 +664,9 @@ def torso_compliance(
     T_Q_SERVO, T_V_PLAN, T_RAMP, T_KP, T_KD, T_IK_W_LO, T_IK_W_HI, T_IK_TORSO, T_IK_ROWS, T_IK_PLANNED,
     T_IK_LENGTHS, T_IK_BEND, T_IK_LOW, T_IK_HIGH, T_TIME, T_PLAN_ROWS, T_PLANNED_QUAT, T_CONTACT_POS,
     T_CONTACT_ROT, T_PATCH_SIZE, T_SUPPORT_NORMAL, T_PARAMS, T_COG_ROTATION, T_COG_TRANSLATION, T_COG_AXIS,
-    T_COG_MASS, T_COG_LEVER,
-) = range(27)  # fmt: skip
-N_FLOAT_TABLES = 27
+    T_COG_MASS, T_COG_LEVER, T_TORSO_ROTATION, T_ROOTS, T_HIPS,
+) = range(30)  # fmt: skip
+N_FLOAT_TABLES = 30
 #: The int tables (after the float tables' offsets and their own in the int array).
 (
     I_HEADER, I_IK_LO, I_IK_ON_GRID, I_IK_COLUMNS, I_RESIDUAL, I_ROBOT_GEOM, I_PATCH_OF_GEOM, I_BODIES,
@@ -622,7 +688,7 @@ N_INT_TABLES = 15
 #: compensation, then the clipped action.
 W_OFFSET, W_TILT, W_COMPENSATION = 0, 2, 4
 #: Status of :func:`control_step`.
-OK, NON_FINITE, PYTHON_PATH = 0, 1, 2
+OK, NON_FINITE = 0, 1
 #: ``info``'s array (:func:`observe_step`): ZMP measured, on the floor, desired; COG desired and its
 #: velocity; k_cog; torso position and desired; offset, tilt, compensation; the COG and its
 #: velocity; the torso compliance's p̄, p_cmd and next offset, and that offset again (the
@@ -833,6 +899,7 @@ def control_step(
     action: np.ndarray,
     compensation: np.ndarray,
     tilt: np.ndarray,
+    about_hips: bool,
     feet: np.ndarray,
     adjusted: bool,
     k: int,
@@ -844,7 +911,9 @@ def control_step(
     <h5gym.envs.h5_motion.H5MotionEnv.step>` up to ``world.run``, and ``MujocoWorld.run``).
 
     ``work`` holds the offset (2), tilt (2) and compensation (2) applied, the clipped action and
-    the joint correction (n) of the last step; updated here. ``feet``: per IK limb its foot
+    the joint correction (n) of the last step; updated here. ``tilt``: the torso tilt (pitch,
+    roll, rad), turned about the hips' midpoint where ``about_hips`` (else the torso origin; the
+    IK's rows tilted in the kernel: the Python path's to rounding). ``feet``: per IK limb its foot
     adjustment (:func:`limb_ik_blend`'s rows, (L, 6)), ``adjusted``: whether the controller
     adjusts any end effector (the IK solved even at a zero offset). ``k``: the control step; the push
     (``push_force``, N, for ``push_steps`` more physics steps) goes on the root's ``xfrc_applied``
@@ -852,9 +921,8 @@ def control_step(
     ``qacc_warmstart`` are written at their addresses (the header's: the data's buffers stay put).
 
     Returns:
-        the status (OK; NON_FINITE: a NaN or infinite action, nothing done; PYTHON_PATH: a torso
-        tilt, nothing done), whether the IK failed, the physics steps taken, the push's steps
-        spent, and the world's time after them, s.
+        the status (OK; NON_FINITE: a NaN or infinite action, nothing done), whether the IK
+        failed, the physics steps taken, the push's steps spent, and the world's time after them, s.
     """
     head = _ints(ints, I_HEADER)
     n, sub, last, n_actions = head[H_JOINTS], head[H_SUB], head[H_LAST], head[H_ACTIONS]
@@ -862,8 +930,6 @@ def control_step(
     for j in range(n_actions):
         if not math.isfinite(action[j]):
             return NON_FINITE, False, 0, 0, time_s
-    if tilt[0] != 0.0 or tilt[1] != 0.0:
-        return PYTHON_PATH, False, 0, 0, time_s
     clipped = work[6 : 6 + n_actions]
     correction = work[6 + n_actions : 6 + n_actions + n]
     for j in range(n_actions):
@@ -896,7 +962,10 @@ def control_step(
         _floats(tables, ints, T_IK_BEND),
         _floats(tables, ints, T_IK_LOW).reshape((n_limbs, 6)),
         _floats(tables, ints, T_IK_HIGH).reshape((n_limbs, 6)),
-        feet.reshape((1, n_limbs, 6)), footed, target, failed,
+        feet.reshape((1, n_limbs, 6)), footed, target, failed, tilt.reshape((1, 2)),
+        np.full(1, about_hips), _floats(tables, ints, T_TORSO_ROTATION).reshape((n_samples, 3, 3)),
+        _floats(tables, ints, T_ROOTS).reshape((n_limbs, n_samples, 3)),
+        _floats(tables, ints, T_HIPS).reshape((n_samples, 3)),
     )  # fmt: skip
     if failed[0]:  # the last reachable correction, offset and tilt are kept
         for j in range(n):
