@@ -88,10 +88,6 @@ swing sole is commanded 3 cm above the floor, coming down at 0.15 m/s, and lands
 Lowering a sole landed early to the floor (``touchdown_settle_s``) or taking the base's torso tilt
 off while a moved step swings (``tilt_yield``) does not save a lateral push more often (1 of 7
 tuning probes each, the DCM's 4): both stay off by default.
-After a caught push the body leads the clock's reference, and the base, braking it back at once,
-overshoots ("The walk after a caught push"): with ``reanchor`` the reference restarts at the
-measured state at each measured touchdown after the catch and returns onto the plan by the linear
-recovery, the torso leaving that return to the base; off by default.
 
 ``info`` gains the base's entries and, per replan (constant until the next): ``replan_time_s``,
 ``replan_error_before_mm`` (the horizon's multibody ZMP error after the linear recovery step),
@@ -245,14 +241,6 @@ class OnlineGains(Gains):
             off while a step the step adjustment has moved swings: from that step's first move to
             its touchdown on the clock (``land_s``), smoothstep weights over ``blend_s`` at both
             ends (default 0: the base's tilt throughout).
-        reanchor: 1 to re-anchor the reference where the robot is after a caught push (needs
-            ``contact_timing``): from the measured touchdown after the first touchdown of a step
-            the step adjustment moved (the catch) on, at each measured touchdown the reference COG
-            path (the base's references and the replans' first rows) restarts at the measured COG
-            position and velocity and returns onto the plan, footholds as they are, by the linear
-            recovery, the torso feedforward leaving that return to the base; and a replan halves
-            no move of a sole that has landed (:meth:`OnlineReequilibration.reanchor`); 0 not to
-            (default 0).
     """
 
     controller: ClassVar[str] = "online"
@@ -292,7 +280,6 @@ class OnlineGains(Gains):
     lower_leak_s: float = 0.5
     touchdown_settle_s: float = 0.0
     tilt_yield: float = 0.0
-    reanchor: float = 0.0
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -300,8 +287,6 @@ class OnlineGains(Gains):
             raise H5GymError("online: rate_hz, horizon_s and swing_lead must be positive")
         if self.tilt_yield > 1.0:
             raise H5GymError(f"online: tilt_yield = {self.tilt_yield:g} must lie in [0, 1]")
-        if self.reanchor > 0 and not self.contact_timing > 0:
-            raise H5GymError("online: reanchor needs contact_timing = 1 (it acts at the measured touchdown)")
 
 
 @dataclass(frozen=True)
@@ -623,11 +608,6 @@ class OnlineReequilibration:
         self._halved: dict[int, np.ndarray] = {}
         # (time of the first move, step) of the moved step the base's tilt yields to (``tilt_yield``).
         self._yield: tuple[float, int] | None = None
-        # Whether the reference COG path (``_foot_cog``) was re-anchored at the measured state
-        # (``reanchor``), and whether the next control step replans at once.
-        self._anchored, self._replan_now = False, False
-        # Whether a step the step adjustment moved has landed (the catch; ``reanchor``).
-        self._caught = False
         self._schedule: np.ndarray | None = None
         self._contacts = {plan.robot.limbs[name].end_effector: name for name in self._feet}
         self._path: _Path | None = None
@@ -675,8 +655,7 @@ class OnlineReequilibration:
     def command(self, info: MutableMapping[str, Any]) -> Command:
         """The next step's command: replan when due, then the base on the re-planned references."""
         self._k += 1
-        if self._k % self._every == 0 or self._replan_now:
-            self._replan_now = False
+        if self._k % self._every == 0:
             self._replan(info)
         elif self.params.fast_capture > 0 and self.params.step_adjustment > 0 and self._stepping is not None:
             self._capture_now(info)
@@ -728,12 +707,6 @@ class OnlineReequilibration:
                     offsets[k] = self._contact.stance_offset(state, self._steps[j], k, time_s, sole_at)
                 except H5GymError:
                     pass  # the plugin cannot rebuild there: the plan keeps the foothold
-            if self.params.reanchor > 0:
-                if self._caught:
-                    self.reanchor(info)
-                # The first touchdown of a step the step adjustment moved is the catch (the body
-                # still takes the push): the touchdowns after it re-anchor.
-                self._caught = self._caught or bool(self._own_moves.get(j, np.zeros(2)).any())
         if "held_s" in events:
             self._report["liftoff_held_s"] = events["held_s"]
         if not offsets:
@@ -850,15 +823,11 @@ class OnlineReequilibration:
             except H5GymError as exc:
                 status = f"foothold kept: {exc}"
         b = g.state_weight
-        start_e, start_v = b * e0, b * v0
-        if self._anchored:  # the rest of the deviation from the re-anchored reference, not the plan
-            start_e = start_e + (1.0 - b) * self._foot_cog[i0]
-            start_v = start_v + (1.0 - b) * self._foot_cog_rate[i0]
         horizon: HorizonPlan | None = None
         retimed_only = False
         for attempt in range(MAX_SHRINKS + 1):
             try:
-                horizon = self._reequilibrate(i0, i1, start_e, start_v)
+                horizon = self._reequilibrate(i0, i1, b * e0, b * v0)
                 break
             except H5GymError as exc:
                 failure = str(exc)
@@ -877,9 +846,7 @@ class OnlineReequilibration:
             # A foothold moved earlier, not landed yet, that the legs cannot follow from the
             # measured state: halve its move.
             pending = [
-                j
-                for j, own in self._own_moves.items()
-                if own.any() and self._steps[j].land_s > time_s and not self._landed(j)
+                j for j, own in self._own_moves.items() if own.any() and self._steps[j].land_s > time_s
             ]
             if not pending or attempt == MAX_SHRINKS:
                 self._report.update(
@@ -898,15 +865,9 @@ class OnlineReequilibration:
         # stiff servo it is mostly the whole body tipping over a sole edge).
         offset = horizon.torso_pos[:, :2] - plan.torso[i0:i1, :2]
         running = self._sample(time_s)[0]
-        torso = offset - offset[0] + running
-        if self._anchored:
-            # Re-anchored: the reference returns from the measured state to the plan; the torso
-            # does not make that return itself (the deviation is mostly the body tipping over a
-            # sole edge): the base's feedback brings the body along the reference.
-            torso = torso - plan.k_cog[i0:i1] * (horizon.cog_offset - horizon.cog_offset[0])
         path = _Path(
             start=i0,
-            torso_offset=torso,
+            torso_offset=offset - offset[0] + running,
             cog_offset=horizon.cog_offset,
             cog_rate_offset=central_difference(horizon.cog_offset, plan.traj.dt),
             zmp_desired=horizon.zmp_desired,
@@ -933,15 +894,6 @@ class OnlineReequilibration:
         e0 = np.asarray(info["cog"][:2]) - plan.cog[i0, :2]
         v0 = np.asarray(info["cog_velocity"][:2]) - plan.cog_velocity[i0, :2]
         return time_s, i0, e0, v0
-
-    def _landed(self, j: int) -> bool:
-        """Whether step ``j`` has landed by the measured forces, with ``reanchor`` (a landed sole is
-        where it is: a replan halves no move of it); False without it."""
-        return (
-            self.params.reanchor > 0
-            and self._contact is not None
-            and self._contact.state[j].landed_s is not None
-        )
 
     def _footing(self) -> dict[str, Any]:
         """The footholds as they are and what they ask of the motion, and their report's entries
@@ -1073,25 +1025,6 @@ class OnlineReequilibration:
             self._yield = (time_s - (g.blend_s if self.tilt_share(time_s) < 1.0 else 0.0), j)
         self.move_footholds(j, (float(move[0]), float(move[1])), time_s, retarget=g.retarget_s > 0)
         return True
-
-    def reanchor(self, info: Mapping[str, Any]) -> None:
-        """Re-anchor the reference COG path where the robot is (``info``: the control step of a
-        measured touchdown): the path (``_foot_cog``, the offset from the plan's COG, m) becomes
-        the linear recovery r (:func:`h5gym.equilibrium.horizon.recovery_path`) from the measured
-        COG deviation (position e₀, velocity ė₀) onto the plan with the footholds as they are; the
-        replans take their first rows from it (the next control step replans), and their torso
-        path leaves out the recovery's own COG change, k_cog (r − r₀)."""
-        plan = self._plan
-        assert plan is not None
-        _, i, e0, v0 = self._cog_deviation(info)
-        dt, n = plan.traj.dt, len(plan.t)
-        i = min(i, n - MIN_HORIZON_SAMPLES)
-        cog = self._foot_cog.copy()
-        cog[i:] = recovery_path(e0, v0, self._zmp_change[i:], plan.cog_height[i:], np.zeros(n - i), dt)
-        self._foot_cog = cog
-        self._foot_cog_rate = central_difference(cog, dt)
-        self._foot_cog_rate[i] = v0  # the measured rate, not a difference across the restart
-        self._anchored, self._replan_now = True, True
 
     def tilt_share(self, time_s: float) -> float:
         """The share of the base's torso tilt commanded at ``time_s`` (s): 1, less ``tilt_yield``
@@ -1270,13 +1203,10 @@ class OnlineReequilibration:
         # The COG path the moved footholds ask for (the linear recovery from the plan's state at the
         # move): the reference the next decisions measure the DCM error against.
         i = min(round(time_s / plan.traj.dt), n - MIN_HORIZON_SAMPLES)
-        # Re-anchored (``reanchor``): from the reference as it runs, not from the plan.
-        e0, v0 = (self._foot_cog[i], self._foot_cog_rate[i]) if self._anchored else (np.zeros(2), np.zeros(2))
-        cog = self._foot_cog.copy() if self._anchored else np.zeros((n, 2))
-        cog[i:] = recovery_path(
-            e0, v0, self._zmp_change[i:], plan.cog_height[i:], np.zeros(n - i), plan.traj.dt
+        self._foot_cog = np.zeros((n, 2))
+        self._foot_cog[i:] = recovery_path(
+            np.zeros(2), np.zeros(2), self._zmp_change[i:], plan.cog_height[i:], np.zeros(n - i), plan.traj.dt
         )
-        self._foot_cog = cog
         self._foot_cog_rate = central_difference(self._foot_cog, plan.traj.dt)
         self._report.update(
             footholds_moved=int(self._report["footholds_moved"]) + 1,

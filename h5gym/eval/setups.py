@@ -40,7 +40,6 @@ SETUPS = (
     "online_push_lead",
     "online_fast_capture",
     "online_fast_capture_lead",
-    "online_reanchor",
 )
 #: The setups the benchmark compares unless told otherwise.
 DEFAULT_SETUPS = ("input", "open_loop", "compensator", "residual")
@@ -82,11 +81,6 @@ SETUP_KWARGS: dict[str, dict[str, Any]] = {
     "online_fast_capture_lead": {
         "controller": "online",
         "controller_gains": {**_PUSH_LEAD_GAINS, "fast_capture": 1.0},
-    },
-    # online_fast_capture with the reference re-anchored where the robot is after a caught push.
-    "online_reanchor": {
-        "controller": "online",
-        "controller_gains": {**_PUSH_LEAD_GAINS, "fast_capture": 1.0, "retarget_s": 0.1, "reanchor": 1.0},
     },
 }
 
