@@ -14,7 +14,7 @@ import pytest
 
 from h5gym.controllers import OnlineReequilibration, make_controller
 from h5gym.controllers.base import Command
-from h5gym.controllers.online import ContactTiming, OnlineGains
+from h5gym.controllers.online import MAX_SHRINKS, ContactTiming, OnlineGains
 from h5gym.dynamics.kinematics import frame_poses
 from h5gym.dynamics.stabilizer import capture_point, patch_hull, ray_distance, ray_fraction
 from h5gym.dynamics.zmp import GRAVITY, multibody_zmp
@@ -535,6 +535,40 @@ def test_momentum_capture_moves_the_foothold_for_the_dcm_the_tilts_momentum_will
         < moved_y((0.0, -1.5), np.zeros(2), 1.0) - 0.01
     )
     assert moved_y((0.0, 1.5), np.zeros(2), 0.0) == without
+
+
+@pytest.mark.slow
+def test_a_replan_that_fails_halves_a_pending_move_but_never_a_landed_one() -> None:
+    """The swinging right step's foothold moved 4 cm forward, then every re-equilibration fails
+    (the legs cannot follow): the replan halves that move at each failed attempt (``MAX_SHRINKS``
+    times) while the sole has not landed; once the measured forces say it has
+    (``contact_timing``), before its clock touchdown, the foothold stays where it is and the replan
+    keeps the previous path."""
+    running, info, _ = _mid_swing(step_adjustment=1.0, state_weight=0.0, contact_timing=1.0)
+    now = info["time_s"]
+    j = next(k for k, s in enumerate(running._steps) if s.lift_s < now < s.land_s)
+    shifts = {}
+    for landed in (False, True):
+        controller = _same_state(running)
+        controller._contact = copy.deepcopy(running._contact)
+        controller._halved = {}
+        controller.params = replace(controller.params, step_adjustment=0.0)  # no new move
+        controller.move_footholds(j, (0.04, 0.0), now)
+        controller._own_moves[j] = np.array([0.04, 0.0])
+        assert controller._contact is not None
+        if landed:
+            controller._contact.state[j].landed_s = now - 0.01
+
+        def fail(*args: object) -> None:
+            raise H5GymError("legs out of reach")
+
+        controller._reequilibrate = fail  # type: ignore[method-assign]
+        controller._replan(info)
+        shift = np.array(controller._steps[j].position) - np.array(controller._planned_steps[j].position)
+        shifts[landed] = (shift, controller._report["replan_status"])
+    assert shifts[False][0][:2] == pytest.approx([0.04 / 2**MAX_SHRINKS, 0.0], abs=1e-12)
+    assert shifts[True][0][:2] == pytest.approx([0.04, 0.0], abs=1e-12)
+    assert shifts[True][1].startswith("previous path kept")
 
 
 @pytest.mark.slow

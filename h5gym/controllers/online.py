@@ -843,10 +843,16 @@ class OnlineReequilibration:
                     if moved:
                         status = f"step landing sooner, foothold kept: {failure}"
                 continue
-            # A foothold moved earlier, not landed yet, that the legs cannot follow from the
-            # measured state: halve its move.
+            # A foothold moved earlier, not landed yet (by the clock, and with contact_timing by
+            # the measured forces: a landed foothold never moves), that the legs cannot follow
+            # from the measured state: halve its move.
+            landed = self._contact.state if self._contact is not None else None
             pending = [
-                j for j, own in self._own_moves.items() if own.any() and self._steps[j].land_s > time_s
+                j
+                for j, own in self._own_moves.items()
+                if own.any()
+                and self._steps[j].land_s > time_s
+                and (landed is None or landed[j].landed_s is None)
             ]
             if not pending or attempt == MAX_SHRINKS:
                 self._report.update(
